@@ -1,0 +1,1 @@
+"""Demonstrations: data classes, HDF5 I/O and scripted teleoperators."""

@@ -1,0 +1,1 @@
+"""Evaluation: rollouts, metrics, plots, videos, reports and the 2-D study."""

@@ -1,0 +1,1 @@
+"""Rail curves, wire and ring geometry, clearance."""

@@ -1,0 +1,1 @@
+"""Learners from imperfect demonstrations (plain arrays; never imports MuJoCo)."""
