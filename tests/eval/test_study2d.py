@@ -1,0 +1,190 @@
+"""Tests of the 2-D sine/cosine study (ringrail.eval.study2d)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ringrail.eval import study2d
+from ringrail.eval.study2d import (
+    ScenarioConfig,
+    StudyConfig,
+    band_labels,
+    generate_scenario,
+    reproduction_metrics,
+    run_study,
+)
+
+EXPECTED_FILES = {
+    "study2d_figure.png",
+    "study2d_sensitivity.png",
+    "table.md",
+    "results.json",
+    "sensitivity.md",
+    "sensitivity.json",
+    "ablation.md",
+    "ablation.json",
+}
+
+
+class _MeanOfSuccesses:
+    """Stand-in learner for the output plumbing: mean of the demos with no failed step."""
+
+    def __init__(self, name, random_state=None, **kwargs):
+        self.name, self.kwargs = name, kwargs
+
+    def fit(self, X, labels):
+        ok = [x for x, lab in zip(X, labels) if not np.any(lab)]
+        if not ok:
+            raise ValueError("labels: no successful demonstration")
+        self.mean_ = np.mean(ok, axis=0)
+        return self
+
+    def reproduce(self, n_steps):
+        src = np.linspace(0.0, 1.0, self.mean_.shape[0])
+        return np.interp(np.linspace(0.0, 1.0, n_steps), src, self.mean_[:, 0])[:, None]
+
+
+@pytest.mark.parametrize("pattern", ["sine", "cosine"])
+def test_scenario_is_deterministic_per_seed(pattern):
+    a = generate_scenario(pattern, random_state=7)
+    b = generate_scenario(pattern, random_state=7)
+    c = generate_scenario(pattern, random_state=8)
+    assert a.failed_demos == b.failed_demos
+    for xa, xb, la, lb in zip(a.X, b.X, a.labels, b.labels):
+        np.testing.assert_array_equal(xa, xb)
+        np.testing.assert_array_equal(la, lb)
+    assert not all(np.array_equal(xa, xc) for xa, xc in zip(a.X, c.X))
+    # A Generator is used as given: two draws from one generator differ.
+    rng = np.random.default_rng(7)
+    first, second = generate_scenario(pattern, rng), generate_scenario(pattern, rng)
+    np.testing.assert_array_equal(first.X[0], a.X[0])
+    assert not np.array_equal(first.X[0], second.X[0])
+
+
+@pytest.mark.parametrize("pattern", ["sine", "cosine"])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_labels_are_exactly_outside_the_band(pattern, seed):
+    sc = generate_scenario(pattern, random_state=seed)
+    cfg = sc.config
+    assert len(sc.X) == cfg.n_demos == 6 and len(sc.failed_demos) == cfg.n_failed == 3
+    for i, (t, x, lab) in enumerate(zip(sc.t, sc.X, sc.labels)):
+        assert x.shape == (cfg.n_steps, 1) and lab.shape == (cfg.n_steps,) and lab.dtype == bool
+        np.testing.assert_array_equal(t, np.linspace(0.0, 1.0, cfg.n_steps))
+        dev = np.abs(x[:, 0] - cfg.ground_truth(t))
+        np.testing.assert_array_equal(lab, dev > cfg.band)
+        # The generator's promise: failed demos leave the band, the others stay inside.
+        assert lab.any() == (i in sc.failed_demos)
+    # The failure segment is where the docs say: around the pattern's hard segment.
+    t = sc.t[0]
+    for i in sc.failed_demos:
+        centre = np.mean(t[sc.labels[i]])
+        assert abs(centre - cfg.centre) < 0.15
+
+
+def test_band_labels_boundary_is_strict():
+    cfg = ScenarioConfig("cosine", band=0.25)
+    t = np.array([0.0, 0.5, 1.0])
+    g = cfg.ground_truth(t)
+    y = g + np.array([0.25, -0.2500001, 0.0])
+    np.testing.assert_array_equal(band_labels(y, t, cfg), [False, True, False])
+
+
+def test_failure_direction_overshoot_and_undershoot():
+    sine = generate_scenario("sine", random_state=0)
+    cos = generate_scenario("cosine", random_state=0)
+    for sc, sign in ((sine, +1.0), (cos, +1.0)):
+        # sine crest (g = +1) pushed up; cosine trough (g = -1) pushed up towards zero.
+        for i in sc.failed_demos:
+            dev = sc.X[i][:, 0] - sc.ground_truth(sc.t[i])
+            assert np.sign(dev[sc.labels[i]]).mean() == sign
+
+
+def test_failed_sets_are_nested_and_noise_is_shared():
+    base = [generate_scenario("sine", random_state=3, n_failed=k) for k in range(7)]
+    for k in range(6):
+        assert set(base[k].failed_demos) < set(base[k + 1].failed_demos)
+    # A demo that is fine in both scenarios is the same array.
+    clean = set(range(6)) - set(base[2].failed_demos)
+    for i in clean:
+        np.testing.assert_array_equal(base[0].X[i], base[2].X[i])
+    assert not any(lab.any() for lab in base[0].labels)
+    assert all(lab.any() for lab in base[6].labels)
+
+
+def test_metrics_known_answers():
+    cfg = ScenarioConfig("sine", band=0.15)
+    t = np.linspace(0.0, 1.0, 101)
+    g = cfg.ground_truth(t)[:, None]
+    m = reproduction_metrics(g + 0.1, cfg)
+    assert m["rmse"] == pytest.approx(0.1, abs=1e-12)
+    assert m["violation"] == 0.0 and m["max_excursion"] == pytest.approx(0.1, abs=1e-12)
+    dev = np.zeros_like(g)
+    dev[:25] = 0.3  # a quarter of the steps outside the band
+    m = reproduction_metrics(g + dev, cfg)
+    assert m["violation"] == pytest.approx(25 / 101)
+    assert m["rmse"] == pytest.approx(np.sqrt(25 * 0.09 / 101))
+    assert m["max_excursion"] == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="Y"):
+        reproduction_metrics(np.full((5, 1), np.nan), cfg)
+    with pytest.raises(ValueError, match="Y"):
+        reproduction_metrics(np.zeros((5, 2)), cfg)
+
+
+def test_bad_arguments_raise_value_error_naming_them(tmp_path):
+    with pytest.raises(ValueError, match="seeds.*0"):
+        run_study(seeds=0, learner_factory=_MeanOfSuccesses)
+    with pytest.raises(ValueError, match="pattern.*'tan'"):
+        run_study(seeds=1, patterns=("sine", "tan"), learner_factory=_MeanOfSuccesses)
+    with pytest.raises(ValueError, match="pattern.*'tan'"):
+        generate_scenario("tan", random_state=0)
+    with pytest.raises(ValueError, match="n_failed.*7"):
+        generate_scenario("sine", random_state=0, n_failed=7)
+    with pytest.raises(ValueError, match="n_failed.*9"):
+        run_study(seeds=2, n_failed=9, learner_factory=_MeanOfSuccesses)
+    with pytest.raises(ValueError, match="random_state"):
+        generate_scenario("sine", random_state=-1)
+    with pytest.raises(ValueError, match="band"):
+        ScenarioConfig("sine", band=0.0)
+    with pytest.raises(ValueError, match="jobs"):
+        run_study(seeds=1, jobs=0, learner_factory=_MeanOfSuccesses)
+    from ringrail.cli import main
+
+    assert main(["study2d", "--seeds", "0", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
+
+
+def test_study_writes_every_file_with_a_stand_in(tmp_path):
+    out = run_study(
+        StudyConfig(seeds=2, n_steps=40, sensitivity_seeds=1, ablation_seeds=1),
+        tmp_path / "run",
+        learner_factory=_MeanOfSuccesses,
+    )
+    assert {p.name for p in (tmp_path / "run").iterdir()} == EXPECTED_FILES
+    res = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert res["study_like"]["seed"] == study2d.STUDY_SEED
+    assert {(a["pattern"], a["method"]) for a in res["aggregate"]} == {
+        (p, m) for p in ("sine", "cosine") for m in ("gmm", "tlfsd", "proposed")
+    }
+    assert len(res["per_seed"]) == 2 * 2 * 3
+    sens = json.loads((tmp_path / "run" / "sensitivity.json").read_text())
+    cells = {(a["pattern"], a["n_failed"], a["method"]) for a in sens["aggregate"]}
+    assert len(cells) == 2 * 6 * 3
+    # With all six demos failed the stand-in has nothing to imitate: recorded, not fatal.
+    six = [a for a in sens["aggregate"] if a["n_failed"] == 6 and a["method"] == "proposed"]
+    assert all(a["rmse"]["n"] == 0 and a["errors"] for a in six)
+    assert "raised" in (tmp_path / "run" / "sensitivity.md").read_text()
+    abl = json.loads((tmp_path / "run" / "ablation.json").read_text())
+    assert {a["variant"] for a in abl["aggregate"]} == set(study2d.ABLATIONS)
+    table = (tmp_path / "run" / "table.md").read_text()
+    assert "0.202" in table and "mean ± std over 2 seeds".lower() in table.lower()
+    # The stand-in (mean of the three good demos) matches its own metrics in the table.
+    Y = out["results"]["study_like"]["reproductions"]["sine"]["proposed"]
+    sc = generate_scenario("sine", random_state=0, n_steps=40)
+    ok = np.mean([x for x, lab in zip(sc.X, sc.labels) if not lab.any()], axis=0)
+    np.testing.assert_allclose(Y, ok)
+    rmse = res["study_like"]["patterns"]["sine"]["methods"]["proposed"]["rmse"]
+    assert rmse == pytest.approx(reproduction_metrics(ok, sc.config)["rmse"])
+    assert not list((tmp_path / "run").glob(".*tmp"))  # no temp files left behind
