@@ -1,0 +1,277 @@
+"""Figures of an evaluation (matplotlib, Agg backend, written atomically as PNG).
+
+* :func:`plot_paths` — ring-centre path of every learner over the demonstrations in the
+  rail's plane, with the failure regions (the study's Fig. 7);
+* :func:`plot_quaternions` and :func:`plot_euler` — orientation over time as quaternion
+  components and as roll/pitch/yaw (Figs. 8–11);
+* :func:`plot_clearance` — ring-to-wire clearance over time;
+* :func:`plot_success_rates` — success rate per learner with Wilson intervals.
+
+Inputs are plain: demonstrations and rollouts are objects or mappings with ``t`` (T,),
+``pose`` (T, 7), ``contact`` (T,) and ``clearance`` (T,).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ringrail.eval.fileio import atomic_path
+
+__all__ = [
+    "LEARNER_COLOURS",
+    "continuous_quaternions",
+    "plane_basis",
+    "plot_clearance",
+    "plot_euler",
+    "plot_paths",
+    "plot_quaternions",
+    "plot_success_rates",
+]
+
+LEARNER_COLOURS = {"gmm": "tab:orange", "tlfsd": "tab:blue", "proposed": "tab:green"}
+_EXTRA_COLOURS = ["tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _get(obj, name):
+    return obj[name] if isinstance(obj, Mapping) else getattr(obj, name)
+
+
+def _colour(name: str, i: int) -> str:
+    return LEARNER_COLOURS.get(name, _EXTRA_COLOURS[i % len(_EXTRA_COLOURS)])
+
+
+def _save(fig, path) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    _pyplot().close(fig)
+    return Path(path)
+
+
+def plane_basis(points) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, str]]:
+    """A 2-D frame of the plane that best fits ``points`` (the rail's plane).
+
+    A rail lying (nearly) horizontally is shown in world X–Y, as in the study; otherwise
+    the two principal directions of the points are used.
+
+    Args:
+        points: shape (N, 3).
+
+    Returns:
+        origin (3,), e1 (3,), e2 (3,), axis labels.
+    """
+    p = np.asarray(points, dtype=float)
+    origin = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - origin, full_matrices=False)
+    normal = vt[2]
+    if abs(normal[2]) > 0.9:
+        return origin * [0, 0, 1], np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), ("X (m)", "Y (m)")
+    return origin, vt[0], vt[1], ("rail-plane u (m)", "rail-plane v (m)")
+
+
+def _project(xyz, origin, e1, e2) -> np.ndarray:
+    d = np.asarray(xyz, dtype=float) - origin
+    return np.column_stack([d @ e1, d @ e2])
+
+
+def plot_paths(path, rail_points, demos: Sequence, rollouts: Mapping[str, object],
+               corridor_halfwidth: float | None = None, title: str | None = None) -> Path:
+    """Ring-centre paths in the rail's plane with the failure regions.
+
+    The safe corridor (ring centre within ``corridor_halfwidth`` of the wire's centreline,
+    for a ring perpendicular to the wire) is shaded green; outside it the ring touches the
+    wire. The demonstrations' contact-labelled steps, the failure regions the learners are
+    given, are red; a learner's own contact steps are marked with crosses.
+
+    Args:
+        path: the PNG to write.
+        rail_points: shape (N, 3), the wire's centreline.
+        demos: demonstrations (``pose``, ``contact``).
+        rollouts: learner name → rollout (``pose``, ``contact``).
+        corridor_halfwidth: metres, e.g. ring inner radius minus wire radius.
+    """
+    plt = _pyplot()
+    rail = np.asarray(rail_points, dtype=float)
+    origin, e1, e2, labels = plane_basis(rail)
+    r2 = _project(rail, origin, e1, e2)
+    fig, ax = plt.subplots(figsize=(8, 6.5))
+    if corridor_halfwidth:
+        # Disc-swept band: in data units the linewidth trick is unreliable, so draw discs.
+        from matplotlib.collections import PatchCollection
+        from matplotlib.patches import Circle
+
+        step = max(1, len(r2) // 400)
+        discs = [Circle(tuple(p), corridor_halfwidth) for p in r2[::step]]
+        ax.add_collection(PatchCollection(discs, facecolor="#c8ecc8", edgecolor="none", alpha=0.6,
+                                          zorder=0, label="safe corridor"))
+    ax.plot(r2[:, 0], r2[:, 1], color="0.2", lw=1.0, ls="--", label="wire centreline", zorder=1)
+    fail_label = "demo failure steps"
+    for i, d in enumerate(demos):
+        p = _project(_get(d, "pose")[:, :3], origin, e1, e2)
+        c = np.asarray(_get(d, "contact"), bool)
+        ax.plot(p[:, 0], p[:, 1], color="0.55", lw=0.8, alpha=0.8, label="demonstrations" if i == 0 else None, zorder=2)
+        if c.any():
+            ax.scatter(p[c, 0], p[c, 1], s=9, color="tab:red", alpha=0.7, label=fail_label, zorder=3)
+            fail_label = None
+    for i, (name, r) in enumerate(rollouts.items()):
+        p = _project(_get(r, "pose")[:, :3], origin, e1, e2)
+        c = np.asarray(_get(r, "contact"), bool)
+        col = _colour(name, i)
+        ax.plot(p[:, 0], p[:, 1], color=col, lw=1.8, label=name, zorder=4)
+        if c.any():
+            ax.scatter(p[c, 0], p[c, 1], marker="x", s=22, color=col, zorder=5)
+    ax.scatter(*r2[0], marker="o", color="k", zorder=6, label="start")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_title(title or "Ring-centre path in the rail's plane (x: learner contact steps)")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def continuous_quaternions(q, reference=None) -> np.ndarray:
+    """Flip quaternion signs so that consecutive samples lie in the same hemisphere.
+
+    Args:
+        q: shape (T, 4), qw qx qy qz.
+        reference: shape (4,); when given, the first sample is put on its side, so that
+            several curves are comparable.
+
+    Returns:
+        shape (T, 4), the same rotations, sign-continuous.
+    """
+    q = np.array(q, dtype=float)
+    if reference is not None and q.shape[0] and q[0] @ np.asarray(reference) < 0:
+        q[0] *= -1
+    for i in range(1, q.shape[0]):
+        if q[i] @ q[i - 1] < 0:
+            q[i] *= -1
+    return q
+
+
+def _time(obj) -> np.ndarray:
+    return np.asarray(_get(obj, "t"), dtype=float)
+
+
+def plot_quaternions(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
+    """Quaternion components of the ring orientation over time (the study's Fig. 8)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    ref = _get(demos[0], "pose")[0, 3:] if len(demos) else None
+    names = ["qw", "qx", "qy", "qz"]
+    for i, d in enumerate(demos):
+        q = continuous_quaternions(_get(d, "pose")[:, 3:], ref)
+        for k, ax in enumerate(axes):
+            ax.plot(_time(d), q[:, k], color="0.6", lw=0.7, label="demonstrations" if i == 0 and k == 0 else None)
+    for i, (name, r) in enumerate(rollouts.items()):
+        q = continuous_quaternions(_get(r, "pose")[:, 3:], ref)
+        for k, ax in enumerate(axes):
+            ax.plot(_time(r), q[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None)
+    for k, ax in enumerate(axes):
+        ax.set_ylabel(names[k])
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=4, loc="best")
+    axes[0].set_title("Ring orientation, quaternion components (executed)")
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def euler_angles(q) -> np.ndarray:
+    """Roll, pitch, yaw (extrinsic x-y-z, radians), unwrapped over time.
+
+    Args:
+        q: shape (T, 4), qw qx qy qz.
+
+    Returns:
+        shape (T, 3).
+    """
+    from scipy.spatial.transform import Rotation
+
+    eul = Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True).as_euler("xyz")
+    return np.unwrap(eul, axis=0)
+
+
+def plot_euler(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
+    """Roll, pitch and yaw over time (the study's Figs. 9–11), in degrees."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for i, d in enumerate(demos):
+        e = np.degrees(euler_angles(_get(d, "pose")[:, 3:]))
+        for k, ax in enumerate(axes):
+            ax.plot(_time(d), e[:, k], color="0.6", lw=0.7, label="demonstrations" if i == 0 and k == 0 else None)
+    for i, (name, r) in enumerate(rollouts.items()):
+        e = np.degrees(euler_angles(_get(r, "pose")[:, 3:]))
+        for k, ax in enumerate(axes):
+            ax.plot(_time(r), e[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None)
+    for ax, lab in zip(axes, ["roll (deg)", "pitch (deg)", "yaw (deg)"]):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=4, loc="best")
+    axes[0].set_title("Ring orientation, roll / pitch / yaw about world x, y, z (executed)")
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def plot_clearance(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
+    """Ring-to-wire clearance over time; below zero is contact."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, d in enumerate(demos):
+        ax.plot(_time(d), 1e3 * np.asarray(_get(d, "clearance")), color="0.6", lw=0.7,
+                label="demonstrations" if i == 0 else None)
+    for i, (name, r) in enumerate(rollouts.items()):
+        ax.plot(_time(r), 1e3 * np.asarray(_get(r, "clearance")), color=_colour(name, i), lw=1.5, label=name)
+    ax.axhline(0.0, color="tab:red", lw=1.0, ls="--", label="contact")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("clearance (mm)")
+    ax.set_title("Ring-to-wire clearance")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=3, loc="best")
+    return _save(fig, path)
+
+
+def plot_success_rates(path, summary: Mapping[str, Mapping], title: str | None = None) -> Path:
+    """Bar chart of success rates with their 95 % Wilson intervals."""
+    plt = _pyplot()
+    names = list(summary)
+    rates = np.array([summary[n]["success_rate"]["rate"] for n in names])
+    lo = np.array([summary[n]["success_rate"]["ci_low"] for n in names])
+    hi = np.array([summary[n]["success_rate"]["ci_high"] for n in names])
+    fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.5))
+    ax.bar(names, rates, color=[_colour(n, i) for i, n in enumerate(names)],
+           yerr=np.vstack([rates - lo, hi - rates]), capsize=6)
+    n = summary[names[0]]["success_rate"]["n"] if names else 0
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate")
+    ax.set_title(title or f"Success rate over {n} seeds (95 % Wilson CI)")
+    ax.grid(axis="y", alpha=0.3)
+    return _save(fig, path)
+
+
+def save_all(out_dir: str | os.PathLike, rail_points, demos, rollouts, summary,
+             corridor_halfwidth: float | None = None, prefix: str = "") -> list[str]:
+    """Write every figure into ``out_dir``; returns their file names."""
+    out = Path(out_dir)
+    files = {
+        f"{prefix}paths.png": lambda p: plot_paths(p, rail_points, demos, rollouts, corridor_halfwidth),
+        f"{prefix}quaternion.png": lambda p: plot_quaternions(p, demos, rollouts),
+        f"{prefix}rpy.png": lambda p: plot_euler(p, demos, rollouts),
+        f"{prefix}clearance.png": lambda p: plot_clearance(p, demos, rollouts),
+        f"{prefix}success_rate.png": lambda p: plot_success_rates(p, summary),
+    }
+    for name, fn in files.items():
+        fn(out / name)
+    return list(files)
