@@ -1,0 +1,205 @@
+"""Closed-loop collection of demonstrations, and replay of recorded actions.
+
+The environment is passed in (never imported here), so :mod:`ringrail.demos` stays free
+of MuJoCo at import time.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from ringrail.demos.data import Demonstration, DemoSet
+from ringrail.demos.teleop import ScriptedTeleoperator
+
+__all__ = ["collect_demos", "replay_demo", "env_metadata"]
+
+
+def _jsonable_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """Env kwargs with rich values (a RailSpec) replaced by their dict form."""
+    out: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if hasattr(value, "to_dict"):
+            value = value.to_dict()
+        out[key] = value
+    return out
+
+
+def env_metadata(env: Any) -> dict[str, Any]:
+    """Env id, kwargs, rail spec and control period of ``env`` (for DemoSet.meta)."""
+    u = env.unwrapped
+    spec = getattr(env, "spec", None)
+    meta: dict[str, Any] = {
+        "env_id": getattr(spec, "id", None),
+        "env_kwargs": _jsonable_kwargs(dict(getattr(spec, "kwargs", None) or {})),
+        "max_episode_steps": getattr(spec, "max_episode_steps", None),
+        "rail_spec": u.rail_spec.to_dict(),
+        "dt": float(u.dt),
+        "action_mode": getattr(u, "action_mode", None),
+    }
+    return meta
+
+
+def _joint_positions(u: Any, info: Mapping[str, Any]) -> np.ndarray:
+    """The PSM's joint positions after a step, shape (J,)."""
+    if "qpos" in info:
+        return np.asarray(info["qpos"], dtype=float)
+    return np.asarray(u.joint_positions(), dtype=float)
+
+
+def _step_budget(env: Any, max_steps: int | None) -> int:
+    if max_steps is not None:
+        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
+            raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
+        return int(max_steps)
+    spec = getattr(env, "spec", None)
+    limit = getattr(spec, "max_episode_steps", None)
+    if limit is None:
+        raise ValueError("max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps=")
+    return int(limit)
+
+
+def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed: int,
+                 options: dict[str, Any], rng: np.random.Generator) -> tuple[dict[str, np.ndarray], str]:
+    u = env.unwrapped
+    _, info = env.reset(seed=env_seed, options=options or None)
+    operator.reset(env, budget, random_state=rng)
+    dt = float(u.dt)
+    rec: dict[str, list] = {k: [] for k in ("pose", "qpos", "action", "contact", "n_contacts",
+                                            "clearance", "progress", "external_wrench")}
+    outcome = "truncated"
+    for _ in range(budget):
+        action = operator.act(info)
+        wrench = operator.applied_wrench.copy()
+        _, _, terminated, truncated, info = env.step(action)
+        rec["pose"].append(np.asarray(info["tip_pose"], dtype=float))
+        rec["qpos"].append(_joint_positions(u, info))
+        rec["action"].append(action)
+        rec["contact"].append(bool(info["contact"]))
+        rec["n_contacts"].append(int(info["n_contacts"]))
+        rec["clearance"].append(float(info["clearance"]))
+        rec["progress"].append(float(info["progress"]))
+        rec["external_wrench"].append(wrench)
+        if terminated or truncated:
+            outcome = "terminated" if terminated else "truncated"
+            break
+    arrays = {k: np.asarray(v) for k, v in rec.items()}
+    arrays["n_contacts"] = arrays["n_contacts"].astype(np.int64)
+    arrays["t"] = dt * np.arange(1, len(rec["pose"]) + 1)
+    # Progress is a fraction; clip round-off outside [0, 1] from the env's projection.
+    arrays["progress"] = np.clip(arrays["progress"], 0.0, 1.0)
+    return arrays, outcome
+
+
+def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | None = None, *,
+                  max_steps: int | None = None, progress: bool = False) -> DemoSet:
+    """Run ``operator`` closed loop in ``env`` ``n`` times and record every step.
+
+    Each demonstration starts with ``env.reset(seed=..., options=operator.reset_options)``
+    and ends when the ring reaches the rail's end (``terminated``), the env truncates, or
+    after ``max_steps`` steps. Row k of a demonstration is the state after step k (time
+    ``(k + 1) * dt``), the action of step k, and its contact label (any substep).
+
+    The seed fixes everything: per demonstration it spawns (``numpy.random.SeedSequence``)
+    one env reset seed and one generator for the operator, so the same ``seed``, env
+    configuration and operator parameters give an identical DemoSet, whatever the
+    operator's own generator has drawn before. With ``seed=None`` a seed is drawn from the
+    operator's generator and recorded.
+
+    Args:
+        env: A ``ringrail/RingRail-v0`` env (from ``gym.make``) in ``action_mode="pose"``.
+        operator: The teleoperator.
+        n: Number of demonstrations (>= 1).
+        seed: Non-negative int, or None.
+        max_steps: Step budget per demonstration; default the env's ``max_episode_steps``.
+        progress: Show a tqdm progress bar.
+
+    Returns:
+        DemoSet whose ``meta`` holds ``env_id``, ``env_kwargs``, ``rail_spec``, ``dt``,
+        ``operator`` (name and parameters), ``seed``, ``ringrail_version`` and
+        ``max_steps``; each demo's ``meta`` holds ``index``, ``env_seed``,
+        ``reset_options``, ``outcome`` ("terminated" or "truncated") and ``pulses``
+        (disturbance pulses as step ranges).
+
+    Raises:
+        ValueError: on bad ``n``, ``seed``, ``max_steps``, operator or env action mode.
+    """
+    from ringrail import __version__
+
+    if not isinstance(operator, ScriptedTeleoperator):
+        raise ValueError(f"operator must be a ScriptedTeleoperator, got {operator!r}")
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if seed is None:
+        seed = int(operator.rng.integers(2**63 - 1))
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+    seed = int(seed)
+    budget = _step_budget(env, max_steps)
+    mode = getattr(env.unwrapped, "action_mode", "pose")
+    if mode != "pose":
+        raise ValueError(f"collect_demos needs an env with action_mode='pose', got {mode!r}")
+    options = dict(operator.reset_options)
+
+    children = np.random.SeedSequence(seed).spawn(int(n))
+    iterator = range(int(n))
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(iterator, desc=f"collect {operator.name}", unit="demo")
+    demos = []
+    for i in iterator:
+        env_seed = int(children[i].generate_state(1)[0])
+        rng = np.random.default_rng(children[i].spawn(1)[0])
+        arrays, outcome = _run_episode(env, operator, budget, env_seed, options, rng)
+        demos.append(Demonstration(**arrays, meta={
+            "index": i, "env_seed": env_seed, "reset_options": options, "outcome": outcome,
+            "pulses": [list(p) for p in operator.pulses],
+        }))
+    meta = env_metadata(env)
+    meta.update({
+        "operator": operator.to_dict(),
+        "seed": seed,
+        "n_demos": int(n),
+        "max_steps": budget,
+        "ringrail_version": __version__,
+    })
+    return DemoSet(demos, meta=meta)
+
+
+def replay_demo(env: Any, demo: Demonstration) -> dict[str, np.ndarray]:
+    """Re-run a demonstration's recorded actions open loop in ``env``.
+
+    The env is reset with the demo's recorded ``env_seed`` and ``reset_options``, and the
+    recorded external wrench (if any) is re-applied at each step, so a deterministic env
+    reproduces the recorded states and contact labels.
+
+    Args:
+        env: An env built like the one that recorded ``demo``.
+        demo: The demonstration.
+
+    Returns:
+        dict of per-step arrays: "pose" (T, 7), "contact" (T,) bool, "clearance" (T,),
+        "progress" (T,), "n_contacts" (T,).
+
+    Raises:
+        ValueError: if the demo lacks the ``env_seed`` needed to rebuild its start.
+    """
+    if "env_seed" not in demo.meta:
+        raise ValueError(f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}")
+    u = env.unwrapped
+    env.reset(seed=int(demo.meta["env_seed"]), options=demo.meta.get("reset_options") or None)
+    out: dict[str, list] = {k: [] for k in ("pose", "contact", "clearance", "progress", "n_contacts")}
+    for k in range(len(demo)):
+        if demo.external_wrench is not None:
+            u.set_external_wrench(demo.external_wrench[k])
+        _, _, terminated, truncated, info = env.step(demo.action[k])
+        out["pose"].append(np.asarray(info["tip_pose"], dtype=float))
+        out["contact"].append(bool(info["contact"]))
+        out["clearance"].append(float(info["clearance"]))
+        out["progress"].append(float(info["progress"]))
+        out["n_contacts"].append(int(info["n_contacts"]))
+        if (terminated or truncated) and k < len(demo) - 1:
+            break
+    return {k: np.asarray(v) for k, v in out.items()}

@@ -1,0 +1,122 @@
+"""``ringrail collect`` and ``ringrail info`` subcommands.
+
+Heavy imports (Gymnasium env, MuJoCo) happen inside the handlers only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+from ringrail.demos.teleop import OPERATOR_PRESETS
+
+__all__ = ["register", "format_summary"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``collect`` and ``info`` subcommands to ``subparsers``."""
+    p = subparsers.add_parser(
+        "collect", help="record scripted teleoperated demonstrations to an HDF5 file",
+        description="Drive the PSM along the rail with a scripted noisy teleoperator and "
+                    "save the demonstrations, with per-step contact labels, to HDF5.")
+    p.add_argument("--operator", choices=sorted(OPERATOR_PRESETS), default="study",
+                   help="teleoperator preset (default: study)")
+    p.add_argument("--n", type=int, default=5, help="number of demonstrations (default: 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (default: 0)")
+    p.add_argument("--out", required=True, help="output .h5 file")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="time limit per demonstration in control steps (default: the env's)")
+    p.add_argument("--rail-seed", type=int, default=None,
+                   help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail")
+    p.add_argument("--disturbance-target", choices=("command", "instrument"), default=None,
+                   help="override where disturbance pulses act (default: the preset's)")
+    p.set_defaults(func=_collect)
+
+    q = subparsers.add_parser("info", help="summarise a demonstration file",
+                              description="Print a summary of an HDF5 demonstration file.")
+    q.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON")
+    q.set_defaults(func=_info)
+
+
+def _positive(value: int | None, name: str) -> None:
+    if value is not None and value < 1:
+        raise ValueError(f"{name} must be >= 1, got {value!r}")
+
+
+def _collect(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    import ringrail  # noqa: F401  (registers the env id)
+    from ringrail.demos.collect import collect_demos
+    from ringrail.demos.io import save_demos
+    from ringrail.demos.teleop import ScriptedTeleoperator
+
+    _positive(args.n, "--n")
+    _positive(args.max_steps, "--max-steps")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed!r}")
+    kwargs: dict[str, Any] = {"action_mode": "pose"}
+    if args.rail_seed is not None:
+        from ringrail.geometry import RailSpec
+
+        kwargs["rail"] = RailSpec.random(random_state=args.rail_seed)
+    if args.max_steps is not None:
+        kwargs["max_episode_steps"] = args.max_steps
+    overrides = {}
+    if args.disturbance_target is not None:
+        overrides["disturbance_target"] = args.disturbance_target
+    operator = ScriptedTeleoperator.from_preset(args.operator, random_state=args.seed, **overrides)
+    env = gym.make("ringrail/RingRail-v0", **kwargs)
+    try:
+        demo_set = collect_demos(env, operator, args.n, seed=args.seed, progress=True)
+    finally:
+        env.close()
+    path = save_demos(demo_set, args.out)
+    print(f"wrote {path}")
+    print(format_summary(demo_set.summary(), demo_set.meta))
+    return 0
+
+
+def format_summary(summary: dict[str, Any], meta: dict[str, Any]) -> str:
+    """Human-readable text of :meth:`DemoSet.summary` and the set's provenance."""
+    lengths = summary["lengths"]
+    op = meta.get("operator", {})
+    lines = [
+        f"demonstrations : {summary['n_demos']}",
+        f"operator       : {op.get('name', '?')}   seed: {meta.get('seed', '?')}   "
+        f"env: {meta.get('env_id', '?')}   ringrail {meta.get('ringrail_version', '?')}",
+    ]
+    if lengths:
+        durations = summary["durations"]
+        lines += [
+            f"lengths (steps): {' '.join(str(n) for n in lengths)}  (min {min(lengths)}, max {max(lengths)})",
+            f"durations (s)  : {' '.join(f'{d:.2f}' for d in durations)}",
+        ]
+    mc = summary["min_clearance"]
+    lines += [
+        f"failed         : {summary['n_failed']} of {summary['n_demos']} (any contact)",
+        f"reached the end: {summary['n_completed']} of {summary['n_demos']}",
+        f"contact steps  : {100 * summary['contact_fraction']:.2f} % of all steps",
+        f"min clearance  : {'n/a' if math.isnan(mc) else f'{1000 * mc:.3f} mm'}",
+    ]
+    return "\n".join(lines)
+
+
+def _info(args: argparse.Namespace) -> int:
+    from ringrail.demos.io import load_demos
+
+    demo_set = load_demos(args.file)
+    summary = demo_set.summary()
+    if args.json:
+        out = dict(summary)
+        if math.isnan(out["min_clearance"]):
+            out["min_clearance"] = None
+        out["operator"] = demo_set.meta.get("operator", {}).get("name")
+        out["seed"] = demo_set.meta.get("seed")
+        print(json.dumps(out, indent=2))
+    else:
+        print(format_summary(summary, demo_set.meta))
+    return 0

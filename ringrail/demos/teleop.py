@@ -1,0 +1,416 @@
+"""A scripted model of a person teleoperating the PSM through the master console.
+
+The model, per control step ``k`` (period ``dt``)::
+
+    s_plan  += v_k dt                       intended progress along the wire
+    v_k      = speed * m_k / (1 + curvature_slowdown * kappa(s_plan))
+    aim      = threaded_pose(s_plan + v_k * lookahead)       look-ahead on the centreline
+    fb      += feedback_gain dt * e_perp(ring seen reaction_delay ago)   visual correction
+    desired  = aim (+ fb + drift_k in position, (x) exp(tilt_k) in orientation)
+    hand     = first-order lag (lag_tau) of desired          neuromuscular lag
+    action   = hand (+ tremor_k + motion_scale * hand_displacement_k)
+
+``m_k`` is a slow log-normal speed modulation, ``kappa`` the rail's curvature, ``e_perp``
+the cross-track error of the ring from the centreline as the operator sees it, ``drift``
+and ``tilt`` Ornstein-Uhlenbeck processes (tilt is a rotation vector in the ring frame,
+i.e. the ring's orientation error relative to the wire tangent), ``tremor`` 8-12 Hz
+band-limited noise, and ``hand_displacement`` the response of the operator's arm
+(mass-spring-damper) to force pulses on the master.
+
+Why failures happen where the task is hard: a first-order lag of time constant ``tau``
+following a point that moves at speed ``v`` round a bend of curvature ``kappa`` cuts the
+corner by about ``kappa (v tau)^2 / 2`` and, if not anticipated, tilts the ring by about
+``atan(v kappa (tau - lookahead))``. Both grow with curvature and speed; on straight
+stretches they vanish. Careful operators (``expert``) slow down in bends and anticipate;
+the ``novice`` does neither, and its delayed visual corrections overshoot.
+
+Disturbances are applied at command level by default (``disturbance_target="command"``):
+the study perturbed the operator's hand on the master (MTM), upstream of the PSM, so the
+perturbation reaches the PSM as a displaced pose command, scaled by the master-slave
+motion scale, and is then resisted by the PSM's own position control. With
+``disturbance_target="instrument"`` the same pulses are applied as an external force on
+the instrument through ``env.unwrapped.set_external_wrench`` instead (a knock on the tool).
+
+The teleoperator acts through the environment's ``"pose"`` action mode: each action is an
+absolute target ring-centre pose (x y z qw qx qy qz), which is what a console command is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from ringrail.demos import noise
+from ringrail.demos._quat import quat_from_rotvec, quat_mul
+
+__all__ = ["TeleopParams", "OPERATOR_PRESETS", "ScriptedTeleoperator"]
+
+# Spacing (m) of the centreline table used for the operator's local nearest-point search;
+# sub-millimetre so the cross-track error it yields is exact to well below the noise.
+_TABLE_STEP = 2.5e-4
+# Half-width (m) of the window searched around the intended progress, so that a rail that
+# comes back close to itself is never confused with its other branch.
+_SEARCH_BEHIND = 0.03
+_SEARCH_AHEAD = 0.01
+
+
+def _as_generator(random_state: Any, name: str = "random_state") -> np.random.Generator:
+    if random_state is None or isinstance(random_state, (int, np.integer)):
+        if random_state is not None and random_state < 0:
+            raise ValueError(f"{name} must be a non-negative int, got {random_state!r}")
+        return np.random.default_rng(random_state)
+    if isinstance(random_state, np.random.Generator):
+        return random_state
+    if isinstance(random_state, np.random.SeedSequence):
+        return np.random.default_rng(random_state)
+    raise ValueError(f"{name} must be None, an int or a numpy Generator, got {random_state!r}")
+
+
+@dataclass(frozen=True)
+class TeleopParams:
+    """Parameters of :class:`ScriptedTeleoperator`; lengths in metres, times in seconds.
+
+    Attributes:
+        speed: Nominal speed of the ring along the wire, m/s.
+        speed_variation: Standard deviation of the log of the slow speed modulation.
+        speed_variation_tau: Correlation time of the speed modulation, s.
+        curvature_slowdown: Slowing in bends, m: speed is divided by
+            ``1 + curvature_slowdown * kappa`` (kappa in 1/m). 0 = no slowing.
+        lookahead: Anticipation, s: the operator aims at the centreline point
+            ``speed * lookahead`` ahead of the intended progress.
+        reaction_delay: Delay of the visual feedback, s (a human reaction time).
+        feedback_gain: Gain of the integral correction of the seen cross-track error, 1/s.
+        lag_tau: Time constant of the hand's first-order lag, s.
+        tremor_pos: RMS physiological tremor of the commanded position per axis, m.
+        tremor_rot: RMS tremor of the commanded orientation per axis, rad.
+        tremor_band: Tremor frequency band (low, high), Hz.
+        drift_sigma: Stationary std of the slow positional drift per axis, m.
+        drift_tau: Correlation time of the drift, s.
+        tilt_sigma: Stationary std of the ring's orientation error per axis (ring frame), rad.
+        tilt_tau: Correlation time of the orientation error, s.
+        tilt_bias: Std of a constant per-demonstration orientation error per axis, rad.
+        disturbance_rate: Mean number of disturbance pulses per second (Poisson).
+        disturbance_force: Peak force of a pulse, N (on the master, or on the instrument).
+        disturbance_duration: Duration of a pulse, s (half-sine profile).
+        disturbance_start: No pulse before this time, s.
+        disturbance_target: "command" (force on the master hand, reaches the PSM as a
+            displaced command) or "instrument" (external force on the PSM's instrument).
+        motion_scale: Master-to-PSM motion scaling applied to the hand's displacement.
+        hand_mass: Effective mass of the operator's hand-arm on the master, kg.
+        hand_damping: Damping of the hand-arm, N·s/m.
+        hand_stiffness: Stiffness of the hand-arm, N/m.
+        end_overshoot: How far past the rail's end the operator keeps aiming, m, so the
+            ring actually reaches the end despite the lag.
+        init_noise: Initial-pose noise passed to ``env.reset(options={"init_noise": ...})``;
+            None leaves the environment's default, 0.0 gives the same initial pose every time.
+    """
+
+    speed: float = 0.01
+    speed_variation: float = 0.1
+    speed_variation_tau: float = 2.0
+    curvature_slowdown: float = 0.0
+    lookahead: float = 0.2
+    reaction_delay: float = 0.15
+    feedback_gain: float = 1.0
+    lag_tau: float = 0.2
+    tremor_pos: float = 1e-4
+    tremor_rot: float = 5e-3
+    tremor_band: tuple[float, float] = (8.0, 12.0)
+    drift_sigma: float = 2e-4
+    drift_tau: float = 3.0
+    tilt_sigma: float = 0.02
+    tilt_tau: float = 2.0
+    tilt_bias: float = 0.0
+    disturbance_rate: float = 0.0
+    disturbance_force: float = 0.0
+    disturbance_duration: float = 0.3
+    disturbance_start: float = 1.0
+    disturbance_target: str = "command"
+    motion_scale: float = 0.4
+    hand_mass: float = 1.0
+    hand_damping: float = 20.0
+    hand_stiffness: float = 200.0
+    end_overshoot: float = 0.005
+    init_noise: float | None = None
+
+    _POSITIVE = ("speed", "speed_variation_tau", "drift_tau", "tilt_tau", "disturbance_duration",
+                 "motion_scale", "hand_mass", "hand_damping", "hand_stiffness")
+    _NON_NEGATIVE = ("speed_variation", "curvature_slowdown", "lookahead", "reaction_delay",
+                     "feedback_gain", "lag_tau", "tremor_pos", "tremor_rot", "drift_sigma",
+                     "tilt_sigma", "tilt_bias", "disturbance_rate", "disturbance_force",
+                     "disturbance_start", "end_overshoot")
+
+    def __post_init__(self) -> None:
+        for name in self._POSITIVE + self._NON_NEGATIVE:
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not ok or value < 0 or (name in self._POSITIVE and value == 0):
+                kind = "positive" if name in self._POSITIVE else "non-negative"
+                raise ValueError(f"{name} must be a {kind} finite number, got {value!r}")
+        band = tuple(self.tremor_band)
+        if len(band) != 2 or not all(isinstance(b, (int, float)) for b in band) or not 0 < band[0] < band[1]:
+            raise ValueError(f"tremor_band must be (low, high) Hz with 0 < low < high, got {self.tremor_band!r}")
+        object.__setattr__(self, "tremor_band", (float(band[0]), float(band[1])))
+        if self.disturbance_target not in ("command", "instrument"):
+            raise ValueError(
+                f"disturbance_target must be 'command' or 'instrument', got {self.disturbance_target!r}")
+        if self.init_noise is not None and not (
+                isinstance(self.init_noise, (int, float)) and math.isfinite(self.init_noise)
+                and self.init_noise >= 0):
+            raise ValueError(f"init_noise must be None or a non-negative number, got {self.init_noise!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict of every parameter (tuples as lists)."""
+        d = dataclasses.asdict(self)
+        d["tremor_band"] = list(self.tremor_band)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "TeleopParams":
+        """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(names)!r}")
+        d = dict(d)
+        if "tremor_band" in d:
+            d["tremor_band"] = tuple(d["tremor_band"])
+        return cls(**d)
+
+
+# Presets: values chosen to span the study's spectrum (see docs/demos.md for the measured
+# outcome mix). Positions in metres at the PSM; a dVRK ring-and-rail task has a few
+# millimetres of clearance, so sub-millimetre noise is a skilled hand.
+OPERATOR_PRESETS: dict[str, TeleopParams] = {
+    # Slow, anticipating, slows down in bends, quick corrections: no contact.
+    "expert": TeleopParams(
+        speed=0.012, speed_variation=0.08, curvature_slowdown=0.06, lookahead=0.25,
+        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.15, tremor_pos=5e-5, tremor_rot=2e-3,
+        drift_sigma=1e-4, tilt_sigma=0.01),
+    # Faster, some anticipation, little slowing: near misses (low clearance) in bends.
+    "intermediate": TeleopParams(
+        speed=0.018, speed_variation=0.12, curvature_slowdown=0.02, lookahead=0.2,
+        reaction_delay=0.18, feedback_gain=1.2, lag_tau=0.25, tremor_pos=1e-4, tremor_rot=4e-3,
+        drift_sigma=2e-4, tilt_sigma=0.03),
+    # Fast, no anticipation, no slowing, slow and delayed corrections: contacts in bends.
+    "novice": TeleopParams(
+        speed=0.025, speed_variation=0.2, curvature_slowdown=0.0, lookahead=0.05,
+        reaction_delay=0.3, feedback_gain=1.0, lag_tau=0.4, tremor_pos=2e-4, tremor_rot=8e-3,
+        drift_sigma=4e-4, tilt_sigma=0.06, tilt_bias=0.03),
+    # An intermediate operator whose hand is knocked on the master now and then.
+    "perturbed": TeleopParams(
+        speed=0.018, speed_variation=0.12, curvature_slowdown=0.02, lookahead=0.2,
+        reaction_delay=0.18, feedback_gain=1.2, lag_tau=0.25, tremor_pos=1e-4, tremor_rot=4e-3,
+        drift_sigma=2e-4, tilt_sigma=0.03,
+        disturbance_rate=0.3, disturbance_force=6.0, disturbance_duration=0.3),
+    # The study's protocol: same initial pose every time, occasional disturbances on the
+    # master; a mix of successful and failed demonstrations.
+    "study": TeleopParams(
+        speed=0.015, speed_variation=0.1, curvature_slowdown=0.03, lookahead=0.2,
+        reaction_delay=0.15, feedback_gain=1.3, lag_tau=0.2, tremor_pos=8e-5, tremor_rot=3e-3,
+        drift_sigma=1.5e-4, tilt_sigma=0.02,
+        disturbance_rate=0.15, disturbance_force=5.0, disturbance_duration=0.3, init_noise=0.0),
+}
+
+
+class ScriptedTeleoperator:
+    """A noisy human operator driving the PSM along the rail through ``"pose"`` actions.
+
+    Use :meth:`reset` at the start of every episode (after ``env.reset``), then
+    :meth:`act` once per step with the latest ``info`` dict. All randomness comes from one
+    generator: ``random_state`` at construction, or the one passed to :meth:`reset`.
+
+    Args:
+        params: The model's parameters (default :class:`TeleopParams()`).
+        random_state: None, an int seed, or a ``numpy.random.Generator``.
+        name: Label stored in dataset metadata (a preset's name, or "custom").
+        **overrides: Replace individual fields of ``params``.
+
+    Raises:
+        ValueError: on invalid parameters or random_state.
+    """
+
+    def __init__(self, params: TeleopParams | None = None, *, random_state: Any = None,
+                 name: str = "custom", **overrides: Any) -> None:
+        if params is None:
+            params = TeleopParams()
+        if not isinstance(params, TeleopParams):
+            raise ValueError(f"params must be a TeleopParams, got {params!r}")
+        if overrides:
+            known = {f.name for f in dataclasses.fields(TeleopParams)}
+            unknown = sorted(set(overrides) - known)
+            if unknown:
+                raise ValueError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(known)!r}")
+            params = dataclasses.replace(params, **overrides)
+        self.params = params
+        self.name = str(name)
+        self.rng = _as_generator(random_state)
+        self._env = None
+
+    @classmethod
+    def from_preset(cls, name: str, random_state: Any = None, **overrides: Any) -> "ScriptedTeleoperator":
+        """A teleoperator with the parameters of preset ``name`` (see :data:`OPERATOR_PRESETS`).
+
+        Raises:
+            ValueError: if ``name`` is not a preset (the message lists them).
+        """
+        if name not in OPERATOR_PRESETS:
+            raise ValueError(f"unknown operator preset {name!r}; available: {sorted(OPERATOR_PRESETS)!r}")
+        return cls(OPERATOR_PRESETS[name], random_state=random_state, name=name, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Name and parameters, for dataset metadata."""
+        return {"name": self.name, "params": self.params.to_dict()}
+
+    @property
+    def reset_options(self) -> dict[str, Any]:
+        """Options this operator wants passed to ``env.reset`` (e.g. a fixed initial pose)."""
+        return {} if self.params.init_noise is None else {"init_noise": float(self.params.init_noise)}
+
+    # -- episode set-up -----------------------------------------------------------------
+    def reset(self, env: Any, n_steps: int, random_state: Any = None) -> None:
+        """Prepare an episode of at most ``n_steps`` steps on ``env`` (already reset).
+
+        Draws the whole episode's noise (tremor, drift, orientation error, speed
+        modulation, disturbance pulses) from the generator up front, in a fixed order.
+
+        Args:
+            env: The Gymnasium env (wrapped or not) of id ``ringrail/RingRail-v0`` in
+                ``action_mode="pose"``.
+            n_steps: Step budget of the episode (the time limit).
+            random_state: If given, the generator (or seed) for this episode; otherwise
+                the operator's own generator is used.
+
+        Raises:
+            ValueError: if the env is not in pose mode, or n_steps is not a positive int.
+        """
+        u = getattr(env, "unwrapped", env)
+        mode = getattr(u, "action_mode", "pose")
+        if mode != "pose":
+            raise ValueError(
+                f"ScriptedTeleoperator drives the env through action_mode='pose', got action_mode={mode!r}")
+        if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+        rng = self.rng if random_state is None else _as_generator(random_state)
+        p = self.params
+        self._env = u
+        self.rail = u.rail
+        self.dt = dt = float(u.dt)
+        n = int(n_steps)
+        self._n = n
+
+        # Centreline table for fast local nearest-point search and curvature look-up.
+        length = float(self.rail.length)
+        m = max(3, int(math.ceil(length / _TABLE_STEP)) + 1)
+        s_tab = np.linspace(0.0, length, m)
+        self._s_tab = s_tab
+        self._p_tab = np.asarray(self.rail.point(s_tab), dtype=float)
+        self._t_tab = np.asarray(self.rail.tangent(s_tab), dtype=float)
+        ds = s_tab[1] - s_tab[0]
+        self._kappa_tab = np.linalg.norm(np.gradient(self._t_tab, ds, axis=0), axis=1)
+        self.length = length
+
+        # Noise, drawn in a fixed order so an episode is a function of the generator state.
+        self._tremor_pos = noise.band_limited_noise(n, dt, rng, p.tremor_pos, p.tremor_band)
+        self._tremor_rot = noise.band_limited_noise(n, dt, rng, p.tremor_rot, p.tremor_band)
+        self._drift = noise.ornstein_uhlenbeck(n, dt, rng, p.drift_sigma, p.drift_tau, start="zero")
+        self._tilt = noise.ornstein_uhlenbeck(n, dt, rng, p.tilt_sigma, p.tilt_tau, start="stationary")
+        self._tilt = self._tilt + rng.normal(0.0, 1.0, 3) * p.tilt_bias
+        log_m = noise.ornstein_uhlenbeck(n, dt, rng, 1.0, p.speed_variation_tau, dim=1, start="stationary")[:, 0]
+        # Mean-one log-normal modulation of the speed.
+        self._speed_mod = np.exp(p.speed_variation * log_m - 0.5 * p.speed_variation ** 2)
+        force, pulses = noise.disturbance_pulses(
+            n, dt, rng, p.disturbance_rate, p.disturbance_force, p.disturbance_duration,
+            start_after=p.disturbance_start)
+        self.pulses = pulses
+        if p.disturbance_target == "command":
+            self._disp = p.motion_scale * noise.hand_response(force, dt, p.hand_mass, p.hand_damping,
+                                                              p.hand_stiffness)
+            self._wrench = None
+        else:
+            self._disp = np.zeros((n, 3))
+            self._wrench = np.concatenate([force, np.zeros((n, 3))], axis=1)
+
+        # Loop state: the hand starts where the ring is.
+        start = np.asarray(u.tip_pose(), dtype=float)
+        s0, _ = self.rail.closest(start[None, :3])
+        self.s_plan = float(np.clip(s0[0], 0.0, length))
+        self._j_seen = int(np.searchsorted(s_tab, self.s_plan))
+        self._fb = np.zeros(3)
+        self._lag = noise.FirstOrderLag(p.lag_tau, dt)
+        self._lag.reset(start)
+        delay = int(round(p.reaction_delay / dt))
+        self._seen = [start[:3].copy()] * (delay + 1)  # FIFO of past ring positions
+        self.k = 0
+        self.applied_wrench = np.zeros(6)
+
+    # -- closed loop --------------------------------------------------------------------
+    def _nearest(self, point: np.ndarray) -> int:
+        """Index of the centreline table entry nearest to ``point`` near the plan."""
+        j_plan = int(np.searchsorted(self._s_tab, self.s_plan))
+        lo = max(0, j_plan - int(_SEARCH_BEHIND / _TABLE_STEP))
+        hi = min(len(self._s_tab), j_plan + int(_SEARCH_AHEAD / _TABLE_STEP) + 1)
+        d = self._p_tab[lo:hi] - point
+        return lo + int(np.argmin(np.einsum("ij,ij->i", d, d)))
+
+    def _aim(self, s: float) -> np.ndarray:
+        """Threaded pose at arc length ``s``, continued straight past the rail's end."""
+        if s <= self.length:
+            return np.asarray(self.rail.threaded_pose(max(s, 0.0)), dtype=float).copy()
+        pose = np.asarray(self.rail.threaded_pose(self.length), dtype=float).copy()
+        pose[:3] += self._t_tab[-1] * (s - self.length)
+        return pose
+
+    def act(self, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        """The next action: an absolute target ring-centre pose, shape (7,).
+
+        Args:
+            info: The ``info`` dict of the last ``env.reset``/``env.step``; its
+                ``"tip_pose"`` is what the operator sees (the env's ``tip_pose()`` is
+                read if absent).
+
+        Raises:
+            RuntimeError: if called before :meth:`reset` or beyond the step budget.
+        """
+        if self._env is None:
+            raise RuntimeError("call reset(env, n_steps) before act()")
+        k = self.k
+        if k >= self._n:
+            raise RuntimeError(f"step budget of {self._n} steps exhausted; call reset() again")
+        p = self.params
+        dt = self.dt
+        tip = info.get("tip_pose") if info is not None else None
+        tip = np.asarray(self._env.tip_pose() if tip is None else tip, dtype=float)
+        self._seen.append(tip[:3].copy())
+        seen = self._seen.pop(0)
+
+        # Visual feedback: integrate the cross-track error of the delayed view.
+        j = self._nearest(seen)
+        err = self._p_tab[j] - seen
+        tan = self._t_tab[j]
+        err -= np.dot(err, tan) * tan
+        self._fb += p.feedback_gain * dt * err
+
+        # Intended progress, slowed in bends and modulated in speed.
+        j_plan = min(int(np.searchsorted(self._s_tab, self.s_plan)), len(self._s_tab) - 1)
+        v = p.speed * self._speed_mod[k] / (1.0 + p.curvature_slowdown * self._kappa_tab[j_plan])
+        self.s_plan = min(self.s_plan + v * dt, self.length + p.end_overshoot)
+        desired = self._aim(self.s_plan + v * p.lookahead)
+        desired[:3] += self._fb + self._drift[k]
+        desired[3:] = quat_mul(desired[3:], quat_from_rotvec(self._tilt[k]))
+
+        hand = self._lag(desired)
+        action = hand
+        action[:3] += self._tremor_pos[k] + self._disp[k]
+        action[3:] = quat_mul(action[3:], quat_from_rotvec(self._tremor_rot[k]))
+        action[3:] /= np.linalg.norm(action[3:])
+
+        if self._wrench is not None:
+            self.applied_wrench = self._wrench[k].copy()
+            self._env.set_external_wrench(self.applied_wrench)
+        self.k = k + 1
+        return action
