@@ -142,7 +142,7 @@ def summary_table(summary: Mapping[str, Mapping]) -> str:
         row = [f"`{learner}`", format_rate(s["success_rate"])]
         for k in keys:
             _, scale, fmt = _DISPLAY[k]
-            row.append(format_ci(s["metrics"][k], scale, fmt))
+            row.append(format_ci(s["metrics"].get(k, {}), scale, fmt))
         rows.append(row)
     return _md_table(header, rows)
 

@@ -1,0 +1,150 @@
+"""``ringrail evaluate`` and ``ringrail sweep`` (heavy imports happen inside the handlers)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register"]
+
+_DEFAULT_LEARNERS = ("gmm", "tlfsd", "proposed")
+_DEFAULT_SEEDS = 6  # mirrors ringrail.eval.evaluate.DEFAULT_SEEDS without importing it
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 480x360, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"video size must be at least 16x16, got {text!r}")
+    return w, h
+
+
+def _common(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument("--seeds", type=_positive_int, default=_DEFAULT_SEEDS,
+                   help=f"number of seeds (default {_DEFAULT_SEEDS}; the documented tables use 20)")
+    p.add_argument("--first-seed", type=_non_negative_int, default=0, help="seeds are first..first+N-1 (default 0)")
+    p.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
+    p.add_argument("--learners", nargs="+", default=list(_DEFAULT_LEARNERS), metavar="NAME",
+                   help="learners to compare (default: gmm tlfsd proposed)")
+    p.add_argument("--operator", default="study",
+                   help="teleoperator preset for the demonstrations (default study: 5 perturbed demos)")
+    p.add_argument("--n-demos", type=_positive_int, default=5, help="demonstrations per seed (default 5)")
+    p.add_argument("--rail-seed", type=_non_negative_int, default=None,
+                   help="use RailSpec.random(random_state=N) instead of the built-in rail")
+    p.add_argument("--completion", type=float, default=0.98,
+                   help="progress fraction counting as the rail's end (default 0.98)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bars")
+
+
+def register(subparsers) -> None:
+    """Add ``evaluate`` and ``sweep`` to the ``ringrail`` command."""
+    p = subparsers.add_parser(
+        "evaluate", help="fit the learners on demonstrations and score their rollouts on the PSM",
+        description="For each seed: collect demonstrations (or load --demos), fit every learner, execute its "
+                    "reproduction on the simulated PSM and score it. Writes results.json, results.csv, "
+                    "report.md, figures and videos into --out.")
+    _common(p, "runs/evaluate")
+    p.add_argument("--demos", default=None, metavar="FILE",
+                   help="use this demonstration file (HDF5) for every seed instead of collecting")
+    p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
+                   help="render MP4 videos of the first seed (default on)")
+    p.add_argument("--video-size", type=_size, default=(480, 360), metavar="WxH", help="video size (default 480x360)")
+    p.add_argument("--frame-stride", type=_positive_int, default=2, help="render every k-th control step (default 2)")
+    p.add_argument("--figures", action=argparse.BooleanOptionalAction, default=True, help="write figures")
+    p.add_argument("--sweep", action="store_true", help="run the scenario sweep instead (as `ringrail sweep`)")
+    p.set_defaults(func=_evaluate)
+
+    s = subparsers.add_parser(
+        "sweep", help="evaluate demo mixes 0/5..5/5 failed and every teleoperator preset; one table",
+        description="Scenario sweep: demonstration sets with 0..n failed demonstrations (collected from --operator, "
+                    "see docs/evaluation.md for how the mixes are assembled) and each teleoperator preset.")
+    _common(s, "runs/sweep")
+    s.add_argument("--mixes", nargs="+", type=_non_negative_int, default=None, metavar="K",
+                   help="numbers of failed demonstrations to sweep (default 0..n)")
+    s.add_argument("--operators", nargs="*", default=None, metavar="PRESET",
+                   help="teleoperator presets to sweep (default: all; give none to skip)")
+    s.set_defaults(func=_sweep)
+
+
+def _base_config(args):
+    from ringrail.eval.evaluate import EvalConfig
+
+    rail = None
+    if args.rail_seed is not None:
+        from ringrail.geometry import RailSpec
+
+        rail = RailSpec.random(random_state=args.rail_seed).to_dict()
+    from ringrail.demos import OPERATOR_PRESETS
+
+    if args.operator not in OPERATOR_PRESETS:
+        raise ValueError(f"--operator must be one of {sorted(OPERATOR_PRESETS)!r}, got {args.operator!r}")
+    from ringrail.learners import available_learners
+
+    known = list(available_learners())
+    for name in args.learners:
+        if name not in known:
+            raise ValueError(f"--learners: unknown learner {name!r}; available: {known!r}")
+    kw = dict(learners=tuple(args.learners), operator=args.operator, n_demos=args.n_demos, rail=rail,
+              completion_threshold=args.completion)
+    if getattr(args, "video_size", None):
+        kw.update(video_width=args.video_size[0], video_height=args.video_size[1], frame_stride=args.frame_stride)
+    if getattr(args, "demos", None):
+        kw["demos"] = args.demos
+    return EvalConfig(**kw)
+
+
+def _evaluate(args) -> int:
+    if args.sweep:
+        args.mixes, args.operators = None, None
+        if args.demos:
+            raise ValueError(f"--sweep collects its own demonstrations; --demos {args.demos!r} cannot be used")
+        return _sweep(args)
+    from ringrail.eval.evaluate import run_evaluation
+    from ringrail.eval.report import format_rate
+
+    config = _base_config(args)
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    results = run_evaluation(config, seeds, args.out, jobs=args.jobs, video=args.video, figures=args.figures,
+                             progress=args.progress, log=print)
+    for name, s in results["summary"].items():
+        extra = f"  ({s['errors']} errors: {s.get('first_error')})" if s.get("errors") else ""
+        print(f"{name:>10}: success {format_rate(s['success_rate'])}{extra}")
+    print(f"report: {args.out}/report.md")
+    return 0
+
+
+def _sweep(args) -> int:
+    from ringrail.eval.sweep import run_sweep
+
+    config = _base_config(args)
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    if args.mixes is not None:
+        bad = [k for k in args.mixes if k > args.n_demos]
+        if bad:
+            raise ValueError(f"--mixes must be at most --n-demos={args.n_demos}, got {bad!r}")
+    out = run_sweep(config, seeds, args.out, jobs=args.jobs, mixes=args.mixes, operators=args.operators,
+                    progress=args.progress, log=print)
+    print(out["table"])
+    return 0

@@ -1,0 +1,171 @@
+"""Execute a learner's reproduction on the simulated PSM and record what happened.
+
+The reproduction is time-parametrised to the demonstrations' mean duration
+(``learner.duration_``): ``n = round(duration / env.dt)`` poses, one target per control
+step, tracked by the environment's controller through ``env.unwrapped.execute``, from the
+nominal initial pose (a reset without initial noise, the pose every demonstration starts
+near). Per step it records the reached pose, the contact flag (the LED), clearance,
+progress and tracking error, and optionally renders frames for a video.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ringrail.eval.metrics import rollout_metrics
+
+__all__ = ["Rollout", "reproduction_steps", "rollout_learner", "render_rollout"]
+
+
+@dataclass
+class Rollout:
+    """Per-step record of one executed reproduction.
+
+    Attributes:
+        t: shape (T,), seconds from the start.
+        command: shape (T, 7), the learner's pose targets.
+        pose: shape (T, 7), reached ring-centre poses.
+        contact: shape (T,), bool.
+        clearance: shape (T,), metres.
+        progress: shape (T,), 0..1.
+        tracking_error: shape (T,), metres.
+        centreline_distance: shape (T,), metres, ring centre to the wire's centreline.
+        qpos: shape (T, J), joint positions (for replaying frames).
+        dt: control period, seconds.
+        rollout_time: wall-clock seconds spent executing.
+    """
+
+    t: np.ndarray
+    command: np.ndarray
+    pose: np.ndarray
+    contact: np.ndarray
+    clearance: np.ndarray
+    progress: np.ndarray
+    tracking_error: np.ndarray
+    centreline_distance: np.ndarray
+    qpos: np.ndarray
+    dt: float
+    rollout_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    def metrics(self, success_demo_positions=(), completion_threshold: float = 0.98) -> dict[str, float]:
+        """The metrics of :func:`ringrail.eval.metrics.rollout_metrics` for this rollout."""
+        return rollout_metrics(
+            self.pose, self.contact, self.clearance, self.progress, self.dt,
+            centreline_distance=self.centreline_distance,
+            success_demo_positions=success_demo_positions,
+            commanded_pose=self.command,
+            tracking_error=self.tracking_error,
+            completion_threshold=completion_threshold,
+        )
+
+
+def reproduction_steps(duration: float, dt: float) -> int:
+    """Number of control steps that spans ``duration`` seconds (at least 2)."""
+    if not np.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be positive, got {dt!r}")
+    return max(2, int(round(duration / dt)))
+
+
+def _check_trajectory(traj, n: int, name: str) -> np.ndarray:
+    arr = np.array(traj, dtype=float)
+    if arr.shape != (n, 7):
+        raise ValueError(f"{name}.reproduce_poses({n}) must return shape ({n}, 7), got {arr.shape!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}.reproduce_poses({n}) returned non-finite values")
+    norms = np.linalg.norm(arr[:, 3:], axis=1)
+    if np.any(norms < 1e-9):
+        raise ValueError(f"{name}.reproduce_poses({n}) returned a zero quaternion")
+    arr[:, 3:] /= norms[:, None]  # tolerate round-off, the contract says unit quaternions
+    return arr
+
+
+def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learner",
+                    reset_options: dict | None = None) -> Rollout:
+    """Reproduce with a fitted learner and execute the trajectory in the environment.
+
+    Args:
+        env: a ``ringrail/RingRail-v0`` environment (wrapped or not).
+        learner: a fitted learner with ``duration_`` and ``reproduce_poses(n)``.
+        seed: reset seed of the environment.
+        name: the learner's name, for messages.
+        reset_options: options for ``env.reset``; default ``{"init_noise": 0.0}``.
+
+    Returns:
+        The :class:`Rollout`.
+    """
+    u = env.unwrapped
+    dt = float(u.dt)
+    n = reproduction_steps(float(learner.duration_), dt)
+    traj = _check_trajectory(learner.reproduce_poses(n), n, name)
+    env.reset(seed=seed, options=dict({"init_noise": 0.0} if reset_options is None else reset_options))
+    t0 = time.perf_counter()
+    rec = u.execute(traj)
+    elapsed = time.perf_counter() - t0
+    pose = np.asarray(rec["pose"], dtype=float)
+    _, dist = u.rail.closest(pose[:, :3])
+    return Rollout(
+        t=np.arange(n) * dt,
+        command=traj,
+        pose=pose,
+        contact=np.asarray(rec["contact"], dtype=bool),
+        clearance=np.asarray(rec["clearance"], dtype=float),
+        progress=np.asarray(rec["progress"], dtype=float),
+        tracking_error=np.asarray(rec["tracking_error"], dtype=float),
+        centreline_distance=np.asarray(dist, dtype=float),
+        qpos=np.asarray(rec["qpos"], dtype=float),
+        dt=dt,
+        rollout_time=elapsed,
+    )
+
+
+def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = "") -> list[np.ndarray]:
+    """Frames of a recorded rollout, replayed from its joint positions.
+
+    Replaying the recorded ``qpos`` (kinematically, ``mj_forward``) rather than
+    re-simulating guarantees that the video shows exactly the rollout that was scored.
+    The contact LED and a caption are painted on every frame.
+
+    Args:
+        env: the environment the rollout ran in, with ``render_mode="rgb_array"``.
+        rollout: the record to show.
+        frame_stride: render every k-th control step (k >= 1); the last step is always shown.
+        label: caption (e.g. the learner's name).
+
+    Returns:
+        list of (H, W, 3) uint8 frames.
+    """
+    import mujoco
+
+    from ringrail.eval.video import annotate_frame
+
+    if not isinstance(frame_stride, (int, np.integer)) or frame_stride < 1:
+        raise ValueError(f"frame_stride must be a positive integer, got {frame_stride!r}")
+    u = env.unwrapped
+    idx = list(range(0, len(rollout.t), frame_stride))
+    if idx[-1] != len(rollout.t) - 1:
+        idx.append(len(rollout.t) - 1)
+    qadr = _joint_qpos_addresses(u)
+    frames = []
+    for k in idx:
+        u.data.qpos[qadr] = rollout.qpos[k]
+        u.data.qvel[:] = 0.0
+        mujoco.mj_forward(u.model, u.data)
+        frame = env.render()
+        frames.append(annotate_frame(np.asarray(frame, dtype=np.uint8), bool(rollout.contact[k]), label,
+                                     float(rollout.t[k])))
+    return frames
+
+
+def _joint_qpos_addresses(u) -> np.ndarray:
+    """qpos addresses of the joints that ``execute`` records in ``qpos``."""
+    for attr in ("qpos_adr", "_qpos_adr", "joint_qpos_adr", "_joint_qpos_adr"):
+        adr = getattr(u, attr, None)
+        if adr is not None:
+            return np.asarray(adr, dtype=int)
+    return np.arange(u.model.nq)
