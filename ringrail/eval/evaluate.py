@@ -73,6 +73,7 @@ class EvalConfig:
         n_failed: when set, the demo set is assembled to have exactly this many failed
             demonstrations (see :func:`ringrail.eval.sweep.mixed_demo_set`).
         completion_threshold: progress that counts as reaching the rail's end.
+        settle_time: seconds the last target is held after the reproduction.
         scenario: a label for tables.
         video_width, video_height, video_camera, frame_stride, video_fps: video settings.
     """
@@ -86,6 +87,7 @@ class EvalConfig:
     learner_kwargs: dict = field(default_factory=dict)
     n_failed: int | None = None
     completion_threshold: float = 0.98
+    settle_time: float = 0.5
     scenario: str = "default"
     video_width: int = 480
     video_height: int = 360
@@ -151,6 +153,8 @@ def _make_env(config: EvalConfig, spec, render: bool, demo_meta: dict | None = N
     kwargs = dict((demo_meta or {}).get("env_kwargs") or {})
     kwargs.pop("rail", None)
     kwargs.pop("render_mode", None)
+    # The teleoperators drive absolute pose targets (collect_demos requires it).
+    kwargs.setdefault("action_mode", "pose")
     kwargs.update(config.env_kwargs)
     if render:
         kwargs.update(render_mode="rgb_array", width=config.video_width, height=config.video_height,
@@ -231,7 +235,8 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
                 t0 = time.perf_counter()
                 learner.fit_demos(demo_set)
                 tim["fit_time"] = time.perf_counter() - t0
-                ro = rollout_learner(env, learner, seed=subseed(seed, "env"), name=name)
+                ro = rollout_learner(env, learner, seed=subseed(seed, "env"), name=name,
+                                     settle_time=config.settle_time)
                 tim["rollout_time"] = ro.rollout_time
                 rec["metrics"] = ro.metrics(success_pos, config.completion_threshold)
                 rollouts[name] = ro

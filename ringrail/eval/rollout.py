@@ -4,7 +4,9 @@ The reproduction is time-parametrised to the demonstrations' mean duration
 (``learner.duration_``): ``n = round(duration / env.dt)`` poses, one target per control
 step, tracked by the environment's controller through ``env.unwrapped.execute``, from the
 nominal initial pose (a reset without initial noise, the pose every demonstration starts
-near). Per step it records the reached pose, the contact flag (the LED), clearance,
+near). The last target is then held for ``settle_time`` seconds (default 0.5 s), as a
+robot finishing its motion would, so that the controller's lag does not cut the rail's
+end short; those steps are scored like the others. Per step it records the reached pose, the contact flag (the LED), clearance,
 progress and tracking error, and optionally renders frames for a video.
 """
 
@@ -86,7 +88,7 @@ def _check_trajectory(traj, n: int, name: str) -> np.ndarray:
 
 
 def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learner",
-                    reset_options: dict | None = None) -> Rollout:
+                    reset_options: dict | None = None, settle_time: float = 0.5) -> Rollout:
     """Reproduce with a fitted learner and execute the trajectory in the environment.
 
     Args:
@@ -95,6 +97,7 @@ def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learn
         seed: reset seed of the environment.
         name: the learner's name, for messages.
         reset_options: options for ``env.reset``; default ``{"init_noise": 0.0}``.
+        settle_time: seconds the final target is held after the reproduction (>= 0).
 
     Returns:
         The :class:`Rollout`.
@@ -103,6 +106,12 @@ def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learn
     dt = float(u.dt)
     n = reproduction_steps(float(learner.duration_), dt)
     traj = _check_trajectory(learner.reproduce_poses(n), n, name)
+    if not np.isfinite(settle_time) or settle_time < 0:
+        raise ValueError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
+    n_settle = int(round(settle_time / dt))
+    if n_settle:
+        traj = np.vstack([traj, np.repeat(traj[-1:], n_settle, axis=0)])
+        n = traj.shape[0]
     env.reset(seed=seed, options=dict({"init_noise": 0.0} if reset_options is None else reset_options))
     t0 = time.perf_counter()
     rec = u.execute(traj)
