@@ -103,8 +103,9 @@ class TeleopParams:
         hand_mass: Effective mass of the operator's hand-arm on the master, kg.
         hand_damping: Damping of the hand-arm, N·s/m.
         hand_stiffness: Stiffness of the hand-arm, N/m.
-        end_overshoot: How far past the rail's end the operator keeps aiming, m, so the
-            ring actually reaches the end despite the lag.
+        end_overshoot: How far past the task's end (``rail.s_end``) the operator aims, m,
+            so the ring actually reaches the end despite the lag (less than the rail's
+            ``lead_length`` minus the ring's tube and wire radii, or it hits the end post).
         init_noise: Initial-pose noise passed to ``env.reset(options={"init_noise": ...})``;
             None leaves the environment's default, 0.0 gives the same initial pose every time.
     """
@@ -134,7 +135,7 @@ class TeleopParams:
     hand_mass: float = 1.0
     hand_damping: float = 20.0
     hand_stiffness: float = 200.0
-    end_overshoot: float = 0.005
+    end_overshoot: float = 0.003
     init_noise: float | None = None
 
     _POSITIVE = ("speed", "speed_variation_tau", "drift_tau", "tilt_tau", "disturbance_duration",
@@ -310,9 +311,11 @@ class ScriptedTeleoperator:
         self._s_tab = s_tab
         self._p_tab = np.asarray(self.rail.point(s_tab), dtype=float)
         self._t_tab = np.asarray(self.rail.tangent(s_tab), dtype=float)
-        ds = s_tab[1] - s_tab[0]
-        self._kappa_tab = np.linalg.norm(np.gradient(self._t_tab, ds, axis=0), axis=1)
+        self._kappa_tab = np.asarray(self.rail.curvature(s_tab), dtype=float)
         self.length = length
+        # The task runs from s_start to s_end (lead-ins near the end posts excluded).
+        self.s_end = float(getattr(self.rail, "s_end", length))
+        self._s_goal = min(length, self.s_end + p.end_overshoot)
 
         # Noise, drawn in a fixed order so an episode is a function of the generator state.
         self._tremor_pos = noise.band_limited_noise(n, dt, rng, p.tremor_pos, p.tremor_band)
@@ -338,8 +341,7 @@ class ScriptedTeleoperator:
         # Loop state: the hand starts where the ring is.
         start = np.asarray(u.tip_pose(), dtype=float)
         s0, _ = self.rail.closest(start[None, :3])
-        self.s_plan = float(np.clip(s0[0], 0.0, length))
-        self._j_seen = int(np.searchsorted(s_tab, self.s_plan))
+        self.s_plan = float(np.clip(s0[0], 0.0, self._s_goal))
         self._fb = np.zeros(3)
         self._lag = noise.FirstOrderLag(p.lag_tau, dt)
         self._lag.reset(start)
@@ -358,12 +360,8 @@ class ScriptedTeleoperator:
         return lo + int(np.argmin(np.einsum("ij,ij->i", d, d)))
 
     def _aim(self, s: float) -> np.ndarray:
-        """Threaded pose at arc length ``s``, continued straight past the rail's end."""
-        if s <= self.length:
-            return np.asarray(self.rail.threaded_pose(max(s, 0.0)), dtype=float).copy()
-        pose = np.asarray(self.rail.threaded_pose(self.length), dtype=float).copy()
-        pose[:3] += self._t_tab[-1] * (s - self.length)
-        return pose
+        """Threaded pose at arc length ``s``, never past the operator's goal."""
+        return np.asarray(self.rail.threaded_pose(min(max(s, 0.0), self._s_goal)), dtype=float).copy()
 
     def act(self, info: Mapping[str, Any] | None = None) -> np.ndarray:
         """The next action: an absolute target ring-centre pose, shape (7,).
@@ -398,7 +396,7 @@ class ScriptedTeleoperator:
         # Intended progress, slowed in bends and modulated in speed.
         j_plan = min(int(np.searchsorted(self._s_tab, self.s_plan)), len(self._s_tab) - 1)
         v = p.speed * self._speed_mod[k] / (1.0 + p.curvature_slowdown * self._kappa_tab[j_plan])
-        self.s_plan = min(self.s_plan + v * dt, self.length + p.end_overshoot)
+        self.s_plan = min(self.s_plan + v * dt, self._s_goal)
         desired = self._aim(self.s_plan + v * p.lookahead)
         desired[:3] += self._fb + self._drift[k]
         desired[3:] = quat_mul(desired[3:], quat_from_rotvec(self._tilt[k]))
