@@ -267,6 +267,25 @@ class ScriptedTeleoperator:
         """Name and parameters, for dataset metadata."""
         return {"name": self.name, "params": self.params.to_dict()}
 
+    def suggested_steps(self, rail: Any, dt: float, factor: float = 2.0) -> int:
+        """A time limit in control steps: ``factor`` times the nominal traversal time.
+
+        The nominal time integrates ``(1 + curvature_slowdown * kappa(s)) / speed`` over
+        the task segment ``[s_start, s_end]`` (the operator's intended pace, slowing in
+        bends), plus one second to settle.
+
+        Args:
+            rail: The rail (``ringrail.geometry.Rail``).
+            dt: Control period, seconds.
+            factor: Slack for speed variation, lag and corrections.
+        """
+        s0 = float(getattr(rail, "s_start", 0.0))
+        s1 = float(getattr(rail, "s_end", rail.length))
+        s = np.linspace(s0, s1, max(2, int((s1 - s0) / _TABLE_STEP)))
+        pace = (1.0 + self.params.curvature_slowdown * np.asarray(rail.curvature(s))) / self.params.speed
+        seconds = float(np.sum(0.5 * (pace[1:] + pace[:-1]) * np.diff(s))) + 1.0
+        return max(1, int(math.ceil(factor * seconds / float(dt))))
+
     @property
     def reset_options(self) -> dict[str, Any]:
         """Options this operator wants passed to ``env.reset`` (e.g. a fixed initial pose)."""
@@ -312,6 +331,13 @@ class ScriptedTeleoperator:
         self._p_tab = np.asarray(self.rail.point(s_tab), dtype=float)
         self._t_tab = np.asarray(self.rail.tangent(s_tab), dtype=float)
         self._kappa_tab = np.asarray(self.rail.curvature(s_tab), dtype=float)
+        # Threaded poses tabulated once: interpolating them is ~100x cheaper per step than
+        # evaluating the spline, and exact to ~1 um at this spacing.
+        pose_tab = np.asarray(self.rail.threaded_pose(s_tab), dtype=float)
+        # Make neighbouring quaternions share a hemisphere so interpolation takes the short way.
+        signs = np.cumprod(np.where(np.einsum("ij,ij->i", pose_tab[1:, 3:], pose_tab[:-1, 3:]) < 0, -1.0, 1.0))
+        pose_tab[1:, 3:] *= signs[:, None]
+        self._pose_tab = pose_tab
         self.length = length
         # The task runs from s_start to s_end (lead-ins near the end posts excluded).
         self.s_end = float(getattr(self.rail, "s_end", length))
@@ -360,8 +386,14 @@ class ScriptedTeleoperator:
         return lo + int(np.argmin(np.einsum("ij,ij->i", d, d)))
 
     def _aim(self, s: float) -> np.ndarray:
-        """Threaded pose at arc length ``s``, never past the operator's goal."""
-        return np.asarray(self.rail.threaded_pose(min(max(s, 0.0), self._s_goal)), dtype=float).copy()
+        """Threaded pose at arc length ``s`` (clamped to [0, goal]), shape (7,)."""
+        s = min(max(s, 0.0), self._s_goal)
+        tab = self._s_tab
+        j = min(max(int(np.searchsorted(tab, s)) - 1, 0), len(tab) - 2)
+        w = (s - tab[j]) / (tab[j + 1] - tab[j])
+        pose = (1.0 - w) * self._pose_tab[j] + w * self._pose_tab[j + 1]
+        pose[3:] /= math.sqrt(float(pose[3:] @ pose[3:]))
+        return pose
 
     def act(self, info: Mapping[str, Any] | None = None) -> np.ndarray:
         """The next action: an absolute target ring-centre pose, shape (7,).
