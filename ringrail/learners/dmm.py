@@ -1,0 +1,391 @@
+"""Donut Mixture Model (Grollman & Billard) over the failed demonstrations.
+
+A donut is the difference of two Gaussians with one mean and scaled covariances::
+
+    D(x) = gamma N(x | mu, S / r_a^2) - (gamma - 1) N(x | mu, S / r_b^2),  r_a < r_b, gamma > 1
+    r(eps) = (1 - eps) (r(0) - r(1)) + r(1)        for r_a and r_b, eps in [0, 1]
+    grad D(x) = S^-1 (x - mu) [ (gamma - 1) r_b^2 N_b(x) - gamma r_a^2 N_a(x) ]
+
+(``DESIGN.md``: the study's eq. 9 has the signs and r^2 factors wrong.) With
+rho = r_b / r_a and Q the dimension, writing D as a function of the Mahalanobis
+distance m (w.r.t. S) gives closed-form **validity conditions** for one donut:
+
+* non-negative everywhere  <=>  rho^Q <= gamma / (gamma - 1)   (D is smallest at mu);
+* a ring of maxima (not a peak at mu)  <=>  rho^(Q+2) > gamma / (gamma - 1);
+* the ring's radius: m*^2 = 2 ln(rho^(Q+2) (gamma - 1) / gamma) / (r_b^2 - r_a^2).
+
+Defaults: r_a(0) = r_b(0) = 1 (eps = 0 is exactly the Gaussian N(mu, S)), r_a(1) = 0.5,
+r_b(1) = 1, and ``gamma=None`` chooses gamma / (gamma - 1) = rho(1)^(Q + 1/2), which
+keeps D > 0 for every eps and makes the ring appear once rho(eps)^(Q+2) > rho(1)^(Q+1/2)
+(eps > 0.59 for Q = 1, > 0.77 for Q = 3, > 0.86 for Q = 6: in high dimension a donut
+needs a stronger "exploration"). The default eps = 1 gives a ring at m* = 1.66 for
+every Q. These conditions are exact for a single donut; in a mixture, overlapping
+components move the maxima.
+
+**Time-indexed mode m_f(t).** A GMM over (t, x) is fitted to the failed demos (EM from
+scikit-learn, K by BIC, :func:`ringrail.learners.gmm.fit_time_gmm`). At each time t the
+conditional mixture (responsibilities h_k(t), means mu_k(t), covariances S_k from GMR)
+defines a donut mixture p_t(x) = sum_k h_k(t) D_k(x). Its gradient vanishes at the
+centre, so gradient ascent (on log p_t, preconditioned by the GMR covariance, with
+backtracking) starts from ``n_starts`` perturbed points around the GMR mean; the
+perturbations point away from the failure-labelled samples near t (kernel-weighted in
+time), so the exploration leaves the failures behind; the best local maximum per t is
+kept.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from scipy.special import logsumexp
+
+from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
+
+__all__ = [
+    "spread",
+    "default_gamma",
+    "donut_validity",
+    "ring_radius",
+    "DonutMixture",
+    "DonutMixtureModel",
+]
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+def spread(epsilon: float, r_at_0: float, r_at_1: float) -> float:
+    """r(eps) = (1 - eps) (r(0) - r(1)) + r(1)."""
+    return (1.0 - epsilon) * (r_at_0 - r_at_1) + r_at_1
+
+
+def default_gamma(rho_max: float, n_dims: int) -> float:
+    """gamma with gamma / (gamma - 1) = rho_max^(Q + 1/2) (valid for every rho <= rho_max)."""
+    c = float(rho_max) ** (n_dims + 0.5)
+    if c <= 1.0:
+        return np.inf  # r_a == r_b: the donut is a Gaussian for any gamma
+    return c / (c - 1.0)
+
+
+def donut_validity(r_alpha: float, r_beta: float, gamma: float, n_dims: int) -> dict:
+    """The closed-form conditions of the module doc for one donut.
+
+    Returns:
+        {"non_negative": bool, "ring": bool, "radius": float Mahalanobis radius of the
+        maxima (0 when the maximum is the mean)}.
+    """
+    rho = r_beta / r_alpha
+    c = gamma / (gamma - 1.0) if np.isfinite(gamma) else 1.0
+    nonneg = rho**n_dims <= c * (1 + 1e-12)
+    ring = rho ** (n_dims + 2) > c
+    return {"non_negative": bool(nonneg), "ring": bool(ring), "radius": ring_radius(r_alpha, r_beta, gamma, n_dims)}
+
+
+def ring_radius(r_alpha: float, r_beta: float, gamma: float, n_dims: int) -> float:
+    """Mahalanobis radius m* of a single donut's ring of maxima (0 if unimodal)."""
+    rho = r_beta / r_alpha
+    c = gamma / (gamma - 1.0) if np.isfinite(gamma) else 1.0
+    if rho ** (n_dims + 2) <= c or r_beta <= r_alpha:
+        return 0.0
+    return float(np.sqrt(2.0 * np.log(rho ** (n_dims + 2) / c) / (r_beta**2 - r_alpha**2)))
+
+
+class DonutMixture:
+    """A mixture of donuts, optionally batched (one mixture per query point).
+
+    Args:
+        weights: shape (K,) or (n, K), summing to 1 over K.
+        means: shape (K, Q) or (n, K, Q).
+        covariances: shape (K, Q, Q) base covariances S_k.
+        r_alpha, r_beta: spreads, 0 < r_alpha <= r_beta.
+        gamma: > 1 (np.inf allowed only when r_alpha == r_beta).
+
+    Raises:
+        ValueError: parameters that make the density negative somewhere.
+    """
+
+    def __init__(self, weights, means, covariances, r_alpha: float, r_beta: float, gamma: float):
+        self.weights = np.asarray(weights, dtype=float)
+        self.means = np.asarray(means, dtype=float)
+        self.covariances = np.asarray(covariances, dtype=float)
+        Q = self.covariances.shape[-1]
+        if not (0 < r_alpha <= r_beta):
+            raise ValueError(f"need 0 < r_alpha <= r_beta, got r_alpha={r_alpha!r}, r_beta={r_beta!r}")
+        if not gamma > 1:
+            raise ValueError(f"gamma must be > 1, got {gamma!r}")
+        if not donut_validity(r_alpha, r_beta, gamma, Q)["non_negative"]:
+            raise ValueError(
+                f"donut with r_alpha={r_alpha!r}, r_beta={r_beta!r}, gamma={gamma!r} is negative near its "
+                f"mean in Q={Q}: need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"
+            )
+        self.r_alpha, self.r_beta, self.gamma = float(r_alpha), float(r_beta), float(gamma)
+        chol = np.linalg.cholesky(self.covariances)
+        self._prec = np.linalg.inv(self.covariances)
+        self._logdet = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
+
+    def _subset(self, idx):
+        """The batched mixture restricted to query rows idx (unbatched mixtures are shared)."""
+        if self.weights.ndim == 1 and self.means.ndim == 2:
+            return self
+        sub = object.__new__(DonutMixture)
+        sub.__dict__.update(self.__dict__)
+        if self.weights.ndim == 2:
+            sub.weights = self.weights[idx]
+        if self.means.ndim == 3:
+            sub.means = self.means[idx]
+        return sub
+
+    @property
+    def n_dims(self) -> int:
+        return self.covariances.shape[-1]
+
+    def _terms(self, x):
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        Q = self.n_dims
+        diff = x[:, None, :] - (self.means if self.means.ndim == 3 else self.means[None])  # (n, K, Q)
+        pd = np.einsum("kij,nkj->nki", self._prec, diff)  # S^-1 (x - mu)
+        s = np.einsum("nki,nki->nk", diff, pd)
+        base = -0.5 * (Q * _LOG_2PI + self._logdet)[None, :]
+        ra, rb, g = self.r_alpha, self.r_beta, self.gamma
+        log_na = base + Q * np.log(ra) - 0.5 * ra**2 * s
+        log_nb = base + Q * np.log(rb) - 0.5 * rb**2 * s
+        if np.isfinite(g):
+            inner = g - (g - 1.0) * np.exp(log_nb - log_na)
+            # Exact arithmetic gives inner >= 0 for valid parameters; clip round-off.
+            log_d = log_na + np.log(np.maximum(inner, 1e-300))
+        else:
+            log_d = log_na
+        w = self.weights if self.weights.ndim == 2 else self.weights[None, :]
+        with np.errstate(divide="ignore"):
+            log_w = np.log(w)
+        log_p = logsumexp(log_w + log_d, axis=1)
+        return pd, log_w, log_na, log_nb, log_p
+
+    def logpdf(self, x) -> np.ndarray:
+        """log p(x), shape (n,) for x of shape (n, Q)."""
+        return self._terms(x)[-1]
+
+    def pdf(self, x) -> np.ndarray:
+        """p(x), shape (n,)."""
+        return np.exp(self.logpdf(x))
+
+    def _coef(self, log_w, log_na, log_nb, ref):
+        ra, rb, g = self.r_alpha, self.r_beta, self.gamma
+        ca = g * ra**2 * np.exp(log_w + log_na - ref[:, None])
+        if np.isfinite(g):
+            cb = (g - 1.0) * rb**2 * np.exp(log_w + log_nb - ref[:, None])
+        else:
+            cb = 0.0
+        return cb - ca  # (n, K)
+
+    def grad(self, x) -> np.ndarray:
+        """Analytic gradient of p(x), shape (n, Q)."""
+        pd, log_w, log_na, log_nb, _ = self._terms(x)
+        coef = self._coef(log_w, log_na, log_nb, np.zeros(pd.shape[0]))
+        return np.einsum("nk,nki->ni", coef, pd)
+
+    def grad_logpdf(self, x) -> np.ndarray:
+        """Analytic gradient of log p(x), shape (n, Q)."""
+        pd, log_w, log_na, log_nb, log_p = self._terms(x)
+        coef = self._coef(log_w, log_na, log_nb, log_p)
+        return np.einsum("nk,nki->ni", coef, pd)
+
+    def ascend(self, x0, metric=None, max_iter: int = 300, tol: float = 1e-8):
+        """Gradient ascent on log p from each row of x0, with per-point backtracking.
+
+        Args:
+            x0: shape (n, Q) starts (must not sit exactly on a mean: grad = 0 there).
+            metric: shape (n, Q, Q) or (Q, Q) SPD preconditioner (e.g. the local
+                covariance), identity if None.
+            max_iter: iteration cap.
+            tol: stop when every accepted step is below tol (in the metric's units).
+
+        Returns:
+            (x, log_p): local maxima (n, Q) and their log densities (n,).
+        """
+        x = np.array(x0, dtype=float, copy=True)
+        n, Q = x.shape
+        if metric is None:
+            metric = np.eye(Q)
+        metric = np.broadcast_to(metric, (n, Q, Q))
+        lp = self.logpdf(x)
+        eta = np.full(n, 0.5)
+        active = np.ones(n, dtype=bool)
+        for _ in range(max_iter):
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            sub = self._subset(idx)
+            g = sub.grad_logpdf(x[idx])
+            step = eta[idx, None] * np.einsum("nij,nj->ni", metric[idx], g)
+            cand = x[idx] + step
+            lp_c = sub.logpdf(cand)
+            ok = lp_c >= lp[idx]
+            x[idx[ok]] = cand[ok]
+            lp[idx[ok]] = lp_c[ok]
+            eta[idx] = np.where(ok, np.minimum(eta[idx] * 1.5, 4.0), eta[idx] * 0.5)
+            # Step length in the metric's units: sqrt(g^T M g) * eta.
+            size = eta[idx] * np.sqrt(np.maximum(np.einsum("ni,ni->n", step, g), 0.0))
+            done = (ok & (size < tol)) | (eta[idx] < 1e-10)
+            active[idx[done]] = False
+        return x, lp
+
+
+def _check_pair(value, name):
+    if (
+        not isinstance(value, (tuple, list))
+        or len(value) != 2
+        or not all(isinstance(v, numbers.Real) and not isinstance(v, bool) and np.isfinite(v) and v > 0 for v in value)
+    ):
+        raise ValueError(f"{name} must be a pair (r(0), r(1)) of positive numbers, got {value!r}")
+    return float(value[0]), float(value[1])
+
+
+def check_donut_params(epsilon, r_alpha, r_beta, gamma, n_starts):
+    """Validate the DMM hyper-parameters (raises ValueError)."""
+    if isinstance(epsilon, bool) or not isinstance(epsilon, numbers.Real) or not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
+    ra = _check_pair(r_alpha, "r_alpha")
+    rb = _check_pair(r_beta, "r_beta")
+    if ra[0] > rb[0] or ra[1] > rb[1]:
+        raise ValueError(f"need r_alpha <= r_beta at eps = 0 and 1, got r_alpha={r_alpha!r}, r_beta={r_beta!r}")
+    if gamma is not None and (isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not gamma > 1):
+        raise ValueError(f"gamma must be None or a number > 1, got {gamma!r}")
+    if isinstance(n_starts, bool) or not isinstance(n_starts, numbers.Integral) or n_starts < 1:
+        raise ValueError(f"n_starts must be an integer >= 1, got {n_starts!r}")
+    return ra, rb
+
+
+class DonutMixtureModel:
+    """GMM of failed demos over (t, x) turned into a time-indexed donut mixture.
+
+    Args:
+        epsilon: exploration in [0, 1] (default 1.0, see module doc).
+        r_alpha: (r_a(0), r_a(1)), default (1.0, 0.5).
+        r_beta: (r_b(0), r_b(1)), default (1.0, 1.0).
+        gamma: None (default, see :func:`default_gamma`) or a number > 1.
+        n_starts: perturbed starts per time step (default 4).
+        start_radius: Mahalanobis distance of the starts from the GMR mean (default 0.3).
+        max_components, reg_covar, bic_samples, n_components: GMM settings
+            (:func:`ringrail.learners.gmm.fit_time_gmm`).
+        time_window: time-kernel bandwidth (normalised time) used to find the failures
+            near t that set the direction of the starts (default 0.05).
+
+    Fitted attributes: ``gmr_``, ``r_alpha_``, ``r_beta_``, ``gamma_``, ``validity_``.
+    """
+
+    def __init__(
+        self,
+        epsilon: float = 1.0,
+        r_alpha=(1.0, 0.5),
+        r_beta=(1.0, 1.0),
+        gamma=None,
+        n_starts: int = 4,
+        start_radius: float = 0.3,
+        max_components: int = 12,
+        reg_covar: float = 1e-4,
+        bic_samples: int = 1500,
+        n_components=None,
+        time_window: float = 0.05,
+    ):
+        self.epsilon = epsilon
+        self.r_alpha = r_alpha
+        self.r_beta = r_beta
+        self.gamma = gamma
+        self.n_starts = n_starts
+        self.start_radius = start_radius
+        self.max_components = max_components
+        self.reg_covar = reg_covar
+        self.bic_samples = bic_samples
+        self.n_components = n_components
+        self.time_window = time_window
+
+    def fit(self, t, Z, seed: int = 0):
+        """Fit the failed-demo GMM.
+
+        Args:
+            t: shape (n,) normalised times of the failed demos' samples.
+            Z: shape (n, Q) samples.
+            seed: integer seed for scikit-learn's EM.
+
+        Returns:
+            self.
+        """
+        ra, rb = check_donut_params(self.epsilon, self.r_alpha, self.r_beta, self.gamma, self.n_starts)
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        Z = np.asarray(Z, dtype=float)
+        Q = Z.shape[1]
+        gm, info = fit_time_gmm(
+            t,
+            Z,
+            max_components=self.max_components,
+            reg_covar=self.reg_covar,
+            bic_samples=self.bic_samples,
+            n_components=self.n_components,
+            seed=seed,
+        )
+        self.gmr_ = GMR.from_mixture(gm)
+        self.r_alpha_ = spread(self.epsilon, *ra)
+        self.r_beta_ = spread(self.epsilon, *rb)
+        rho_max = max(rb[0] / ra[0], rb[1] / ra[1])
+        self.gamma_ = float(self.gamma) if self.gamma is not None else default_gamma(rho_max, Q)
+        if not np.isfinite(self.gamma_):
+            self.gamma_ = 2.0  # r_a == r_b everywhere: D == N whatever gamma
+        self.validity_ = donut_validity(self.r_alpha_, self.r_beta_, self.gamma_, Q)
+        if not self.validity_["non_negative"]:
+            raise ValueError(
+                f"gamma={self.gamma_!r} with r_alpha={self.r_alpha_:.4g}, r_beta={self.r_beta_:.4g} gives a "
+                f"negative density in Q={Q}; need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"
+            )
+        return self
+
+    def conditional(self, t) -> DonutMixture:
+        """The donut mixture p_t(x) at each time (batched over t of shape (n,))."""
+        log_h, mu_k, S_k = self.gmr_.components(t)
+        return DonutMixture(np.exp(log_h), mu_k, S_k, self.r_alpha_, self.r_beta_, self.gamma_)
+
+    def mode_trajectory(self, t, failure_t=None, failure_z=None, rng=None):
+        """Time-indexed mode m_f(t) by gradient ascent from perturbed starts.
+
+        Args:
+            t: shape (T,) normalised times.
+            failure_t: shape (F,) times of failure-labelled samples (or None).
+            failure_z: shape (F, Q) those samples, same units as the fit.
+            rng: numpy Generator for the perturbations.
+
+        Returns:
+            shape (T, Q).
+        """
+        rng = np.random.default_rng(0) if rng is None else rng
+        t = np.asarray(t, dtype=float)
+        mean, cov = self.gmr_.predict(t, return_cov=True)
+        T, Q = mean.shape
+        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(Q))
+        if failure_t is not None and len(failure_t):
+            # Direction away from the failures near t: kernel-weighted (in time) mean of
+            # (mean(t) - failure), whitened by the local covariance.
+            ft = np.asarray(failure_t, float)
+            fz = np.asarray(failure_z, float)
+            logk = -0.5 * ((t[:, None] - ft[None, :]) / self.time_window) ** 2
+            wk = np.exp(logk - logsumexp(logk, axis=1, keepdims=True))
+            away = mean - wk @ fz
+            u = np.linalg.solve(chol, away[:, :, None])[:, :, 0]
+        else:
+            u = np.zeros((T, Q))
+        norm = np.linalg.norm(u, axis=1, keepdims=True)
+        fallback = norm[:, 0] < 1e-12
+        u = np.where(fallback[:, None], 0.0, u / np.maximum(norm, 1e-300))
+        mixture = self.conditional(t)
+        best_x = mean.copy()
+        best_lp = np.full(T, -np.inf)
+        for _ in range(self.n_starts):
+            xi = rng.standard_normal((T, Q))
+            d = u + 0.5 * xi / np.sqrt(Q)
+            d[fallback] = xi[fallback]
+            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+            x0 = mean + self.start_radius * np.einsum("nij,nj->ni", chol, d)
+            x, lp = mixture.ascend(x0, metric=cov)
+            better = lp > best_lp
+            best_x[better] = x[better]
+            best_lp[better] = lp[better]
+        return best_x

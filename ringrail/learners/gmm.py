@@ -1,0 +1,306 @@
+"""Gaussian mixture over (t, x) and Gaussian Mixture Regression (GMR); the ``gmm`` learner.
+
+The mixture is fitted by scikit-learn's EM (:class:`sklearn.mixture.GaussianMixture`,
+full covariances). The number of components K is chosen by BIC over K = 1 ..
+``max_components`` (default cap 12), evaluated on a time-stratified subsample of at most
+``bic_samples`` points (default 1500): consecutive samples of a trajectory are
+strongly correlated, so BIC on every raw sample over-counts the evidence and always
+runs to the cap, and the subsample keeps the search fast. The search stops early once
+BIC has risen for two consecutive K. The chosen K is then refitted on all samples,
+warm-started from the subsample fit. ``reg_covar`` (default 1e-4, in the learner's
+standardised units, i.e. a standard deviation of 1 % of the data's spread) is added to
+every covariance diagonal.
+
+GMR conditions the joint on time t (``DESIGN.md``, "Method notes")::
+
+    h_k(t)    = pi_k N(t | mu_t,k, S_tt,k) / sum_j pi_j N(t | mu_t,j, S_tt,j)   (in log space)
+    mu_k(t)   = mu_x,k + S_xt,k S_tt,k^-1 (t - mu_t,k)
+    S_k       = S_xx,k - S_xt,k S_tt,k^-1 S_tx,k
+    mu(t)     = sum_k h_k(t) mu_k(t)
+    Sigma(t)  = sum_k h_k(t) (S_k + mu_k(t) mu_k(t)^T) - mu(t) mu(t)^T
+
+(the study's printed formula weights by pi_k and drops the spread of the means).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.mixture import GaussianMixture
+
+from ringrail.learners.base import BaseLearner, register_learner
+
+__all__ = ["GMR", "fit_time_gmm", "GMMLearner"]
+
+
+@dataclass(frozen=True)
+class GMR:
+    """Gaussian Mixture Regression of x on the first ``n_in`` columns of a joint GMM.
+
+    Attributes:
+        weights: shape (K,).
+        means: shape (K, n_in + Q).
+        covariances: shape (K, n_in + Q, n_in + Q).
+        n_in: number of input dimensions (1 for time).
+    """
+
+    weights: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    n_in: int = 1
+
+    @classmethod
+    def from_mixture(cls, gm: GaussianMixture, n_in: int = 1) -> "GMR":
+        """Build from a fitted scikit-learn GaussianMixture (covariance_type="full")."""
+        return cls(np.array(gm.weights_), np.array(gm.means_), np.array(gm.covariances_), n_in)
+
+    @property
+    def n_components(self) -> int:
+        return len(self.weights)
+
+    def components(self, t):
+        """Per-component conditionals at the inputs t.
+
+        Args:
+            t: shape (n,) (n_in = 1) or (n, n_in).
+
+        Returns:
+            (log_h, mu_k, S_k): log responsibilities (n, K); conditional means
+            (n, K, Q); conditional covariances (K, Q, Q) (independent of t).
+        """
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 1:
+            t = t[:, None]
+        i = self.n_in
+        mu_in = self.means[:, :i]  # (K, i)
+        mu_out = self.means[:, i:]  # (K, Q)
+        S_ii = self.covariances[:, :i, :i]
+        S_oi = self.covariances[:, i:, :i]
+        S_oo = self.covariances[:, i:, i:]
+        S_ii_inv = np.linalg.inv(S_ii)
+        diff = t[:, None, :] - mu_in[None, :, :]  # (n, K, i)
+        maha = np.einsum("nki,kij,nkj->nk", diff, S_ii_inv, diff)
+        _, logdet = np.linalg.slogdet(S_ii)
+        log_n = -0.5 * (maha + logdet[None, :] + i * np.log(2 * np.pi))
+        log_w = np.log(self.weights)[None, :] + log_n
+        log_h = log_w - logsumexp(log_w, axis=1, keepdims=True)
+        gain = np.einsum("koi,kij->koj", S_oi, S_ii_inv)  # (K, Q, i)
+        mu_k = mu_out[None, :, :] + np.einsum("koj,nkj->nko", gain, diff)
+        S_k = S_oo - np.einsum("koj,kpj->kop", gain, S_oi)
+        return log_h, mu_k, S_k
+
+    def predict(self, t, return_cov: bool = False):
+        """Conditional mean (and covariance) of x given t.
+
+        Args:
+            t: shape (n,) or (n, n_in).
+            return_cov: also return the conditional covariance.
+
+        Returns:
+            mean (n, Q), and with ``return_cov`` cov (n, Q, Q).
+        """
+        log_h, mu_k, S_k = self.components(t)
+        h = np.exp(log_h)
+        mean = np.einsum("nk,nko->no", h, mu_k)
+        if not return_cov:
+            return mean
+        second = np.einsum("nk,kop->nop", h, S_k) + np.einsum("nk,nko,nkp->nop", h, mu_k, mu_k)
+        cov = second - np.einsum("no,np->nop", mean, mean)
+        cov = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
+        return mean, cov
+
+
+def _time_binned_init(data: np.ndarray, k: int, reg_covar: float):
+    """Initial parameters from k equal slices of time (column 0): deterministic, and a
+    good start for trajectories, where each component should own a stretch of time."""
+    order = np.argsort(data[:, 0], kind="stable")
+    chunks = np.array_split(order, k)
+    d = data.shape[1]
+    weights = np.array([len(c) for c in chunks], dtype=float)
+    weights /= weights.sum()
+    means = np.stack([data[c].mean(axis=0) for c in chunks])
+    precisions = np.empty((k, d, d))
+    for n, c in enumerate(chunks):
+        cov = np.cov(data[c], rowvar=False) if len(c) > 1 else np.zeros((d, d))
+        cov = np.atleast_2d(cov) + reg_covar * np.eye(d)
+        precisions[n] = np.linalg.inv(cov)
+    return weights, means, precisions
+
+
+def fit_time_gmm(
+    t: np.ndarray,
+    Z: np.ndarray,
+    *,
+    max_components: int = 12,
+    reg_covar: float = 1e-4,
+    bic_samples: int = 1500,
+    n_components: int | None = None,
+    seed: int = 0,
+    max_iter: int = 200,
+) -> tuple[GaussianMixture, dict]:
+    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC.
+
+    Args:
+        t: shape (n,) inputs (normalised time).
+        Z: shape (n, Q) outputs.
+        max_components: cap of the BIC search.
+        reg_covar: added to covariance diagonals.
+        bic_samples: size of the evenly strided (in time order) subsample used for BIC.
+        n_components: fixed K (skips the BIC search) when not None.
+        seed: integer seed for scikit-learn.
+        max_iter: EM iteration limit.
+
+    Returns:
+        (mixture, info) where info has "bic" {K: value} and "n_components".
+    """
+    data = np.column_stack([np.asarray(t, float), np.asarray(Z, float)])
+    n = len(data)
+    order = np.argsort(data[:, 0], kind="stable")
+    stride = max(1, int(np.ceil(n / bic_samples)))
+    sub = data[order[::stride]]
+    k_max = max(1, min(int(max_components), len(sub) // max(2, data.shape[1])))
+    bics: dict[int, float] = {}
+    fits: dict[int, GaussianMixture] = {}
+    candidates = [int(n_components)] if n_components is not None else list(range(1, k_max + 1))
+    rises = 0
+    best = None
+    with warnings.catch_warnings():
+        # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        for k in candidates:
+            k_eff = min(k, len(sub))
+            w0, m0, p0 = _time_binned_init(sub, k_eff, reg_covar)
+            gm = GaussianMixture(
+                n_components=k_eff,
+                covariance_type="full",
+                reg_covar=reg_covar,
+                max_iter=max_iter,
+                tol=1e-3,
+                weights_init=w0,
+                means_init=m0,
+                precisions_init=p0,
+                random_state=seed,
+            ).fit(sub)
+            fits[k] = gm
+            bics[k] = float(gm.bic(sub))
+            if best is None or bics[k] < bics[best]:
+                best, rises = k, 0
+            else:
+                rises += 1
+                if rises >= 2:
+                    break
+        start = fits[best]
+        if stride > 1:
+            full = GaussianMixture(
+                n_components=start.n_components,
+                covariance_type="full",
+                reg_covar=reg_covar,
+                max_iter=max_iter,
+                tol=1e-3,
+                weights_init=start.weights_,
+                means_init=start.means_,
+                precisions_init=start.precisions_,
+                random_state=seed,
+            ).fit(data)
+        else:
+            full = start
+    return full, {"bic": bics, "n_components": int(full.n_components)}
+
+
+def _check_int(value, name: str, low: int):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def _check_positive(value, name: str, allow_zero: bool = False):
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    ok = ok and np.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+
+
+def check_gmm_params(max_components, reg_covar, bic_samples, n_components):
+    """Validate the GMM hyper-parameters shared by the learners (raises ValueError)."""
+    _check_int(max_components, "max_components", 1)
+    _check_positive(reg_covar, "reg_covar")
+    _check_int(bic_samples, "bic_samples", 10)
+    if n_components is not None:
+        _check_int(n_components, "n_components", 1)
+
+
+@register_learner("gmm")
+class GMMLearner(BaseLearner):
+    """Baseline: one GMM over (t, x) on *all* demonstrations, failed ones included;
+    the reproduction is the GMR conditional mean.
+
+    Args:
+        max_components: cap of the BIC search over K (default 12).
+        reg_covar: covariance regularisation in standardised units (default 1e-4).
+        bic_samples: subsample size for the BIC search (default 1500).
+        n_components: fix K instead of choosing it by BIC (default None).
+        align: "dtw" (default) or "linear" time alignment (see :mod:`preprocess`).
+        n_samples: length of the common time grid; None = the reference demo's length.
+        random_state: None, int or numpy Generator.
+
+    Fitted attributes (besides :class:`BaseLearner`'s): ``gmr_`` (:class:`GMR` in
+    standardised units), ``n_components_``, ``bic_`` ({K: BIC}).
+    """
+
+    def __init__(
+        self,
+        max_components: int = 12,
+        reg_covar: float = 1e-4,
+        bic_samples: int = 1500,
+        n_components: int | None = None,
+        align: str = "dtw",
+        n_samples: int | None = None,
+        random_state=None,
+    ):
+        self.max_components = max_components
+        self.reg_covar = reg_covar
+        self.bic_samples = bic_samples
+        self.n_components = n_components
+        self.align = align
+        self.n_samples = n_samples
+        self.random_state = random_state
+
+    def _validate_params(self):
+        super()._validate_params()
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+
+    def _fit_aligned(self, Z, labels, t, rng):
+        N, T, Q = Z.shape
+        gm, info = fit_time_gmm(
+            np.tile(t, N),
+            Z.reshape(N * T, Q),
+            max_components=self.max_components,
+            reg_covar=self.reg_covar,
+            bic_samples=self.bic_samples,
+            n_components=self.n_components,
+            seed=int(rng.integers(2**31 - 1)),
+        )
+        self.gmr_ = GMR.from_mixture(gm)
+        self.n_components_ = info["n_components"]
+        self.bic_ = info["bic"]
+
+    def _predict_standardised(self, t):
+        return self.gmr_.predict(t)
+
+    def predict_distribution(self, n_steps: int):
+        """GMR mean and covariance in the data's units.
+
+        Args:
+            n_steps: number of points on normalised time [0, 1] (>= 2).
+
+        Returns:
+            (mean (n_steps, Q), cov (n_steps, Q, Q)).
+        """
+        self._check_fitted()
+        n_steps = self._check_n_steps(n_steps)
+        mean, cov = self.gmr_.predict(np.linspace(0.0, 1.0, n_steps), return_cov=True)
+        return self._unscale(mean), cov * self.scale_**2

@@ -1,0 +1,414 @@
+"""Demonstration preprocessing: validation, DTW alignment, resampling, tangent space.
+
+Pipeline used by every learner's ``fit``::
+
+    demos (T_i, Q), labels (T_i,)  --validate-->  choose a reference demo
+        --exact DTW (dtaidistance, C)-->  each demo mapped onto the reference's time
+        --linear resampling on normalised time [0, 1]-->  (N, T, Q), labels (N, T)
+
+How the DTW reference is chosen (:func:`choose_reference`): among the successful demos
+(no failure label), or among all demos when none succeeded, the one whose length is the
+median length (the lower median, then the lowest index). The median-length demo has the
+typical pace of the operator, so the other demos are stretched or compressed the
+least. A DTW medoid would need all N(N-1)/2 pairwise DTW distances, several times the
+cost of the alignment itself, for little gain on demos of one task.
+
+Failure labels travel with the warp: a reference step is labelled failed when *any*
+demo sample matched to it was failed, and resampling keeps every failed sample (a
+failure is never lost by down-sampling).
+
+Orientation: :func:`poses_to_features` maps (T, 7) poses ``x y z qw qx qy qz`` to
+(T, 6) features ``[x, y, z, L * log(q_ref^-1 q)]`` about the mean rotation of all
+demos, where the length ``L`` (metres per radian) puts rotations and positions on one
+scale; :func:`features_to_poses` inverts it with the exponential map.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from ringrail.errors import RingRailError
+from ringrail.learners.rotations import as_quaternions, mean_rotation, quat_exp, quat_log
+
+__all__ = [
+    "DTWBackendError",
+    "AlignedDemos",
+    "check_dtw_backend",
+    "validate_demos",
+    "choose_reference",
+    "dtw_path",
+    "warp_to_reference",
+    "resample",
+    "resample_labels",
+    "align_demos",
+    "poses_to_features",
+    "features_to_poses",
+    "quat_log",
+    "quat_exp",
+    "mean_rotation",
+]
+
+ALIGN_METHODS = ("dtw", "linear")
+
+
+class DTWBackendError(RingRailError, ImportError):
+    """dtaidistance's compiled C library is not importable (the pure-Python path is ~100x slower)."""
+
+
+_DTW_CHECKED = False
+
+
+def check_dtw_backend() -> None:
+    """Fail loudly unless dtaidistance's C extension loads.
+
+    Raises:
+        DTWBackendError: ``dtaidistance.dtw_cc`` cannot be imported.
+    """
+    global _DTW_CHECKED
+    if _DTW_CHECKED:
+        return
+    from dtaidistance import dtw
+
+    ok = dtw.try_import_c(verbose=False)
+    try:
+        from dtaidistance import dtw_cc  # noqa: F401  (the compiled extension itself)
+    except ImportError:
+        ok = False
+    if not ok:
+        raise DTWBackendError(
+            "dtaidistance's C library (dtaidistance.dtw_cc) is not available; ringrail refuses "
+            "the pure-Python DTW fallback (about 100x slower). Reinstall dtaidistance from a "
+            "wheel, or run `python -c \"from dtaidistance import dtw; dtw.try_import_c(verbose=True)\"` "
+            "for the build error. Use align='linear' to skip DTW."
+        )
+    _DTW_CHECKED = True
+
+
+def _check_name(value, name: str):
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
+
+
+def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "labels"):
+    """Check demonstrations and labels; return clean float / bool arrays.
+
+    Args:
+        X: a sequence of N >= 1 arrays, each of shape (T_i, Q) (a (T_i,) array is read
+            as Q = 1), or one array of shape (N, T, Q). T_i >= 2, one Q for all.
+        labels: None (every step successful) or a sequence of N arrays of shape (T_i,),
+            True/1 where the step failed.
+        name_X, name_labels: argument names used in error messages.
+
+    Returns:
+        (demos, labels): lists of N arrays, shapes (T_i, Q) float and (T_i,) bool.
+
+    Raises:
+        ValueError: empty input, wrong shapes, NaN/inf, mismatched Q or label lengths.
+    """
+    if X is None or isinstance(X, (str, bytes)):
+        raise ValueError(f"{name_X} must be a sequence of (T_i, Q) arrays, got {X!r}")
+    if isinstance(X, np.ndarray):
+        if X.ndim == 3:
+            items = list(X)
+        elif X.ndim == 2 and X.dtype != object:
+            raise ValueError(
+                f"{name_X} must be a sequence of (T_i, Q) arrays or one (N, T, Q) array, got a single "
+                f"array of shape {X.shape!r}; wrap one demo in a list: [{name_X}]"
+            )
+        else:
+            items = list(X)
+    else:
+        try:
+            items = list(X)
+        except TypeError:
+            raise ValueError(f"{name_X} must be a sequence of (T_i, Q) arrays, got {X!r}") from None
+    if len(items) == 0:
+        raise ValueError(f"{name_X} must contain at least one demonstration, got {X!r}")
+    demos = []
+    n_features = None
+    for i, item in enumerate(items):
+        try:
+            arr = np.array(item, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name_X}[{i}] is not a numeric array: {item!r}") from None
+        if arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.ndim != 2:
+            raise ValueError(f"{name_X}[{i}] must have shape (T, Q), got shape {arr.shape!r}")
+        if arr.shape[0] < 2:
+            raise ValueError(f"{name_X}[{i}] must have at least 2 time steps, got shape {arr.shape!r}")
+        if arr.shape[1] < 1:
+            raise ValueError(f"{name_X}[{i}] must have Q >= 1 columns, got shape {arr.shape!r}")
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise ValueError(
+                f"{name_X}[{i}] contains {int(bad.sum())} NaN/inf value(s); first at "
+                f"[{int(r)}, {int(c)}] = {arr[r, c]!r}"
+            )
+        if n_features is None:
+            n_features = arr.shape[1]
+        elif arr.shape[1] != n_features:
+            raise ValueError(
+                f"{name_X}[{i}] has Q = {arr.shape[1]!r} columns but {name_X}[0] has Q = {n_features!r}; "
+                "all demonstrations must have the same dimension"
+            )
+        demos.append(arr)
+    if labels is None:
+        return demos, [np.zeros(len(d), dtype=bool) for d in demos]
+    if isinstance(labels, (str, bytes)):
+        raise ValueError(f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}")
+    try:
+        lab_items = list(labels)
+    except TypeError:
+        raise ValueError(f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}") from None
+    if len(lab_items) != len(demos):
+        raise ValueError(
+            f"{name_labels} must have one array per demonstration ({len(demos)}), got {len(lab_items)!r}"
+        )
+    out = []
+    for i, (lab, d) in enumerate(zip(lab_items, demos)):
+        arr = np.asarray(lab)
+        if arr.ndim != 1 or arr.shape[0] != d.shape[0]:
+            raise ValueError(
+                f"{name_labels}[{i}] must have shape ({d.shape[0]},) to match {name_X}[{i}], "
+                f"got shape {arr.shape!r}"
+            )
+        if arr.dtype != bool:
+            try:
+                num = arr.astype(float)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name_labels}[{i}] must be boolean, got {lab!r}") from None
+            if not np.all(np.isin(num, (0.0, 1.0))):
+                bad = num[~np.isin(num, (0.0, 1.0))][0]
+                raise ValueError(f"{name_labels}[{i}] must be boolean (or 0/1), found {bad!r}")
+            arr = num.astype(bool)
+        out.append(arr.copy())
+    return demos, out
+
+
+def choose_reference(demos, labels) -> int:
+    """Index of the DTW reference: the median-length successful demo (see module doc).
+
+    Args:
+        demos: list of (T_i, Q) arrays.
+        labels: list of (T_i,) bool arrays.
+
+    Returns:
+        Index into ``demos``.
+    """
+    candidates = [i for i, lab in enumerate(labels) if not lab.any()] or list(range(len(demos)))
+    lengths = np.array([len(demos[i]) for i in candidates])
+    order = np.argsort(lengths, kind="stable")
+    return int(candidates[order[(len(order) - 1) // 2]])
+
+
+def dtw_path(reference: np.ndarray, series: np.ndarray):
+    """Exact multivariate DTW path between two series with dtaidistance's C code.
+
+    Args:
+        reference: shape (T_r, Q).
+        series: shape (T_s, Q).
+
+    Returns:
+        (i, j): int arrays of equal length L, monotone, i indexing ``reference`` and j
+        ``series``, from (0, 0) to (T_r - 1, T_s - 1).
+    """
+    check_dtw_backend()
+    from dtaidistance import dtw, dtw_ndim
+
+    a = np.ascontiguousarray(reference, dtype=np.double)
+    b = np.ascontiguousarray(series, dtype=np.double)
+    # warping_paths(use_c=True) runs the compiled ndim kernel; best_path backtracks in
+    # the returned (T_r + 1, T_s + 1) cumulative-cost matrix. (dtw_ndim.warping_path
+    # alone is ~100x slower on long series.)
+    _, paths = dtw_ndim.warping_paths(a, b, use_c=True)
+    path = np.asarray(dtw.best_path(paths), dtype=int)
+    return path[:, 0], path[:, 1]
+
+
+def warp_to_reference(series: np.ndarray, labels: np.ndarray, i: np.ndarray, j: np.ndarray, n_ref: int):
+    """Map a series onto the reference's time axis along a DTW path.
+
+    Samples matched to the same reference step are averaged; a reference step is
+    failed when any matched sample failed.
+
+    Args:
+        series: shape (T_s, Q).
+        labels: shape (T_s,) bool.
+        i, j: the path from :func:`dtw_path`.
+        n_ref: reference length T_r.
+
+    Returns:
+        (warped (T_r, Q), warped_labels (T_r,) bool).
+    """
+    counts = np.bincount(i, minlength=n_ref).astype(float)
+    warped = np.zeros((n_ref, series.shape[1]))
+    np.add.at(warped, i, series[j])
+    warped /= counts[:, None]
+    lab = np.zeros(n_ref, dtype=bool)
+    np.logical_or.at(lab, i, labels[j])
+    return warped, lab
+
+
+def resample(series: np.ndarray, n_samples: int) -> np.ndarray:
+    """Linear resampling of a (T, Q) series to n_samples points on normalised time [0, 1].
+
+    Returns:
+        shape (n_samples, Q).
+    """
+    series = np.asarray(series, dtype=float)
+    t_old = np.linspace(0.0, 1.0, len(series))
+    t_new = np.linspace(0.0, 1.0, n_samples)
+    return np.stack([np.interp(t_new, t_old, series[:, q]) for q in range(series.shape[1])], axis=1)
+
+
+def resample_labels(labels: np.ndarray, n_samples: int) -> np.ndarray:
+    """Resample (T,) bool labels to n_samples on normalised time, never dropping a failure.
+
+    A new step is failed when its nearest old step failed, or when any failed old step
+    has it as nearest new step (so down-sampling keeps isolated failures).
+
+    Returns:
+        shape (n_samples,) bool.
+    """
+    labels = np.asarray(labels, dtype=bool)
+    n_old = len(labels)
+    t_old = np.linspace(0.0, 1.0, n_old)
+    t_new = np.linspace(0.0, 1.0, n_samples)
+    out = labels[np.rint(t_new * (n_old - 1)).astype(int)].copy()
+    out[np.rint(t_old[labels] * (n_samples - 1)).astype(int)] = True
+    return out
+
+
+@dataclass(frozen=True)
+class AlignedDemos:
+    """Demonstrations on one normalised time grid.
+
+    Attributes:
+        Y: shape (N, T, Q) aligned, resampled demos.
+        labels: shape (N, T) bool failure labels.
+        t: shape (T,) normalised time in [0, 1].
+        reference: index of the DTW reference demo (-1 for linear alignment).
+        failed: shape (N,) bool, demo contains any failure label.
+    """
+
+    Y: np.ndarray
+    labels: np.ndarray
+    t: np.ndarray
+    reference: int
+    failed: np.ndarray
+
+
+def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = None, reference: int | None = None):
+    """Align validated demos onto one time grid.
+
+    Args:
+        demos: list of N arrays (T_i, Q) (already validated, e.g. by :func:`validate_demos`).
+        labels: list of N (T_i,) bool arrays.
+        method: "dtw" (exact DTW to the reference, then resampling) or "linear" (only
+            resampling each demo on normalised time).
+        n_samples: points of the output grid T; None uses the reference's length.
+        reference: reference index; None uses :func:`choose_reference`.
+
+    Returns:
+        :class:`AlignedDemos`.
+    """
+    _check_name(method, "align")
+    if method not in ALIGN_METHODS:
+        raise ValueError(f"align must be one of {ALIGN_METHODS!r}, got {method!r}")
+    ref = choose_reference(demos, labels) if reference is None else int(reference)
+    if n_samples is None:
+        n_samples = len(demos[ref])
+    if method == "dtw":
+        n_ref = len(demos[ref])
+        # DTW is run on isotropically scaled data so that its cost is independent of
+        # the units; isotropic scaling leaves the optimal path unchanged anyway.
+        stacked = np.concatenate(demos, axis=0)
+        scale = float(np.sqrt(np.mean(np.var(stacked, axis=0)))) or 1.0
+        centre = stacked.mean(axis=0)
+        ref_z = (demos[ref] - centre) / scale
+        warped, warped_lab = [], []
+        for k, (d, lab) in enumerate(zip(demos, labels)):
+            if k == ref:
+                w, wl = d, lab
+            else:
+                i, j = dtw_path(ref_z, (d - centre) / scale)
+                w, wl = warp_to_reference(d, lab, i, j, n_ref)
+            warped.append(w)
+            warped_lab.append(wl)
+    else:
+        warped, warped_lab = demos, labels
+        ref = -1 if reference is None else ref
+    Y = np.stack([resample(w, n_samples) for w in warped])
+    L = np.stack([resample_labels(lab, n_samples) for lab in warped_lab])
+    return AlignedDemos(
+        Y=Y,
+        labels=L,
+        t=np.linspace(0.0, 1.0, n_samples),
+        reference=ref,
+        failed=L.any(axis=1),
+    )
+
+
+def _check_rotation_length(rotation_length):
+    if (
+        isinstance(rotation_length, bool)
+        or not isinstance(rotation_length, numbers.Real)
+        or not np.isfinite(rotation_length)
+        or rotation_length <= 0
+    ):
+        raise ValueError(f"rotation_length must be a positive finite number (metres per radian), got {rotation_length!r}")
+    return float(rotation_length)
+
+
+def poses_to_features(poses, rotation_length: float = 0.01, q_ref=None):
+    """Poses -> tangent-space features.
+
+    Args:
+        poses: list of N arrays of shape (T_i, 7): x y z qw qx qy qz.
+        rotation_length: metres per radian applied to the rotation vectors (a rotation
+            of theta rad about the ring centre moves points at this radius by about
+            theta * rotation_length metres).
+        q_ref: shape (4,) tangent point; None uses the mean rotation of all samples.
+
+    Returns:
+        (features, q_ref): list of (T_i, 6) arrays, and the (4,) tangent point.
+    """
+    rotation_length = _check_rotation_length(rotation_length)
+    arrs = []
+    for i, p in enumerate(poses):
+        a = np.asarray(p, dtype=float)
+        if a.ndim != 2 or a.shape[1] != 7:
+            raise ValueError(f"pose[{i}] must have shape (T, 7), got shape {a.shape!r}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"pose[{i}] contains NaN/inf values")
+        arrs.append(a)
+    if not arrs:
+        raise ValueError(f"poses must contain at least one demonstration, got {poses!r}")
+    if q_ref is None:
+        q_ref = mean_rotation(np.concatenate([a[:, 3:] for a in arrs]))
+    q_ref = as_quaternions(q_ref, "q_ref")[0]
+    feats = [np.hstack([a[:, :3], rotation_length * quat_log(a[:, 3:], q_ref)]) for a in arrs]
+    return feats, q_ref
+
+
+def features_to_poses(features, q_ref, rotation_length: float = 0.01) -> np.ndarray:
+    """Inverse of :func:`poses_to_features` for one trajectory.
+
+    Args:
+        features: shape (T, 6).
+        q_ref: shape (4,).
+        rotation_length: the value used by :func:`poses_to_features`.
+
+    Returns:
+        shape (T, 7) poses with unit quaternions (signs continuous in time).
+    """
+    rotation_length = _check_rotation_length(rotation_length)
+    f = np.asarray(features, dtype=float)
+    if f.ndim != 2 or f.shape[1] != 6:
+        raise ValueError(f"features must have shape (T, 6), got shape {f.shape!r}")
+    return np.hstack([f[:, :3], quat_exp(f[:, 3:] / rotation_length, q_ref)])

@@ -1,0 +1,373 @@
+"""The study's method: GMM on successes + DMM on failures + multi-objective optimisation.
+
+From aligned, standardised demos (see :mod:`ringrail.learners.base`):
+
+* m_s(t): GMR mean of a GMM fitted to the successful demos. With no successful demo,
+  the GMM is fitted to the failed demos' *non-failed* steps instead (if every step
+  failed, m_s is dropped and the DMM mode alone is imitated).
+* m_f(t): the donut mixture's time-indexed mode over the failed demos
+  (:class:`ringrail.learners.dmm.DonutMixtureModel`, exploration ``epsilon``).
+* failure points F: every failure-labelled step (t_f, x_f) of the failed demos.
+
+The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
+
+    J = (1/T) [ a1 sum_t |X_t - m_s(t)|^2 + a2 sum_t |X_t - m_f(t)|^2          (J_imit, eq. 11)
+              + a3 sum_t mean_{f in F(t)} phi(|X_t - x_f|)                       (J_avoid, eq. 12)
+              + a4 h^-4 sum_t |X_{t+1} - 2 X_t + X_{t-1}|^2                      (J_smooth, eq. 13)
+              + a5 h^-2 sum_t mean_n |(X_{t+1} - X_t) - (x^n_{t+1} - x^n_t)|^2 ]  (J_grad, eq. 14)
+
+``avoid="hinge"`` (default): phi(d) = max(0, d_max - d)^2, one-sided, over F(t) = the
+``n_near`` failure points nearest in time to t within ``time_window`` (found once with a
+scipy cKDTree on the failure times). ``avoid="paper"``: phi(d) = (d - d_max)^2 over
+*every* failure point, as printed in the study (it also pulls X towards failures that
+are farther than d_max). Differences from the printed sums, all constant rescalings of
+the weights: the 1/T and h-powers make the weights independent of the grid size T
+(J_smooth and J_grad then approximate integrals of |X''|^2 and |X' - x'|^2 over
+normalised time), and the sums over failure points and demos are means.
+
+Scale: everything is computed in the learner's isotropically standardised units (data
+divided by its overall spread), so the weights mean the same for a 2-D study with unit
+amplitudes and for ring poses in metres. ``d_max=None`` (default) sets d_max to half the
+median distance between the failure points and the prior m_s at their time: the
+hinge then only acts where the reproduction drifts at least halfway towards where
+failures typically happened. A number is taken in the data's units (e.g. metres).
+
+The optimisation is scipy's L-BFGS-B with analytic gradients, started from the exact
+minimiser of the quadratic terms and preconditioned by their banded Cholesky factor
+(:class:`ringrail.learners.objective.BandedQuadratic`).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from ringrail.learners.base import BaseLearner, register_learner
+from ringrail.learners.dmm import DonutMixtureModel, check_donut_params
+from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
+from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
+
+__all__ = ["ProposedLearner", "ProposedObjective"]
+
+AVOID_MODES = ("hinge", "paper")
+
+
+def _check_weight(value, name):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+class ProposedObjective:
+    """J(X) and its analytic gradient on a fixed grid (all arrays standardised).
+
+    Args:
+        T: grid size.
+        targets: list of (weight, (T, Q) target) pairs for the imitation terms.
+        alpha3: avoidance weight.
+        d_max: margin (standardised units).
+        mode: "hinge" or "paper".
+        failures: shape (F, Q) failure points (may be empty).
+        near: shape (T, k) int indices into ``failures`` (hinge mode; F marks "none").
+        alpha4, alpha5: smoothness and gradient-alignment weights.
+        ref_diff: shape (T-1, Q) reference first differences for J_grad.
+        diff_weight: shape (T-1,) weights of each difference (0 where no reference).
+    """
+
+    def __init__(self, T, targets, alpha3, d_max, mode, failures, near, alpha4, alpha5, ref_diff, diff_weight):
+        self.T = T
+        self.targets = targets
+        self.alpha3 = alpha3
+        self.d_max = d_max
+        self.mode = mode
+        self.failures = np.asarray(failures, float)
+        self.alpha4 = alpha4
+        self.alpha5 = alpha5
+        self.ref_diff = ref_diff
+        self.diff_weight = diff_weight
+        h = 1.0 / (T - 1)
+        self.c4 = alpha4 * h**-4
+        self.c5 = alpha5 * h**-2
+        self.use_avoid = alpha3 > 0 and len(self.failures) > 0
+        if self.use_avoid and mode == "hinge":
+            F = len(self.failures)
+            self.near = near
+            self.valid = near < F
+            counts = self.valid.sum(axis=1)
+            self.pair_w = np.where(self.valid, 1.0 / np.maximum(counts, 1)[:, None], 0.0)
+            self.near_pts = self.failures[np.minimum(near, F - 1)]  # (T, k, Q)
+
+    def quadratic(self) -> BandedQuadratic:
+        """The (T-scaled) quadratic part: J_quad = (1/T) [x^T A x - 2 b^T x + c]."""
+        a = sum(w for w, _ in self.targets)
+        return BandedQuadratic(self.T, a, self.c5, self.diff_weight, self.c4)
+
+    def quadratic_rhs(self):
+        """b of :meth:`quadratic` (T, Q)."""
+        b = sum(w * m for w, m in self.targets)
+        return b + self.c5 * diff1_T(self.diff_weight[:, None] * self.ref_diff, self.T)
+
+    def terms(self, X):
+        """Dict of the four cost terms at X (T, Q) (for reports and tests)."""
+        T = self.T
+        out = {"imit": sum(w * np.sum((X - m) ** 2) for w, m in self.targets) / T}
+        out["avoid"] = self._avoid(X)[0]
+        out["smooth"] = self.c4 * np.sum(diff2(X) ** 2) / T
+        r = diff1(X) - self.ref_diff
+        out["grad"] = self.c5 * np.sum(self.diff_weight[:, None] * r**2) / T
+        return out
+
+    def _avoid(self, X):
+        if not self.use_avoid:
+            return 0.0, np.zeros_like(X)
+        T, dm = self.T, self.d_max
+        if self.mode == "hinge":
+            diff = X[:, None, :] - self.near_pts  # (T, k, Q)
+            d = np.sqrt(np.einsum("tkq,tkq->tk", diff, diff))
+            v = np.where(self.valid, np.maximum(dm - d, 0.0), 0.0)
+            J = self.alpha3 * np.sum(self.pair_w * v**2) / T
+            coef = -2.0 * self.alpha3 / T * self.pair_w * v / np.maximum(d, 1e-12)
+            G = np.einsum("tk,tkq->tq", coef, diff)
+            return J, G
+        # "paper": every (t, f) pair; the mean over f keeps alpha3 comparable to "hinge".
+        F = len(self.failures)
+        d = cdist(X, self.failures)  # (T, F)
+        r = d - dm
+        J = self.alpha3 * np.sum(r**2) / (T * F)
+        W = 2.0 * self.alpha3 / (T * F) * r / np.maximum(d, 1e-12)  # (T, F)
+        G = W.sum(axis=1)[:, None] * X - W @ self.failures
+        return J, G
+
+    def value_and_grad(self, X):
+        """J(X) and dJ/dX, both for X of shape (T, Q)."""
+        T = self.T
+        J = 0.0
+        G = np.zeros_like(X)
+        for w, m in self.targets:
+            r = X - m
+            J += w * np.sum(r * r) / T
+            G += 2.0 * w / T * r
+        if self.c4:
+            d2 = diff2(X)
+            J += self.c4 * np.sum(d2 * d2) / T
+            G += 2.0 * self.c4 / T * diff2_T(d2, T)
+        if self.c5:
+            r = diff1(X) - self.ref_diff
+            wr = self.diff_weight[:, None] * r
+            J += self.c5 * np.sum(wr * r) / T
+            G += 2.0 * self.c5 / T * diff1_T(wr, T)
+        Ja, Ga = self._avoid(X)
+        return J + Ja, G + Ga
+
+
+def optimise(objective: ProposedObjective, max_iter: int, tol: float):
+    """Minimise with L-BFGS-B in the preconditioned variables; returns (X, scipy result)."""
+    T = objective.T
+    quad = objective.quadratic()
+    X0 = quad.solve(objective.quadratic_rhs())
+    if not objective.use_avoid:
+        return X0, None  # the quadratic minimiser is exact
+    Q = X0.shape[1]
+
+    def fun(u):
+        X = quad.to_x(u.reshape(T, Q))
+        J, G = objective.value_and_grad(X)
+        return J, quad.grad_to_u(G).ravel()
+
+    res = minimize(
+        fun,
+        quad.to_u(X0).ravel(),
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": max_iter, "ftol": tol, "gtol": 1e-10},
+    )
+    return quad.to_x(res.x.reshape(T, Q)), res
+
+
+@register_learner("proposed")
+class ProposedLearner(BaseLearner):
+    """GMM (successes) + DMM (failures) + J = J_imit + J_avoid + J_smooth + J_grad.
+
+    Args:
+        alpha1: weight of |X - m_s|^2 (default 1.0).
+        alpha2: weight of |X - m_f|^2, the DMM mode (default 0.1).
+        alpha3: weight of the failure avoidance term (default 100.0).
+        alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-7).
+        alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
+        d_max: safety margin in data units, or None (default) for half the median
+            distance of failure points from m_s (see module doc).
+        epsilon: DMM exploration in [0, 1] (default 1.0).
+        avoid: "hinge" (default) or "paper".
+        time_window: half-width, in normalised time, of "near in time" (default 0.02).
+        n_near: failure points per time step for the hinge (default 32).
+        max_components, reg_covar, bic_samples: GMM settings for both mixtures
+            (defaults 12, 1e-4, 1500).
+        max_iter: L-BFGS-B iteration cap (default 500).
+        tol: L-BFGS-B relative tolerance on J (default 1e-10).
+        align, n_samples, random_state: see :class:`BaseLearner`.
+
+    Fitted attributes: ``trajectory_`` (T, Q) standardised solution, ``m_s_``,
+    ``m_f_`` ((T, Q) in data units or None), ``d_max_`` (data units), ``costs_`` (the
+    four terms at the solution), ``n_iter_``, ``success_gmr_``, ``dmm_``,
+    ``failure_points_`` (F, Q) data units.
+    """
+
+    def __init__(
+        self,
+        alpha1: float = 1.0,
+        alpha2: float = 0.1,
+        alpha3: float = 100.0,
+        alpha4: float = 1e-7,
+        alpha5: float = 1e-3,
+        d_max=None,
+        epsilon: float = 1.0,
+        avoid: str = "hinge",
+        time_window: float = 0.02,
+        n_near: int = 32,
+        max_components: int = 12,
+        reg_covar: float = 1e-4,
+        bic_samples: int = 1500,
+        max_iter: int = 500,
+        tol: float = 1e-10,
+        align: str = "dtw",
+        n_samples=None,
+        random_state=None,
+    ):
+        self.alpha1 = alpha1
+        self.alpha2 = alpha2
+        self.alpha3 = alpha3
+        self.alpha4 = alpha4
+        self.alpha5 = alpha5
+        self.d_max = d_max
+        self.epsilon = epsilon
+        self.avoid = avoid
+        self.time_window = time_window
+        self.n_near = n_near
+        self.max_components = max_components
+        self.reg_covar = reg_covar
+        self.bic_samples = bic_samples
+        self.max_iter = max_iter
+        self.tol = tol
+        self.align = align
+        self.n_samples = n_samples
+        self.random_state = random_state
+
+    def _validate_params(self):
+        super()._validate_params()
+        for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5"):
+            _check_weight(getattr(self, name), name)
+        if self.alpha1 + self.alpha2 <= 0:
+            raise ValueError(f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}")
+        if self.d_max is not None:
+            if _check_weight(self.d_max, "d_max") <= 0:
+                raise ValueError(f"d_max must be None or > 0, got {self.d_max!r}")
+        if not isinstance(self.avoid, str) or self.avoid not in AVOID_MODES:
+            raise ValueError(f"avoid must be one of {AVOID_MODES!r}, got {self.avoid!r}")
+        check_donut_params(self.epsilon, (1.0, 0.5), (1.0, 1.0), None, 1)
+        if _check_weight(self.time_window, "time_window") <= 0:
+            raise ValueError(f"time_window must be > 0, got {self.time_window!r}")
+        for name, low in (("n_near", 1), ("max_iter", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        if _check_weight(self.tol, "tol") <= 0:
+            raise ValueError(f"tol must be > 0, got {self.tol!r}")
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, None)
+
+    def _gmm(self, t, Z, rng):
+        gm, _ = fit_time_gmm(
+            t,
+            Z,
+            max_components=self.max_components,
+            reg_covar=self.reg_covar,
+            bic_samples=self.bic_samples,
+            seed=int(rng.integers(2**31 - 1)),
+        )
+        return GMR.from_mixture(gm)
+
+    def _fit_aligned(self, Z, labels, t, rng):
+        N, T, Q = Z.shape
+        failed = labels.any(axis=1)
+        succ = ~failed
+        tt = np.broadcast_to(t, (N, T))
+
+        # Prior m_s(t).
+        self.success_gmr_ = None
+        m_s = None
+        if succ.any():
+            self.success_gmr_ = self._gmm(tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)
+        elif (~labels).sum() >= 2 * (Q + 1):
+            ok = ~labels
+            self.success_gmr_ = self._gmm(tt[ok], Z[ok], rng)
+        if self.success_gmr_ is not None:
+            m_s = self.success_gmr_.predict(t)
+
+        # DMM mode m_f(t) and failure points.
+        self.dmm_ = None
+        m_f = None
+        f_t = tt[labels]
+        f_z = Z[labels]
+        if failed.any():
+            self.dmm_ = DonutMixtureModel(
+                epsilon=self.epsilon,
+                max_components=self.max_components,
+                reg_covar=self.reg_covar,
+                bic_samples=self.bic_samples,
+                time_window=max(self.time_window, 0.05),
+            ).fit(tt[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
+            m_f = self.dmm_.mode_trajectory(t, f_t, f_z, rng=rng)
+
+        targets = []
+        if m_s is not None and self.alpha1 > 0:
+            targets.append((self.alpha1, m_s))
+        if m_f is not None and self.alpha2 > 0:
+            targets.append((self.alpha2, m_f))
+        if not targets:  # e.g. alpha2 = 0 and every step failed: imitate the DMM mode anyway
+            targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
+        prior = m_s if m_s is not None else m_f
+
+        # d_max in standardised units.
+        if self.d_max is not None:
+            d_max = float(self.d_max) / self.scale_
+        elif len(f_z):
+            at = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(Q)], axis=1)
+            d_max = 0.5 * float(np.median(np.linalg.norm(f_z - at, axis=1)))
+        else:
+            d_max = 0.0
+        if len(f_z) and d_max <= 0:
+            d_max = 1e-3  # failures exactly on the prior: keep a tiny margin (standardised units)
+
+        # Failure points near in time: k nearest failure times within the window.
+        near = None
+        if len(f_z) and self.avoid == "hinge":
+            k = int(min(self.n_near, len(f_t)))
+            _, near = cKDTree(f_t[:, None]).query(t[:, None], k=k, distance_upper_bound=self.time_window)
+            near = np.asarray(near).reshape(T, k)
+
+        # Reference differences for J_grad: successes, else the non-failed steps.
+        dZ = np.diff(Z, axis=1)  # (N, T-1, Q)
+        if succ.any():
+            use = np.broadcast_to(succ[:, None], (N, T - 1))
+        else:
+            use = ~(labels[:, 1:] | labels[:, :-1])
+        cnt = use.sum(axis=0)
+        ref_diff = np.einsum("nt,ntq->tq", use, dZ) / np.maximum(cnt, 1)[:, None]
+        diff_weight = (cnt > 0).astype(float)
+
+        obj = ProposedObjective(
+            T, targets, self.alpha3, d_max, self.avoid, f_z, near, self.alpha4, self.alpha5, ref_diff, diff_weight
+        )
+        X, res = optimise(obj, self.max_iter, self.tol)
+        self.trajectory_ = X
+        self.objective_ = obj
+        self.costs_ = obj.terms(X)
+        self.n_iter_ = 0 if res is None else int(res.nit)
+        self.optimizer_message_ = "quadratic: exact solve" if res is None else str(res.message)
+        self.m_s_ = None if m_s is None else self._unscale(m_s)
+        self.m_f_ = None if m_f is None else self._unscale(m_f)
+        self.d_max_ = d_max * self.scale_
+        self.failure_points_ = self._unscale(f_z) if len(f_z) else np.zeros((0, Q))
