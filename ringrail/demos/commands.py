@@ -27,7 +27,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (default: 0)")
     p.add_argument("--out", required=True, help="output .h5 file")
     p.add_argument("--max-steps", type=int, default=None,
-                   help="time limit per demonstration in control steps (default: the env's)")
+                   help="time limit per demonstration in control steps "
+                        "(default: 2x the operator's nominal traversal time)")
     p.add_argument("--rail-seed", type=int, default=None,
                    help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail")
     p.add_argument("--disturbance-target", choices=("command", "instrument"), default=None,
@@ -63,13 +64,17 @@ def _collect(args: argparse.Namespace) -> int:
         from ringrail.geometry import RailSpec
 
         kwargs["rail"] = RailSpec.random(random_state=args.rail_seed)
-    if args.max_steps is not None:
-        kwargs["max_episode_steps"] = args.max_steps
     overrides = {}
     if args.disturbance_target is not None:
         overrides["disturbance_target"] = args.disturbance_target
     operator = ScriptedTeleoperator.from_preset(args.operator, random_state=args.seed, **overrides)
     env = gym.make("ringrail/RingRail-v0", **kwargs)
+    # Default time limit: the operator's nominal traversal time with slack, which needs
+    # the env's rail and control period; the env is rebuilt if its limit differs.
+    budget = args.max_steps or operator.suggested_steps(env.unwrapped.rail, env.unwrapped.dt)
+    if env.spec is None or env.spec.max_episode_steps != budget:
+        env.close()
+        env = gym.make("ringrail/RingRail-v0", max_episode_steps=budget, **kwargs)
     try:
         demo_set = collect_demos(env, operator, args.n, seed=args.seed, progress=True)
     finally:
