@@ -1,0 +1,131 @@
+"""Assemble the MuJoCo model of a ring-and-rail scene from a RailSpec.
+
+``assets/scene.xml`` (which includes ``assets/psm.xml``) is loaded into an
+``mujoco.MjSpec``; the wire (capsule chain + trimesh tube) and the ring (capsules +
+torus mesh) are added to it, the PSM base is moved so that its RCM sits above the
+middle of the rail, and the spec is compiled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+from ringrail.envs.psm_kinematics import RING_IN_TIP_ROT, TOOL_TIP
+from ringrail.errors import SceneError
+from ringrail.geometry import Rail, RailSpec
+from ringrail.geometry.mesh import torus_mesh, tube_mesh
+from ringrail.geometry.pieces import ring_capsules, wire_capsules
+from ringrail.geometry.rotations import mat_to_quat
+
+# Height of the RCM above the wire's mean height, metres: like a port ~10 cm above the
+# task, leaving the insertion joint mid-range over the whole rail.
+DEFAULT_RCM_HEIGHT = 0.10
+RING_CAPSULES = 24
+
+
+@dataclass
+class Scene:
+    """A compiled scene and where its pieces are.
+
+    Attributes:
+        model: the compiled ``mujoco.MjModel``.
+        rail: the :class:`ringrail.geometry.Rail` it was built from.
+        rcm: world position of the PSM's remote centre of motion, shape (3,).
+        xml: the assembled MJCF text (for inspection or saving).
+    """
+
+    model: mujoco.MjModel
+    rail: Rail
+    rcm: np.ndarray
+    xml: str
+
+
+def asset_path(name: str) -> str:
+    """Absolute path of a file in ``ringrail/assets``."""
+    return str(resources.files("ringrail.assets").joinpath(name))
+
+
+def ring_in_wrist_frame(core_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ring-centre position (3,) and quaternion (4,) in the wrist-yaw link frame."""
+    t = TOOL_TIP.copy()
+    pos = t[:3, 3] + t[:3, :3] @ np.array([0.0, 0.0, core_radius])
+    rot = t[:3, :3] @ RING_IN_TIP_ROT
+    return pos, mat_to_quat(rot)
+
+
+def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640,
+                height: int = 480) -> Scene:
+    """Build and compile the scene for one rail.
+
+    Args:
+        rail_spec: the rail.
+        rcm_height: RCM height above the wire's mean height, metres.
+        width, height: largest off-screen render size needed, pixels.
+
+    Returns:
+        :class:`Scene`.
+
+    Raises:
+        ringrail.errors.SceneError: MuJoCo rejects the assembled model.
+    """
+    rail = Rail(rail_spec)
+    spec = mujoco.MjSpec.from_file(asset_path("scene.xml"))
+    spec.visual.global_.offwidth = max(int(width), 64)
+    spec.visual.global_.offheight = max(int(height), 64)
+
+    centre = 0.5 * (rail._x.min(axis=0) + rail._x.max(axis=0))
+    rcm = np.array([centre[0], centre[1], float(rail._x[:, 2].mean()) + rcm_height])
+    base = spec.body("psm_base")
+    base.pos = rcm
+
+    # ---- wire: static body, capsule chain for contact, tube mesh for the eye
+    wire = spec.worldbody.add_body(name="rail")
+    wire_cls = spec.find_default("wire_collision")
+    for k, (a, b) in enumerate(wire_capsules(rail)):
+        g = wire.add_geom(name=f"wire_capsule_{k:03d}", default=wire_cls)
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        g.fromto = np.concatenate([a, b])
+        g.size = [rail_spec.wire_radius, 0, 0]
+    step = max(1, int(round(0.001 / (rail._s[1] - rail._s[0]))))
+    centreline = rail._x[::step]
+    if np.linalg.norm(centreline[-1] - rail._x[-1]) > 1e-9:
+        centreline = np.vstack([centreline, rail._x[-1]])
+    _add_mesh(spec, "wire_tube", tube_mesh(centreline, rail_spec.wire_radius, n_sides=12))
+    vis = spec.find_default("wire_visual")
+    wire.add_geom(name="wire_tube_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="wire_tube")
+    for k, end in enumerate(rail.post_points):
+        post = np.array([[end[0], end[1], end[2]], [end[0], end[1], 0.0]])
+        _add_mesh(spec, f"wire_post_{k}", tube_mesh(post, rail_spec.wire_radius, n_sides=12))
+        wire.add_geom(name=f"wire_post_{k}_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH,
+                      meshname=f"wire_post_{k}")
+
+    # ---- ring: rigidly held in the jaws (a child of the wrist-yaw link)
+    pos, quat = ring_in_wrist_frame(rail_spec.ring_core_radius)
+    ring = spec.body("psm_wrist_yaw_link").add_body(name="ring", pos=pos, quat=quat)
+    ring.add_site(name="ring_center", size=[0.001, 0, 0], group=4)
+    ring_cls = spec.find_default("ring_collision")
+    for k, (a, b) in enumerate(ring_capsules(rail_spec.ring_core_radius, RING_CAPSULES)):
+        g = ring.add_geom(name=f"ring_capsule_{k:02d}", default=ring_cls)
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        g.fromto = np.concatenate([a, b])
+        g.size = [rail_spec.ring_tube_radius, 0, 0]
+    _add_mesh(spec, "ring_torus", torus_mesh(rail_spec.ring_core_radius, rail_spec.ring_tube_radius))
+    ring.add_geom(name="ring_torus_geom", default=spec.find_default("ring_visual"),
+                  type=mujoco.mjtGeom.mjGEOM_MESH, meshname="ring_torus")
+    try:
+        model = spec.compile()
+    except Exception as exc:  # MuJoCo raises ValueError with its compiler message
+        raise SceneError(f"MuJoCo could not compile the scene for rail {rail_spec.name!r}: {exc}") from exc
+    return Scene(model=model, rail=rail, rcm=rcm, xml=spec.to_xml())
+
+
+def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:
+    m = spec.add_mesh(name=name)
+    m.uservert = np.asarray(mesh.vertices, dtype=np.float32).ravel()
+    m.userface = np.asarray(mesh.faces, dtype=np.int32).ravel()
+    # Drawing only: a shell inertia avoids volume checks on these thin meshes.
+    m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL

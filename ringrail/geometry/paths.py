@@ -1,0 +1,70 @@
+"""Planar "turtle" paths built from straight runs and circular arcs.
+
+The default rail and the random rails are drawn with these pieces (as a wire bender
+would bend a real trainer's wire) and then stored as the control points of a smooth
+spline (:class:`ringrail.geometry.RailSpec`), so the spec stays one general format.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def turtle_path(pieces: Sequence[tuple[float, float]], step: float = 0.003) -> np.ndarray:
+    """Sample a planar path made of arcs and straight runs.
+
+    Args:
+        pieces: sequence of ``(length, turn)`` in metres and radians: each piece is
+            an arc of that arc length turning by ``turn`` (left positive); ``turn == 0``
+            is a straight run. The radius of curvature of a piece is ``length / |turn|``.
+        step: approximate spacing of the returned points, metres.
+
+    Returns:
+        Points, shape (N, 2), starting at the origin heading along +x.
+    """
+    pts = [np.zeros(2)]
+    heading = 0.0
+    pos = np.zeros(2)
+    for length, turn in pieces:
+        n = max(1, int(np.ceil(length / step)))
+        ds = length / n
+        dh = turn / n
+        for _ in range(n):
+            # Exact chord of an arc of length ds turning by dh: direction at the mid-heading.
+            mid = heading + 0.5 * dh
+            chord = ds if dh == 0 else 2.0 * (ds / dh) * np.sin(0.5 * dh)
+            pos = pos + chord * np.array([np.cos(mid), np.sin(mid)])
+            heading += dh
+            pts.append(pos)
+    return np.asarray(pts)
+
+
+def arc(radius: float, turn_deg: float) -> tuple[float, float]:
+    """An arc piece of the given radius (m) turning by ``turn_deg`` degrees (left positive)."""
+    turn = np.deg2rad(turn_deg)
+    return (abs(turn) * radius, turn)
+
+
+def straight(length: float) -> tuple[float, float]:
+    """A straight piece of the given length (m)."""
+    return (length, 0.0)
+
+
+def omega_loop(foot_radius: float, bulb_radius: float, neck_deg: float) -> list[tuple[float, float]]:
+    """An Omega-shaped loop whose two legs pass close together at its neck.
+
+    The path turns left by ``90 + neck`` degrees on the foot radius, right by
+    ``180 + 2 neck`` on the bulb radius and left again on the foot radius, so it leaves
+    with the heading it arrived with. The centreline gap between the legs at the
+    narrowest point is ``2 (R_b cos(neck) - r_f (1 - cos(neck)))``.
+    """
+    return [arc(foot_radius, 90 + neck_deg), arc(bulb_radius, -(180 + 2 * neck_deg)),
+            arc(foot_radius, 90 + neck_deg)]
+
+
+def omega_neck_gap(foot_radius: float, bulb_radius: float, neck_deg: float) -> float:
+    """Centreline distance between the two legs of :func:`omega_loop` at its neck, metres."""
+    c = np.cos(np.deg2rad(neck_deg))
+    return 2.0 * (bulb_radius * c - foot_radius * (1.0 - c))

@@ -1,0 +1,228 @@
+"""Rail: arc-length parametrised wire centreline with closest-point and clearance queries."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
+
+from ringrail.geometry.rotations import mat_to_quat, quat_to_mat
+
+# Spacing of the dense centreline samples used for arc length, closest points and
+# clearance, metres. 0.2 mm keeps the clearance's sampling error below 1 um for rings
+# of a few mm (the error of a sampled minimum is ~ spacing^2 / (8 * radius)).
+SAMPLE_SPACING = 2e-4
+# World "up": the threaded ring's local x axis is up projected off the tangent (towards
+# the PSM's jaws, which hold the ring at the top of its rim).
+UP = np.array([0.0, 0.0, 1.0])
+
+
+class Rail:
+    """The wire of a :class:`~ringrail.geometry.RailSpec`, as queryable geometry.
+
+    Arc length ``s`` runs from 0 at the first control point to :attr:`length` at the
+    last. The task segment is ``[s_start, s_end]`` (``lead_length`` in from each end
+    post); :meth:`progress` measures the fraction of it passed.
+
+    Args:
+        spec: the rail description.
+    """
+
+    def __init__(self, spec, _validate: bool = True) -> None:
+        from ringrail.geometry.spec import RailSpec
+
+        if not isinstance(spec, RailSpec):
+            raise ValueError(f"spec must be a RailSpec, got {type(spec).__name__}: {spec!r}")
+        self.spec = spec
+        pts = np.asarray(spec.control_points, dtype=float)
+        chord = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        u = np.concatenate([[0.0], np.cumsum(chord)])
+        self._spline = CubicSpline(u, pts, bc_type="natural")
+        self._dspline = self._spline.derivative(1)
+        self._ddspline = self._spline.derivative(2)
+        n = max(200, int(np.ceil(u[-1] / (0.5 * SAMPLE_SPACING))))
+        ud = np.linspace(0.0, u[-1], n)
+        xd = self._spline(ud)
+        seg = np.linalg.norm(np.diff(xd, axis=0), axis=1)
+        sd = np.concatenate([[0.0], np.cumsum(seg)])
+        # Resample at uniform arc length so that sample index * spacing ~ s.
+        self.length = float(sd[-1])
+        m = max(200, int(np.ceil(self.length / SAMPLE_SPACING)) + 1)
+        self._s = np.linspace(0.0, self.length, m)
+        self._u_of_s = lambda s: np.interp(s, sd, ud)
+        self._x = self._spline(self._u_of_s(self._s))
+        self._dense_tangent = self.tangent(self._s)
+        self._tree = cKDTree(self._x)
+        # Clearance also sees the two vertical end posts that carry the wire down into
+        # the base plate (z = 0): the MuJoCo collision wire includes them.
+        posts = []
+        for end in (self._x[0], self._x[-1]):
+            z = np.arange(end[2], 0.0, -SAMPLE_SPACING)
+            posts.append(np.column_stack([np.full_like(z, end[0]), np.full_like(z, end[1]), z]))
+        self._wire_samples = np.concatenate([self._x, *posts])
+        self._wire_tree = cKDTree(self._wire_samples)
+        lead = spec.lead_length
+        self.s_start = float(min(lead, 0.5 * self.length))
+        self.s_end = float(max(self.length - lead, self.s_start))
+        self.wire_radius = spec.wire_radius
+        self.ring_core_radius = spec.ring_core_radius
+        self.ring_tube_radius = spec.ring_tube_radius
+        self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
+
+    # ----------------------------------------------------------------- curve queries
+    def _as_s(self, s) -> tuple[np.ndarray, bool]:
+        arr = np.asarray(s, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"s must be finite arc lengths in metres, got {s!r}")
+        return np.clip(arr, 0.0, self.length), arr.ndim == 0
+
+    def point(self, s):
+        """Centreline point(s).
+
+        Args:
+            s: float or shape (N,), arc length in metres (clipped to [0, length]).
+
+        Returns:
+            shape (3,) or (N, 3), world frame, metres.
+        """
+        s, scalar = self._as_s(s)
+        x = self._spline(self._u_of_s(np.atleast_1d(s)))
+        return x[0] if scalar else x
+
+    def tangent(self, s):
+        """Unit tangent(s) along increasing s; shapes as :meth:`point`."""
+        s, scalar = self._as_s(s)
+        d = self._dspline(self._u_of_s(np.atleast_1d(s)))
+        d = d / np.linalg.norm(d, axis=1, keepdims=True)
+        return d[0] if scalar else d
+
+    def curvature(self, s):
+        """Curvature (1/m) at s; float or shape (N,)."""
+        s, scalar = self._as_s(s)
+        u = self._u_of_s(np.atleast_1d(s))
+        d1, d2 = self._dspline(u), self._ddspline(u)
+        k = np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3
+        return float(k[0]) if scalar else k
+
+    def frames(self, s):
+        """Threaded-ring frames: rotation matrices whose columns are the ring's x, y, z.
+
+        z is the tangent, x is world up with its tangent component removed (towards the
+        jaws), y = z cross x.
+
+        Args:
+            s: float or shape (N,).
+
+        Returns:
+            shape (3, 3) or (N, 3, 3).
+        """
+        s, scalar = self._as_s(s)
+        t = self.tangent(np.atleast_1d(s))
+        x = UP[None, :] - (t @ UP)[:, None] * t
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        y = np.cross(t, x)
+        r = np.stack([x, y, t], axis=2)
+        return r[0] if scalar else r
+
+    def threaded_pose(self, s):
+        """Ring-centre pose that threads the wire at s: centred, axis along the tangent.
+
+        Args:
+            s: float or shape (N,), arc length in metres.
+
+        Returns:
+            shape (7,) or (N, 7): x y z qw qx qy qz, world frame.
+        """
+        s, scalar = self._as_s(s)
+        s1 = np.atleast_1d(s)
+        pose = np.concatenate([self.point(s1), mat_to_quat(self.frames(s1)).reshape(-1, 4)], axis=1)
+        return pose[0] if scalar else pose
+
+    def closest(self, points):
+        """Closest centreline point to each query point.
+
+        Args:
+            points: shape (N, 3) or (3,), world frame.
+
+        Returns:
+            (s, distance): arc length (m) and distance (m) to the centreline, shapes (N,)
+            (or floats for a single (3,) point).
+        """
+        p = np.asarray(points, dtype=float)
+        scalar = p.ndim == 1
+        p = np.atleast_2d(p)
+        if p.shape[1] != 3 or not np.all(np.isfinite(p)):
+            raise ValueError(f"points must be finite with shape (N, 3), got shape {np.shape(points)!r}")
+        _, i = self._tree.query(p)
+        best_s = self._s[i].copy()
+        best_d = np.linalg.norm(p - self._x[i], axis=1)
+        m = len(self._s)
+        # Refine on the two sample segments around the nearest sample (projection).
+        for j0 in (np.maximum(i - 1, 0), np.minimum(i, m - 2)):
+            a, b = self._x[j0], self._x[j0 + 1]
+            ab = b - a
+            t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+            q = a + t[:, None] * ab
+            d = np.linalg.norm(p - q, axis=1)
+            better = d < best_d
+            best_d = np.where(better, d, best_d)
+            best_s = np.where(better, self._s[j0] + t * (self._s[j0 + 1] - self._s[j0]), best_s)
+        if scalar:
+            return float(best_s[0]), float(best_d[0])
+        return best_s, best_d
+
+    def progress(self, points):
+        """Fraction of the task segment passed by the closest centreline point.
+
+        Args:
+            points: shape (N, 3) (or (3,)).
+
+        Returns:
+            shape (N,) (or float) in [0, 1].
+        """
+        s, _ = self.closest(points)
+        span = max(self.s_end - self.s_start, 1e-12)
+        return np.clip((np.asarray(s) - self.s_start) / span, 0.0, 1.0) if np.ndim(s) else float(
+            np.clip((s - self.s_start) / span, 0.0, 1.0))
+
+    # ----------------------------------------------------------------- ring vs wire
+    def clearance(self, poses):
+        """Ring-to-wire surface distance of ring-centre poses (metres, <= 0 in contact).
+
+        The ring is a torus (core radius ``ring_inner_radius + ring_tube_radius``,
+        tube radius ``ring_tube_radius``) about its local z axis; the wire is a tube of
+        ``wire_radius`` around the centreline plus the two end posts. Exact up to the
+        0.2 mm sampling (error < 1 um) whenever the ring is within 5 mm of the wire;
+        farther away it is a lower bound that is still > 5 mm.
+
+        Args:
+            poses: shape (7,) or (N, 7), x y z qw qx qy qz.
+
+        Returns:
+            float or shape (N,).
+        """
+        p = np.asarray(poses, dtype=float)
+        scalar = p.ndim == 1
+        p = np.atleast_2d(p)
+        if p.shape[1] != 7 or not np.all(np.isfinite(p)):
+            raise ValueError(f"poses must be finite with shape (N, 7), got shape {np.shape(poses)!r}")
+        c = p[:, :3]
+        axis = quat_to_mat(p[:, 3:])[:, :, 2]
+        R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
+        reach = R + rt + rw + 0.005
+        groups = self._wire_tree.query_ball_point(c, reach)
+        out = np.empty(len(p))
+        for k, idx in enumerate(groups):
+            if len(idx) == 0:
+                # Nothing within reach: the nearest sample bounds the distance from below.
+                d, _ = self._wire_tree.query(c[k])
+                out[k] = d - R - rt - rw
+                continue
+            w = self._wire_samples[idx] - c[k]
+            h = w @ axis[k]
+            rho = np.sqrt(np.maximum(np.einsum("ij,ij->i", w, w) - h * h, 0.0))
+            out[k] = np.sqrt(np.min((rho - R) ** 2 + h * h)) - rt - rw
+        return float(out[0]) if scalar else out
+
+    def __repr__(self) -> str:
+        return f"Rail(name={self.spec.name!r}, length={self.length:.4f} m)"
