@@ -51,7 +51,6 @@ import json
 import math
 import os
 import platform
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -59,6 +58,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ringrail.eval.fileio import atomic_write_bytes as _atomic_write_bytes
 
 PATTERNS = ("sine", "cosine")
 METHODS = ("gmm", "tlfsd", "proposed")
@@ -702,7 +703,11 @@ def machine_info() -> dict[str, Any]:
     import scipy
     import sklearn
 
+    import ringrail
+
     return {
+        "ringrail": ringrail.__version__,
+        "git_commit": _git_commit(),
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
@@ -713,20 +718,20 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-# ---------------------------------------------------------------------------- outputs
+def _git_commit() -> str | None:
+    """Commit of the source tree the package runs from, if it is a git checkout."""
+    import subprocess
 
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        done = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=10
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() or None if done.returncode == 0 else None
+
+
+# ---------------------------------------------------------------------------- outputs
 
 
 def _json_default(obj: Any) -> Any:

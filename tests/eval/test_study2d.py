@@ -188,3 +188,30 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     rmse = res["study_like"]["patterns"]["sine"]["methods"]["proposed"]["rmse"]
     assert rmse == pytest.approx(reproduction_metrics(ok, sc.config)["rmse"])
     assert not list((tmp_path / "run").glob(".*tmp"))  # no temp files left behind
+
+
+def test_cli_runs_the_real_learners_end_to_end(tmp_path, capsys):
+    from ringrail.cli import main
+
+    # Small T and few mixture components keep this a plumbing test of the real learners
+    # (about 10 s on 2 cores); the measured study uses the learners' defaults.
+    small = '{"max_components": 3}'
+    argv = ["study2d", "--seeds", "1", "--n-steps", "40", "--out", str(tmp_path / "cli"), "--quiet"]
+    argv += ["--gmm-kwargs", small, "--tlfsd-kwargs", small, "--proposed-kwargs", small]
+    assert main(argv) == 0
+    assert {p.name for p in (tmp_path / "cli").iterdir()} == EXPECTED_FILES
+    printed = capsys.readouterr().out
+    assert "| sine | proposed |" in printed and "wrote " in printed
+    res = json.loads((tmp_path / "cli" / "results.json").read_text())
+    assert res["config"]["learner_kwargs"]["proposed"] == {"max_components": 3}
+    for p in ("sine", "cosine"):
+        methods = res["study_like"]["patterns"][p]["methods"]
+        assert set(methods) == {"gmm", "tlfsd", "proposed"}
+        for m, r in methods.items():
+            assert r["error"] is None, (p, m, r["error"])
+            assert 0.0 <= r["violation"] <= 1.0 and 0.0 <= r["rmse"] <= r["max_excursion"]
+        Y = np.asarray(res["study_like"]["reproductions"][p]["proposed"])
+        assert Y.shape == (40, 1) and np.all(np.isfinite(Y))
+    abl = json.loads((tmp_path / "cli" / "ablation.json").read_text())
+    assert {a["variant"] for a in abl["aggregate"]} == set(study2d.ABLATIONS)
+    assert all(not a["errors"] for a in abl["aggregate"]), [a["errors"] for a in abl["aggregate"]]
