@@ -10,6 +10,7 @@ the held ring).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -175,7 +176,8 @@ class PSMKinematics:
 
 
 def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e-5, tol_rot: float = 1e-4,
-           max_iter: int = 50, damping: float = 1e-3, rot_weight: float = 0.02) -> IKResult:
+           max_iter: int = 50, damping: float = 1e-3, rot_weight: float = 0.02,
+           trust_linear: bool = False) -> IKResult:
     """Damped-least-squares IK with joint limits; the RCM holds by construction.
 
     Joints that reach a limit while the step pushes them further are frozen for the
@@ -193,47 +195,61 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
         max_iter: iteration cap.
         damping: DLS damping lambda (in metres of weighted error).
         rot_weight: metres per radian weighing orientation against position.
+        trust_linear: stop as soon as the *linearised* residual of a step (no joint
+            clipped) is within tolerance, without evaluating the kinematics again; the
+            errors returned are then that prediction. Used for per-step tracking, where
+            the warm start is already close and the next call corrects any remainder.
 
     Returns:
         :class:`IKResult`.
     """
-    q = np.clip(np.asarray(q0, dtype=float), lower, upper)
+    q = np.minimum(np.maximum(np.asarray(q0, dtype=float), lower), upper)
     tp = np.asarray(target_pos, dtype=float)
     tr = np.asarray(target_rot, dtype=float)
     w = np.array([1.0, 1.0, 1.0, rot_weight, rot_weight, rot_weight])
-    frozen = np.zeros(len(q), dtype=bool)
-    eye = (damping**2) * np.eye(6)
+    frozen = None
+    lam2 = damping**2
     ep = er = np.inf
     for it in range(max_iter + 1):
         jac, pos, rot = jac_fn(q)
         dp = tp - pos
         dr = _rot_error(tr, rot)
-        ep, er = float(np.sqrt(dp @ dp)), float(np.sqrt(dr @ dr))
+        ep, er = math.sqrt(float(dp @ dp)), math.sqrt(float(dr @ dr))
         if (ep < tol_pos and er < tol_rot) or it == max_iter:
             break
         e = np.concatenate([dp, dr]) * w
         j = jac * w[:, None]
-        if frozen.any():
+        if frozen is not None:
             j[:, frozen] = 0.0
-        dq = j.T @ np.linalg.solve(j @ j.T + eye, e)
+        a = j @ j.T
+        a.flat[::7] += lam2
+        dq = j.T @ np.linalg.solve(a, e)
         qn = q + dq
-        frozen |= ((qn <= lower) & (dq < 0)) | ((qn >= upper) & (dq > 0))
-        q = np.clip(qn, lower, upper)
+        hit = ((qn <= lower) & (dq < 0)) | ((qn >= upper) & (dq > 0))
+        if hit.any():
+            frozen = hit if frozen is None else (frozen | hit)
+            qn = np.minimum(np.maximum(qn, lower), upper)
+        elif trust_linear:
+            res = e - j @ dq
+            lp = math.sqrt(float(res[:3] @ res[:3]))
+            lr = math.sqrt(float(res[3:] @ res[3:])) / rot_weight
+            if lp < tol_pos and lr < tol_rot:
+                return IKResult(qn, lp, lr, it + 1, True)
+        q = qn
     return IKResult(q, ep, er, it, ep < tol_pos and er < tol_rot)
 
 
 def _rot_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
     """Rotation vector (world frame) taking ``current`` to ``target``, shape (3,)."""
     r = target @ current.T
-    cos = np.clip(0.5 * (np.trace(r) - 1.0), -1.0, 1.0)
     v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    s = np.linalg.norm(v)
-    angle = np.arccos(cos)
+    cos = min(max(0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0), -1.0), 1.0)
+    s = math.sqrt(float(v @ v))
     if s < 1e-9:
         if cos > 0:
             return 0.5 * v
-        # 180 deg: axis from the diagonal of r + I.
+        # 180 deg: axis from the largest column of r + I.
         m = r + np.eye(3)
         axis = m[:, int(np.argmax(np.diag(m)))]
         return np.pi * axis / np.linalg.norm(axis)
-    return v * (angle / s)
+    return v * (math.atan2(0.5 * s, cos) / s)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -13,7 +14,7 @@ from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, IKResult, dl
 from ringrail.envs.scene import DEFAULT_RCM_HEIGHT, build_scene
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
-from ringrail.geometry.rotations import mat_to_quat, quat_to_mat, rotvec_to_quat, quat_mul, normalize_quat
+from ringrail.geometry.rotations import mat_to_quat, normalize_quat, quat_mul, rotvec_to_quat
 
 ACTION_MODES = ("delta", "pose", "joint")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
@@ -29,6 +30,13 @@ INIT_POS_STD = 3e-4
 INIT_ROT_STD = 0.01
 # IK must place the ring within this of a target for the rail to count as reachable.
 REACH_TOL = 5e-4
+
+
+def _quat2mat(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion (4,) to rotation matrix (3, 3) via MuJoCo (fast for one)."""
+    m = np.empty(9)
+    mujoco.mju_quat2Mat(m, q)
+    return m.reshape(3, 3)
 
 
 def _check_choice(name: str, value: Any, allowed: tuple) -> None:
@@ -140,7 +148,7 @@ class RingRailEnv(gym.Env):
 
     def __init__(self, rail: RailSpec | dict | None = None, action_mode: str = "delta",
                  render_mode: str | None = None, width: int = 640, height: int = 480,
-                 camera: str = "overhead", render_quality: str = "fast", frame_skip: int = 10,
+                 camera: str = "overhead", render_quality: str = "fast", frame_skip: int = 20,
                  max_delta_pos: float = 0.002, max_delta_rot: float = 0.05,
                  progress_scale: float = 100.0, contact_penalty: float = 1.0,
                  init_noise: float = 1.0, rcm_height: float = DEFAULT_RCM_HEIGHT) -> None:
@@ -183,7 +191,9 @@ class RingRailEnv(gym.Env):
         self.rail: Rail = scene.rail
         self.model = scene.model
         self.data = mujoco.MjData(self.model)
-        self._ik_data = mujoco.MjData(self.model)
+        # IK runs on a copy of the arm without the rail's ~150 geoms: 4x cheaper kinematics.
+        self._kin_model = scene.kinematic_model
+        self._ik_data = mujoco.MjData(self._kin_model)
         self.rcm = scene.rcm
         if render_quality == "fast":
             self.model.vis.quality.shadowsize = 0
@@ -197,8 +207,13 @@ class RingRailEnv(gym.Env):
         self._site = m.site("ring_center").id
         self._ring_body = m.body("ring").id
         self._led = m.geom("led").id
-        self._jacp = np.zeros((3, m.nv))
-        self._jacr = np.zeros((3, m.nv))
+        km = self._kin_model
+        self._kin_qadr = np.array([km.jnt_qposadr[km.joint(n).id] for n in JOINT_NAMES])
+        self._kin_dadr = np.array([km.jnt_dofadr[km.joint(n).id] for n in JOINT_NAMES])
+        self._kin_site = km.site("ring_center").id
+        self._jacp = np.zeros((3, km.nv))
+        self._jacr = np.zeros((3, km.nv))
+        self._quat_buf = np.zeros(4)
 
         # ---- spaces
         lo = np.concatenate([self.rcm - 0.3, -np.ones(4), LOWER - 0.05, -np.array([10, 10, 1, 10, 10, 10.0]), [0.0]])
@@ -229,13 +244,13 @@ class RingRailEnv(gym.Env):
 
     # ------------------------------------------------------------------ kinematics
     def _jac(self, q: np.ndarray):
-        d = self._ik_data
-        d.qpos[self._qadr] = q
-        mujoco.mj_kinematics(self.model, d)
-        mujoco.mj_comPos(self.model, d)
-        mujoco.mj_jacSite(self.model, d, self._jacp, self._jacr, self._site)
-        jac = np.vstack([self._jacp[:, self._dadr], self._jacr[:, self._dadr]])
-        return jac, d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy()
+        m, d = self._kin_model, self._ik_data
+        d.qpos[self._kin_qadr] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._kin_site)
+        jac = np.vstack([self._jacp[:, self._kin_dadr], self._jacr[:, self._kin_dadr]])
+        return jac, d.site_xpos[self._kin_site].copy(), d.site_xmat[self._kin_site].reshape(3, 3).copy()
 
     def ik(self, pose, q0=None, **kwargs) -> IKResult:
         """Joint positions that put the ring centre at ``pose``.
@@ -251,7 +266,7 @@ class RingRailEnv(gym.Env):
         pose = np.asarray(pose, dtype=float)
         if q0 is None:
             q0 = self._q_target
-        return dls_ik(self._jac, pose[:3], quat_to_mat(pose[3:]), q0, LOWER, UPPER, **kwargs)
+        return dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), q0, LOWER, UPPER, **kwargs)
 
     def _check_reachability(self) -> np.ndarray:
         rail = self.rail
@@ -263,7 +278,7 @@ class RingRailEnv(gym.Env):
         q_first = None
         for s in s_all:
             pose = rail.threaded_pose(s)
-            res = dls_ik(self._jac, pose[:3], quat_to_mat(pose[3:]), q, LOWER, UPPER, max_iter=100)
+            res = dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), q, LOWER, UPPER, max_iter=100)
             if res.pos_error > REACH_TOL or res.rot_error > 0.01:
                 raise SceneError(
                     f"rail {self.rail_spec.name!r} is not reachable by the PSM with the ring threaded at "
@@ -277,9 +292,11 @@ class RingRailEnv(gym.Env):
     # ------------------------------------------------------------------ state
     def tip_pose(self) -> np.ndarray:
         """Current ring-centre pose, shape (7,): x y z qw qx qy qz (world frame)."""
-        pos = self.data.site_xpos[self._site]
-        quat = mat_to_quat(self.data.site_xmat[self._site].reshape(3, 3))
-        return np.concatenate([pos, quat])
+        quat = self._quat_buf
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._site])
+        if quat[0] < 0:  # one sign convention everywhere: w >= 0
+            quat = -quat
+        return np.concatenate([self.data.site_xpos[self._site], quat])
 
     def set_external_wrench(self, wrench) -> None:
         """Apply a force (N, world) and torque (N m, world) at the ring's body, held until changed or reset.
@@ -310,8 +327,9 @@ class RingRailEnv(gym.Env):
         self._contact = False
         self._n_contacts = int(d.ncon)
         self._set_led(False)
-        self._s_prev = None
-        self._progress = float(self.rail.progress(self.tip_pose()[:3]))
+        self._s_index = None
+        self._measure()
+        self._progress = self._meas_progress
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -327,6 +345,7 @@ class RingRailEnv(gym.Env):
         dr = np.clip(self.np_random.normal(0.0, 1.0, 3), -3, 3) * INIT_ROT_STD * scale
         pose = np.concatenate([pose[:3] + dp, normalize_quat(quat_mul(rotvec_to_quat(dr), pose[3:]))])
         self._reset_internal(pose, self._q_start)
+        self._progress = self._meas_progress
         if self.render_mode == "human":
             self.render()
         return self._obs(), self._info()
@@ -340,16 +359,25 @@ class RingRailEnv(gym.Env):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape} for action_mode={self.action_mode!r}, "
                              f"got shape {a.shape!r}: {action!r}")
-        if not np.all(np.isfinite(a)):
+        if not math.isfinite(float(a.sum())):  # one reduction catches any NaN or inf
             raise ValueError(f"action must be finite, got {action!r}")
         return a
 
     def _pose_from_action(self, a: np.ndarray) -> np.ndarray | None:
         if self.action_mode == "delta":
+            if not a.any():  # hold: the target (and so its IK solution) is unchanged
+                return None
             a = np.clip(a, -1.0, 1.0)
             pos = np.clip(self._target_pose[:3] + a[:3] * self.max_delta_pos, self._obs_lo[:3], self._obs_hi[:3])
-            quat = quat_mul(rotvec_to_quat(a[3:] * self.max_delta_rot), self._target_pose[3:])
-            return np.concatenate([pos, normalize_quat(quat)])
+            quat = self._target_pose[3:].copy()
+            rv = a[3:] * self.max_delta_rot
+            angle = float(np.sqrt(rv @ rv))
+            if angle > 0.0:
+                dq = np.zeros(4)
+                mujoco.mju_axisAngle2Quat(dq, rv / angle, angle)
+                mujoco.mju_mulQuat(quat, dq, self._target_pose[3:])
+                mujoco.mju_normalize4(quat)
+            return np.concatenate([pos, quat])
         if self.action_mode == "pose":
             return self._check_pose(a, "action")
         return None
@@ -363,7 +391,8 @@ class RingRailEnv(gym.Env):
 
     def _apply_pose_target(self, pose: np.ndarray) -> None:
         self._target_pose = pose
-        res = dls_ik(self._jac, pose[:3], quat_to_mat(pose[3:]), self._q_target, LOWER, UPPER, max_iter=20)
+        res = dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), self._q_target, LOWER, UPPER, max_iter=20,
+                     trust_linear=True)
         self._q_target = res.q
         self._ik_error = res.pos_error
         self.data.ctrl[self._act] = res.q
@@ -386,7 +415,9 @@ class RingRailEnv(gym.Env):
     def step(self, action):
         a = self._validate_action(action)
         pose = self._pose_from_action(a)
-        if pose is None:
+        if pose is None and self.action_mode == "delta":
+            pass
+        elif pose is None:
             q = np.clip(a, LOWER, UPPER)
             self._q_target = q
             self.data.ctrl[self._act] = q
@@ -396,37 +427,47 @@ class RingRailEnv(gym.Env):
         else:
             self._apply_pose_target(pose)
         self._simulate()
+        self._measure()
         prev = self._progress
+        self._progress = self._meas_progress
         obs = self._obs()
-        self._progress = float(obs[19])
         reward = self.progress_scale * (self._progress - prev) - self.contact_penalty * float(self._contact)
         terminated = self._progress >= 1.0
-        info = self._info(obs)
+        info = self._info()
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), bool(terminated), False, info
 
+    def _measure(self) -> None:
+        """Read the ring pose and its rail-relative quantities once per step."""
+        pose = self.tip_pose()
+        xmat = self.data.site_xmat[self._site]
+        axis = np.array([xmat[2], xmat[5], xmat[8]])  # ring local z in the world
+        s, _, idx = self.rail.closest_one(pose[:3], self._s_index)
+        self._s_index = idx
+        self._meas_pose = pose
+        self._meas_s = s
+        span = self.rail.s_end - self.rail.s_start
+        self._meas_progress = min(max((s - self.rail.s_start) / span, 0.0), 1.0)
+        self._meas_clearance = self.rail.clearance_one(pose[:3], axis, idx)
+
     def _obs(self) -> np.ndarray:
         d = self.data
-        pose = self.tip_pose()
-        progress = float(self.rail.progress(pose[:3]))
-        obs = np.concatenate([pose, d.qpos[self._qadr], d.qvel[self._dadr], [progress]])
+        obs = np.concatenate([self._meas_pose, d.qpos[self._qadr], d.qvel[self._dadr], (self._meas_progress,)])
         return np.clip(obs, self._obs_lo, self._obs_hi)
 
-    def _info(self, obs: np.ndarray | None = None) -> dict:
-        pose = self.tip_pose()
+    def _info(self) -> dict:
         q = self.data.qpos[self._qadr]
-        s, _ = self.rail.closest(pose[:3])
         return {
             "contact": bool(self._contact),
             "n_contacts": int(self._n_contacts),
-            "clearance": float(self.rail.clearance(pose)),
-            "progress": float(self.rail.progress(pose[:3])) if obs is None else float(obs[19]),
-            "tip_pose": pose,
+            "clearance": self._meas_clearance,
+            "progress": self._meas_progress,
+            "tip_pose": self._meas_pose.copy(),
             "joint_limits": (q <= LOWER + 1e-3) | (q >= UPPER - 1e-3),
             "target_pose": self._target_pose.copy(),
             "ik_error": float(self._ik_error),
-            "s": float(s),
+            "s": self._meas_s,
         }
 
     # ------------------------------------------------------------------ helpers
@@ -460,12 +501,13 @@ class RingRailEnv(gym.Env):
             target = self._check_pose(tr[i], f"traj[{i}]")
             self._apply_pose_target(target)
             self._simulate()
-            pose = self.tip_pose()
+            self._measure()
+            pose = self._meas_pose
             out["pose"][i] = pose
             out["contact"][i] = self._contact
             out["n_contacts"][i] = self._n_contacts
-            out["clearance"][i] = self.rail.clearance(pose)
-            out["progress"][i] = self.rail.progress(pose[:3])
+            out["clearance"][i] = self._meas_clearance
+            out["progress"][i] = self._meas_progress
             out["tracking_error"][i] = np.linalg.norm(pose[:3] - target[:3])
             out["qpos"][i] = self.data.qpos[self._qadr]
             out["target"][i] = target

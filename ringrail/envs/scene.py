@@ -36,9 +36,12 @@ class Scene:
         rail: the :class:`ringrail.geometry.Rail` it was built from.
         rcm: world position of the PSM's remote centre of motion, shape (3,).
         xml: the assembled MJCF text (for inspection or saving).
+        kinematic_model: the same arm and ring-centre site without the rail or any
+            ring geometry; cheap forward kinematics for IK.
     """
 
     model: mujoco.MjModel
+    kinematic_model: mujoco.MjModel
     rail: Rail
     rcm: np.ndarray
     xml: str
@@ -82,6 +85,14 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
     base = spec.body("psm_base")
     base.pos = rcm
 
+    # ---- ring: rigidly held in the jaws (a child of the wrist-yaw link)
+    pos, quat = ring_in_wrist_frame(rail_spec.ring_core_radius)
+    ring = spec.body("psm_wrist_yaw_link").add_body(name="ring", pos=pos, quat=quat)
+    ring.add_site(name="ring_center", size=[0.001, 0, 0], group=4)
+    try:
+        kinematic_model = spec.copy().compile()
+    except Exception as exc:
+        raise SceneError(f"MuJoCo could not compile the arm for rail {rail_spec.name!r}: {exc}") from exc
     # ---- wire: static body, capsule chain for contact, tube mesh for the eye
     wire = spec.worldbody.add_body(name="rail")
     wire_cls = spec.find_default("wire_collision")
@@ -103,10 +114,6 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         wire.add_geom(name=f"wire_post_{k}_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH,
                       meshname=f"wire_post_{k}")
 
-    # ---- ring: rigidly held in the jaws (a child of the wrist-yaw link)
-    pos, quat = ring_in_wrist_frame(rail_spec.ring_core_radius)
-    ring = spec.body("psm_wrist_yaw_link").add_body(name="ring", pos=pos, quat=quat)
-    ring.add_site(name="ring_center", size=[0.001, 0, 0], group=4)
     ring_cls = spec.find_default("ring_collision")
     for k, (a, b) in enumerate(ring_capsules(rail_spec.ring_core_radius, RING_CAPSULES)):
         g = ring.add_geom(name=f"ring_capsule_{k:02d}", default=ring_cls)
@@ -120,7 +127,7 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         model = spec.compile()
     except Exception as exc:  # MuJoCo raises ValueError with its compiler message
         raise SceneError(f"MuJoCo could not compile the scene for rail {rail_spec.name!r}: {exc}") from exc
-    return Scene(model=model, rail=rail, rcm=rcm, xml=spec.to_xml())
+    return Scene(model=model, kinematic_model=kinematic_model, rail=rail, rcm=rcm, xml=spec.to_xml())
 
 
 def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:

@@ -10,7 +10,7 @@ import numpy as np
 
 # Largest chord sag allowed between a capsule chain and the true curve, metres: the
 # collision wire deviates from the analytic one (used for clearance) by at most this.
-DEFAULT_SAG = 2e-5
+DEFAULT_SAG = 5e-5
 
 
 def ring_capsules(core_radius: float, n: int = 24) -> np.ndarray:

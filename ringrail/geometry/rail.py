@@ -68,6 +68,7 @@ class Rail:
         self.ring_core_radius = spec.ring_core_radius
         self.ring_tube_radius = spec.ring_tube_radius
         self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
+        self._prepare_local_search()
 
     # ----------------------------------------------------------------- curve queries
     def _as_s(self, s) -> tuple[np.ndarray, bool]:
@@ -170,6 +171,100 @@ class Rail:
         if scalar:
             return float(best_s[0]), float(best_d[0])
         return best_s, best_d
+
+    def closest_one(self, p, hint: int | None = None) -> tuple[float, float, int]:
+        """Fast single-point :meth:`closest` for per-step use.
+
+        Args:
+            p: point, shape (3,).
+            hint: dense-sample index returned by the previous call; the search then
+                looks only within +-12.8 mm of arc length around it, falling back to the
+                global search if the answer is on the window's edge or > 4 mm away.
+
+        Returns:
+            ``(s, distance, index)``: floats and the dense-sample index to pass back.
+        """
+        m = len(self._s)
+        i = -1
+        if hint is not None:
+            lo, hi = max(hint - 64, 0), min(hint + 65, m)
+            w = self._x[lo:hi] - p
+            d2 = np.einsum("ij,ij->i", w, w)
+            k = int(np.argmin(d2))
+            i = lo + k
+            if (k == 0 and lo > 0) or (k == hi - lo - 1 and hi < m) or d2[k] > 1.6e-5:
+                i = -1
+        if i < 0:
+            _, i = self._tree.query(p)
+            i = int(i)
+        # Refine along the local tangent (samples are 0.2 mm apart, so one projection is
+        # exact to well under a micrometre on any bend the ring can pass).
+        r = p - self._x[i]
+        t = self._dense_tangent[i]
+        ds = self._s[1] - self._s[0]
+        along = min(max(float(r @ t), -ds), ds)
+        best_s = min(max(float(self._s[i]) + along, 0.0), self.length)
+        best_d2 = max(float(r @ r) - along * along, 0.0)
+        return best_s, float(np.sqrt(best_d2)), i
+
+    def progress_of_s(self, s):
+        """Progress (fraction of the task segment, in [0, 1]) at arc length(s) s."""
+        span = max(self.s_end - self.s_start, 1e-12)
+        return np.clip((np.asarray(s, dtype=float) - self.s_start) / span, 0.0, 1.0)
+
+    def clearance_one(self, centre, axis, index: int | None = None) -> float:
+        """Fast single-pose :meth:`clearance` from the ring centre (3,) and unit axis (3,).
+
+        Args:
+            centre: ring centre, shape (3,).
+            axis: ring axis (its local z), unit, shape (3,).
+            index: dense-sample index of the closest centreline point (from
+                :meth:`closest_one`); with it only the nearby stretch of wire is examined,
+                plus a ball search where another part of the wire passes within reach.
+        """
+        R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
+        if index is not None and not self._crowded[index] and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5:
+            lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
+            w = self._x[lo:hi] - centre
+            if hi - lo < 2 * self._reach_n + 1:  # near an end: include the post
+                w = self._wire_samples[self._near_end_idx(index)] - centre
+        else:
+            idx = self._wire_tree.query_ball_point(centre, R + rt + rw + 0.005)
+            if not idx:
+                d, _ = self._wire_tree.query(centre)
+                return float(d - R - rt - rw)
+            w = self._wire_samples[idx] - centre
+        h = w @ axis
+        ww = np.einsum("ij,ij->i", w, w)
+        # Distance^2 to the ring's core circle: (rho - R)^2 + h^2 = |w|^2 + R^2 - 2 R rho.
+        d2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
+        return float(np.sqrt(max(float(d2.min()) + R * R, 0.0)) - rt - rw)
+
+    def _near_end_idx(self, index: int) -> np.ndarray:
+        lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
+        return np.concatenate([np.arange(lo, hi), self._post_idx])
+
+    def _prepare_local_search(self) -> None:
+        """Mark samples where wire farther along the arc is within reach (e.g. a neck)."""
+        R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
+        # A ring whose centre is within 4 mm of sample i can reach wire points within
+        # `near` of it; the local slice must hold all of them, else sample i is "crowded"
+        # (another stretch of wire is near, e.g. at a narrow passage) and a ball search
+        # is used there instead.
+        near = R + rt + rw + 0.005 + 0.004
+        ds = self._s[1] - self._s[0]
+        self._reach_n = int(np.ceil(1.3 * near / ds))
+        n = len(self._s)
+        self._post_idx = np.arange(n, len(self._wire_samples))
+        crowded = np.zeros(n, dtype=bool)
+        for i, nb in enumerate(self._wire_tree.query_ball_point(self._x, near)):
+            nb = np.asarray(nb, dtype=int)
+            far = (nb < n) & (np.abs(nb - i) > self._reach_n)
+            # Post samples are covered by the end slices (see clearance_one).
+            post = nb >= n
+            far |= post & (i >= self._reach_n) & (i <= n - 1 - self._reach_n)
+            crowded[i] = bool(np.any(far))
+        self._crowded = crowded
 
     def progress(self, points):
         """Fraction of the task segment passed by the closest centreline point.
