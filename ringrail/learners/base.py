@@ -36,6 +36,7 @@ from importlib.metadata import entry_points
 
 import numpy as np
 from sklearn.base import BaseEstimator
+from threadpoolctl import threadpool_limits
 
 from ringrail.errors import NotFittedError
 from ringrail.learners import preprocess
@@ -190,6 +191,12 @@ class BaseLearner(BaseEstimator):
         Returns:
             self.
         """
+        # Every matrix here is tiny (Q + 1 <= ~10): multi-threaded BLAS only adds
+        # synchronisation, and on a shared 2-core machine it made EM ~15x slower.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._fit(X, labels)
+
+    def _fit(self, X, labels):
         self._validate_params()
         demos, labs = preprocess.validate_demos(X, labels)
         for attr in ("duration_", "mean_rotation_", "rotation_length_"):

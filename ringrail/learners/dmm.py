@@ -28,9 +28,9 @@ conditional mixture (responsibilities h_k(t), means mu_k(t), covariances S_k fro
 defines a donut mixture p_t(x) = sum_k h_k(t) D_k(x). Its gradient vanishes at the
 centre, so gradient ascent (on log p_t, preconditioned by the GMR covariance, with
 backtracking) starts from ``n_starts`` perturbed points around the GMR mean; the
-perturbations point away from the failure-labelled samples near t (kernel-weighted in
-time), so the exploration leaves the failures behind; the best local maximum per t is
-kept.
+perturbations point from the failure-labelled samples towards the non-failed samples
+near t (:func:`escape_directions`), so the exploration leaves the failures behind; the
+best local maximum per t is kept.
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-from scipy.special import logsumexp
 
 from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
 
@@ -158,7 +157,10 @@ class DonutMixture:
         w = self.weights if self.weights.ndim == 2 else self.weights[None, :]
         with np.errstate(divide="ignore"):
             log_w = np.log(w)
-        log_p = logsumexp(log_w + log_d, axis=1)
+        a = log_w + log_d
+        top = a.max(axis=1)
+        top = np.where(np.isfinite(top), top, 0.0)
+        log_p = top + np.log(np.exp(a - top[:, None]).sum(axis=1))
         return pd, log_w, log_na, log_nb, log_p
 
     def logpdf(self, x) -> np.ndarray:
@@ -190,8 +192,12 @@ class DonutMixture:
         coef = self._coef(log_w, log_na, log_nb, log_p)
         return np.einsum("nk,nki->ni", coef, pd)
 
-    def ascend(self, x0, metric=None, max_iter: int = 300, tol: float = 1e-8):
+    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6):
         """Gradient ascent on log p from each row of x0, with per-point backtracking.
+
+        A point stops when its accepted step is below ``tol`` or raises log p by less
+        than ``ftol`` (along a nearly flat ring of maxima the ascent would otherwise
+        crawl towards the exact maximum for hundreds of steps for a negligible gain).
 
         Args:
             x0: shape (n, Q) starts (must not sit exactly on a mean: grad = 0 there).
@@ -221,14 +227,60 @@ class DonutMixture:
             cand = x[idx] + step
             lp_c = sub.logpdf(cand)
             ok = lp_c >= lp[idx]
+            gain = np.where(ok, lp_c - lp[idx], np.inf)
             x[idx[ok]] = cand[ok]
             lp[idx[ok]] = lp_c[ok]
             eta[idx] = np.where(ok, np.minimum(eta[idx] * 1.5, 4.0), eta[idx] * 0.5)
             # Step length in the metric's units: sqrt(g^T M g) * eta.
             size = eta[idx] * np.sqrt(np.maximum(np.einsum("ni,ni->n", step, g), 0.0))
-            done = (ok & (size < tol)) | (eta[idx] < 1e-10)
+            done = (ok & ((size < tol) | (gain < ftol))) | (eta[idx] < 1e-10)
             active[idx[done]] = False
         return x, lp
+
+
+def escape_directions(Z, labels, time_window: float) -> np.ndarray:
+    """Direction from the failed towards the non-failed samples near each time step.
+
+    v(t) = (kernel mean of the non-failed samples) - (kernel mean of the failed ones),
+    with a Gaussian kernel of width ``time_window`` in normalised time; where one kind
+    has no sample within reach, the value of the nearest time that has one is used.
+    (The direction "away from the failures" must be taken towards where the good data
+    is: when every demo fails at the same place, the failed mean itself sits among the
+    failures.)
+
+    Args:
+        Z: shape (N, T, Q) aligned demos (failed and successful).
+        labels: shape (N, T) bool failure labels.
+        time_window: kernel standard deviation in normalised time.
+
+    Returns:
+        shape (T, Q); zero rows where no failure or no good sample exists at all.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    N, T, Q = Z.shape
+    sigma = max(time_window * (T - 1), 0.5)
+
+    def kernel_mean(mask):
+        w = mask.astype(float)
+        tot = gaussian_filter1d(w.sum(axis=0), sigma, mode="nearest")
+        acc = gaussian_filter1d(np.einsum("nt,ntq->tq", w, Z), sigma, axis=0, mode="nearest")
+        ok = tot > 1e-9 * max(1.0, tot.max())
+        if not ok.any():
+            return None
+        mean = np.zeros((T, Q))
+        mean[ok] = acc[ok] / tot[ok, None]
+        idx = np.flatnonzero(ok)
+        nearest = idx[np.clip(np.searchsorted(idx, np.arange(T)), 0, len(idx) - 1)]
+        left = idx[np.clip(np.searchsorted(idx, np.arange(T)) - 1, 0, len(idx) - 1)]
+        pick = np.where(np.abs(left - np.arange(T)) <= np.abs(nearest - np.arange(T)), left, nearest)
+        return mean[pick]
+
+    good = kernel_mean(~labels)
+    bad = kernel_mean(labels)
+    if good is None or bad is None:
+        return np.zeros((T, Q))
+    return good - bad
 
 
 def _check_pair(value, name):
@@ -284,7 +336,7 @@ class DonutMixtureModel:
         start_radius: float = 0.3,
         max_components: int = 12,
         reg_covar: float = 1e-4,
-        bic_samples: int = 1500,
+        bic_samples: int = 600,
         n_components=None,
         time_window: float = 0.05,
     ):
@@ -344,13 +396,13 @@ class DonutMixtureModel:
         log_h, mu_k, S_k = self.gmr_.components(t)
         return DonutMixture(np.exp(log_h), mu_k, S_k, self.r_alpha_, self.r_beta_, self.gamma_)
 
-    def mode_trajectory(self, t, failure_t=None, failure_z=None, rng=None):
+    def mode_trajectory(self, t, directions=None, rng=None):
         """Time-indexed mode m_f(t) by gradient ascent from perturbed starts.
 
         Args:
             t: shape (T,) normalised times.
-            failure_t: shape (F,) times of failure-labelled samples (or None).
-            failure_z: shape (F, Q) those samples, same units as the fit.
+            directions: shape (T, Q) preferred escape direction at each t (e.g. from
+                :func:`escape_directions`), or None for random starts.
             rng: numpy Generator for the perturbations.
 
         Returns:
@@ -361,31 +413,30 @@ class DonutMixtureModel:
         mean, cov = self.gmr_.predict(t, return_cov=True)
         T, Q = mean.shape
         chol = np.linalg.cholesky(cov + 1e-12 * np.eye(Q))
-        if failure_t is not None and len(failure_t):
-            # Direction away from the failures near t: kernel-weighted (in time) mean of
-            # (mean(t) - failure), whitened by the local covariance.
-            ft = np.asarray(failure_t, float)
-            fz = np.asarray(failure_z, float)
-            logk = -0.5 * ((t[:, None] - ft[None, :]) / self.time_window) ** 2
-            wk = np.exp(logk - logsumexp(logk, axis=1, keepdims=True))
-            away = mean - wk @ fz
-            u = np.linalg.solve(chol, away[:, :, None])[:, :, 0]
+        if directions is not None:
+            # Whitened by the local covariance, so the starts lie on a Mahalanobis sphere.
+            u = np.linalg.solve(chol, np.asarray(directions, float)[:, :, None])[:, :, 0]
         else:
             u = np.zeros((T, Q))
         norm = np.linalg.norm(u, axis=1, keepdims=True)
         fallback = norm[:, 0] < 1e-12
         u = np.where(fallback[:, None], 0.0, u / np.maximum(norm, 1e-300))
-        mixture = self.conditional(t)
-        best_x = mean.copy()
-        best_lp = np.full(T, -np.inf)
-        for _ in range(self.n_starts):
-            xi = rng.standard_normal((T, Q))
-            d = u + 0.5 * xi / np.sqrt(Q)
-            d[fallback] = xi[fallback]
-            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-            x0 = mean + self.start_radius * np.einsum("nij,nj->ni", chol, d)
-            x, lp = mixture.ascend(x0, metric=cov)
-            better = lp > best_lp
-            best_x[better] = x[better]
-            best_lp[better] = lp[better]
+        # All starts in one batch: rows s*T + n are start s at time n.
+        S = self.n_starts
+        xi = rng.standard_normal((S, T, Q))
+        d = u[None] + 0.5 * xi / np.sqrt(Q)
+        d[:, fallback] = xi[:, fallback]
+        d /= np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
+        x0 = mean[None] + self.start_radius * np.einsum("nij,snj->sni", chol, d)
+        log_h, mu_k, S_k = self.gmr_.components(t)
+        h = np.exp(log_h)
+        mixture = DonutMixture(np.tile(h, (S, 1)), np.tile(mu_k, (S, 1, 1)), S_k, self.r_alpha_, self.r_beta_, self.gamma_)
+        # Precondition by the within-component covariance sum_k h_k S_k: the donut's
+        # own length scale (the GMR covariance also holds the spread of the means).
+        metric = np.einsum("nk,kij->nij", h, S_k)
+        x, lp = mixture.ascend(x0.reshape(S * T, Q), metric=np.tile(metric, (S, 1, 1)))
+        x = x.reshape(S, T, Q)
+        lp = lp.reshape(S, T)
+        best = np.argmax(lp, axis=0)
+        best_x = x[best, np.arange(T)]
         return best_x

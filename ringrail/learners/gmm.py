@@ -2,12 +2,13 @@
 
 The mixture is fitted by scikit-learn's EM (:class:`sklearn.mixture.GaussianMixture`,
 full covariances). The number of components K is chosen by BIC over K = 1 ..
-``max_components`` (default cap 12), evaluated on a time-stratified subsample of at most
-``bic_samples`` points (default 1500): consecutive samples of a trajectory are
+``max_components`` (default cap 12; K = 1..6 then steps of ~25 %), evaluated on a time-stratified subsample of at most
+``bic_samples`` points (default 600): consecutive samples of a trajectory are
 strongly correlated, so BIC on every raw sample over-counts the evidence and always
 runs to the cap, and the subsample keeps the search fast. The search stops early once
-BIC has risen for two consecutive K. The chosen K is then refitted on all samples,
-warm-started from the subsample fit. ``reg_covar`` (default 1e-4, in the learner's
+BIC has risen for two consecutive K. The chosen K is then refitted on (at most 4000,
+evenly strided) samples, warm-started from the subsample fit. EM is initialised from
+equal slices of time (deterministic); ``tol=1e-3``. ``reg_covar`` (default 1e-4, in the learner's
 standardised units, i.e. a standard deviation of 1 % of the data's spread) is added to
 every covariance diagonal.
 
@@ -131,16 +132,29 @@ def _time_binned_init(data: np.ndarray, k: int, reg_covar: float):
     return weights, means, precisions
 
 
+def _candidate_ks(k_max: int) -> list[int]:
+    """K values tried by the BIC search: every K up to 4, then steps of about 25 %
+    (1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 19, ...), always ending at the cap."""
+    ks = []
+    k = 1
+    while k < k_max:
+        ks.append(k)
+        k = k + 1 if k < 6 else int(np.ceil(k * 1.25))
+    ks.append(k_max)
+    return ks
+
+
 def fit_time_gmm(
     t: np.ndarray,
     Z: np.ndarray,
     *,
     max_components: int = 12,
     reg_covar: float = 1e-4,
-    bic_samples: int = 1500,
+    bic_samples: int = 600,
     n_components: int | None = None,
     seed: int = 0,
-    max_iter: int = 200,
+    max_iter: int = 100,
+    max_fit_samples: int = 4000,
 ) -> tuple[GaussianMixture, dict]:
     """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC.
 
@@ -153,6 +167,9 @@ def fit_time_gmm(
         n_components: fixed K (skips the BIC search) when not None.
         seed: integer seed for scikit-learn.
         max_iter: EM iteration limit.
+        max_fit_samples: the final refit uses at most this many samples (evenly
+            strided in time order; neighbouring samples of a trajectory carry almost
+            the same information).
 
     Returns:
         (mixture, info) where info has "bic" {K: value} and "n_components".
@@ -165,7 +182,10 @@ def fit_time_gmm(
     k_max = max(1, min(int(max_components), len(sub) // max(2, data.shape[1])))
     bics: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
-    candidates = [int(n_components)] if n_components is not None else list(range(1, k_max + 1))
+    if n_components is not None:
+        candidates = [int(n_components)]
+    else:
+        candidates = _candidate_ks(k_max)
     rises = 0
     best = None
     with warnings.catch_warnings():
@@ -194,7 +214,8 @@ def fit_time_gmm(
                 if rises >= 2:
                     break
         start = fits[best]
-        if stride > 1:
+        fit_stride = max(1, int(np.ceil(n / max_fit_samples)))
+        if fit_stride < stride:
             full = GaussianMixture(
                 n_components=start.n_components,
                 covariance_type="full",
@@ -205,7 +226,7 @@ def fit_time_gmm(
                 means_init=start.means_,
                 precisions_init=start.precisions_,
                 random_state=seed,
-            ).fit(data)
+            ).fit(data[order[::fit_stride]])
         else:
             full = start
     return full, {"bic": bics, "n_components": int(full.n_components)}
@@ -241,7 +262,7 @@ class GMMLearner(BaseLearner):
     Args:
         max_components: cap of the BIC search over K (default 12).
         reg_covar: covariance regularisation in standardised units (default 1e-4).
-        bic_samples: subsample size for the BIC search (default 1500).
+        bic_samples: subsample size for the BIC search (default 600).
         n_components: fix K instead of choosing it by BIC (default None).
         align: "dtw" (default) or "linear" time alignment (see :mod:`preprocess`).
         n_samples: length of the common time grid; None = the reference demo's length.
@@ -255,7 +276,7 @@ class GMMLearner(BaseLearner):
         self,
         max_components: int = 12,
         reg_covar: float = 1e-4,
-        bic_samples: int = 1500,
+        bic_samples: int = 600,
         n_components: int | None = None,
         align: str = "dtw",
         n_samples: int | None = None,

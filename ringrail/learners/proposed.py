@@ -12,18 +12,19 @@ From aligned, standardised demos (see :mod:`ringrail.learners.base`):
 The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
 
     J = (1/T) [ a1 sum_t |X_t - m_s(t)|^2 + a2 sum_t |X_t - m_f(t)|^2          (J_imit, eq. 11)
-              + a3 sum_t mean_{f in F(t)} phi(|X_t - x_f|)                       (J_avoid, eq. 12)
+              + a3 sum_t (1/k) sum_{f in F(t)} phi(|X_t - x_f|)                  (J_avoid, eq. 12)
               + a4 h^-4 sum_t |X_{t+1} - 2 X_t + X_{t-1}|^2                      (J_smooth, eq. 13)
               + a5 h^-2 sum_t mean_n |(X_{t+1} - X_t) - (x^n_{t+1} - x^n_t)|^2 ]  (J_grad, eq. 14)
 
 ``avoid="hinge"`` (default): phi(d) = max(0, d_max - d)^2, one-sided, over F(t) = the
-``n_near`` failure points nearest in time to t within ``time_window`` (found once with a
-scipy cKDTree on the failure times). ``avoid="paper"``: phi(d) = (d - d_max)^2 over
+failure points within ``time_window`` of t (found once with a scipy cKDTree on the
+failure times), thinned evenly in time to at most k = ``n_near``. ``avoid="paper"``: phi(d) = (d - d_max)^2 over
 *every* failure point, as printed in the study (it also pulls X towards failures that
 are farther than d_max). Differences from the printed sums, all constant rescalings of
 the weights: the 1/T and h-powers make the weights independent of the grid size T
 (J_smooth and J_grad then approximate integrals of |X''|^2 and |X' - x'|^2 over
-normalised time), and the sums over failure points and demos are means.
+normalised time), the hinge sum is divided by the constant k, and in "paper" mode
+and in J_grad the sums over failure points and demos are means.
 
 Scale: everything is computed in the learner's isotropically standardised units (data
 divided by its overall spread), so the weights mean the same for a 2-D study with unit
@@ -47,13 +48,35 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from ringrail.learners.base import BaseLearner, register_learner
-from ringrail.learners.dmm import DonutMixtureModel, check_donut_params
+from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
 from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
 from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
 
 __all__ = ["ProposedLearner", "ProposedObjective"]
 
 AVOID_MODES = ("hinge", "paper")
+
+
+def _near_in_time(f_t, t, window: float, n_near: int) -> np.ndarray:
+    """(T, n_near) indices of failure points within ``window`` of each t (F pads).
+
+    The neighbours come from a scipy cKDTree over the failure times. When more than
+    n_near are in the window, an evenly spaced subset (in time order) is kept, so every
+    demo and the whole window stay represented.
+    """
+    F = len(f_t)
+    tree = cKDTree(np.asarray(f_t, float)[:, None])
+    lists = tree.query_ball_point(np.asarray(t, float)[:, None], r=window)
+    near = np.full((len(t), n_near), F, dtype=np.intp)
+    for i, idx in enumerate(lists):
+        if not idx:
+            continue
+        idx = np.asarray(idx, dtype=np.intp)
+        idx = idx[np.argsort(f_t[idx], kind="stable")]
+        if len(idx) > n_near:
+            idx = idx[(np.arange(n_near) * len(idx)) // n_near]
+        near[i, : len(idx)] = idx
+    return near
 
 
 def _check_weight(value, name):
@@ -97,8 +120,9 @@ class ProposedObjective:
             F = len(self.failures)
             self.near = near
             self.valid = near < F
-            counts = self.valid.sum(axis=1)
-            self.pair_w = np.where(self.valid, 1.0 / np.maximum(counts, 1)[:, None], 0.0)
+            # A constant weight per pair (not a mean over the pairs found): failures far
+            # from X must not dilute the push of the ones it violates.
+            self.pair_w = self.valid / float(near.shape[1])
             self.near_pts = self.failures[np.minimum(near, F - 1)]  # (T, k, Q)
 
     def quadratic(self) -> BandedQuadratic:
@@ -202,10 +226,10 @@ class ProposedLearner(BaseLearner):
             distance of failure points from m_s (see module doc).
         epsilon: DMM exploration in [0, 1] (default 1.0).
         avoid: "hinge" (default) or "paper".
-        time_window: half-width, in normalised time, of "near in time" (default 0.02).
+        time_window: half-width, in normalised time, of "near in time" (default 0.05).
         n_near: failure points per time step for the hinge (default 32).
         max_components, reg_covar, bic_samples: GMM settings for both mixtures
-            (defaults 12, 1e-4, 1500).
+            (defaults 12, 1e-4, 600).
         max_iter: L-BFGS-B iteration cap (default 500).
         tol: L-BFGS-B relative tolerance on J (default 1e-10).
         align, n_samples, random_state: see :class:`BaseLearner`.
@@ -220,17 +244,17 @@ class ProposedLearner(BaseLearner):
         self,
         alpha1: float = 1.0,
         alpha2: float = 0.1,
-        alpha3: float = 100.0,
+        alpha3: float = 1000.0,
         alpha4: float = 1e-7,
         alpha5: float = 1e-3,
         d_max=None,
         epsilon: float = 1.0,
         avoid: str = "hinge",
-        time_window: float = 0.02,
+        time_window: float = 0.05,
         n_near: int = 32,
         max_components: int = 12,
         reg_covar: float = 1e-4,
-        bic_samples: int = 1500,
+        bic_samples: int = 600,
         max_iter: int = 500,
         tol: float = 1e-10,
         align: str = "dtw",
@@ -319,7 +343,7 @@ class ProposedLearner(BaseLearner):
                 bic_samples=self.bic_samples,
                 time_window=max(self.time_window, 0.05),
             ).fit(tt[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
-            m_f = self.dmm_.mode_trajectory(t, f_t, f_z, rng=rng)
+            m_f = self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)
 
         targets = []
         if m_s is not None and self.alpha1 > 0:
@@ -341,12 +365,11 @@ class ProposedLearner(BaseLearner):
         if len(f_z) and d_max <= 0:
             d_max = 1e-3  # failures exactly on the prior: keep a tiny margin (standardised units)
 
-        # Failure points near in time: k nearest failure times within the window.
+        # Failure points near in time: those within the window (cKDTree on the failure
+        # times), thinned evenly in time to at most n_near per step.
         near = None
         if len(f_z) and self.avoid == "hinge":
-            k = int(min(self.n_near, len(f_t)))
-            _, near = cKDTree(f_t[:, None]).query(t[:, None], k=k, distance_upper_bound=self.time_window)
-            near = np.asarray(near).reshape(T, k)
+            near = _near_in_time(f_t, t, self.time_window, self.n_near)
 
         # Reference differences for J_grad: successes, else the non-failed steps.
         dZ = np.diff(Z, axis=1)  # (N, T-1, Q)
