@@ -58,28 +58,29 @@
          ring's axis along world +x. -->
     <body name="psm_base" childclass="psm" pos="0 0 0.13" quat="0 0 0 1">
       <site name="psm_rcm" class="psm_site"/>
-      <!-- Setup-joint mount, behind and above the RCM (visual only). -->
-      <geom name="psm_mount_geom" class="psm_visual" type="box" pos="0.16 0 0.26" size="0.03 0.05 0.03" material="psm_blue"/>
+      <!-- Setup-joint mount, behind the trainer (world +y) at the RCM's height. -->
+      <geom name="psm_mount_geom" class="psm_visual" type="box" pos="0 -0.34 0.02" size="0.04 0.03 0.07" material="psm_blue"/>
       <body name="psm_yaw_link" pos="0 0 0" quat="0.5 0.5 -0.5 0.5" gravcomp="1">
         <inertial pos="0 0 0" mass="2.0" diaginertia="0.02 0.02 0.02"/>
         <joint name="psm_yaw" type="hinge" axis="0 0 1" range="-1.588 1.588" armature="0.05"/>
-        <!-- Yaw link frame: z = yaw axis (base -y). Drawn as the column carrying the pitch
-             parallelogram, offset from the RCM like the real arm's. -->
-        <geom name="psm_yaw_link_geom" class="psm_visual" type="capsule" fromto="-0.26 0.16 0  -0.12 0.16 0" size="0.018" material="psm_blue"/>
+        <!-- Yaw link frame: z = yaw axis (base -y, world +y). Drawn as the link running along
+             the yaw axis from the mount to the parallelogram, which it carries. -->
+        <geom name="psm_yaw_link_geom" class="psm_visual" type="capsule" fromto="0 0 0.15  0 0 0.31" size="0.018" material="psm_blue"/>
         <body name="psm_pitch_link" pos="0 0 0" quat="0.5 -0.5 -0.5 -0.5" gravcomp="1">
           <inertial pos="0 0 0" mass="2.0" diaginertia="0.02 0.02 0.02"/>
           <joint name="psm_pitch" type="hinge" axis="0 0 1" range="-0.925 0.925" armature="0.05"/>
-          <!-- Pitch link frame: z = pitch axis. The parallelogram's back beam runs parallel
-               to the shaft (here along local -y, up) 0.1 m behind it. -->
-          <geom name="psm_pitch_beam_geom" class="psm_visual" type="capsule" fromto="-0.10 0.06 0  -0.10 0.40 0" size="0.012" material="psm_blue"/>
-          <geom name="psm_pitch_strut_geom" class="psm_visual" type="capsule" fromto="-0.10 0.40 0  -0.02 0.40 0" size="0.008" material="psm_blue"/>
+          <!-- Pitch link frame: z = pitch axis, y = up the shaft, x = towards the mount. The
+               parallelogram's back beam runs parallel to the shaft 0.15 m behind it. -->
+          <geom name="psm_pitch_beam_geom" class="psm_visual" type="capsule" fromto="0.15 0.0 0  0.15 0.40 0" size="0.014" material="psm_blue"/>
+          <geom name="psm_pitch_strut_geom" class="psm_visual" type="capsule" fromto="0.15 0.40 0  0.03 0.40 0" size="0.009" material="psm_blue"/>
+          <geom name="psm_pitch_foot_geom" class="psm_visual" type="sphere" pos="0.15 0 0" size="0.022" material="psm_blue"/>
           <!-- Cannula: the port the shaft slides through, centred on the RCM. -->
           <geom name="psm_cannula_geom" class="psm_visual" type="cylinder" fromto="0 -0.005 0  0 0.06 0" size="0.0055" material="psm_dark"/>
           <body name="psm_insertion_link" pos="0 0.4318 0" quat="0.707107 0.707107 0 0" gravcomp="1">
             <inertial pos="0 0 0" mass="0.5" diaginertia="0.002 0.002 0.001"/>
             <joint name="psm_insert" type="slide" axis="0 0 1" range="0 0.240" armature="2.0"/>
             <!-- Carriage and instrument housing; local z points down the shaft. -->
-            <geom name="psm_housing_geom" class="psm_visual" type="box" pos="-0.02 0 -0.03" size="0.03 0.025 0.03" material="psm_grey"/>
+            <geom name="psm_housing_geom" class="psm_visual" type="box" pos="0.015 0 -0.035" size="0.03 0.022 0.035" material="psm_grey"/>
             <body name="psm_roll_link" pos="0 0 0.4162" gravcomp="1">
               <inertial pos="0 0 -0.2" mass="0.1" diaginertia="0.0015 0.0015 0.00001"/>
               <joint name="psm_roll" type="hinge" axis="0 0 1" range="-4.538 4.538" armature="0.0002"/>

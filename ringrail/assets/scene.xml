@@ -52,7 +52,7 @@
   <asset>
     <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.20 0.22 0.25" rgb2="0.16 0.18 0.20" width="256" height="256"/>
     <material name="floor_mat" texture="floor_grid" texrepeat="8 8" reflectance="0.05"/>
-    <material name="plate_mat" rgba="0.93 0.93 0.90 1" specular="0.1"/>
+    <material name="plate_mat" rgba="0.16 0.30 0.36 1" specular="0.1"/>
     <material name="ring_gold" rgba="0.95 0.75 0.25 1" specular="0.8" shininess="0.8"/>
     <material name="wire_metal" rgba="0.70 0.70 0.74 1" specular="0.9" shininess="0.9" reflectance="0.15"/>
     <material name="led_mat" rgba="1 1 1 1" emission="0.8"/>
@@ -68,8 +68,10 @@
     <!-- The LED the real trainer lights on ring-wire contact; the env recolours it. -->
     <geom name="led_housing" class="scene_visual" type="cylinder" pos="-0.115 -0.075 0.002" size="0.008 0.002" material="led_housing_mat"/>
     <geom name="led" class="scene_visual" type="sphere" pos="-0.115 -0.075 0.007" size="0.005" material="led_mat" rgba="0.25 0.03 0.03 1"/>
-    <!-- Overhead camera like the trainer's, tilted 15 deg so the shaft hides less of the wire. -->
-    <camera name="overhead" mode="fixed" pos="0 -0.11 0.42" xyaxes="1 0 0 0 0.966 0.259" fovy="42"/>
-    <camera name="oblique" mode="fixed" pos="0.22 -0.30 0.24" xyaxes="0.806 0.592 0 -0.33 0.45 0.83" fovy="45"/>
+    <!-- Overhead camera like the trainer's, 23 deg off vertical (from the front) so the shaft
+         hides little of the wire. -->
+    <camera name="overhead" mode="fixed" pos="0 -0.22 0.55" xyaxes="1 0 0  0 0.921 0.390" fovy="26"/>
+    <!-- Front-right view at ~30 deg elevation, aimed at the plate's centre. -->
+    <camera name="oblique" mode="fixed" pos="0.20 -0.28 0.22" xyaxes="0.813 0.582 0  -0.281 0.393 0.875" fovy="42"/>
   </worldbody>
 </mujoco>

@@ -28,6 +28,9 @@ LED_ON = np.array([1.0, 0.12, 0.08, 1.0], dtype=np.float32)
 # truncated at 3 std so that a noisy start never touches the wire.
 INIT_POS_STD = 3e-4
 INIT_ROT_STD = 0.01
+# The episode ends when the ring's closest centreline point is this close to the end of
+# the task segment, metres (a tracked trajectory ending exactly there reaches it).
+GOAL_TOLERANCE = 5e-4
 # IK must place the ring within this of a target for the rail to count as reachable.
 REACH_TOL = 5e-4
 
@@ -107,8 +110,8 @@ class RingRailEnv(gym.Env):
     are set by IK, velocities are zero.
 
     ## Episode End
-    ``terminated`` when progress reaches 1 (the ring's closest centreline point is at
-    the end of the task segment). ``truncated`` by ``max_episode_steps`` (1000 via
+    ``terminated`` when the ring's closest centreline point is within 0.5 mm of the end
+    of the task segment (progress > 0.998 on the default rail). ``truncated`` by ``max_episode_steps`` (1000 via
     ``gym.make``, i.e. 20 s at the default 50 Hz).
 
     ## Info
@@ -119,7 +122,7 @@ class RingRailEnv(gym.Env):
     ``"tip_pose"`` ((7,) ring-centre pose), ``"joint_limits"`` ((6,) bool, joint within
     1e-3 of a limit), ``"target_pose"`` ((7,) commanded pose), ``"ik_error"`` (float,
     m, position error of the IK solution for the target), ``"s"`` (float, m, arc
-    length of the closest centreline point).
+    length of the closest centreline point), ``"qpos"`` ((6,) arm joint positions).
 
     ## Arguments
     - ``rail``: a :class:`ringrail.geometry.RailSpec` (default ``RailSpec.default()``), or
@@ -290,6 +293,15 @@ class RingRailEnv(gym.Env):
         return q_first
 
     # ------------------------------------------------------------------ state
+    @property
+    def qpos_adr(self) -> np.ndarray:
+        """qpos addresses of the six arm joints (yaw ... wrist yaw), shape (6,)."""
+        return self._qadr.copy()
+
+    def joint_positions(self) -> np.ndarray:
+        """Current arm joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw), shape (6,)."""
+        return self.data.qpos[self._qadr].copy()
+
     def tip_pose(self) -> np.ndarray:
         """Current ring-centre pose, shape (7,): x y z qw qx qy qz (world frame)."""
         quat = self._quat_buf
@@ -432,7 +444,7 @@ class RingRailEnv(gym.Env):
         self._progress = self._meas_progress
         obs = self._obs()
         reward = self.progress_scale * (self._progress - prev) - self.contact_penalty * float(self._contact)
-        terminated = self._progress >= 1.0
+        terminated = self._meas_s >= self.rail.s_end - GOAL_TOLERANCE
         info = self._info()
         if self.render_mode == "human":
             self.render()
@@ -468,6 +480,7 @@ class RingRailEnv(gym.Env):
             "target_pose": self._target_pose.copy(),
             "ik_error": float(self._ik_error),
             "s": self._meas_s,
+            "qpos": q.copy(),
         }
 
     # ------------------------------------------------------------------ helpers
@@ -515,8 +528,11 @@ class RingRailEnv(gym.Env):
         return out
 
     # ------------------------------------------------------------------ rendering
-    def _set_led(self, on: bool) -> None:
+    def set_led(self, on: bool) -> None:
+        """Light (or darken) the trainer's LED in rendered frames; steps set it from contact."""
         self.model.geom_rgba[self._led] = LED_ON if on else LED_OFF
+
+    _set_led = set_led
 
     def render(self):
         if self.render_mode is None:
