@@ -26,11 +26,16 @@ components move the maxima.
 scikit-learn, K by BIC, :func:`ringrail.learners.gmm.fit_time_gmm`). At each time t the
 conditional mixture (responsibilities h_k(t), means mu_k(t), covariances S_k from GMR)
 defines a donut mixture p_t(x) = sum_k h_k(t) D_k(x). Its gradient vanishes at the
-centre, so gradient ascent (on log p_t, preconditioned by the GMR covariance, with
-backtracking) starts from ``n_starts`` perturbed points around the GMR mean; the
-perturbations point from the failure-labelled samples towards the non-failed samples
-near t (:func:`escape_directions`), so the exploration leaves the failures behind; the
-best local maximum per t is kept.
+centre, so gradient ascent (on log p_t, preconditioned by the within-component
+covariance, with backtracking and a trust region) starts from ``n_starts`` perturbed
+points near the GMR mean. Where the failure labels give an escape direction v(t) --
+from the failed towards the non-failed samples near t (:func:`escape_directions`) --
+the ascent is projected on the ray mean + lambda v, lambda >= 0: a donut mixture's
+highest ridge need not lie on the side away from the failures (overlapping, elongated
+components often put it on the far side), and the study wants the exploration to
+leave the failures behind; the donut then decides *how far* (through eps). Where no
+direction is known the ascent is free, from random directions. The best local maximum
+over the starts is kept per t. In one dimension both variants coincide.
 """
 
 from __future__ import annotations
@@ -192,7 +197,7 @@ class DonutMixture:
         coef = self._coef(log_w, log_na, log_nb, log_p)
         return np.einsum("nk,nki->ni", coef, pd)
 
-    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6):
+    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6, max_step: float = 0.2):
         """Gradient ascent on log p from each row of x0, with per-point backtracking.
 
         A point stops when its accepted step is below ``tol`` or raises log p by less
@@ -205,6 +210,8 @@ class DonutMixture:
                 covariance), identity if None.
             max_iter: iteration cap.
             tol: stop when every accepted step is below tol (in the metric's units).
+            ftol: stop a point when its log-density gain per step is below ftol.
+            max_step: largest step, in the metric's units (Mahalanobis distance).
 
         Returns:
             (x, log_p): local maxima (n, Q) and their log densities (n,).
@@ -223,7 +230,13 @@ class DonutMixture:
                 break
             sub = self._subset(idx)
             g = sub.grad_logpdf(x[idx])
-            step = eta[idx, None] * np.einsum("nij,nj->ni", metric[idx], g)
+            mg = np.einsum("nij,nj->ni", metric[idx], g)
+            # Trust region: at most max_step in the metric's units per iteration. Near a
+            # donut's centre |grad log p| is large, and an unbounded step can jump across
+            # the hole to the far side of the ring, i.e. towards the failures.
+            length = eta[idx] * np.sqrt(np.maximum(np.einsum("ni,ni->n", mg, g), 0.0))
+            shrink = np.minimum(1.0, max_step / np.maximum(length, 1e-300))
+            step = (eta[idx] * shrink)[:, None] * mg
             cand = x[idx] + step
             lp_c = sub.logpdf(cand)
             ok = lp_c >= lp[idx]
@@ -231,8 +244,7 @@ class DonutMixture:
             x[idx[ok]] = cand[ok]
             lp[idx[ok]] = lp_c[ok]
             eta[idx] = np.where(ok, np.minimum(eta[idx] * 1.5, 4.0), eta[idx] * 0.5)
-            # Step length in the metric's units: sqrt(g^T M g) * eta.
-            size = eta[idx] * np.sqrt(np.maximum(np.einsum("ni,ni->n", step, g), 0.0))
+            size = length * shrink
             done = (ok & ((size < tol) | (gain < ftol))) | (eta[idx] < 1e-10)
             active[idx[done]] = False
         return x, lp
@@ -410,33 +422,42 @@ class DonutMixtureModel:
         """
         rng = np.random.default_rng(0) if rng is None else rng
         t = np.asarray(t, dtype=float)
-        mean, cov = self.gmr_.predict(t, return_cov=True)
+        mean = self.gmr_.predict(t)
         T, Q = mean.shape
-        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(Q))
-        if directions is not None:
-            # Whitened by the local covariance, so the starts lie on a Mahalanobis sphere.
-            u = np.linalg.solve(chol, np.asarray(directions, float)[:, :, None])[:, :, 0]
-        else:
-            u = np.zeros((T, Q))
-        norm = np.linalg.norm(u, axis=1, keepdims=True)
-        fallback = norm[:, 0] < 1e-12
-        u = np.where(fallback[:, None], 0.0, u / np.maximum(norm, 1e-300))
-        # All starts in one batch: rows s*T + n are start s at time n.
-        S = self.n_starts
-        xi = rng.standard_normal((S, T, Q))
-        d = u[None] + 0.5 * xi / np.sqrt(Q)
-        d[:, fallback] = xi[:, fallback]
-        d /= np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
-        x0 = mean[None] + self.start_radius * np.einsum("nij,snj->sni", chol, d)
         log_h, mu_k, S_k = self.gmr_.components(t)
         h = np.exp(log_h)
-        mixture = DonutMixture(np.tile(h, (S, 1)), np.tile(mu_k, (S, 1, 1)), S_k, self.r_alpha_, self.r_beta_, self.gamma_)
-        # Precondition by the within-component covariance sum_k h_k S_k: the donut's
-        # own length scale (the GMR covariance also holds the spread of the means).
+        # Preconditioner: the within-component covariance sum_k h_k S_k, the donut's own
+        # length scale (the GMR covariance also holds the spread of the means).
         metric = np.einsum("nk,kij->nij", h, S_k)
-        x, lp = mixture.ascend(x0.reshape(S * T, Q), metric=np.tile(metric, (S, 1, 1)))
+        # Escape direction scaled to unit Mahalanobis length under that metric.
+        if directions is None:
+            v = np.zeros((T, Q))
+        else:
+            v = np.asarray(directions, dtype=float).reshape(T, Q)
+        mlen = np.sqrt(np.maximum(np.einsum("ni,ni->n", v, np.linalg.solve(metric, v[:, :, None])[:, :, 0]), 0.0))
+        ray = mlen > 1e-12
+        d = np.where(ray[:, None], v / np.maximum(mlen, 1e-300)[:, None], 0.0)
+        S = self.n_starts
+        # Ray rows: projected ascent along +d (metric d d^T), starts at perturbed
+        # distances. Free rows (no direction known): full ascent from random directions.
+        lam0 = self.start_radius * np.exp(0.5 * rng.standard_normal((S, T)))
+        xi = rng.standard_normal((S, T, Q))
+        xi /= np.maximum(np.linalg.norm(xi, axis=2, keepdims=True), 1e-300)
+        chol_m = np.linalg.cholesky(metric)
+        free_start = mean[None] + self.start_radius * np.einsum("nij,snj->sni", chol_m, xi)
+        ray_start = mean[None] + lam0[:, :, None] * d[None]
+        x0 = np.where(ray[None, :, None], ray_start, free_start)
+        rank1 = np.einsum("ni,nj->nij", d, d)
+        row_metric = np.where(ray[:, None, None], rank1, metric)
+        mixture = DonutMixture(np.tile(h, (S, 1)), np.tile(mu_k, (S, 1, 1)), S_k, self.r_alpha_, self.r_beta_, self.gamma_)
+        x, lp = mixture.ascend(x0.reshape(S * T, Q), metric=np.tile(row_metric, (S, 1, 1)))
         x = x.reshape(S, T, Q)
         lp = lp.reshape(S, T)
+        # Never end up on the failures' side of the mean along a ray.
+        lam = np.einsum("stq,tq->st", x - mean[None], np.linalg.solve(metric, d[:, :, None])[:, :, 0])
+        back = ray[None, :] & (lam < 0)
+        x = np.where(back[:, :, None], mean[None], x)
+        lp = np.where(back, mixture.logpdf(np.tile(mean, (S, 1))).reshape(S, T), lp)
         best = np.argmax(lp, axis=0)
         best_x = x[best, np.arange(T)]
         return best_x
