@@ -41,11 +41,18 @@ def env_metadata(env: Any) -> dict[str, Any]:
     return meta
 
 
-def _joint_positions(u: Any, info: Mapping[str, Any]) -> np.ndarray:
+# Joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw) sit at these
+# indices of RingRail-v0's observation (see its class docstring).
+_OBS_QPOS = slice(7, 13)
+
+
+def _joint_positions(u: Any, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
     """The PSM's joint positions after a step, shape (J,)."""
     if "qpos" in info:
         return np.asarray(info["qpos"], dtype=float)
-    return np.asarray(u.joint_positions(), dtype=float)
+    if hasattr(u, "joint_positions"):
+        return np.asarray(u.joint_positions(), dtype=float)
+    return np.asarray(obs, dtype=float)[_OBS_QPOS].copy()
 
 
 def _step_budget(env: Any, max_steps: int | None) -> int:
@@ -72,9 +79,9 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
     for _ in range(budget):
         action = operator.act(info)
         wrench = operator.applied_wrench.copy()
-        _, _, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(action)
         rec["pose"].append(np.asarray(info["tip_pose"], dtype=float))
-        rec["qpos"].append(_joint_positions(u, info))
+        rec["qpos"].append(_joint_positions(u, obs, info))
         rec["action"].append(action)
         rec["contact"].append(bool(info["contact"]))
         rec["n_contacts"].append(int(info["n_contacts"]))

@@ -131,10 +131,10 @@ class TeleopParams:
     disturbance_duration: float = 0.3
     disturbance_start: float = 1.0
     disturbance_target: str = "command"
-    motion_scale: float = 0.4
+    motion_scale: float = 0.3
     hand_mass: float = 1.0
-    hand_damping: float = 20.0
-    hand_stiffness: float = 200.0
+    hand_damping: float = 25.0
+    hand_stiffness: float = 400.0
     end_overshoot: float = 0.003
     init_noise: float | None = None
 
@@ -187,34 +187,35 @@ class TeleopParams:
 # outcome mix). Positions in metres at the PSM; a dVRK ring-and-rail task has a few
 # millimetres of clearance, so sub-millimetre noise is a skilled hand.
 OPERATOR_PRESETS: dict[str, TeleopParams] = {
-    # Slow, anticipating, slows down in bends, quick corrections: no contact.
+    # Anticipating, slows down in bends, quick corrections, steady hand: no contact.
     "expert": TeleopParams(
-        speed=0.012, speed_variation=0.08, curvature_slowdown=0.06, lookahead=0.25,
-        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.15, tremor_pos=5e-5, tremor_rot=2e-3,
-        drift_sigma=1e-4, tilt_sigma=0.01),
-    # Faster, some anticipation, little slowing: near misses (low clearance) in bends.
+        speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
+        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
+        drift_sigma=8e-5, tilt_sigma=0.01),
+    # Faster, less anticipation and slowing, more lag and noise: near misses in bends.
     "intermediate": TeleopParams(
-        speed=0.018, speed_variation=0.12, curvature_slowdown=0.02, lookahead=0.2,
-        reaction_delay=0.18, feedback_gain=1.2, lag_tau=0.25, tremor_pos=1e-4, tremor_rot=4e-3,
-        drift_sigma=2e-4, tilt_sigma=0.03),
+        speed=0.025, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
+        reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.3, tremor_pos=1e-4, tremor_rot=4e-3,
+        drift_sigma=2.5e-4, tilt_sigma=0.03),
     # Fast, no anticipation, no slowing, slow and delayed corrections: contacts in bends.
     "novice": TeleopParams(
-        speed=0.025, speed_variation=0.2, curvature_slowdown=0.0, lookahead=0.05,
+        speed=0.028, speed_variation=0.2, curvature_slowdown=0.0, lookahead=0.05,
         reaction_delay=0.3, feedback_gain=1.0, lag_tau=0.4, tremor_pos=2e-4, tremor_rot=8e-3,
         drift_sigma=4e-4, tilt_sigma=0.06, tilt_bias=0.03),
-    # An intermediate operator whose hand is knocked on the master now and then.
+    # A skilled operator whose hand is knocked on the master now and then.
     "perturbed": TeleopParams(
-        speed=0.018, speed_variation=0.12, curvature_slowdown=0.02, lookahead=0.2,
-        reaction_delay=0.18, feedback_gain=1.2, lag_tau=0.25, tremor_pos=1e-4, tremor_rot=4e-3,
-        drift_sigma=2e-4, tilt_sigma=0.03,
-        disturbance_rate=0.3, disturbance_force=6.0, disturbance_duration=0.3),
+        speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
+        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
+        drift_sigma=8e-5, tilt_sigma=0.01,
+        disturbance_rate=0.2, disturbance_force=5.0, disturbance_duration=0.3),
     # The study's protocol: same initial pose every time, occasional disturbances on the
-    # master; a mix of successful and failed demonstrations.
+    # master, an operator at the edge of their skill in the tight bends: a mix of
+    # successful and failed demonstrations.
     "study": TeleopParams(
-        speed=0.015, speed_variation=0.1, curvature_slowdown=0.03, lookahead=0.2,
-        reaction_delay=0.15, feedback_gain=1.3, lag_tau=0.2, tremor_pos=8e-5, tremor_rot=3e-3,
-        drift_sigma=1.5e-4, tilt_sigma=0.02,
-        disturbance_rate=0.15, disturbance_force=5.0, disturbance_duration=0.3, init_noise=0.0),
+        speed=0.026, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
+        reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.32, tremor_pos=1e-4, tremor_rot=4e-3,
+        drift_sigma=2.5e-4, tilt_sigma=0.03,
+        disturbance_rate=0.15, disturbance_force=3.0, disturbance_duration=0.3, init_noise=0.0),
 }
 
 
