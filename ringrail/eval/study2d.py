@@ -574,6 +574,43 @@ def _aggregate(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str
     return out
 
 
+def paired_comparison(rows: Sequence[Mapping[str, Any]], reference: str = "proposed") -> list[dict[str, Any]]:
+    """Seed-by-seed RMSE of ``reference`` against each other method (same data per seed).
+
+    Returns:
+        Per pattern and other method: ``wins`` (seeds where ``reference`` has the lower
+        RMSE), ``n`` (seeds where both ran), and the median and geometric mean of
+        ``rmse_other / rmse_reference`` (the study's "improves accuracy by x times").
+    """
+    by = {(r["pattern"], r["seed"], r["method"]): r["rmse"] for r in rows}
+    patterns = list(dict.fromkeys(r["pattern"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    out = []
+    if reference not in methods:
+        return out
+    for p in patterns:
+        for m in methods:
+            if m == reference:
+                continue
+            pairs = [
+                (by[(p, s, reference)], by[(p, s, m)])
+                for (pp, s, mm) in by
+                if pp == p and mm == reference and (p, s, m) in by
+            ]
+            pairs = [(a, b) for a, b in pairs if math.isfinite(a) and math.isfinite(b) and a > 0]
+            ratio = np.array([b / a for a, b in pairs])
+            out.append({
+                "pattern": p,
+                "reference": reference,
+                "other": m,
+                "wins": int(sum(a < b for a, b in pairs)),
+                "n": len(pairs),
+                "median_ratio": float(np.median(ratio)) if pairs else float("nan"),
+                "geomean_ratio": float(np.exp(np.mean(np.log(ratio)))) if pairs else float("nan"),
+            })
+    return out
+
+
 def run_study(
     config: StudyConfig | None = None,
     out: str | os.PathLike | None = None,
@@ -637,6 +674,7 @@ def run_study(
         "study_reference_rmse": STUDY_RMSE,
         "study_like": {"seed": config.study_seed, "patterns": study_like},
         "aggregate": _aggregate(rows, ("pattern", "method")),
+        "paired": paired_comparison(rows),
         "per_seed": rows,
     }
 
@@ -819,6 +857,24 @@ def results_markdown(results: Mapping[str, Any]) -> str:
             f"{_fmt(a['max_excursion'])} | {_fmt1(a['inside_band_fraction'], True)} | "
             f"{ref if ref is not None else '—'} |"
         )
+    if results.get("paired"):
+        lines += [
+            "",
+            "## Paired by seed (same data): proposed against each baseline",
+            "",
+            "| pattern | baseline | seeds proposed has lower RMSE | median RMSE ratio baseline/proposed "
+            "| geometric mean ratio | study's ratio |",
+            "|---|---|---:|---:|---:|---:|",
+        ]
+        for c in results["paired"]:
+            ref = STUDY_RMSE.get(c["pattern"], {})
+            study_ratio = (
+                f"{ref[c['other']] / ref[c['reference']]:.2f}" if c["other"] in ref and c["reference"] in ref else "—"
+            )
+            lines.append(
+                f"| {c['pattern']} | {_LABELS.get(c['other'], c['other'])} | {c['wins']} / {c['n']} | "
+                f"{_fmt1(c['median_ratio'])} | {_fmt1(c['geomean_ratio'])} | {study_ratio} |"
+            )
     errors = sorted({e for a in results["aggregate"] for e in a["errors"]})
     if errors:
         lines += ["", "Errors raised by learners:", ""] + [f"- {e}" for e in errors]

@@ -215,3 +215,15 @@ def test_cli_runs_the_real_learners_end_to_end(tmp_path, capsys):
     abl = json.loads((tmp_path / "cli" / "ablation.json").read_text())
     assert {a["variant"] for a in abl["aggregate"]} == set(study2d.ABLATIONS)
     assert all(not a["errors"] for a in abl["aggregate"]), [a["errors"] for a in abl["aggregate"]]
+
+
+def test_paired_comparison_counts_wins_and_ratios():
+    rows = [
+        {"pattern": "sine", "seed": s, "method": m, "rmse": v}
+        for s, (a, b) in enumerate([(0.1, 0.2), (0.1, 0.4), (0.3, 0.15)])
+        for m, v in (("proposed", a), ("gmm", b))
+    ]
+    (c,) = study2d.paired_comparison(rows)
+    assert (c["other"], c["wins"], c["n"]) == ("gmm", 2, 3)
+    assert c["median_ratio"] == pytest.approx(2.0)
+    assert c["geomean_ratio"] == pytest.approx((2.0 * 4.0 * 0.5) ** (1 / 3))
