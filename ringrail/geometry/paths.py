@@ -68,3 +68,14 @@ def omega_neck_gap(foot_radius: float, bulb_radius: float, neck_deg: float) -> f
     """Centreline distance between the two legs of :func:`omega_loop` at its neck, metres."""
     c = np.cos(np.deg2rad(neck_deg))
     return 2.0 * (bulb_radius * c - foot_radius * (1.0 - c))
+
+
+def omega_neck_for_gap(foot_radius: float, bulb_radius: float, gap: float) -> float:
+    """Neck angle (degrees) that gives an :func:`omega_loop` the requested neck gap (m)."""
+    from scipy.optimize import brentq
+
+    f = lambda deg: omega_neck_gap(foot_radius, bulb_radius, deg) - gap  # noqa: E731
+    lo, hi = 0.0, 89.0
+    if f(lo) < 0 or f(hi) > 0:
+        raise ValueError(f"gap {gap!r} m is not reachable with foot_radius={foot_radius!r}, bulb_radius={bulb_radius!r}")
+    return float(brentq(f, lo, hi))

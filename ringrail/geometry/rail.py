@@ -202,9 +202,12 @@ class Rail:
         r = p - self._x[i]
         t = self._dense_tangent[i]
         ds = self._s[1] - self._s[0]
-        along = min(max(float(r @ t), -ds), ds)
-        best_s = min(max(float(self._s[i]) + along, 0.0), self.length)
-        best_d2 = max(float(r @ r) - along * along, 0.0)
+        rt = float(r @ t)
+        along = min(max(rt, -ds), ds)
+        if not 0.0 <= float(self._s[i]) + along <= self.length:
+            along = 0.0  # beyond an end of the wire: the end sample is the closest point
+        best_s = float(self._s[i]) + along
+        best_d2 = max(float(r @ r) - 2.0 * along * rt + along * along, 0.0)
         return best_s, float(np.sqrt(best_d2)), i
 
     def progress_of_s(self, s):
@@ -318,6 +321,46 @@ class Rail:
             rho = np.sqrt(np.maximum(np.einsum("ij,ij->i", w, w) - h * h, 0.0))
             out[k] = np.sqrt(np.min((rho - R) ** 2 + h * h)) - rt - rw
         return float(out[0]) if scalar else out
+
+    def threaded_clearance(self, s):
+        """Clearance of a perfectly threaded (centred, aligned) ring at arc length(s) s.
+
+        On a straight or smoothly bent wire this is the nominal clearance
+        ``ring_inner_radius - wire_radius`` (a bend of radius >= the ring's core radius
+        never brings the wire closer to a centred ring); it is smaller only where another
+        stretch of wire or an end post comes within the ring's reach. Such a stretch is
+        what this package calls a *narrow passage*.
+
+        Args:
+            s: float or shape (N,), metres.
+
+        Returns:
+            float or shape (N,), metres.
+        """
+        return self.clearance(self.threaded_pose(s))
+
+    def narrow_passages(self, margin: float = 1e-4) -> list[tuple[float, float]]:
+        """Arc-length intervals of the task segment where a centred ring has less than the
+        nominal clearance minus ``margin`` (another part of the wire is close).
+
+        Returns:
+            list of (s_from, s_to) in metres, in order.
+        """
+        s = np.arange(self.s_start, self.s_end, 2.5e-4)
+        nominal = self.spec.ring_inner_radius - self.spec.wire_radius
+        tight = self.threaded_clearance(s) < nominal - margin
+        out = []
+        i = 0
+        while i < len(s):
+            if tight[i]:
+                j = i
+                while j + 1 < len(s) and tight[j + 1]:
+                    j += 1
+                out.append((float(s[i]), float(s[j])))
+                i = j + 1
+            else:
+                i += 1
+        return out
 
     def __repr__(self) -> str:
         return f"Rail(name={self.spec.name!r}, length={self.length:.4f} m)"

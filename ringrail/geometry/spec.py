@@ -197,7 +197,7 @@ class RailSpec:
 
         Heading stays within +-150 deg of the start (the PSM's instrument roll covers it),
         the wire is 0.15-0.30 m long, gently undulating in z, and half of the rails get
-        an Omega-loop narrow passage.
+        an Omega-loop narrow passage whose legs pass 8.3-9.3 mm apart.
 
         Args:
             random_state: None, an int seed or a ``numpy.random.Generator``; the only
@@ -220,8 +220,10 @@ class RailSpec:
             while total < target - 0.015:
                 k += 1
                 if omega and k == 3:
-                    pieces += paths.omega_loop(rng.uniform(0.008, 0.010), rng.uniform(0.013, 0.016), rng.uniform(45, 57))
-                    total += 0.12
+                    foot, bulb = rng.uniform(0.008, 0.010), rng.uniform(0.013, 0.016)
+                    neck = paths.omega_neck_for_gap(foot, bulb, rng.uniform(0.0083, 0.0093))
+                    pieces += paths.omega_loop(foot, bulb, neck)
+                    total += sum(p[0] for p in pieces[-3:])
                     omega = False
                     continue
                 if k == tight_at and not tight_done:
