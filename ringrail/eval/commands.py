@@ -51,8 +51,11 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--operator", default="study",
                    help="teleoperator preset for the demonstrations (default study: 5 perturbed demos)")
     p.add_argument("--n-demos", type=_positive_int, default=5, help="demonstrations per seed (default 5)")
-    p.add_argument("--rail-seed", type=_non_negative_int, default=None,
-                   help="use RailSpec.random(random_state=N) instead of the built-in rail")
+    rail = p.add_mutually_exclusive_group()
+    rail.add_argument("--rail-seed", type=_non_negative_int, default=None,
+                      help="use RailSpec.random(random_state=N) instead of the built-in rail")
+    rail.add_argument("--rail", default=None, metavar="JSON",
+                      help="use the rail described by this JSON file (RailSpec.to_dict() form)")
     p.add_argument("--completion", type=float, default=0.98,
                    help="progress fraction counting as the rail's end (default 0.98)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bars")
@@ -92,10 +95,19 @@ def _base_config(args):
     from ringrail.eval.evaluate import EvalConfig
 
     rail = None
-    if args.rail_seed is not None:
+    if args.rail_seed is not None or args.rail is not None:
         from ringrail.geometry import RailSpec
 
-        rail = RailSpec.random(random_state=args.rail_seed).to_dict()
+        if args.rail is not None:
+            import json
+
+            try:
+                with open(args.rail, encoding="utf-8") as fh:
+                    rail = RailSpec.from_dict(json.load(fh)).to_dict()
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"--rail {args.rail!r} is not valid JSON: {exc}") from None
+        else:
+            rail = RailSpec.random(random_state=args.rail_seed).to_dict()
     from ringrail.demos import OPERATOR_PRESETS
 
     if args.operator not in OPERATOR_PRESETS:

@@ -160,7 +160,21 @@ def _make_env(config: EvalConfig, spec, render: bool, demo_meta: dict | None = N
         kwargs.update(render_mode="rgb_array", width=config.video_width, height=config.video_height,
                       camera=config.video_camera)
     env_id = (demo_meta or {}).get("env_id") or "ringrail/RingRail-v0"
-    return gym.make(env_id, rail=spec, **kwargs)
+    # The registered 1000-step limit (20 s) is shorter than a careful operator's run of
+    # the default rail; collect_demos gets an explicit per-operator budget instead.
+    return gym.make(env_id, rail=spec, max_episode_steps=_STEP_CAP, **kwargs)
+
+
+_STEP_CAP = 1_000_000
+
+
+def collect(env, operator, n: int, seed: int):
+    """``collect_demos`` with the operator's own time limit (``suggested_steps``)."""
+    from ringrail.demos import collect_demos
+
+    u = env.unwrapped
+    budget = operator.suggested_steps(u.rail, u.dt) if hasattr(operator, "suggested_steps") else None
+    return collect_demos(env, operator, n, seed=seed, max_steps=budget)
 
 
 def _demo_arrays(d) -> dict:
@@ -194,7 +208,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         ``learner``, ``metrics``, ``error``), ``timing`` and, if asked, ``arrays`` and
         ``videos``.
     """
-    from ringrail.demos import ScriptedTeleoperator, collect_demos, load_demos
+    from ringrail.demos import ScriptedTeleoperator, load_demos
     from ringrail.eval.rollout import render_rollout, rollout_learner
     from ringrail.learners import make_learner
 
@@ -213,7 +227,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         if config.demos is None:
             if config.n_failed is None:
                 operator = ScriptedTeleoperator.from_preset(config.operator, random_state=subseed(seed, "demos"))
-                demo_set = collect_demos(env, operator, config.n_demos, seed=subseed(seed, "demos", 1))
+                demo_set = collect(env, operator, config.n_demos, seed=subseed(seed, "demos", 1))
                 mix_info = None
             else:
                 from ringrail.eval.sweep import mixed_demo_set

@@ -86,60 +86,96 @@ def _project(xyz, origin, e1, e2) -> np.ndarray:
     return np.column_stack([d @ e1, d @ e2])
 
 
+def _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend: bool) -> None:
+    if corridor_halfwidth:
+        # Disc-swept band in data units (a thick line's width would be in points).
+        from matplotlib.collections import PatchCollection
+        from matplotlib.patches import Circle
+
+        step = max(1, len(r2) // 600)
+        discs = [Circle(tuple(p), corridor_halfwidth) for p in r2[::step]]
+        ax.add_collection(PatchCollection(discs, facecolor="#c8ecc8", edgecolor="none", alpha=0.6, zorder=0))
+        ax.fill([], [], color="#c8ecc8", label="safe corridor (no contact)")
+    ax.plot(r2[:, 0], r2[:, 1], color="0.2", lw=1.0, ls="--", label="wire centreline", zorder=1)
+    fail_label = "demo failure steps"
+    for i, (p, c) in enumerate(demos2):
+        ax.plot(p[:, 0], p[:, 1], color="0.55", lw=0.8, alpha=0.8, label="demonstrations" if i == 0 else None, zorder=2)
+        if c.any():
+            ax.scatter(p[c, 0], p[c, 1], s=9, color="tab:red", alpha=0.7, label=fail_label, zorder=3)
+            fail_label = None
+    for i, (name, (p, c)) in enumerate(rollouts2.items()):
+        col = _colour(name, i)
+        ax.plot(p[:, 0], p[:, 1], color=col, lw=1.8, label=name, zorder=4)
+        if c.any():
+            ax.scatter(p[c, 0], p[c, 1], marker="x", s=22, color=col, zorder=5)
+    ax.scatter(*r2[0], marker="o", color="k", zorder=6, label="wire start")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    if legend:
+        ax.legend(loc="best", fontsize=7)
+
+
 def plot_paths(path, rail_points, demos: Sequence, rollouts: Mapping[str, object],
-               corridor_halfwidth: float | None = None, title: str | None = None) -> Path:
-    """Ring-centre paths in the rail's plane with the failure regions.
+               corridor_halfwidth: float | None = None, title: str | None = None,
+               focus=None) -> Path:
+    """Ring-centre paths in the rail's plane with the failure regions (two panels).
 
     The safe corridor (ring centre within ``corridor_halfwidth`` of the wire's centreline,
     for a ring perpendicular to the wire) is shaded green; outside it the ring touches the
     wire. The demonstrations' contact-labelled steps, the failure regions the learners are
-    given, are red; a learner's own contact steps are marked with crosses.
+    given, are red; a learner's own contact steps are marked with crosses. The right panel
+    zooms on ``focus`` (default: the learners' point of smallest clearance).
 
     Args:
         path: the PNG to write.
         rail_points: shape (N, 3), the wire's centreline.
         demos: demonstrations (``pose``, ``contact``).
-        rollouts: learner name → rollout (``pose``, ``contact``).
+        rollouts: learner name → rollout (``pose``, ``contact``, optionally ``clearance``).
         corridor_halfwidth: metres, e.g. ring inner radius minus wire radius.
+        title: figure title.
+        focus: shape (3,), world point to zoom on.
     """
     plt = _pyplot()
     rail = np.asarray(rail_points, dtype=float)
     origin, e1, e2, labels = plane_basis(rail)
     r2 = _project(rail, origin, e1, e2)
-    fig, ax = plt.subplots(figsize=(8, 6.5))
-    if corridor_halfwidth:
-        # Disc-swept band: in data units the linewidth trick is unreliable, so draw discs.
-        from matplotlib.collections import PatchCollection
-        from matplotlib.patches import Circle
-
-        step = max(1, len(r2) // 400)
-        discs = [Circle(tuple(p), corridor_halfwidth) for p in r2[::step]]
-        ax.add_collection(PatchCollection(discs, facecolor="#c8ecc8", edgecolor="none", alpha=0.6,
-                                          zorder=0, label="safe corridor"))
-    ax.plot(r2[:, 0], r2[:, 1], color="0.2", lw=1.0, ls="--", label="wire centreline", zorder=1)
-    fail_label = "demo failure steps"
-    for i, d in enumerate(demos):
-        p = _project(_get(d, "pose")[:, :3], origin, e1, e2)
-        c = np.asarray(_get(d, "contact"), bool)
-        ax.plot(p[:, 0], p[:, 1], color="0.55", lw=0.8, alpha=0.8, label="demonstrations" if i == 0 else None, zorder=2)
-        if c.any():
-            ax.scatter(p[c, 0], p[c, 1], s=9, color="tab:red", alpha=0.7, label=fail_label, zorder=3)
-            fail_label = None
-    for i, (name, r) in enumerate(rollouts.items()):
-        p = _project(_get(r, "pose")[:, :3], origin, e1, e2)
-        c = np.asarray(_get(r, "contact"), bool)
-        col = _colour(name, i)
-        ax.plot(p[:, 0], p[:, 1], color=col, lw=1.8, label=name, zorder=4)
-        if c.any():
-            ax.scatter(p[c, 0], p[c, 1], marker="x", s=22, color=col, zorder=5)
-    ax.scatter(*r2[0], marker="o", color="k", zorder=6, label="start")
-    ax.set_aspect("equal", adjustable="datalim")
+    demos2 = [(_project(_get(d, "pose")[:, :3], origin, e1, e2), np.asarray(_get(d, "contact"), bool)) for d in demos]
+    rollouts2 = {n: (_project(_get(r, "pose")[:, :3], origin, e1, e2), np.asarray(_get(r, "contact"), bool))
+                 for n, r in rollouts.items()}
+    if focus is None:
+        focus = _tightest_point(rollouts)
+    fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1.6, 1]})
+    _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend=True)
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
-    ax.set_title(title or "Ring-centre path in the rail's plane (x: learner contact steps)")
-    ax.legend(loc="best", fontsize=8)
-    ax.grid(alpha=0.3)
+    ax.set_title("whole rail")
+    if focus is not None:
+        c2 = _project(np.asarray(focus, dtype=float)[None, :], origin, e1, e2)[0]
+        half = 4.0 * (corridor_halfwidth or 0.003)
+        _draw_paths(az, r2, demos2, rollouts2, corridor_halfwidth, legend=False)
+        az.set_xlim(c2[0] - half, c2[0] + half)
+        az.set_ylim(c2[1] - half, c2[1] + half)
+        az.set_title("zoom on the learners' smallest clearance")
+        az.set_xlabel(labels[0])
+        ax.add_patch(_pyplot().Rectangle((c2[0] - half, c2[1] - half), 2 * half, 2 * half, fill=False,
+                                         color="k", lw=0.8, zorder=7))
+    else:
+        az.set_visible(False)
+    fig.suptitle(title or "Ring-centre path in the rail's plane (x: learner contact steps)")
     return _save(fig, path)
+
+
+def _tightest_point(rollouts: Mapping[str, object]):
+    best, where = np.inf, None
+    for r in rollouts.values():
+        try:
+            clr = np.asarray(_get(r, "clearance"), dtype=float)
+        except (KeyError, AttributeError):
+            continue
+        if clr.size and clr.min() < best:
+            k = int(np.argmin(clr))
+            best, where = float(clr[k]), np.asarray(_get(r, "pose"))[k, :3]
+    return where
 
 
 def continuous_quaternions(q, reference=None) -> np.ndarray:
@@ -190,18 +226,28 @@ def plot_quaternions(path, demos: Sequence, rollouts: Mapping[str, object]) -> P
 
 
 def euler_angles(q) -> np.ndarray:
-    """Roll, pitch, yaw (extrinsic x-y-z, radians), unwrapped over time.
+    """Roll, pitch, yaw of the ring, with the ring's axis as the forward axis (radians).
+
+    The ring's symmetry axis (local z) plays the part of a vehicle's forward axis:
+    ``yaw`` is the heading of that axis about world Z, ``pitch`` its inclination (positive
+    nose down, the aerospace Z-Y-X convention), ``roll`` the rotation of the ring about
+    its own axis. For a ring threaded on a mostly horizontal wire this is far from the
+    convention's singularity (axis vertical), unlike world x-y-z angles, whose pitch sits
+    near ±90° here and makes roll and yaw jump. Angles are unwrapped over time.
 
     Args:
         q: shape (T, 4), qw qx qy qz.
 
     Returns:
-        shape (T, 3).
+        shape (T, 3): roll, pitch, yaw.
     """
     from scipy.spatial.transform import Rotation
 
-    eul = Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True).as_euler("xyz")
-    return np.unwrap(eul, axis=0)
+    rot = Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True)
+    # Columns (ring z, ring x, ring y): the ring's axis becomes the frame's x axis.
+    perm = Rotation.from_matrix(np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]))
+    yaw_pitch_roll = (rot * perm).as_euler("ZYX")
+    return np.unwrap(yaw_pitch_roll[:, ::-1], axis=0)
 
 
 def plot_euler(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
@@ -216,11 +262,11 @@ def plot_euler(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
         e = np.degrees(euler_angles(_get(r, "pose")[:, 3:]))
         for k, ax in enumerate(axes):
             ax.plot(_time(r), e[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None)
-    for ax, lab in zip(axes, ["roll (deg)", "pitch (deg)", "yaw (deg)"]):
+    for ax, lab in zip(axes, ["roll (deg)", "pitch (deg)", "yaw, about Z (deg)"]):
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, ncol=4, loc="best")
-    axes[0].set_title("Ring orientation, roll / pitch / yaw about world x, y, z (executed)")
+    axes[0].set_title("Ring orientation: roll about the ring's axis, pitch and yaw of the axis (executed)")
     axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
 

@@ -151,6 +151,8 @@ def learner_table(stats: Mapping[str, Mapping]) -> str:
     """Every metric of one learner: mean ± 95 % t-CI, std, n."""
     rows = []
     for m, st in stats.items():
+        if m == "success":  # a proportion: shown with its Wilson interval instead
+            continue
         label, scale, fmt = _DISPLAY.get(m, (m, 1.0, "{:.3g}"))
         std = st.get("std")
         std_s = fmt.format(std * scale) if std is not None and math.isfinite(std) else "–"
@@ -190,7 +192,11 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
               "95 % Wilson score; other metrics mean ± 95 % Student-t CI over seeds.", ""]
     parts += ["## Summary", "", summary_table(results["summary"]), ""]
     for learner, s in results["summary"].items():
-        parts += [f"## `{learner}`", "", learner_table(s["metrics"]), ""]
+        parts += [f"## `{learner}`", "", f"Success rate {format_rate(s['success_rate'])} (95 % Wilson).", "",
+                  learner_table(s["metrics"]), ""]
+        if s.get("errors"):
+            parts += [f"**{s['errors']} rollout(s) raised an error** (counted as failures), first: "
+                      f"`{s.get('first_error')}`", ""]
         ft = timing.get("fit_time", {}).get(learner)
         if ft:
             parts += [f"Fit time: {format_ci(ft, 1.0, '{:.2f}')} s per seed (wall clock).", ""]

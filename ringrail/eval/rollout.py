@@ -160,8 +160,11 @@ def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = ""
     if idx[-1] != len(rollout.t) - 1:
         idx.append(len(rollout.t) - 1)
     qadr = _joint_qpos_addresses(u)
+    set_led = getattr(u, "_set_led", None)  # the scene's own LED geom, seen by the camera
     frames = []
     for k in idx:
+        if set_led is not None:
+            set_led(bool(rollout.contact[k]))
         u.data.qpos[qadr] = rollout.qpos[k]
         u.data.qvel[:] = 0.0
         mujoco.mj_forward(u.model, u.data)
@@ -173,8 +176,8 @@ def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = ""
 
 def _joint_qpos_addresses(u) -> np.ndarray:
     """qpos addresses of the joints that ``execute`` records in ``qpos``."""
-    for attr in ("qpos_adr", "_qpos_adr", "joint_qpos_adr", "_joint_qpos_adr"):
+    for attr in ("_qadr", "qpos_adr", "_qpos_adr"):
         adr = getattr(u, attr, None)
         if adr is not None:
             return np.asarray(adr, dtype=int)
-    return np.arange(u.model.nq)
+    raise ValueError(f"cannot find the arm's qpos addresses on {type(u).__name__}; expected attribute '_qadr'")

@@ -29,9 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from ringrail.eval.evaluate import EvalConfig, collect_results, machine_description, run_tasks, subseed
+from ringrail.errors import RingRailError
 from ringrail.eval.metrics import METRIC_NAMES
 
-__all__ = ["mixed_demo_set", "sweep_scenarios", "run_sweep", "FALLBACK_SUCCESS", "FALLBACK_FAILED"]
+__all__ = ["MixError", "mixed_demo_set", "sweep_scenarios", "run_sweep", "FALLBACK_SUCCESS", "FALLBACK_FAILED"]
+
+class MixError(RingRailError, RuntimeError):
+    """Neither the operator nor the fallback produced the demonstrations a mix needs."""
+
 
 FALLBACK_SUCCESS = "expert"
 FALLBACK_FAILED = "novice"
@@ -39,11 +44,11 @@ FALLBACK_FAILED = "novice"
 
 def _collect_until(env, operator, want_succ: int, want_fail: int, max_pool: int, seed: int,
                    succ: list, fail: list, start_index: int) -> int:
-    from ringrail.demos import collect_demos
+    from ringrail.eval import evaluate
 
     i = 0
     while (len(succ) < want_succ or len(fail) < want_fail) and i < max_pool:
-        (demo,) = list(collect_demos(env, operator, 1, seed=subseed(seed, "pool", start_index + i)))
+        (demo,) = list(evaluate.collect(env, operator, 1, seed=subseed(seed, "pool", start_index + i)))
         (fail if demo.failed else succ).append((start_index + i, demo))
         i += 1
     return i
@@ -95,7 +100,7 @@ def mixed_demo_set(env, operator: str, n: int, n_failed: int, seed: int, max_poo
         info["fallback_failed"] = min(len(extra_f), want_fail - before)
     chosen = succ[:want_succ] + fail[:want_fail]
     if len(chosen) < n:
-        raise RuntimeError(f"could not assemble {n_failed}/{n} failed demonstrations (seed {seed}): "
+        raise MixError(f"could not assemble {n_failed}/{n} failed demonstrations (seed {seed}): "
                            f"{len(succ)} successful, {len(fail)} failed collected")
     chosen.sort(key=lambda item: item[0])
     demos = [d for _, d in chosen]

@@ -1,0 +1,112 @@
+"""End-to-end: `ringrail evaluate` and `ringrail sweep` on a short rail with the real parts.
+
+A short rail (6 cm) keeps each seed to about a second; the checks are on what the run
+writes and on determinism (same seed, any --jobs, same results).
+"""
+
+import csv
+import json
+
+import imageio.v3 as iio
+import pytest
+
+from ringrail.cli import main
+from ringrail.eval.evaluate import EvalConfig, run_evaluation
+from ringrail.eval.report import deterministic_part, load_results
+from ringrail.geometry import RailSpec
+
+W, H, STRIDE = 64, 48, 10
+
+
+@pytest.fixture(scope="module")
+def short_rail(tmp_path_factory):
+    # 7 cm with one tight bend, so that the novice (the sweep's failure fallback) fails.
+    spec = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
+                                    (0.03, 0, 0.03)), name="short")
+    path = tmp_path_factory.mktemp("rail") / "short.json"
+    path.write_text(json.dumps(spec.to_dict()))
+    return spec, path
+
+
+@pytest.fixture(scope="module")
+def cli_run(short_rail, tmp_path_factory):
+    _, rail_json = short_rail
+    out = tmp_path_factory.mktemp("eval") / "run"
+    code = main(["evaluate", "--seeds", "2", "--jobs", "1", "--out", str(out), "--rail", str(rail_json),
+                 "--video-size", f"{W}x{H}", "--frame-stride", str(STRIDE), "--no-progress"])
+    assert code == 0
+    return out
+
+
+def test_cli_writes_every_file(cli_run):
+    expected = ["results.json", "results.csv", "report.md", "fig_paths.png", "fig_quaternion.png", "fig_rpy.png",
+                "fig_clearance.png", "fig_success_rate.png", "videos/gmm.mp4", "videos/tlfsd.mp4",
+                "videos/proposed.mp4", "videos/comparison.mp4"]
+    for name in expected:
+        assert (cli_run / name).is_file() and (cli_run / name).stat().st_size > 0, name
+    res = load_results(cli_run / "results.json")
+    assert res["seeds"] == [0, 1]
+    assert [r["learner"] for r in res["records"]] == ["gmm", "tlfsd", "proposed"] * 2
+    assert set(res["summary"]) == {"gmm", "tlfsd", "proposed"}
+    rows = list(csv.DictReader(open(cli_run / "results.csv")))
+    assert len(rows) == 6 and {"success", "min_clearance", "angular_jerk"} <= set(rows[0])
+    report = (cli_run / "report.md").read_text()
+    assert "Wilson" in report and "fig_paths.png" in report and "videos/comparison.mp4" in report
+    assert not list(cli_run.rglob(".*"))  # no temporary files left
+
+
+def test_videos_decode_with_expected_frames_and_size(cli_run):
+    res = load_results(cli_run / "results.json")
+    for learner in ("gmm", "tlfsd", "proposed"):
+        n_steps = int(next(r for r in res["records"] if r["seed"] == 0 and r["learner"] == learner)
+                      ["metrics"]["n_steps"])
+        expected = len(range(0, n_steps, STRIDE)) + (0 if (n_steps - 1) % STRIDE == 0 else 1)
+        frames = iio.imread(cli_run / "videos" / f"{learner}.mp4")
+        assert frames.shape == (expected, H, W, 3), learner
+    comp = iio.imread(cli_run / "videos" / "comparison.mp4")
+    assert comp.shape[1:] == (H, 3 * W, 3)
+
+
+def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
+    spec, _ = short_rail
+    config = EvalConfig(rail=spec.to_dict())
+    again = run_evaluation(config, [0, 1], tmp_path / "j2", jobs=2, video=False, figures=False, progress=False)
+    first = load_results(cli_run / "results.json")
+    # The CLI run's config has the video settings it was given; compare what they cannot change.
+    a = deterministic_part(first)
+    b = deterministic_part(load_results(tmp_path / "j2" / "results.json"))
+    assert a["records"] == b["records"] and a["summary"] == b["summary"]
+    assert again["timing"]["jobs"] == 2
+    # A seed's result does not depend on which other seeds run with it.
+    alone = run_evaluation(config, [1], tmp_path / "one", jobs=1, video=False, figures=False, progress=False)
+    alone_recs = load_results(tmp_path / "one" / "results.json")["records"]
+    assert alone_recs == [r for r in a["records"] if r["seed"] == 1]
+    assert alone["seeds"] == [1]
+
+
+def test_sweep_writes_one_table(short_rail, tmp_path):
+    _, rail_json = short_rail
+    code = main(["sweep", "--seeds", "1", "--out", str(tmp_path), "--rail", str(rail_json), "--mixes", "0", "1",
+                 "--operators", "expert", "--n-demos", "2", "--no-progress"])
+    assert code == 0
+    text = (tmp_path / "sweep.md").read_text()
+    for label in ("mix 0/2 failed (study)", "mix 1/2 failed (study)", "operator expert"):
+        assert label in text
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    mixes = {s["config"]["scenario"]: [r["n_failed_demos"] for r in s["records"]] for s in data["scenarios"]}
+    assert set(mixes["mix 1/2 failed (study)"]) == {1}
+    assert set(mixes["mix 0/2 failed (study)"]) == {0}
+    assert (tmp_path / "fig_sweep_mix.png").is_file()
+    # on this rail the study operator never fails: the failed demo came from the fallback, and says so
+    mix1 = next(s for s in data["scenarios"] if s["config"]["scenario"] == "mix 1/2 failed (study)")
+    assert mix1["mix"][0]["fallback_failed"] + mix1["mix"][0]["pool_failed"] >= 1
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["evaluate", "--learners", "nope"], "unknown learner"),
+    (["evaluate", "--operator", "nope"], "--operator"),
+    (["sweep", "--mixes", "9"], "--mixes"),
+])
+def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
+    assert main(argv + ["--out", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
