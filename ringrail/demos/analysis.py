@@ -62,7 +62,9 @@ def contact_localisation(demo_set: DemoSet, rail: Any, **thresholds: float) -> d
         dict with ``hard_fraction`` (of the task segment's length), ``hard_steps`` and
         ``easy_steps`` (step counts), ``contact_rate_hard`` and ``contact_rate_easy``
         (fraction of steps in contact), ``share_in_hard`` (fraction of all contact
-        steps that are in hard places; NaN if there is no contact) and ``ratio``
+        steps that are in hard places; NaN if there is no contact), ``n_onsets`` (number
+        of contact segments), ``onset_share_in_hard`` (fraction of segments that begin in
+        a hard place; NaN if none) and ``ratio``
         (contact_rate_hard / contact_rate_easy; inf if no easy contact, NaN if none).
     """
     s_grid, hard = hard_mask(rail, **thresholds)
@@ -73,6 +75,10 @@ def contact_localisation(demo_set: DemoSet, rail: Any, **thresholds: float) -> d
     s, _ = rail.closest(pos)
     idx = np.clip(np.round((np.asarray(s) - s_grid[0]) / _STEP).astype(int), 0, len(s_grid) - 1)
     h = hard[idx]
+    # Contact onsets: the first step of every contact segment, i.e. where failures arise
+    # (a ring may then drag along the wire past the hard place before it is freed).
+    onset = np.concatenate([d.contact & ~np.concatenate([[False], d.contact[:-1]]) for d in demo_set])
+    n_onsets = int(onset.sum())
     n_hard, n_easy = int(h.sum()), int((~h).sum())
     rate_h = float(contact[h].mean()) if n_hard else float("nan")
     rate_e = float(contact[~h].mean()) if n_easy else float("nan")
@@ -90,5 +96,7 @@ def contact_localisation(demo_set: DemoSet, rail: Any, **thresholds: float) -> d
         "contact_rate_hard": rate_h,
         "contact_rate_easy": rate_e,
         "share_in_hard": float(contact[h].sum() / total) if total else float("nan"),
+        "n_onsets": n_onsets,
+        "onset_share_in_hard": float(onset[h].sum() / n_onsets) if n_onsets else float("nan"),
         "ratio": ratio,
     }

@@ -68,12 +68,14 @@ def _collect(args: argparse.Namespace) -> int:
     if args.disturbance_target is not None:
         overrides["disturbance_target"] = args.disturbance_target
     operator = ScriptedTeleoperator.from_preset(args.operator, random_state=args.seed, **overrides)
-    env = gym.make("ringrail/RingRail-v0", **kwargs)
-    # Default time limit: the operator's nominal traversal time with slack, which needs
-    # the env's rail and control period; the env is rebuilt if its limit differs.
-    budget = args.max_steps or operator.suggested_steps(env.unwrapped.rail, env.unwrapped.dt)
-    if env.spec is None or env.spec.max_episode_steps != budget:
-        env.close()
+    if args.max_steps is not None:
+        env = gym.make("ringrail/RingRail-v0", max_episode_steps=args.max_steps, **kwargs)
+    else:
+        # Default time limit: the operator's nominal traversal time with slack, which
+        # needs the env's rail and control period, so the env is built twice.
+        probe = gym.make("ringrail/RingRail-v0", **kwargs)
+        budget = operator.suggested_steps(probe.unwrapped.rail, probe.unwrapped.dt)
+        probe.close()
         env = gym.make("ringrail/RingRail-v0", max_episode_steps=budget, **kwargs)
     try:
         demo_set = collect_demos(env, operator, args.n, seed=args.seed, progress=True)
