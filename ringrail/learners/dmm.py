@@ -197,7 +197,7 @@ class DonutMixture:
         coef = self._coef(log_w, log_na, log_nb, log_p)
         return np.einsum("nk,nki->ni", coef, pd)
 
-    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6, max_step: float = 0.2):
+    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6, max_step: float = 0.2, project=None):
         """Gradient ascent on log p from each row of x0, with per-point backtracking.
 
         A point stops when its accepted step is below ``tol`` or raises log p by less
@@ -212,6 +212,8 @@ class DonutMixture:
             tol: stop when every accepted step is below tol (in the metric's units).
             ftol: stop a point when its log-density gain per step is below ftol.
             max_step: largest step, in the metric's units (Mahalanobis distance).
+            project: optional ``project(rows, candidates) -> candidates`` applied to
+                every proposed point (projected gradient ascent on a feasible set).
 
         Returns:
             (x, log_p): local maxima (n, Q) and their log densities (n,).
@@ -238,6 +240,8 @@ class DonutMixture:
             shrink = np.minimum(1.0, max_step / np.maximum(length, 1e-300))
             step = (eta[idx] * shrink)[:, None] * mg
             cand = x[idx] + step
+            if project is not None:
+                cand = project(idx, cand)
             lp_c = sub.logpdf(cand)
             ok = lp_c >= lp[idx]
             gain = np.where(ok, lp_c - lp[idx], np.inf)
@@ -329,7 +333,8 @@ class DonutMixtureModel:
         r_beta: (r_b(0), r_b(1)), default (1.0, 1.0).
         gamma: None (default, see :func:`default_gamma`) or a number > 1.
         n_starts: perturbed starts per time step (default 4).
-        start_radius: Mahalanobis distance of the starts from the GMR mean (default 0.3).
+        start_radius: spacing, in Mahalanobis units, of the starts along the escape
+            ray (and radius of the free starts) (default 0.5).
         max_components, reg_covar, bic_samples, n_components: GMM settings
             (:func:`ringrail.learners.gmm.fit_time_gmm`).
         time_window: time-kernel bandwidth (normalised time) used to find the failures
@@ -345,7 +350,7 @@ class DonutMixtureModel:
         r_beta=(1.0, 1.0),
         gamma=None,
         n_starts: int = 4,
-        start_radius: float = 0.3,
+        start_radius: float = 0.5,
         max_components: int = 12,
         reg_covar: float = 1e-4,
         bic_samples: int = 600,
@@ -438,26 +443,40 @@ class DonutMixtureModel:
         ray = mlen > 1e-12
         d = np.where(ray[:, None], v / np.maximum(mlen, 1e-300)[:, None], 0.0)
         S = self.n_starts
-        # Ray rows: projected ascent along +d (metric d d^T), starts at perturbed
-        # distances. Free rows (no direction known): full ascent from random directions.
-        lam0 = self.start_radius * np.exp(0.5 * rng.standard_normal((S, T)))
+        # Ray rows: projected ascent along +d (metric d d^T, lambda >= 0) from starts
+        # spread over lambda = start_radius * (1 .. S) (jittered), so that some start
+        # beyond the holes of the components near the mean. Free rows (no direction
+        # known): full ascent from random directions.
+        lam0 = self.start_radius * np.arange(1, S + 1)[:, None] * np.exp(0.2 * rng.standard_normal((S, T)))
         xi = rng.standard_normal((S, T, Q))
         xi /= np.maximum(np.linalg.norm(xi, axis=2, keepdims=True), 1e-300)
         chol_m = np.linalg.cholesky(metric)
         free_start = mean[None] + self.start_radius * np.einsum("nij,snj->sni", chol_m, xi)
         ray_start = mean[None] + lam0[:, :, None] * d[None]
-        x0 = np.where(ray[None, :, None], ray_start, free_start)
+        x0 = np.where(ray[None, :, None], ray_start, free_start).reshape(S * T, Q)
         rank1 = np.einsum("ni,nj->nij", d, d)
-        row_metric = np.where(ray[:, None, None], rank1, metric)
+        row_metric = np.tile(np.where(ray[:, None, None], rank1, metric), (S, 1, 1))
+        # lambda of a point along its row's ray: d^T M^-1 (x - mean) (d has unit length).
+        dual = np.tile(np.linalg.solve(metric, d[:, :, None])[:, :, 0], (S, 1))
+        base = np.tile(mean, (S, 1))
+        dirs = np.tile(d, (S, 1))
+        on_ray = np.tile(ray, S)
+
+        def project(rows, cand):
+            lam = np.einsum("nq,nq->n", cand - base[rows], dual[rows])
+            clamped = base[rows] + np.maximum(lam, 0.0)[:, None] * dirs[rows]
+            return np.where(on_ray[rows, None], clamped, cand)
+
         mixture = DonutMixture(np.tile(h, (S, 1)), np.tile(mu_k, (S, 1, 1)), S_k, self.r_alpha_, self.r_beta_, self.gamma_)
-        x, lp = mixture.ascend(x0.reshape(S * T, Q), metric=np.tile(row_metric, (S, 1, 1)))
+        x, lp = mixture.ascend(x0, metric=row_metric, project=project)
+        lam = np.einsum("nq,nq->n", x - base, dual).reshape(S, T)
         x = x.reshape(S, T, Q)
         lp = lp.reshape(S, T)
-        # Never end up on the failures' side of the mean along a ray.
-        lam = np.einsum("stq,tq->st", x - mean[None], np.linalg.solve(metric, d[:, :, None])[:, :, 0])
-        back = ray[None, :] & (lam < 0)
-        x = np.where(back[:, :, None], mean[None], x)
-        lp = np.where(back, mixture.logpdf(np.tile(mean, (S, 1))).reshape(S, T), lp)
+        # A ray result counts only if it escaped (lambda > 0); if no start did, m_f is
+        # the mean (the mixture offers no maximum on the escape side).
+        escaped = lam > 1e-6
+        lp = np.where(ray[None, :] & ~escaped, -np.inf, lp)
+        x = np.where((ray[None, :] & ~escaped)[:, :, None], mean[None], x)
         best = np.argmax(lp, axis=0)
         best_x = x[best, np.arange(T)]
         return best_x

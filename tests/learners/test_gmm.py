@@ -1,0 +1,82 @@
+"""GMM/GMR against analytic answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from ringrail.learners.gmm import GMR, fit_time_gmm
+
+
+def test_gmr_single_gaussian_is_the_analytic_conditional():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(3, 3))
+    cov = A @ A.T + 0.5 * np.eye(3)
+    mean = np.array([0.4, -1.0, 2.0])
+    gmr = GMR(np.ones(1), mean[None], cov[None], n_in=1)
+    t = np.linspace(-1, 2, 9)
+    m, c = gmr.predict(t, return_cov=True)
+    expected_m = mean[1:] + np.outer(t - mean[0], cov[1:, 0] / cov[0, 0])
+    expected_c = cov[1:, 1:] - np.outer(cov[1:, 0], cov[0, 1:]) / cov[0, 0]
+    np.testing.assert_allclose(m, expected_m, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c, np.broadcast_to(expected_c, c.shape), rtol=1e-12, atol=1e-12)
+
+
+def test_gmr_uses_responsibilities_and_spread_of_means():
+    # Two components at t = 0 and t = 1 with different x means and no t-x correlation.
+    means = np.array([[0.0, -1.0], [1.0, 3.0]])
+    covs = np.array([np.diag([0.04, 0.01]), np.diag([0.09, 0.04])])
+    w = np.array([0.3, 0.7])
+    gmr = GMR(w, means, covs)
+    t = np.array([0.2, 0.5, 0.9])
+    m, c = gmr.predict(t, return_cov=True)
+    p = w * np.stack([norm.pdf(t, 0.0, 0.2), norm.pdf(t, 1.0, 0.3)], axis=1)
+    h = p / p.sum(axis=1, keepdims=True)
+    mu = h @ means[:, 1]
+    var = h @ covs[:, 1, 1] + h @ means[:, 1] ** 2 - mu**2
+    np.testing.assert_allclose(m[:, 0], mu, rtol=1e-12)
+    np.testing.assert_allclose(c[:, 0, 0], var, rtol=1e-12)
+    # The study's printed formula (weights pi_k) would give a constant mean: not this.
+    assert np.ptp(m[:, 0]) > 1.0
+
+
+def test_gmr_is_stable_far_from_the_data():
+    gmr = GMR(np.array([0.5, 0.5]), np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([np.eye(2) * 1e-4] * 2))
+    m = gmr.predict(np.array([-50.0, 60.0]))
+    assert np.all(np.isfinite(m))
+
+
+def test_bic_prefers_few_components_for_a_line_and_more_for_a_wave():
+    rng = np.random.default_rng(1)
+    t = np.tile(np.linspace(0, 1, 200), 3)
+    line = (2 * t - 1)[:, None] + 0.02 * rng.normal(size=(600, 1))
+    wave = np.sin(4 * np.pi * t)[:, None] + 0.02 * rng.normal(size=(600, 1))
+    gauss = rng.normal(size=(600, 2))
+    _, info_gauss = fit_time_gmm(gauss[:, 0], gauss[:, 1:], max_components=8)
+    _, info_line = fit_time_gmm(t, line, max_components=8)
+    _, info_wave = fit_time_gmm(t, wave, max_components=8)
+    assert info_gauss["n_components"] == 1
+    # A uniform time axis itself takes a few Gaussians; a wave takes many more.
+    assert info_line["n_components"] <= 3
+    assert info_wave["n_components"] >= 6
+    gm, info = fit_time_gmm(t, wave, n_components=3)
+    assert info["n_components"] == 3 and gm.n_components == 3
+
+
+def test_gmm_learner_conditional_mean_tracks_the_data():
+    from ringrail.learners import make_learner
+
+    rng = np.random.default_rng(2)
+    s = np.linspace(0, 1, 150)
+    X = [np.sin(2 * np.pi * s)[:, None] + 0.01 * rng.normal(size=(150, 1)) for _ in range(4)]
+    learner = make_learner("gmm", random_state=0, align="linear").fit(X)
+    Y = learner.reproduce(150)
+    assert np.sqrt(np.mean((Y[:, 0] - np.sin(2 * np.pi * s)) ** 2)) < 0.05
+    mean, cov = learner.predict_distribution(150)
+    np.testing.assert_allclose(mean, Y)
+    assert cov.shape == (150, 1, 1) and np.all(cov > 0)
+    with pytest.raises(ValueError, match="max_components"):
+        make_learner("gmm", max_components=0).fit(X)
+    with pytest.raises(ValueError, match="reg_covar"):
+        make_learner("gmm", reg_covar=-1.0).fit(X)

@@ -1,0 +1,148 @@
+"""DTW alignment, resampling, labels through the warp, and the rotation maps."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ringrail.learners import preprocess
+from ringrail.learners.rotations import make_continuous, mean_rotation, quat_exp, quat_log
+
+
+def _curve(s):
+    return np.stack([np.sin(3 * np.pi * s), np.cos(2 * np.pi * s), s**2], axis=1)
+
+
+def test_dtw_c_backend_is_used():
+    preprocess.check_dtw_backend()  # raises DTWBackendError without the C library
+    from dtaidistance import dtw_cc  # noqa: F401
+
+
+def test_dtw_recovers_known_time_warp():
+    n_ref, n_dem = 400, 300
+    s_ref = np.linspace(0, 1, n_ref)
+    ref = _curve(s_ref)
+    # The demo runs the same curve with a known monotone time warp w(u) = u^1.6.
+    u = np.linspace(0, 1, n_dem)
+    warp = u**1.6
+    demo = _curve(warp)
+    i, j = preprocess.dtw_path(ref, demo)
+    assert i[0] == 0 and j[0] == 0 and i[-1] == n_ref - 1 and j[-1] == n_dem - 1
+    assert np.all(np.diff(i) >= 0) and np.all(np.diff(j) >= 0)
+    # Along the path the demo's phase matches the reference's phase.
+    err = np.abs(s_ref[i] - warp[j])
+    assert np.max(err) < 0.02
+    # The demo mapped onto the reference's clock reproduces the reference.
+    warped, _ = preprocess.warp_to_reference(demo, np.zeros(n_dem, bool), i, j, n_ref)
+    assert np.max(np.abs(warped - ref)) < 0.05
+
+
+def test_labels_travel_with_the_warp():
+    n = 200
+    s = np.linspace(0, 1, n)
+    ref = _curve(s)
+    u = np.linspace(0, 1, 150)
+    demo = _curve(u**1.5)
+    lab = (u**1.5 > 0.6) & (u**1.5 < 0.7)  # failure at phase 0.6..0.7
+    aligned = preprocess.align_demos([ref, demo], [np.zeros(n, bool), lab], method="dtw", n_samples=101)
+    assert aligned.reference == 0
+    assert aligned.Y.shape == (2, 101, 3)
+    t_fail = aligned.t[aligned.labels[1]]
+    assert t_fail.min() == pytest.approx(0.6, abs=0.03) and t_fail.max() == pytest.approx(0.7, abs=0.03)
+    assert not aligned.labels[0].any()
+    assert aligned.failed.tolist() == [False, True]
+
+
+def test_resample_labels_never_drops_a_failure():
+    lab = np.zeros(1000, bool)
+    lab[457] = True
+    out = preprocess.resample_labels(lab, 50)
+    assert out.sum() == 1 and out[round(457 / 999 * 49)]
+    up = preprocess.resample_labels(np.array([False, True, False]), 9)
+    assert up.tolist() == [False, False, False, True, True, True, False, False, False]  # nearest step
+
+
+def test_resample_linear_is_exact_on_lines():
+    x = np.stack([np.linspace(0, 2, 7), np.linspace(1, -1, 7)], axis=1)
+    y = preprocess.resample(x, 13)
+    np.testing.assert_allclose(y, np.stack([np.linspace(0, 2, 13), np.linspace(1, -1, 13)], axis=1))
+
+
+def test_reference_is_median_length_success():
+    demos = [np.zeros((n, 1)) for n in (50, 80, 60, 70, 90)]
+    ok = [np.zeros(len(d), bool) for d in demos]
+    assert preprocess.choose_reference(demos, ok) == 3  # median length 70
+    labels = [lab.copy() for lab in ok]
+    labels[3][5] = True  # the 70-step demo failed: 50, 60, 80, 90 -> lower median 60
+    assert preprocess.choose_reference(demos, labels) == 2
+    all_failed = [np.ones(len(d), bool) for d in demos]
+    assert preprocess.choose_reference(demos, all_failed) == 3  # no success: all demos count
+
+
+def test_quaternion_log_exp_round_trip_and_sign():
+    rng = np.random.default_rng(0)
+    ref = Rotation.from_rotvec([0.3, -0.2, 0.5])
+    R = ref * Rotation.from_rotvec(rng.uniform(-1, 1, (200, 3)) * 0.8)
+    q = R.as_quat(scalar_first=True)
+    signs = np.where(rng.random(200) < 0.5, -1.0, 1.0)[:, None]
+    q_flipped = q * signs
+    q_ref = mean_rotation(q_flipped)
+    r1 = quat_log(q, q_ref)
+    r2 = quat_log(q_flipped, q_ref)
+    np.testing.assert_allclose(r1, r2, atol=1e-12)  # q and -q: same tangent vector
+    back = quat_exp(r1, q_ref)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", back, q)), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(back, axis=1), 1.0, atol=1e-12)
+    # The mean rotation of rotations spread symmetrically about ref is ref.
+    sym = ref * Rotation.from_rotvec(np.vstack([np.eye(3) * 0.4, -np.eye(3) * 0.4]))
+    m = mean_rotation(sym.as_quat(scalar_first=True))
+    assert abs(abs(np.dot(m, ref.as_quat(scalar_first=True))) - 1.0) < 1e-12
+
+
+def test_make_continuous():
+    q = np.tile([1.0, 0, 0, 0], (5, 1))
+    q[[1, 3]] *= -1
+    out = make_continuous(q)
+    assert np.all(out[:, 0] == 1.0)
+
+
+def test_pose_features_round_trip():
+    rng = np.random.default_rng(1)
+    R = Rotation.from_rotvec(rng.normal(size=(30, 3)) * 0.3)
+    poses = np.hstack([rng.normal(size=(30, 3)) * 0.01, R.as_quat(scalar_first=True)])
+    feats, q_ref = preprocess.poses_to_features([poses], rotation_length=0.02)
+    assert feats[0].shape == (30, 6)
+    back = preprocess.features_to_poses(feats[0], q_ref, rotation_length=0.02)
+    np.testing.assert_allclose(back[:, :3], poses[:, :3])
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", back[:, 3:], poses[:, 3:])), 1.0, atol=1e-12)
+    with pytest.raises(ValueError, match="rotation_length"):
+        preprocess.poses_to_features([poses], rotation_length=0.0)
+    with pytest.raises(ValueError, match=r"pose\[0\] must have shape"):
+        preprocess.poses_to_features([poses[:, :6]])
+
+
+def test_validate_demos_messages():
+    with pytest.raises(ValueError, match=r"X\[0\] must have at least 2 time steps"):
+        preprocess.validate_demos([np.zeros((1, 2))])
+    with pytest.raises(ValueError, match=r"labels\[0\] must be boolean"):
+        preprocess.validate_demos([np.zeros((3, 1))], [np.array([0, 2, 1])])
+    with pytest.raises(ValueError, match="single array of shape"):
+        preprocess.validate_demos(np.zeros((5, 2)))
+    demos, labels = preprocess.validate_demos(np.zeros((2, 5, 3)))
+    assert len(demos) == 2 and labels[0].dtype == bool
+
+
+def test_learners_do_not_import_mujoco_or_envs():
+    import subprocess
+
+    code = (
+        "import sys, numpy as np; from ringrail.learners import make_learner; "
+        "make_learner('proposed', random_state=0).fit([np.random.default_rng(0).normal(size=(20, 2))]*2); "
+        "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('ringrail.envs') or m.startswith('ringrail.demos')]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
