@@ -207,35 +207,56 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
     tp = np.asarray(target_pos, dtype=float)
     tr = np.asarray(target_rot, dtype=float)
     w = np.array([1.0, 1.0, 1.0, rot_weight, rot_weight, rot_weight])
-    frozen = None
     lam2 = damping**2
     ep = er = np.inf
+    best = None
     for it in range(max_iter + 1):
         jac, pos, rot = jac_fn(q)
         dp = tp - pos
         dr = _rot_error(tr, rot)
         ep, er = math.sqrt(float(dp @ dp)), math.sqrt(float(dr @ dr))
+        cost = ep * ep + (rot_weight * er) ** 2
+        if best is None or cost < best[0]:
+            best = (cost, q, ep, er)
+        elif cost > best[0]:
+            # The last step made things worse (far from the target, where the linear model
+            # is poor): go back and damp harder, as Levenberg-Marquardt does.
+            lam2 *= 4.0
+            q = best[1]
+            jac, pos, rot = jac_fn(q)
+            dp = tp - pos
+            dr = _rot_error(tr, rot)
+            ep, er = best[2], best[3]
         if (ep < tol_pos and er < tol_rot) or it == max_iter:
             break
         e = np.concatenate([dp, dr]) * w
         j = jac * w[:, None]
-        if frozen is not None:
-            j[:, frozen] = 0.0
-        a = j @ j.T
-        a.flat[::7] += lam2
-        dq = j.T @ np.linalg.solve(a, e)
-        qn = q + dq
-        hit = ((qn <= lower) & (dq < 0)) | ((qn >= upper) & (dq > 0))
-        if hit.any():
-            frozen = hit if frozen is None else (frozen | hit)
-            qn = np.minimum(np.maximum(qn, lower), upper)
-        elif trust_linear:
+        # Active set, recomputed every iteration: joints at a limit whose step would push
+        # them further out are held; the others take up the error.
+        for _ in range(3):
+            a = j @ j.T
+            a.flat[::7] += lam2
+            dq = j.T @ np.linalg.solve(a, e)
+            push = ((q <= lower + 1e-12) & (dq < 0)) | ((q >= upper - 1e-12) & (dq > 0))
+            if not push.any():
+                break
+            j = j.copy()
+            j[:, push] = 0.0
+        big = float(np.max(np.abs(dq)))
+        if big > 0.5:  # keep far-off starts from leaping across the workspace
+            dq *= 0.5 / big
+        qn = np.minimum(np.maximum(q + dq, lower), upper)
+        if trust_linear and big <= 0.5 and np.array_equal(qn, q + dq):
             res = e - j @ dq
             lp = math.sqrt(float(res[:3] @ res[:3]))
             lr = math.sqrt(float(res[3:] @ res[3:])) / rot_weight
             if lp < tol_pos and lr < tol_rot:
                 return IKResult(qn, lp, lr, it + 1, True)
         q = qn
+        if lam2 > damping**2:
+            lam2 = max(lam2 / 2.0, damping**2)
+    if best is not None and best[0] < ep * ep + (rot_weight * er) ** 2:
+        _, q, ep, er = best
     return IKResult(q, ep, er, it, ep < tol_pos and er < tol_rot)
 
 

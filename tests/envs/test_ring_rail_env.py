@@ -1,0 +1,253 @@
+"""RingRail-v0: Gymnasium contract, determinism, physics sanity, contact labels."""
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import ringrail  # noqa: F401  (registers the id)
+from ringrail.envs.ring_rail_v0 import RingRailEnv
+from ringrail.errors import SceneError
+from ringrail.geometry import RailSpec
+
+INFO_KEYS = {"contact", "n_contacts", "clearance", "progress", "tip_pose", "joint_limits"}
+
+
+def warnings_of(data):
+    return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number}
+
+
+def test_check_env_passes_on_unwrapped(env):
+    check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("mode", ["pose", "joint"])
+def test_check_env_other_action_modes(mode):
+    e = RingRailEnv(action_mode=mode)
+    check_env(e, skip_render_check=True)
+    e.close()
+
+
+def test_gym_make_registration_and_truncation():
+    e = gym.make("ringrail/RingRail-v0", max_episode_steps=5)
+    obs, info = e.reset(seed=1)
+    assert e.observation_space.contains(obs)
+    assert INFO_KEYS <= set(info)
+    for k in range(5):
+        obs, r, term, trunc, info = e.step(np.zeros(6, dtype=np.float32))
+    assert trunc and not term
+    assert e.spec.max_episode_steps == 5
+    assert gym.spec("ringrail/RingRail-v0").max_episode_steps == 1000
+    e.close()
+
+
+def test_reset_info_and_obs(env):
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (20,) and np.all(np.isfinite(env.observation_space.low))
+    assert np.all(np.isfinite(env.observation_space.high))
+    assert INFO_KEYS <= set(info)
+    assert info["contact"] is False and info["n_contacts"] == 0
+    assert info["clearance"] > 0.002
+    assert info["progress"] == pytest.approx(0.0, abs=0.01)
+    assert info["tip_pose"].shape == (7,) and info["joint_limits"].shape == (6,)
+    np.testing.assert_allclose(obs[:7], info["tip_pose"])
+    np.testing.assert_allclose(obs[7:13], env.joint_positions())
+
+
+def test_reset_noise_is_seeded_and_optional(env):
+    a = env.reset(seed=3)[1]["tip_pose"]
+    b = env.reset(seed=3)[1]["tip_pose"]
+    c = env.reset(seed=4)[1]["tip_pose"]
+    np.testing.assert_array_equal(a, b)
+    assert np.linalg.norm(a[:3] - c[:3]) > 1e-6
+    exact = env.reset(seed=4, options={"init_noise": 0.0})[1]["tip_pose"]
+    target = env.rail.threaded_pose(env.rail.s_start)
+    np.testing.assert_allclose(exact[:3], target[:3], atol=1e-5)
+    assert np.linalg.norm(exact[:3] - c[:3]) < 3 * np.sqrt(3) * 3e-4 + 1e-5
+    with pytest.raises(ValueError, match="options"):
+        env.reset(seed=0, options={"noise": 1.0})
+
+
+def test_determinism_identical_seeds_and_actions():
+    results = []
+    for _ in range(2):
+        e = RingRailEnv()
+        obs, _ = e.reset(seed=11)
+        rng = np.random.default_rng(5)
+        trace = [np.append(obs, 0.0)]
+        infos = []
+        for _ in range(30):
+            obs, r, term, trunc, info = e.step(rng.uniform(-1, 1, 6).astype(np.float32))
+            trace.append(np.append(obs, r))
+            infos.append(info)
+        results.append((np.array(trace), infos))
+        e.close()
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    for i1, i2 in zip(results[0][1], results[1][1]):
+        for k in i1:
+            np.testing.assert_array_equal(np.asarray(i1[k]), np.asarray(i2[k]))
+
+
+def test_zero_actions_hold_still_without_contact(env):
+    obs0, info0 = env.reset(seed=2)
+    for _ in range(50):
+        obs, r, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
+        assert not info["contact"]
+    np.testing.assert_allclose(info["tip_pose"][:3], info0["tip_pose"][:3], atol=2e-6)
+    assert abs(r) < 1e-6
+
+
+@pytest.mark.parametrize("rail_seed", [None, 1, 2])
+def test_one_second_of_random_actions_no_warnings_no_nan(rail_seed):
+    spec = RailSpec.default() if rail_seed is None else RailSpec.random(rail_seed)
+    e = RingRailEnv(rail=spec)
+    e.reset(seed=0)
+    rng = np.random.default_rng(rail_seed or 0)
+    n = int(np.ceil(1.0 / e.dt))
+    for _ in range(n):
+        obs, r, term, trunc, info = e.step(rng.uniform(-1, 1, 6).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        assert np.all(np.isfinite(e.data.qpos)) and np.all(np.isfinite(e.data.qvel))
+    assert warnings_of(e.data) == {}
+    e.close()
+
+
+def test_following_centreline_has_no_contact_and_terminates():
+    e = RingRailEnv(action_mode="pose")
+    e.reset(seed=0, options={"init_noise": 0.0})
+    r = e.rail
+    n = int((r.s_end - r.s_start) / (0.015 * e.dt))  # 1.5 cm/s
+    traj = r.threaded_pose(np.linspace(r.s_start, r.s_end, n))
+    rec = e.execute(traj[: n // 2])
+    assert set(rec) >= {"pose", "contact", "n_contacts", "clearance", "progress", "tracking_error", "qpos"}
+    assert rec["pose"].shape == (n // 2, 7) and rec["qpos"].shape == (n // 2, 6)
+    assert not rec["contact"].any()
+    assert rec["tracking_error"].max() < 2e-4
+    assert rec["clearance"].min() > 0.001
+    # The second half through step(): same targets, terminated at the end.
+    terminated = False
+    for pose in traj[n // 2:]:
+        obs, reward, terminated, trunc, info = e.step(pose)
+        assert not info["contact"]
+    assert terminated and info["progress"] > 0.99
+    assert warnings_of(e.data) == {}
+    e.close()
+
+
+def test_pushing_sideways_lights_contact_and_led(env):
+    env.reset(seed=0, options={"init_noise": 0.0})
+    frame = env.rail.frames(env.rail.s_start)
+    sideways = np.concatenate([frame[:, 1], np.zeros(3)]).astype(np.float32)  # ring y: horizontal, across the wire
+    led = env.model.geom("led").id
+    off = env.model.geom_rgba[led].copy()
+    hit = None
+    for k in range(6):
+        obs, reward, term, trunc, info = env.step(sideways)
+        if info["contact"]:
+            hit = k
+            break
+    assert hit is not None and hit <= 3
+    assert info["n_contacts"] >= 1
+    assert info["clearance"] < 2e-4
+    assert reward <= -env.contact_penalty + 1.0
+    assert not np.allclose(env.model.geom_rgba[led], off)
+    # Back off to the centre: contact clears and the LED goes dark again.
+    for _ in range(hit + 1):
+        obs, reward, term, trunc, info = env.step(-sideways)
+    for _ in range(3):
+        obs, reward, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
+    assert not info["contact"]
+    np.testing.assert_allclose(env.model.geom_rgba[led], off)
+
+
+def test_reward_is_progress_gain_minus_contact_penalty():
+    e = RingRailEnv(action_mode="pose", progress_scale=50.0, contact_penalty=2.0)
+    obs, info = e.reset(seed=0, options={"init_noise": 0.0})
+    r = e.rail
+    prev = info["progress"]
+    obs, reward, *_, info = e.step(r.threaded_pose(r.s_start + 0.003))
+    assert not info["contact"]
+    assert reward == pytest.approx(50.0 * (info["progress"] - prev), abs=1e-12)
+    e.close()
+
+
+def test_joint_mode_and_wrench(env):
+    e = RingRailEnv(action_mode="joint")
+    e.reset(seed=0)
+    q = e.joint_positions()
+    q[3] += 0.05  # roll the instrument a little
+    for _ in range(10):
+        obs, *_ = e.step(q)
+    np.testing.assert_allclose(obs[7:13], q, atol=1e-3)
+    # A lateral force displaces the ring against the servos' stiffness; release restores it.
+    e.reset(seed=0, options={"init_noise": 0.0})
+    p0, hold = e.tip_pose(), e.joint_positions()
+    e.set_external_wrench([0.0, 5.0, 0.0, 0.0, 0.0, 0.0])
+    for _ in range(10):
+        e.step(hold)
+    moved = e.tip_pose()[:3] - p0[:3]
+    assert 1e-4 < moved[1] < 2e-3  # ~0.5 mm at 5 N: the wrist servos' stiffness
+    e.set_external_wrench(np.zeros(6))
+    for _ in range(10):
+        e.step(hold)
+    np.testing.assert_allclose(e.tip_pose()[:3], p0[:3], atol=2e-6)
+    e.reset(seed=0)
+    np.testing.assert_array_equal(e.data.xfrc_applied, 0.0)  # reset clears the wrench
+    with pytest.raises(ValueError, match="wrench"):
+        e.set_external_wrench([1.0, 2.0])
+    e.close()
+
+
+@pytest.mark.parametrize("bad", [np.full(6, np.nan), np.zeros(5), np.zeros((2, 6)), "left"])
+def test_bad_actions_raise_value_error(env, bad):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+
+
+def test_bad_pose_and_trajectory(env):
+    e = RingRailEnv(action_mode="pose")
+    e.reset(seed=0)
+    with pytest.raises(ValueError, match="quaternion"):
+        e.step(np.array([0, 0, 0.03, 0, 0, 0, 0.0]))
+    with pytest.raises(ValueError, match="traj"):
+        e.execute(np.zeros((4, 6)))
+    with pytest.raises(ValueError, match="traj"):
+        e.execute(np.full((2, 7), np.nan))
+    e.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        ({"action_mode": "torque"}, "action_mode"),
+        ({"camera": "side"}, "camera"),
+        ({"render_mode": "ascii"}, "render_mode"),
+        ({"render_quality": "ultra"}, "render_quality"),
+        ({"width": 0}, "width"),
+        ({"frame_skip": 2.5}, "frame_skip"),
+        ({"max_delta_pos": -1.0}, "max_delta_pos"),
+        ({"rail": "default"}, "rail"),
+    ],
+)
+def test_bad_constructor_args_raise_value_error(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        RingRailEnv(**kwargs)
+
+
+def test_ring_smaller_than_wire_and_unreachable_rail():
+    with pytest.raises(ValueError, match="ring_inner_radius"):
+        RingRailEnv(rail=RailSpec.default(ring_inner_radius=0.0008))
+    # A rail larger than the arm's reach (insertion range) from the RCM.
+    far = np.array(RailSpec.default().control_points) * [3.0, 3.0, 1.0]
+    with pytest.raises(SceneError, match="reachable|rail"):
+        RingRailEnv(rail=RailSpec(control_points=tuple(map(tuple, far)), name="huge"))
+
+
+def test_rail_from_dict_kwarg():
+    spec = RailSpec.random(3)
+    e = RingRailEnv(rail=spec.to_dict())
+    assert e.rail_spec == spec
+    assert e.rail.length == pytest.approx(spec.summary["length"])
+    e.close()
