@@ -102,7 +102,8 @@ def mix(args: argparse.Namespace) -> None:
     if np.isnan(loc["share_in_hard"]):
         print("contacts in hard places: no contacts")
     else:
-        print(f"contacts in hard places: {100 * loc['share_in_hard']:.0f} % of contact steps; contact rate "
+        print(f"contacts in hard places: {100 * loc['share_in_hard']:.0f} % of contact steps, "
+              f"{100 * loc['onset_share_in_hard']:.0f} % of the {loc['n_onsets']} contact onsets; contact rate "
               f"hard {100 * loc['contact_rate_hard']:.2f} % vs easy {100 * loc['contact_rate_easy']:.2f} % of steps")
 
 

@@ -39,6 +39,8 @@ def register(subparsers: Any) -> None:
                               description="Print a summary of an HDF5 demonstration file.")
     q.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
+    q.add_argument("--plot", metavar="PNG", default=None,
+                   help="also draw the demonstrations over the wire and their clearance to PNG")
     q.set_defaults(func=_info)
 
 
@@ -126,4 +128,10 @@ def _info(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     else:
         print(format_summary(summary, demo_set.meta))
+    if args.plot:
+        from ringrail.demos.plot import plot_demos
+
+        plot_demos(demo_set, out=args.plot)
+        if not args.json:
+            print(f"wrote {args.plot}")
     return 0

@@ -153,9 +153,11 @@ def test_collect_cli_end_to_end(tmp_path, capsys):
     ds = load_demos(out)
     assert len(ds) == 2 and all(len(d) == 40 for d in ds)
     assert ds.meta["max_steps"] == 40 and ds.meta["operator"]["name"] == "novice"
-    assert main(["info", str(out)]) == 0
+    png = tmp_path / "d.png"
+    assert main(["info", str(out), "--plot", str(png)]) == 0
     text = capsys.readouterr().out
     assert "demonstrations : 2" in text and "40 40" in text
+    assert png.stat().st_size > 10_000
 
 
 def test_bad_arguments(env):
