@@ -100,7 +100,7 @@ class DonutMixture:
     Args:
         weights: shape (K,) or (n, K), summing to 1 over K.
         means: shape (K, Q) or (n, K, Q).
-        covariances: shape (K, Q, Q) base covariances S_k.
+        covariances: shape (K, Q, Q) base covariances S_k, or (n, K, Q, Q) per row.
         r_alpha, r_beta: spreads, 0 < r_alpha <= r_beta.
         gamma: > 1 (np.inf allowed only when r_alpha == r_beta).
 
@@ -123,13 +123,14 @@ class DonutMixture:
                 f"mean in Q={Q}: need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"
             )
         self.r_alpha, self.r_beta, self.gamma = float(r_alpha), float(r_beta), float(gamma)
+        # covariances (K, Q, Q) are shared by every query row; (n, K, Q, Q) are per row.
         chol = np.linalg.cholesky(self.covariances)
         self._prec = np.linalg.inv(self.covariances)
         self._logdet = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
 
     def _subset(self, idx):
         """The batched mixture restricted to query rows idx (unbatched mixtures are shared)."""
-        if self.weights.ndim == 1 and self.means.ndim == 2:
+        if self.weights.ndim == 1 and self.means.ndim == 2 and self.covariances.ndim == 3:
             return self
         sub = object.__new__(DonutMixture)
         sub.__dict__.update(self.__dict__)
@@ -137,6 +138,10 @@ class DonutMixture:
             sub.weights = self.weights[idx]
         if self.means.ndim == 3:
             sub.means = self.means[idx]
+        if self.covariances.ndim == 4:
+            sub.covariances = self.covariances[idx]
+            sub._prec = self._prec[idx]
+            sub._logdet = self._logdet[idx]
         return sub
 
     @property
@@ -147,9 +152,13 @@ class DonutMixture:
         x = np.atleast_2d(np.asarray(x, dtype=float))
         Q = self.n_dims
         diff = x[:, None, :] - (self.means if self.means.ndim == 3 else self.means[None])  # (n, K, Q)
-        pd = np.einsum("kij,nkj->nki", self._prec, diff)  # S^-1 (x - mu)
+        if self._prec.ndim == 4:
+            pd = np.einsum("nkij,nkj->nki", self._prec, diff)  # S^-1 (x - mu)
+            base = -0.5 * (Q * _LOG_2PI + self._logdet)
+        else:
+            pd = np.einsum("kij,nkj->nki", self._prec, diff)
+            base = -0.5 * (Q * _LOG_2PI + self._logdet)[None, :]
         s = np.einsum("nki,nki->nk", diff, pd)
-        base = -0.5 * (Q * _LOG_2PI + self._logdet)[None, :]
         ra, rb, g = self.r_alpha, self.r_beta, self.gamma
         log_na = base + Q * np.log(ra) - 0.5 * ra**2 * s
         log_nb = base + Q * np.log(rb) - 0.5 * rb**2 * s
@@ -197,7 +206,7 @@ class DonutMixture:
         coef = self._coef(log_w, log_na, log_nb, log_p)
         return np.einsum("nk,nki->ni", coef, pd)
 
-    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6, max_step: float = 0.2, project=None):
+    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6, max_step: float = 0.5, project=None):
         """Gradient ascent on log p from each row of x0, with per-point backtracking.
 
         A point stops when its accepted step is below ``tol`` or raises log p by less
@@ -467,7 +476,19 @@ class DonutMixtureModel:
             clamped = base[rows] + np.maximum(lam, 0.0)[:, None] * dirs[rows]
             return np.where(on_ray[rows, None], clamped, cand)
 
-        mixture = DonutMixture(np.tile(h, (S, 1)), np.tile(mu_k, (S, 1, 1)), S_k, self.r_alpha_, self.r_beta_, self.gamma_)
+        # Only the few components with non-negligible responsibility matter at a given t
+        # (time-localised mixtures): keep the k largest per row, k = the most any row
+        # needs above a 1e-8 relative responsibility; this makes the ascent ~K/k cheaper.
+        k = int(max(1, (h > 1e-8 * h.max(axis=1, keepdims=True)).sum(axis=1).max()))
+        top = np.argsort(-h, axis=1, kind="stable")[:, :k]
+        h_top = np.take_along_axis(h, top, axis=1)
+        h_top /= h_top.sum(axis=1, keepdims=True)
+        mu_top = np.take_along_axis(mu_k, top[:, :, None], axis=1)
+        S_top = S_k[top]
+        mixture = DonutMixture(
+            np.tile(h_top, (S, 1)), np.tile(mu_top, (S, 1, 1)), np.tile(S_top, (S, 1, 1, 1)),
+            self.r_alpha_, self.r_beta_, self.gamma_,
+        )
         x, lp = mixture.ascend(x0, metric=row_metric, project=project)
         lam = np.einsum("nq,nq->n", x - base, dual).reshape(S, T)
         x = x.reshape(S, T, Q)

@@ -41,6 +41,7 @@ minimiser of the quadratic terms and preconditioned by their banded Cholesky fac
 from __future__ import annotations
 
 import numbers
+import time
 
 import numpy as np
 from scipy.optimize import minimize
@@ -236,7 +237,7 @@ class ProposedLearner(BaseLearner):
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised solution, ``m_s_``,
     ``m_f_`` ((T, Q) in data units or None), ``d_max_`` (data units), ``costs_`` (the
-    four terms at the solution), ``n_iter_``, ``success_gmr_``, ``dmm_``,
+    four terms at the solution), ``n_iter_``, ``optimize_seconds_``, ``success_gmr_``, ``dmm_``,
     ``failure_points_`` (F, Q) data units.
     """
 
@@ -384,7 +385,9 @@ class ProposedLearner(BaseLearner):
         obj = ProposedObjective(
             T, targets, self.alpha3, d_max, self.avoid, f_z, near, self.alpha4, self.alpha5, ref_diff, diff_weight
         )
+        t0 = time.perf_counter()
         X, res = optimise(obj, self.max_iter, self.tol)
+        self.optimize_seconds_ = time.perf_counter() - t0
         self.trajectory_ = X
         self.objective_ = obj
         self.costs_ = obj.terms(X)

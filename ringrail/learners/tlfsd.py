@@ -32,6 +32,7 @@ analytic gradient and L-BFGS-B.
 from __future__ import annotations
 
 import numbers
+import time
 
 import numpy as np
 from scipy.optimize import minimize
@@ -116,7 +117,8 @@ class TLFSDLearner(BaseLearner):
         align, n_samples, random_state: see :class:`BaseLearner`.
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised, ``mu_s_``, ``mu_f_`` (data
-    units or None), ``weights_`` (T,), ``n_iter_``, ``n_evaluations_``.
+    units or None), ``weights_`` (T,), ``n_iter_``, ``n_evaluations_``,
+    ``optimize_seconds_`` (wall time of the optimisation alone).
     """
 
     def __init__(
@@ -212,6 +214,7 @@ class TLFSDLearner(BaseLearner):
             w = w * cap
         obj = TLFSDObjective(mu_s, prec_s, mu_f, M_f, w, float(self.alpha), float(self.k_elastic), start, end)
         x0 = mu_s[1:-1].ravel()
+        t0 = time.perf_counter()
         if T == 2:
             X, nit, nfev = obj.full(np.zeros(0)), 0, 0
         elif self.gradient == "analytic":
@@ -222,6 +225,7 @@ class TLFSDLearner(BaseLearner):
             # The reference: scipy's BFGS with forward-difference gradients, tol=1e-6.
             res = minimize(obj.value, x0, method="BFGS", tol=1e-6, options={"maxiter": self.max_iter})
             X, nit, nfev = obj.full(res.x), res.nit, res.nfev
+        self.optimize_seconds_ = time.perf_counter() - t0
         self.trajectory_ = X
         self.objective_ = obj
         self.n_iter_ = int(nit)

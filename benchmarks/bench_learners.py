@@ -1,0 +1,143 @@
+"""Timing of the learners (fit + reproduce), of DTW alignment, and of TLFSD with
+analytic gradients against the reference's finite-difference BFGS.
+
+Usage::
+
+    python benchmarks/bench_learners.py                 # T = 250 500 1000 2000, Q = 6
+    python benchmarks/bench_learners.py --sizes 250 500 --fd-steps 40 --repeats 1
+
+Data: 5 demonstrations of a smooth 6-D trajectory (3-D positions on a few-cm curve plus
+3 rotation features, as produced by ``fit_demos``), lengths T +- 5 %, 2 of them failed
+(a labelled bulge). Each figure is the best of ``--repeats`` runs (the machine is
+shared). Prints a table; ``--json PATH`` also writes the figures (atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+
+def make_demos(T: int, rng: np.random.Generator, n_demos: int = 5, n_failed: int = 2):
+    X, L = [], []
+    for i in range(n_demos):
+        Ti = int(T * (1 + 0.05 * rng.uniform(-1, 1)))
+        s = np.linspace(0, 1, Ti) ** (1 + 0.1 * rng.standard_normal())
+        pos = np.stack([0.08 * s, 0.03 * np.sin(2 * np.pi * s), 0.01 * np.sin(np.pi * s)], axis=1)
+        rot = 0.01 * np.stack([np.cos(2 * np.pi * s), 0.2 * np.sin(np.pi * s), 0.1 * s], axis=1)
+        x = np.hstack([pos, rot]) + 2e-4 * rng.standard_normal((Ti, 6))
+        lab = np.zeros(Ti, dtype=bool)
+        if i >= n_demos - n_failed:
+            c = rng.uniform(0.3, 0.7)
+            bump = 0.004 * np.exp(-0.5 * ((s - c) / 0.03) ** 2)
+            x[:, 1] += bump
+            lab = bump > 0.0025
+        X.append(x)
+        L.append(lab)
+    return X, L
+
+
+def best_of(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000])
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--fd-steps", type=int, default=60, help="T for the finite-difference TLFSD comparison")
+    p.add_argument("--json", default=None, help="write the figures to this JSON file")
+    args = p.parse_args(argv)
+
+    from ringrail.learners import available_learners, make_learner
+    from ringrail.learners import preprocess
+
+    rng = np.random.default_rng(0)
+    names = [n for n in ("gmm", "tlfsd", "proposed") if n in available_learners()]
+    out = {
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "fit_reproduce_s": {},
+        "dtw_s": {},
+    }
+    print(f"# {out['machine']}; 5 demos, Q = 6, best of {args.repeats}")
+    print(f"{'T':>6} {'DTW (s)':>9} " + " ".join(f"{n + ' (s)':>14}" for n in names))
+    for T in args.sizes:
+        X, L = make_demos(T, rng)
+        demos, labels = preprocess.validate_demos(X, L)
+
+        def dtw_only():
+            with threadpool_limits(1, "blas"):
+                preprocess.align_demos(demos, labels, method="dtw")
+
+        out["dtw_s"][T] = best_of(dtw_only, args.repeats)
+        row = {}
+        for name in names:
+            row[name] = best_of(lambda: make_learner(name, random_state=0).fit(X, L).reproduce(T), args.repeats)
+        out["fit_reproduce_s"][T] = row
+        print(f"{T:>6} {out['dtw_s'][T]:>9.3f} " + " ".join(f"{row[n]:>14.3f}" for n in names))
+
+    if 500 in out["fit_reproduce_s"] and 2000 in out["fit_reproduce_s"]:
+        ratio = {n: out["fit_reproduce_s"][2000][n] / out["fit_reproduce_s"][500][n] for n in names}
+        out["ratio_2000_over_500"] = ratio
+        print("time(T=2000) / time(T=500): " + ", ".join(f"{n} {r:.2f}x" for n, r in ratio.items()))
+
+    # TLFSD: analytic gradient + L-BFGS-B vs the reference's BFGS with finite differences,
+    # same data, same objective, same run.
+    T = args.fd_steps
+    X, L = make_demos(T, np.random.default_rng(1))
+    res = {}
+    for grad in ("analytic", "numeric"):
+        reps = args.repeats if grad == "analytic" else 1
+        holder = {}
+
+        def run():
+            holder["m"] = make_learner("tlfsd", random_state=0, gradient=grad, max_iter=100000).fit(X, L)
+
+        res[grad] = {"time_s": best_of(run, reps)}
+        m = holder["m"]
+        res[grad]["cost"] = float(m.objective_.value_and_grad_full(m.trajectory_)[0])
+        res[grad]["evaluations"] = m.n_evaluations_
+        res[grad]["trajectory"] = m.reproduce(T)
+    diff = float(np.abs(res["analytic"]["trajectory"] - res["numeric"]["trajectory"]).max())
+    speedup = res["numeric"]["time_s"] / res["analytic"]["time_s"]
+    out["tlfsd_gradient"] = {
+        "T": T,
+        "Q": 6,
+        "analytic_s": res["analytic"]["time_s"],
+        "numeric_s": res["numeric"]["time_s"],
+        "speedup": speedup,
+        "analytic_cost": res["analytic"]["cost"],
+        "numeric_cost": res["numeric"]["cost"],
+        "max_trajectory_difference": diff,
+        "numeric_function_evaluations": res["numeric"]["evaluations"],
+    }
+    print(
+        f"TLFSD at T = {T}, Q = 6 (fit incl. DTW and GMMs): analytic L-BFGS-B {res['analytic']['time_s']:.3f} s, "
+        f"finite-difference BFGS {res['numeric']['time_s']:.2f} s ({res['numeric']['evaluations']} cost "
+        f"evaluations) -> {speedup:.0f}x; costs {res['analytic']['cost']:.6g} vs {res['numeric']['cost']:.6g}, "
+        f"max trajectory difference {diff:.2e}"
+    )
+    if args.json:
+        d = os.path.dirname(os.path.abspath(args.json))
+        fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump(out, f, indent=2, default=str)
+        os.replace(tmp, args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""Failed demos bend into a forbidden region: the proposed method stays out of it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ringrail.learners import make_learner
+
+
+def _half_circle_set(rng, n_succ, n_fail, centres=None, T=120, amp=0.8, noise=0.01):
+    """Demos along the unit half circle; failed ones bulge outwards radially.
+
+    A step is labelled failed where the bulge exceeds 0.25, so the forbidden region is
+    radius > 1.25 near the bulge's time.
+    """
+    X, L = [], []
+    for i in range(n_succ + n_fail):
+        s = np.linspace(0.0, 1.0, T)
+        y = np.stack([np.cos(np.pi * s), np.sin(np.pi * s)], axis=1) + noise * rng.standard_normal((T, 2))
+        lab = np.zeros(T, dtype=bool)
+        if i >= n_succ:
+            c = 0.5 if centres is None else centres[i - n_succ]
+            bump = amp * np.exp(-0.5 * ((s - c) / 0.05) ** 2)
+            y = y * (1.0 + bump[:, None])
+            lab = bump > 0.25
+        X.append(y)
+        L.append(lab)
+    return X, L
+
+
+def _max_radius(Y):
+    return float(np.linalg.norm(Y, axis=1).max())
+
+
+def test_proposed_stays_out_where_gmm_enters():
+    X, L = _half_circle_set(np.random.default_rng(0), n_succ=2, n_fail=4)
+    gmm = make_learner("gmm", random_state=0).fit(X, L).reproduce(200)
+    prop = make_learner("proposed", random_state=0).fit(X, L).reproduce(200)
+    assert _max_radius(gmm) > 1.25  # the baseline follows the failures into the region
+    assert _max_radius(prop) < 1.25
+    # ...while still doing the task: close to the unit half circle.
+    assert np.abs(np.linalg.norm(prop, axis=1) - 1.0).max() < 0.1
+
+
+def test_all_failed_set_uses_the_non_failed_segments():
+    # Every demo fails, at different times: the prior is built from the steps that did
+    # not fail, and the result avoids every failure.
+    X, L = _half_circle_set(np.random.default_rng(1), n_succ=0, n_fail=4, centres=[0.3, 0.45, 0.6, 0.75])
+    gmm = make_learner("gmm", random_state=0).fit(X, L).reproduce(200)
+    learner = make_learner("proposed", random_state=0).fit(X, L)
+    prop = learner.reproduce(200)
+    assert learner.m_f_ is not None and learner.success_gmr_ is not None
+    assert _max_radius(gmm) > 1.25
+    assert _max_radius(prop) < 1.25
+    tl = make_learner("tlfsd", random_state=0).fit(X, L)
+    # TLFSD without successes: the straight-line prior pulls it inside the circle.
+    assert np.all(np.isfinite(tl.reproduce(50))) and tl.mu_s_ is not None
+
+
+def test_all_successful_set_has_no_avoidance():
+    X, L = _half_circle_set(np.random.default_rng(2), n_succ=4, n_fail=0)
+    learner = make_learner("proposed", random_state=0).fit(X, L)
+    assert learner.m_f_ is None and learner.failure_points_.shape == (0, 2)
+    assert learner.costs_["avoid"] == 0.0
+    Y = learner.reproduce(100)
+    assert np.abs(np.linalg.norm(Y, axis=1) - 1.0).max() < 0.05
+
+
+def test_paper_avoidance_pulls_towards_d_max_everywhere():
+    # Eq. 12 as printed pulls every point to distance d_max from *all* failure points,
+    # far ones included, so it distorts the whole trajectory: the hinge does not.
+    X, L = _half_circle_set(np.random.default_rng(0), n_succ=2, n_fail=4)
+    hinge = make_learner("proposed", random_state=0).fit(X, L)
+    paper = make_learner("proposed", random_state=0, avoid="paper").fit(X, L)
+    r_h = np.linalg.norm(hinge.reproduce(200), axis=1)
+    r_p = np.linalg.norm(paper.reproduce(200), axis=1)
+    assert np.abs(r_h - 1).mean() < np.abs(r_p - 1).mean()
+    assert paper.costs_["avoid"] > 0
+
+
+def test_scale_invariance_of_the_defaults():
+    # The same demos in millimetres instead of metres give the same trajectory (x 1000).
+    X, L = _half_circle_set(np.random.default_rng(3), n_succ=2, n_fail=3, T=80)
+    a = make_learner("proposed", random_state=0).fit(X, L).reproduce(60)
+    b = make_learner("proposed", random_state=0).fit([1000.0 * x for x in X], L).reproduce(60)
+    np.testing.assert_allclose(b, 1000.0 * a, rtol=1e-5, atol=1e-3)
+
+
+@pytest.mark.parametrize("bad", [{"avoid": "soft"}, {"alpha3": -1.0}, {"epsilon": 1.5}, {"d_max": 0.0}, {"n_near": 0}])
+def test_proposed_bad_hyper_parameters(bad):
+    X, L = _half_circle_set(np.random.default_rng(0), n_succ=1, n_fail=1, T=30)
+    name = next(iter(bad))
+    with pytest.raises(ValueError, match=name):
+        make_learner("proposed", **bad).fit(X, L)
