@@ -985,16 +985,18 @@ def plot_study(
         ax.plot(tt, g + cfg.band, "k--", lw=0.9, zorder=1, label=f"band ±{cfg.band:g}")
         ax.plot(tt, g - cfg.band, "k--", lw=0.9, zorder=1)
         ax.plot(tt, g, color="k", lw=1.6, zorder=3, label="ground truth")
+        extra_colours = iter(["tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"])
         for m, Y in reproductions.get(p, {}).items():
             label = _LABELS.get(m, m)
+            colour = _COLOURS.get(m) or next(extra_colours, None)
             r = (metrics or {}).get(p, {}).get(m)
             if r is not None and r.get("error") is None and math.isfinite(r.get("rmse", float("nan"))):
                 label += f" (RMSE {r['rmse']:.3f}, out {100 * r['violation']:.0f}%)"
             if Y is None:
-                ax.plot([], [], color=_COLOURS.get(m), lw=2, label=label + " — raised")
+                ax.plot([], [], color=colour, lw=2, label=label + " — raised")
                 continue
             Y = np.asarray(Y)[:, 0]
-            ax.plot(np.linspace(0.0, 1.0, Y.shape[0]), Y, color=_COLOURS.get(m), lw=2.0, zorder=4, label=label)
+            ax.plot(np.linspace(0.0, 1.0, Y.shape[0]), Y, color=colour, lw=2.0, zorder=4, label=label)
         ax.set_title(f"{p}: {len(sc.failed_demos)} of {cfg.n_demos} demos failed (seed {sc.seed})")
         ax.set_xlabel("normalised time t")
         ax.set_ylabel("x")
