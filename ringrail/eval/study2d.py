@@ -578,6 +578,23 @@ def _aggregate(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str
     return out
 
 
+def success_mean_metrics(scenario: Scenario) -> dict[str, Any]:
+    """Metrics of the plain mean of the demos without a failed step (no learning).
+
+    A reference floor: what an oracle that drops every failed demo and averages the
+    rest achieves; a learner cannot be expected to beat the noise left in that mean.
+    """
+    ok = [x for x, lab in zip(scenario.X, scenario.labels) if not lab.any()]
+    if not ok:
+        res: dict[str, Any] = {m: float("nan") for m in METRICS}
+        res["error"] = "no successful demo"
+    else:
+        res = reproduction_metrics(np.mean(ok, axis=0), scenario.config)
+        res["error"] = None
+    res["seconds"] = 0.0
+    return res
+
+
 def paired_comparison(rows: Sequence[Mapping[str, Any]], reference: str = "proposed") -> list[dict[str, Any]]:
     """Seed-by-seed RMSE of ``reference`` against each other method (same data per seed).
 
@@ -679,6 +696,14 @@ def run_study(
         "study_like": {"seed": config.study_seed, "patterns": study_like},
         "aggregate": _aggregate(rows, ("pattern", "method")),
         "paired": paired_comparison(rows),
+        "reference_success_mean": _aggregate(
+            [
+                _record(p, s, "success_mean", success_mean_metrics(scenarios[(p, s)]))
+                for p in config.patterns
+                for s in seeds
+            ],
+            ("pattern", "method"),
+        ),
         "per_seed": rows,
     }
 
@@ -860,6 +885,12 @@ def results_markdown(results: Mapping[str, Any]) -> str:
             f"| {p} | {_LABELS.get(m, m)} | {_fmt(a['rmse'])} | {_fmt(a['violation'], True)} | "
             f"{_fmt(a['max_excursion'])} | {_fmt1(a['inside_band_fraction'], True)} | "
             f"{ref if ref is not None else '—'} |"
+        )
+    for a in results.get("reference_success_mean", []):
+        lines.append(
+            f"| {a['pattern']} | *mean of the successful demos (no learning, reference)* | {_fmt(a['rmse'])} | "
+            f"{_fmt(a['violation'], True)} | {_fmt(a['max_excursion'])} | "
+            f"{_fmt1(a['inside_band_fraction'], True)} | — |"
         )
     if results.get("paired"):
         lines += [

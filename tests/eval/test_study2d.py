@@ -227,3 +227,13 @@ def test_paired_comparison_counts_wins_and_ratios():
     assert (c["other"], c["wins"], c["n"]) == ("gmm", 2, 3)
     assert c["median_ratio"] == pytest.approx(2.0)
     assert c["geomean_ratio"] == pytest.approx((2.0 * 4.0 * 0.5) ** (1 / 3))
+
+
+def test_success_mean_reference_is_the_mean_of_clean_demos():
+    sc = generate_scenario("cosine", random_state=4)
+    clean = [x for i, x in enumerate(sc.X) if i not in sc.failed_demos]
+    expected = reproduction_metrics(np.mean(clean, axis=0), sc.config)
+    got = study2d.success_mean_metrics(sc)
+    assert got["rmse"] == pytest.approx(expected["rmse"]) and got["error"] is None
+    none_ok = study2d.success_mean_metrics(generate_scenario("cosine", random_state=4, n_failed=6))
+    assert np.isnan(none_ok["rmse"]) and none_ok["error"]
