@@ -1,4 +1,6 @@
-"""dVRK classic PSM kinematics (modified DH) and damped-least-squares IK, numpy only.
+"""dVRK classic PSM kinematics (modified DH) and damped-least-squares IK.
+
+Plain numpy apart from MuJoCo's 6x6 Cholesky helpers in the IK step.
 
 The numbers are those of the dVRK's public PSM kinematic files (see
 ``ringrail/assets/README.md``); ``ringrail/assets/psm.xml`` places its MuJoCo bodies on
@@ -13,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from ringrail.geometry.rotations import quat_to_mat
@@ -234,19 +237,19 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
         # Active set, recomputed every iteration: joints at a limit whose step would push
         # them further out are held; the others take up the error.
         for _ in range(3):
-            a = j @ j.T
-            a.flat[::7] += lam2
-            dq = j.T @ np.linalg.solve(a, e)
+            dq = _dls_step(j, e, lam2)
             push = ((q <= lower + 1e-12) & (dq < 0)) | ((q >= upper - 1e-12) & (dq > 0))
             if not push.any():
                 break
             j = j.copy()
             j[:, push] = 0.0
-        big = float(np.max(np.abs(dq)))
+        big = float(np.abs(dq).max())
         if big > 0.5:  # keep far-off starts from leaping across the workspace
             dq *= 0.5 / big
-        qn = np.minimum(np.maximum(q + dq, lower), upper)
-        if trust_linear and big <= 0.5 and np.array_equal(qn, q + dq):
+        qn = q + dq
+        if (qn < lower).any() or (qn > upper).any():
+            qn = np.minimum(np.maximum(qn, lower), upper)
+        elif trust_linear and big <= 0.5:
             res = e - j @ dq
             lp = math.sqrt(float(res[:3] @ res[:3]))
             lr = math.sqrt(float(res[3:] @ res[3:])) / rot_weight
@@ -258,6 +261,16 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
     if best is not None and best[0] < ep * ep + (rot_weight * er) ** 2:
         _, q, ep, er = best
     return IKResult(q, ep, er, it, ep < tol_pos and er < tol_rot)
+
+
+def _dls_step(j: np.ndarray, e: np.ndarray, lam2: float) -> np.ndarray:
+    """dq = J^T (J J^T + lambda^2 I)^-1 e, by MuJoCo's small dense Cholesky (fast for 6x6)."""
+    a = j @ j.T
+    a.flat[:: a.shape[0] + 1] += lam2
+    x = np.empty(a.shape[0])
+    mujoco.mju_cholFactor(a, 0.0)
+    mujoco.mju_cholSolve(x, a, e)
+    return j.T @ x
 
 
 def _rot_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:

@@ -76,7 +76,8 @@ class RingRailEnv(gym.Env):
     *target* ring-centre pose per step: elements 0-2 times ``max_delta_pos`` are dx,
     dy, dz (m, world frame); elements 3-5 times ``max_delta_rot`` are a rotation
     vector (rad, world frame) applied on the left of the target orientation. The
-    target position is kept inside the observation's position bounds.
+    target is kept reachable: if IK cannot reach it (joint limits), the target becomes
+    the pose IK did reach, so commands never wind up beyond the workspace.
 
     ``action_mode="pose"``: ``Box((7,), float64)``, the absolute target ring-centre pose
     x y z qw qx qy qz (world frame; the quaternion is normalised, it must not be zero).
@@ -134,7 +135,9 @@ class RingRailEnv(gym.Env):
     - ``render_quality``: ``"fast"`` (no shadows, no multisampling; ~60+ fps on CPU) |
       ``"high"``.
     - ``frame_skip``: physics steps of 2 ms per env step (10, so dt = 0.02 s).
-    - ``max_delta_pos`` (0.002 m), ``max_delta_rot`` (0.05 rad): delta action scales.
+    - ``max_delta_pos`` (0.002 m), ``max_delta_rot`` (0.1 rad): delta action scales
+      (5 cm/s and 2.5 rad/s at 25 Hz; the ring turns ~2.3 rad/s in the tightest bend at
+      1.5 cm/s).
     - ``progress_scale`` (100), ``contact_penalty`` (1): reward terms.
     - ``init_noise`` (1.0): scale of the reset noise.
     - ``rcm_height`` (0.10 m): RCM height above the wire's mean height.
@@ -152,7 +155,7 @@ class RingRailEnv(gym.Env):
     def __init__(self, rail: RailSpec | dict | None = None, action_mode: str = "delta",
                  render_mode: str | None = None, width: int = 640, height: int = 480,
                  camera: str = "overhead", render_quality: str = "fast", frame_skip: int = 20,
-                 max_delta_pos: float = 0.002, max_delta_rot: float = 0.05,
+                 max_delta_pos: float = 0.002, max_delta_rot: float = 0.1,
                  progress_scale: float = 100.0, contact_penalty: float = 1.0,
                  init_noise: float = 1.0, rcm_height: float = DEFAULT_RCM_HEIGHT) -> None:
         if rail is None:
@@ -214,8 +217,9 @@ class RingRailEnv(gym.Env):
         self._kin_qadr = np.array([km.jnt_qposadr[km.joint(n).id] for n in JOINT_NAMES])
         self._kin_dadr = np.array([km.jnt_dofadr[km.joint(n).id] for n in JOINT_NAMES])
         self._kin_site = km.site("ring_center").id
-        self._jacp = np.zeros((3, km.nv))
-        self._jacr = np.zeros((3, km.nv))
+        # One (6, nv) buffer: mj_jacSite fills its two (contiguous) row blocks in place.
+        self._jac_buf = np.zeros((6, km.nv))
+        self._jac_cols = self._kin_dadr if not np.array_equal(self._kin_dadr, np.arange(6)) else slice(0, 6)
         self._quat_buf = np.zeros(4)
 
         # ---- spaces
@@ -230,6 +234,7 @@ class RingRailEnv(gym.Env):
                                            np.concatenate([hi[:3], np.ones(4)]), dtype=np.float64)
         else:
             self.action_space = spaces.Box(LOWER.copy(), UPPER.copy(), dtype=np.float64)
+        self._action_shape = self.action_space.shape
         self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.dt)))
 
         # ---- reachability of the whole rail with the ring threaded, and the start seed
@@ -251,9 +256,9 @@ class RingRailEnv(gym.Env):
         d.qpos[self._kin_qadr] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._kin_site)
-        jac = np.vstack([self._jacp[:, self._kin_dadr], self._jacr[:, self._kin_dadr]])
-        return jac, d.site_xpos[self._kin_site].copy(), d.site_xmat[self._kin_site].reshape(3, 3).copy()
+        buf = self._jac_buf
+        mujoco.mj_jacSite(m, d, buf[:3], buf[3:], self._kin_site)
+        return buf[:, self._jac_cols], d.site_xpos[self._kin_site].copy(), d.site_xmat[self._kin_site].reshape(3, 3).copy()
 
     def ik(self, pose, q0=None, **kwargs) -> IKResult:
         """Joint positions that put the ring centre at ``pose``.
@@ -368,7 +373,7 @@ class RingRailEnv(gym.Env):
             a = np.asarray(action, dtype=float)
         except (TypeError, ValueError):
             raise ValueError(f"action must be a numeric array of shape {self.action_space.shape}, got {action!r}") from None
-        if a.shape != self.action_space.shape:
+        if a.shape != self._action_shape:
             raise ValueError(f"action must have shape {self.action_space.shape} for action_mode={self.action_mode!r}, "
                              f"got shape {a.shape!r}: {action!r}")
         if not math.isfinite(float(a.sum())):  # one reduction catches any NaN or inf
@@ -401,10 +406,17 @@ class RingRailEnv(gym.Env):
             raise ValueError(f"{name} quaternion (elements 3-6) must be non-zero, got {p!r}")
         return np.concatenate([p[:3], p[3:] / n])
 
-    def _apply_pose_target(self, pose: np.ndarray) -> None:
-        self._target_pose = pose
-        res = dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), self._q_target, LOWER, UPPER, max_iter=20,
+    def _apply_pose_target(self, pose: np.ndarray, clamp: bool = False) -> None:
+        # Warm-started from the last solution, a reachable target converges in 1-2
+        # iterations; 5 bounds the cost of unreachable ones.
+        res = dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), self._q_target, LOWER, UPPER, max_iter=5,
                      trust_linear=True)
+        if clamp and not res.success:
+            # Delta mode: do not let the target wind up beyond what the arm can reach, so
+            # that reversing a command takes effect at once.
+            _, pos, rot = self._jac(res.q)
+            pose = np.concatenate([pos, mat_to_quat(rot)])
+        self._target_pose = pose
         self._q_target = res.q
         self._ik_error = res.pos_error
         self.data.ctrl[self._act] = res.q
@@ -437,7 +449,7 @@ class RingRailEnv(gym.Env):
             self._target_pose = np.concatenate([pos, mat_to_quat(rot)])
             self._ik_error = 0.0
         else:
-            self._apply_pose_target(pose)
+            self._apply_pose_target(pose, clamp=self.action_mode == "delta")
         self._simulate()
         self._measure()
         prev = self._progress

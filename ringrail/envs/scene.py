@@ -101,11 +101,13 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
         g.fromto = np.concatenate([a, b])
         g.size = [rail_spec.wire_radius, 0, 0]
-    step = max(1, int(round(0.001 / (rail._s[1] - rail._s[0]))))
+    # Visual tube: a ring of 8 vertices every 2 mm is smooth at any sensible camera
+    # distance and keeps the software (llvmpipe) rasteriser fast.
+    step = max(1, int(round(0.002 / (rail._s[1] - rail._s[0]))))
     centreline = rail._x[::step]
     if np.linalg.norm(centreline[-1] - rail._x[-1]) > 1e-9:
         centreline = np.vstack([centreline, rail._x[-1]])
-    _add_mesh(spec, "wire_tube", tube_mesh(centreline, rail_spec.wire_radius, n_sides=12))
+    _add_mesh(spec, "wire_tube", tube_mesh(centreline, rail_spec.wire_radius, n_sides=8))
     vis = spec.find_default("wire_visual")
     wire.add_geom(name="wire_tube_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="wire_tube")
     for k, end in enumerate(rail.post_points):

@@ -178,7 +178,7 @@ class Rail:
         Args:
             p: point, shape (3,).
             hint: dense-sample index returned by the previous call; the search then
-                looks only within +-12.8 mm of arc length around it, falling back to the
+                looks only within +-6.4 mm of arc length around it, falling back to the
                 global search if the answer is on the window's edge or > 4 mm away.
 
         Returns:
@@ -187,7 +187,7 @@ class Rail:
         m = len(self._s)
         i = -1
         if hint is not None:
-            lo, hi = max(hint - 64, 0), min(hint + 65, m)
+            lo, hi = max(hint - 32, 0), min(hint + 33, m)
             w = self._x[lo:hi] - p
             d2 = np.einsum("ij,ij->i", w, w)
             k = int(np.argmin(d2))

@@ -1,0 +1,182 @@
+"""Benchmark RingRail-v0: env steps/s, real-time factor, overhead over raw physics,
+Gymnasium Reacher-v5 for reference, and off-screen rendering fps at 640x480.
+
+Run:  python benchmarks/bench_env.py [--steps 2000] [--trials 7]
+
+Pins itself to one CPU core. Timings are medians over interleaved trials, so that a
+busy shared machine slows the env and its raw physics alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+
+def machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import gymnasium
+    import mujoco
+
+    return (f"{cpu}; {os.cpu_count()} logical cores; {platform.system()} {platform.machine()}; "
+            f"Python {platform.python_version()}; mujoco {mujoco.__version__}; gymnasium {gymnasium.__version__}; "
+            f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}")
+
+
+def teleop_actions(env, n: int, seed: int, speed: float = 0.015) -> np.ndarray:
+    """Teleoperation-like delta actions: follow the centreline at ``speed`` m/s (wrapping
+    back to the start), plus small seeded jitter, as an operator would command."""
+    from ringrail.geometry.rotations import quat_conj, quat_mul, quat_to_rotvec
+
+    rail = env.rail
+    span = rail.s_end - rail.s_start
+    s = rail.s_start + (np.arange(n + 1) * speed * env.dt) % span
+    poses = rail.threaded_pose(s)
+    dpos = np.diff(poses[:, :3], axis=0) / env.max_delta_pos
+    drot = quat_to_rotvec(quat_mul(poses[1:, 3:], quat_conj(poses[:-1, 3:]))) / env.max_delta_rot
+    a = np.concatenate([dpos, drot], axis=1)
+    wrap = np.diff(s) < 0
+    a[wrap] = 0.0  # (the wrap-around step is replaced by a reset in the benchmark)
+    # Jitter as the difference of bounded noise: the commanded pose wobbles by ~0.1 mm
+    # and ~5 mrad about the path instead of drifting away from it.
+    rng = np.random.default_rng(seed)
+    wobble = rng.normal(0.0, 1.0, (n + 1, 6)) * np.r_[[1e-4 / env.max_delta_pos] * 3, [5e-3 / env.max_delta_rot] * 3]
+    a += np.diff(wobble, axis=0)
+    return np.clip(a, -1, 1).astype(np.float32), wrap
+
+
+def bench_env(steps: int, trials: int) -> dict:
+    import mujoco
+
+    from ringrail.envs.ring_rail_v0 import RingRailEnv
+
+    env = RingRailEnv()
+    env.reset(seed=0)
+    m, d = env.model, env.data
+    acts, wrap = teleop_actions(env, steps, 0)
+    env_t, phys_t, zero_t, contacts = [], [], [], 0
+    for trial in range(trials):
+        env.reset(seed=trial, options={"init_noise": 0.0})
+        elapsed = 0.0
+        for a, w in zip(acts, wrap):
+            if w:
+                env.reset(seed=trial, options={"init_noise": 0.0})
+                continue
+            t0 = time.perf_counter()
+            info = env.step(a)[4]
+            elapsed += time.perf_counter() - t0
+            contacts += info["contact"]
+        env_t.append(elapsed / (steps - int(wrap.sum())))
+        zero = np.zeros(6, dtype=np.float32)
+        env.reset(seed=trial)
+        t0 = time.perf_counter()
+        for _ in range(steps // 4):
+            env.step(zero)
+        zero_t.append((time.perf_counter() - t0) / (steps // 4))
+        # Raw physics on the very same model and data, stepping from the state the env left.
+        n_phys = steps * env.frame_skip
+        t0 = time.perf_counter()
+        for _ in range(n_phys):
+            mujoco.mj_step(m, d)
+        phys_t.append((time.perf_counter() - t0) / n_phys)
+    env.close()
+    step = statistics.median(env_t)
+    mj = statistics.median(phys_t)
+    return {
+        "dt": env.dt, "frame_skip": env.frame_skip, "step_s": step, "zero_step_s": statistics.median(zero_t),
+        "mj_step_s": mj, "overhead": step / (env.frame_skip * mj),
+        "overhead_per_trial": [e / (env.frame_skip * p) for e, p in zip(env_t, phys_t)],
+        "contact_steps": int(contacts), "total_steps": steps * trials,
+    }
+
+
+def bench_reacher(steps: int, trials: int) -> float:
+    import gymnasium as gym
+
+    env = gym.make("Reacher-v5")
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    acts = [env.action_space.sample() for _ in range(steps)]
+    rates = []
+    for _ in range(trials):
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for a in acts:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        rates.append(steps / (time.perf_counter() - t0))
+    env.close()
+    return statistics.median(rates)
+
+
+def bench_render(quality: str, frames: int, camera: str = "overhead") -> float:
+    from ringrail.envs.ring_rail_v0 import RingRailEnv
+
+    env = RingRailEnv(render_mode="rgb_array", width=640, height=480, render_quality=quality, camera=camera)
+    env.reset(seed=0)
+    env.render()  # context creation is not part of the frame rate
+    a = np.zeros(6, dtype=np.float32)
+    t0 = time.perf_counter()
+    for k in range(frames):
+        env.step(a)
+        env.render()
+    render_and_step = frames / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    for k in range(frames):
+        env.render()
+    fps = frames / (time.perf_counter() - t0)
+    env.close()
+    return fps, render_and_step
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=2000, help="env steps per trial")
+    p.add_argument("--trials", type=int, default=7)
+    p.add_argument("--frames", type=int, default=200, help="frames per render measurement")
+    p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
+    args = p.parse_args(argv)
+    if not args.no_pin and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    import ringrail  # noqa: F401  (headless GL selection, env registration)
+
+    print(f"machine: {machine()}")
+    print(f"pinned to one core: {not args.no_pin}")
+    r = bench_env(args.steps, args.trials)
+    print(f"RingRail-v0 (delta actions following the rail at 1.5 cm/s with jitter): {1 / r['step_s']:.0f} env steps/s "
+          f"({r['step_s'] * 1e6:.0f} us/step; holding still: {r['zero_step_s'] * 1e6:.0f} us/step)")
+    print(f"  control period dt = {r['dt']:.3f} s -> real-time factor {r['dt'] / r['step_s']:.0f}x")
+    print(f"  raw mj_step on the same model: {r['mj_step_s'] * 1e6:.1f} us; frame_skip = {r['frame_skip']}")
+    print(f"  overhead = env step / (frame_skip x mj_step) = {r['overhead']:.2f}x "
+          f"(per trial: {', '.join(f'{x:.2f}' for x in r['overhead_per_trial'])})")
+    print(f"  contact steps during the benchmark: {r['contact_steps']} of {r['total_steps']}")
+    reacher = bench_reacher(args.steps, args.trials)
+    print(f"Gymnasium Reacher-v5 (same run): {reacher:.0f} steps/s")
+    if not args.no_pin and hasattr(os, "sched_setaffinity"):
+        # Mesa's llvmpipe rasterises with one thread per core: let it use them all.
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+        print(f"rendering unpinned ({os.cpu_count()} cores available to Mesa llvmpipe)")
+    for quality in ("fast", "high"):
+        fps, with_step = bench_render(quality, args.frames if quality == "fast" else max(20, args.frames // 5))
+        print(f"render 640x480 overhead camera, quality={quality}: {fps:.1f} fps "
+              f"({with_step:.1f} fps including an env step per frame)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
