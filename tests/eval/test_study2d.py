@@ -237,3 +237,14 @@ def test_success_mean_reference_is_the_mean_of_clean_demos():
     assert got["rmse"] == pytest.approx(expected["rmse"]) and got["error"] is None
     none_ok = study2d.success_mean_metrics(generate_scenario("cosine", random_state=4, n_failed=6))
     assert np.isnan(none_ok["rmse"]) and none_ok["error"]
+
+
+def test_worker_processes_give_the_same_numbers():
+    kw = {"gmm": {"max_components": 3}, "proposed": {"max_components": 3}}
+    common = dict(seeds=2, patterns=("sine",), methods=("gmm", "proposed"), n_steps=40,
+                  sensitivity=False, ablation=False, learner_kwargs=kw)
+    one = run_study(**common)["results"]["per_seed"]
+    two = run_study(jobs=2, **common)["results"]["per_seed"]
+    for a, b in zip(one, two, strict=True):
+        assert (a["seed"], a["method"]) == (b["seed"], b["method"])
+        assert a["rmse"] == b["rmse"] and a["max_excursion"] == b["max_excursion"]
