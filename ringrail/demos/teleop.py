@@ -22,7 +22,7 @@ following a point that moves at speed ``v`` round a bend of curvature ``kappa`` 
 corner by about ``kappa (v tau)^2 / 2`` and, if not anticipated, tilts the ring by about
 ``atan(v kappa (tau - lookahead))``. Both grow with curvature and speed; on straight
 stretches they vanish. Careful operators (``expert``) slow down in bends and anticipate;
-the ``novice`` does neither, and its delayed visual corrections overshoot.
+the ``novice`` does neither, and corrects what it sees late (longer reaction delay).
 
 Disturbances are applied at command level by default (``disturbance_target="command"``):
 the study perturbed the operator's hand on the master (MTM), upstream of the PSM, so the

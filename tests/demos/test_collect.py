@@ -10,6 +10,7 @@ import pytest
 import ringrail
 from ringrail.demos import ScriptedTeleoperator, collect_demos, load_demos, replay_demo, save_demos
 from ringrail.demos.analysis import contact_localisation
+from ringrail.geometry import RailSpec
 
 
 def _env(max_steps=3000, **kwargs):
@@ -44,7 +45,7 @@ def test_records_and_metadata(env, novice_set):
     m = novice_set.meta
     assert m["env_id"] == "ringrail/RingRail-v0"
     assert m["env_kwargs"]["action_mode"] == "pose"
-    assert m["rail_spec"] == ringrail.geometry.RailSpec.default().to_dict()
+    assert m["rail_spec"] == RailSpec.default().to_dict()
     assert m["operator"]["name"] == "novice"
     assert m["operator"]["params"]["lag_tau"] == 0.4
     assert m["seed"] == 0 and m["ringrail_version"] == ringrail.__version__

@@ -99,4 +99,5 @@ def test_params_round_trip_and_presets():
     assert OPERATOR_PRESETS["study"].init_noise == 0.0
     assert OPERATOR_PRESETS["study"].disturbance_rate > 0
     assert OPERATOR_PRESETS["expert"].disturbance_rate == 0
-    assert dataclasses.replace(OPERATOR_PRESETS["novice"]).lag_tau > OPERATOR_PRESETS["expert"].lag_tau
+    assert OPERATOR_PRESETS["novice"].lag_tau > OPERATOR_PRESETS["intermediate"].lag_tau > OPERATOR_PRESETS["expert"].lag_tau
+    assert dataclasses.replace(OPERATOR_PRESETS["novice"], speed=0.01).speed == 0.01
