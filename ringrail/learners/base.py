@@ -156,7 +156,7 @@ class BaseLearner(BaseEstimator):
     """Base class: input handling, standardisation and pose conversion.
 
     Subclasses define ``__init__`` (storing hyper-parameters only, including
-    ``align``, ``n_samples`` and ``random_state``), ``_validate_params``,
+    ``align`` ("auto", "dtw" or "linear"), ``n_samples`` and ``random_state``), ``_validate_params``,
     ``_fit_aligned(Z, labels, t, rng)`` on standardised data, and either
     ``_predict_standardised(t)`` or set ``trajectory_`` (T, Q) standardised.
 
@@ -219,7 +219,9 @@ class BaseLearner(BaseEstimator):
         self.aligned_labels_ = aligned.labels
         self.failed_ = aligned.failed
         self.reference_index_ = aligned.reference
+        self._aligned_info = aligned
         self._fit_aligned((Y - center) / scale, aligned.labels, aligned.t, rng)
+        del self._aligned_info
         self.is_fitted_ = True
         return self
 

@@ -264,7 +264,8 @@ class GMMLearner(BaseLearner):
         reg_covar: covariance regularisation in standardised units (default 1e-4).
         bic_samples: subsample size for the BIC search (default 600).
         n_components: fix K instead of choosing it by BIC (default None).
-        align: "dtw" (default) or "linear" time alignment (see :mod:`preprocess`).
+        align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
+            (see :mod:`ringrail.learners.preprocess`).
         n_samples: length of the common time grid; None = the reference demo's length.
         random_state: None, int or numpy Generator.
 
@@ -278,7 +279,7 @@ class GMMLearner(BaseLearner):
         reg_covar: float = 1e-4,
         bic_samples: int = 600,
         n_components: int | None = None,
-        align: str = "dtw",
+        align: str = "auto",
         n_samples: int | None = None,
         random_state=None,
     ):

@@ -6,6 +6,13 @@ Pipeline used by every learner's ``fit``::
         --exact DTW (dtaidistance, C)-->  each demo mapped onto the reference's time
         --linear resampling on normalised time [0, 1]-->  (N, T, Q), labels (N, T)
 
+When to warp (``align="auto"``, the learners' default): DTW for paths in Q >= 2
+dimensions, linear resampling only for Q = 1. For a path in space DTW matches each
+demo to the reference *along* the path, and a sideways deviation (the ring drifting
+towards the wire) stays a deviation. A 1-D signal over time has no "sideways": DTW
+explains part of every amplitude error by a time shift (a crest overshoot is matched
+to the slope next to the crest), which hides exactly the failures the labels mark.
+
 How the DTW reference is chosen (:func:`choose_reference`): among the successful demos
 (no failure label), or among all demos when none succeeded, the one whose length is the
 median length (the lower median, then the lowest index). The median-length demo has the
@@ -15,7 +22,11 @@ cost of the alignment itself, for little gain on demos of one task.
 
 Failure labels travel with the warp: a reference step is labelled failed when *any*
 demo sample matched to it was failed, and resampling keeps every failed sample (a
-failure is never lost by down-sampling).
+failure is never lost by down-sampling). Besides, the failed raw samples themselves are
+returned with the (normalised) reference time they were matched to
+(``AlignedDemos.failure_t`` / ``failure_x``): the warp averages the samples matched to
+one reference step, so an aligned value labelled failed may lie between a failure and a
+good state, while avoidance must use the states where a failure was really observed.
 
 Orientation: :func:`poses_to_features` maps (T, 7) poses ``x y z qw qx qy qz`` to
 (T, 6) features ``[x, y, z, L * log(q_ref^-1 q)]`` about the mean rotation of all
@@ -51,7 +62,7 @@ __all__ = [
     "mean_rotation",
 ]
 
-ALIGN_METHODS = ("dtw", "linear")
+ALIGN_METHODS = ("auto", "dtw", "linear")
 
 
 class DTWBackendError(RingRailError, ImportError):
@@ -294,6 +305,11 @@ class AlignedDemos:
         t: shape (T,) normalised time in [0, 1].
         reference: index of the DTW reference demo (-1 for linear alignment).
         failed: shape (N,) bool, demo contains any failure label.
+        failure_t: shape (F,) normalised time at which each failed raw sample was
+            matched (its mean matched reference time under DTW).
+        failure_x: shape (F, Q) the failed raw samples themselves (not averaged by the
+            warp: the states where failure was actually observed).
+        failure_demo: shape (F,) index of the demo each failure sample comes from.
     """
 
     Y: np.ndarray
@@ -301,6 +317,9 @@ class AlignedDemos:
     t: np.ndarray
     reference: int
     failed: np.ndarray
+    failure_t: np.ndarray
+    failure_x: np.ndarray
+    failure_demo: np.ndarray
 
 
 def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = None, reference: int | None = None):
@@ -309,8 +328,9 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
     Args:
         demos: list of N arrays (T_i, Q) (already validated, e.g. by :func:`validate_demos`).
         labels: list of N (T_i,) bool arrays.
-        method: "dtw" (exact DTW to the reference, then resampling) or "linear" (only
-            resampling each demo on normalised time).
+        method: "dtw" (exact DTW to the reference, then resampling), "linear" (only
+            resampling each demo on normalised time) or "auto" ("dtw" when Q >= 2,
+            "linear" when Q = 1; see the module doc).
         n_samples: points of the output grid T; None uses the reference's length.
         reference: reference index; None uses :func:`choose_reference`.
 
@@ -320,6 +340,8 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
     _check_name(method, "align")
     if method not in ALIGN_METHODS:
         raise ValueError(f"align must be one of {ALIGN_METHODS!r}, got {method!r}")
+    if method == "auto":
+        method = "dtw" if demos[0].shape[1] >= 2 else "linear"
     ref = choose_reference(demos, labels) if reference is None else int(reference)
     if n_samples is None:
         n_samples = len(demos[ref])
@@ -331,26 +353,35 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
         scale = float(np.sqrt(np.mean(np.var(stacked, axis=0)))) or 1.0
         centre = stacked.mean(axis=0)
         ref_z = (demos[ref] - centre) / scale
-        warped, warped_lab = [], []
+        warped, warped_lab, f_times = [], [], []
         for k, (d, lab) in enumerate(zip(demos, labels)):
             if k == ref:
                 w, wl = d, lab
+                f_times.append(np.flatnonzero(lab) / (n_ref - 1))
             else:
                 i, j = dtw_path(ref_z, (d - centre) / scale)
                 w, wl = warp_to_reference(d, lab, i, j, n_ref)
+                # Mean reference time matched to each demo sample j.
+                t_of_j = np.bincount(j, weights=i, minlength=len(d)) / np.bincount(j, minlength=len(d))
+                f_times.append(t_of_j[lab] / (n_ref - 1))
             warped.append(w)
             warped_lab.append(wl)
     else:
         warped, warped_lab = demos, labels
+        f_times = [np.flatnonzero(lab) / (len(lab) - 1) for lab in labels]
         ref = -1 if reference is None else ref
     Y = np.stack([resample(w, n_samples) for w in warped])
     L = np.stack([resample_labels(lab, n_samples) for lab in warped_lab])
+    Q = demos[0].shape[1]
     return AlignedDemos(
         Y=Y,
         labels=L,
         t=np.linspace(0.0, 1.0, n_samples),
         reference=ref,
         failed=L.any(axis=1),
+        failure_t=np.concatenate(f_times) if f_times else np.zeros(0),
+        failure_x=np.concatenate([d[lab] for d, lab in zip(demos, labels)]) if demos else np.zeros((0, Q)),
+        failure_demo=np.concatenate([np.full(int(lab.sum()), k) for k, lab in enumerate(labels)]).astype(int),
     )
 
 

@@ -7,7 +7,8 @@ From aligned, standardised demos (see :mod:`ringrail.learners.base`):
   failed, m_s is dropped and the DMM mode alone is imitated).
 * m_f(t): the donut mixture's time-indexed mode over the failed demos
   (:class:`ringrail.learners.dmm.DonutMixtureModel`, exploration ``epsilon``).
-* failure points F: every failure-labelled step (t_f, x_f) of the failed demos.
+* failure points F: every failure-labelled raw sample x_f of the failed demos, at the
+  normalised time t_f it was aligned to.
 
 The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
 
@@ -16,9 +17,18 @@ The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
               + a4 h^-4 sum_t |X_{t+1} - 2 X_t + X_{t-1}|^2                      (J_smooth, eq. 13)
               + a5 h^-2 sum_t mean_n |(X_{t+1} - X_t) - (x^n_{t+1} - x^n_t)|^2 ]  (J_grad, eq. 14)
 
-``avoid="hinge"`` (default): phi(d) = max(0, d_max - d)^2, one-sided, over F(t) = the
+``avoid="hinge"`` (default): phi = max(0, d_max - d)^2, one-sided, over F(t) = the
 failure points within ``time_window`` of t (found once with a scipy cKDTree on the
-failure times), thinned evenly in time to at most k = ``n_near``. ``avoid="paper"``: phi(d) = (d - d_max)^2 over
+failure times), thinned evenly in time to at most k = ``n_near``. Two refinements make
+"near" mean "near in the sense of the task":
+
+* *transport*: a failure observed at t_f with offset o_f = x_f - m(t_f) from the prior
+  m (= m_s, or m_f without a prior) is compared with X_t as the point m(t) + o_f, i.e.
+  the hinge asks "does X deviate from the prior the way that failure did?". Compared
+  raw, on a fast-moving stretch a failure a few steps earlier sits where the good path
+  is a few steps later, and the hinge would push the good path off its course;
+* *lag*: d^2 = |X_t - (m(t) + o_f)|^2 + (d_max (t - t_f) / time_window)^2, so the push of
+  a failure fades out towards the window's edge. ``avoid="paper"``: phi(d) = (d - d_max)^2 over
 *every* failure point, as printed in the study (it also pulls X towards failures that
 are farther than d_max). Differences from the printed sums, all constant rescalings of
 the weights: the 1/T and h-powers make the weights independent of the grid size T
@@ -97,12 +107,16 @@ class ProposedObjective:
         mode: "hinge" or "paper".
         failures: shape (F, Q) failure points (may be empty).
         near: shape (T, k) int indices into ``failures`` (hinge mode; F marks "none").
+        near_lag: shape (T, k) time offsets t - t_f of those pairs divided by the time
+            window (hinge mode; see :class:`ProposedLearner`).
+        near_points: shape (T, k, Q) the failure point of each pair as seen from t
+            (hinge mode; default ``failures[near]``, see "transport" in the module doc).
         alpha4, alpha5: smoothness and gradient-alignment weights.
         ref_diff: shape (T-1, Q) reference first differences for J_grad.
         diff_weight: shape (T-1,) weights of each difference (0 where no reference).
     """
 
-    def __init__(self, T, targets, alpha3, d_max, mode, failures, near, alpha4, alpha5, ref_diff, diff_weight):
+    def __init__(self, T, targets, alpha3, d_max, mode, failures, near, alpha4, alpha5, ref_diff, diff_weight, near_lag=None, near_points=None):
         self.T = T
         self.targets = targets
         self.alpha3 = alpha3
@@ -124,7 +138,13 @@ class ProposedObjective:
             # A constant weight per pair (not a mean over the pairs found): failures far
             # from X must not dilute the push of the ones it violates.
             self.pair_w = self.valid / float(near.shape[1])
-            self.near_pts = self.failures[np.minimum(near, F - 1)]  # (T, k, Q)
+            if near_points is None:
+                near_points = self.failures[np.minimum(near, F - 1)]
+            self.near_pts = np.asarray(near_points, float)  # (T, k, Q)
+            # Space-time distance: a failure at the edge of the window counts as d_max
+            # away even at the same place, so the push fades out smoothly with the lag.
+            lag = np.zeros(near.shape) if near_lag is None else np.asarray(near_lag, float)
+            self.lag2 = np.where(self.valid, (d_max * lag) ** 2, 0.0)
 
     def quadratic(self) -> BandedQuadratic:
         """The (T-scaled) quadratic part: J_quad = (1/T) [x^T A x - 2 b^T x + c]."""
@@ -152,7 +172,7 @@ class ProposedObjective:
         T, dm = self.T, self.d_max
         if self.mode == "hinge":
             diff = X[:, None, :] - self.near_pts  # (T, k, Q)
-            d = np.sqrt(np.einsum("tkq,tkq->tk", diff, diff))
+            d = np.sqrt(np.einsum("tkq,tkq->tk", diff, diff) + self.lag2)
             v = np.where(self.valid, np.maximum(dm - d, 0.0), 0.0)
             J = self.alpha3 * np.sum(self.pair_w * v**2) / T
             coef = -2.0 * self.alpha3 / T * self.pair_w * v / np.maximum(d, 1e-12)
@@ -258,7 +278,7 @@ class ProposedLearner(BaseLearner):
         bic_samples: int = 600,
         max_iter: int = 500,
         tol: float = 1e-10,
-        align: str = "dtw",
+        align: str = "auto",
         n_samples=None,
         random_state=None,
     ):
@@ -334,8 +354,11 @@ class ProposedLearner(BaseLearner):
         # DMM mode m_f(t) and failure points.
         self.dmm_ = None
         m_f = None
-        f_t = tt[labels]
-        f_z = Z[labels]
+        # Failure points: the failed raw samples at their matched times (not the warp's
+        # averages, see preprocess.AlignedDemos), standardised like Z.
+        info = self._aligned_info
+        f_t = np.asarray(info.failure_t, float)
+        f_z = (np.asarray(info.failure_x, float) - self.center_) / self.scale_
         if failed.any():
             self.dmm_ = DonutMixtureModel(
                 epsilon=self.epsilon,
@@ -371,6 +394,15 @@ class ProposedLearner(BaseLearner):
         near = None
         if len(f_z) and self.avoid == "hinge":
             near = _near_in_time(f_t, t, self.time_window, self.n_near)
+            safe = np.minimum(near, len(f_t) - 1)
+            near_lag = (t[:, None] - f_t[safe]) / self.time_window
+            # Transport: a failure seen at t_f, offset o_f = x_f - prior(t_f) from the
+            # prior, is compared with X_t as the point prior(t) + o_f.
+            prior_at_f = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(Q)], axis=1)
+            offsets = f_z - prior_at_f
+            near_points = prior[:, None, :] + offsets[safe]
+        else:
+            near_lag = near_points = None
 
         # Reference differences for J_grad: successes, else the non-failed steps.
         dZ = np.diff(Z, axis=1)  # (N, T-1, Q)
@@ -383,7 +415,8 @@ class ProposedLearner(BaseLearner):
         diff_weight = (cnt > 0).astype(float)
 
         obj = ProposedObjective(
-            T, targets, self.alpha3, d_max, self.avoid, f_z, near, self.alpha4, self.alpha5, ref_diff, diff_weight
+            T, targets, self.alpha3, d_max, self.avoid, f_z, near, self.alpha4, self.alpha5, ref_diff, diff_weight,
+            near_lag, near_points,
         )
         t0 = time.perf_counter()
         X, res = optimise(obj, self.max_iter, self.tol)

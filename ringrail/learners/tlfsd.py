@@ -132,7 +132,7 @@ class TLFSDLearner(BaseLearner):
         reg_covar: float = 1e-4,
         bic_samples: int = 600,
         max_iter: int = 1000,
-        align: str = "dtw",
+        align: str = "auto",
         n_samples=None,
         random_state=None,
     ):
