@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-__all__ = ["quat_mul", "quat_from_rotvec", "quat_slerp", "quat_to_matrix"]
+__all__ = ["quat_mul", "quat_conj", "quat_from_rotvec", "quat_to_rotvec", "quat_slerp", "quat_to_matrix"]
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -55,3 +55,20 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate (inverse of a unit quaternion), shape (4,)."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis times angle in [0, pi], rad) of the unit quaternion ``q``, (4,) -> (3,)."""
+    if q[0] < 0:  # same rotation, shortest angle
+        q = -q
+    v = q[1:]
+    s = math.sqrt(float(v @ v))
+    if s < 1e-12:
+        return 2.0 * v
+    angle = 2.0 * math.atan2(s, float(q[0]))
+    return v * (angle / s)

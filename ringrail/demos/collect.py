@@ -115,7 +115,8 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     operator's generator and recorded.
 
     Args:
-        env: A ``ringrail/RingRail-v0`` env (from ``gym.make``) in ``action_mode="pose"``.
+        env: A ``ringrail/RingRail-v0`` env (from ``gym.make``) in ``action_mode="pose"``
+            (actions recorded as target poses, (T, 7)) or ``"delta"`` ((T, 6)).
         operator: The teleoperator.
         n: Number of demonstrations (>= 1).
         seed: Non-negative int, or None.
@@ -145,8 +146,8 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     seed = int(seed)
     budget = _step_budget(env, max_steps)
     mode = getattr(env.unwrapped, "action_mode", "pose")
-    if mode != "pose":
-        raise ValueError(f"collect_demos needs an env with action_mode='pose', got {mode!r}")
+    if mode not in ("pose", "delta"):
+        raise ValueError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
     options = dict(operator.reset_options)
 
     children = np.random.SeedSequence(seed).spawn(int(n))

@@ -33,6 +33,10 @@ the instrument through ``env.unwrapped.set_external_wrench`` instead (a knock on
 
 The teleoperator acts through the environment's ``"pose"`` action mode: each action is an
 absolute target ring-centre pose (x y z qw qx qy qz), which is what a console command is.
+In ``"delta"`` mode the same command is expressed as the env's normalised change of its
+current target pose (clipped to [-1, 1], so changes beyond ``max_delta_pos`` /
+``max_delta_rot`` per step are saturated), for datasets whose actions a policy in the
+default action mode can imitate.
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ringrail.demos import noise
-from ringrail.demos._quat import quat_from_rotvec, quat_mul
+from ringrail.demos._quat import quat_conj, quat_from_rotvec, quat_mul, quat_to_rotvec
 
 __all__ = ["TeleopParams", "OPERATOR_PRESETS", "ScriptedTeleoperator"]
 
@@ -301,19 +305,24 @@ class ScriptedTeleoperator:
 
         Args:
             env: The Gymnasium env (wrapped or not) of id ``ringrail/RingRail-v0`` in
-                ``action_mode="pose"``.
+                ``action_mode="pose"`` or ``"delta"``.
             n_steps: Step budget of the episode (the time limit).
             random_state: If given, the generator (or seed) for this episode; otherwise
                 the operator's own generator is used.
 
         Raises:
-            ValueError: if the env is not in pose mode, or n_steps is not a positive int.
+            ValueError: if the env is in neither pose nor delta mode, or n_steps is not a
+                positive int.
         """
         u = getattr(env, "unwrapped", env)
         mode = getattr(u, "action_mode", "pose")
-        if mode != "pose":
+        if mode not in ("pose", "delta"):
             raise ValueError(
-                f"ScriptedTeleoperator drives the env through action_mode='pose', got action_mode={mode!r}")
+                f"ScriptedTeleoperator drives the env through action_mode='pose' or 'delta', got action_mode={mode!r}")
+        self._mode = mode
+        if mode == "delta":
+            self._max_dpos = float(u.max_delta_pos)
+            self._max_drot = float(u.max_delta_rot)
         if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
         rng = self.rng if random_state is None else _as_generator(random_state)
@@ -397,12 +406,16 @@ class ScriptedTeleoperator:
         return pose
 
     def act(self, info: Mapping[str, Any] | None = None) -> np.ndarray:
-        """The next action: an absolute target ring-centre pose, shape (7,).
+        """The next action.
+
+        In ``"pose"`` mode an absolute target ring-centre pose, shape (7,); in ``"delta"``
+        mode the normalised change of the env's target pose, shape (6,).
 
         Args:
             info: The ``info`` dict of the last ``env.reset``/``env.step``; its
                 ``"tip_pose"`` is what the operator sees (the env's ``tip_pose()`` is
-                read if absent).
+                read if absent), and in delta mode its ``"target_pose"`` is the pose the
+                change applies to.
 
         Raises:
             RuntimeError: if called before :meth:`reset` or beyond the step budget.
@@ -444,4 +457,18 @@ class ScriptedTeleoperator:
             self.applied_wrench = self._wrench[k].copy()
             self._env.set_external_wrench(self.applied_wrench)
         self.k = k + 1
+        self.command = action
+        if self._mode == "delta":
+            return self._to_delta(action, info)
         return action
+
+    def _to_delta(self, command: np.ndarray, info: Mapping[str, Any] | None) -> np.ndarray:
+        """Express the pose ``command`` (7,) as a delta action (6,) on the env's target."""
+        target = None if info is None else info.get("target_pose")
+        if target is None:
+            raise ValueError("delta mode needs info['target_pose'] (the env's current target pose)")
+        target = np.asarray(target, dtype=float)
+        dpos = (command[:3] - target[:3]) / self._max_dpos
+        # The env applies the rotation on the left: q_new = exp(r) * q_target.
+        rot = quat_to_rotvec(quat_mul(command[3:], quat_conj(target[3:]))) / self._max_drot
+        return np.clip(np.concatenate([dpos, rot]), -1.0, 1.0)

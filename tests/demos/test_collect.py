@@ -169,7 +169,22 @@ def test_bad_arguments(env):
         collect_demos(env, op, 1, seed=-1)
     with pytest.raises(ValueError, match="operator must be a ScriptedTeleoperator"):
         collect_demos(env, "expert", 1, seed=0)
-    delta = gym.make("ringrail/RingRail-v0")
-    with pytest.raises(ValueError, match="action_mode='pose'"):
-        collect_demos(delta, op, 1, seed=0)
-    delta.close()
+    joint = gym.make("ringrail/RingRail-v0", action_mode="joint")
+    with pytest.raises(ValueError, match="action_mode='pose' or 'delta'"):
+        collect_demos(joint, op, 1, seed=0)
+    joint.close()
+
+
+def test_delta_mode_records_the_same_motion(env):
+    delta = gym.make("ringrail/RingRail-v0", action_mode="delta", max_episode_steps=3000)
+    try:
+        op = ScriptedTeleoperator.from_preset("expert")
+        d = collect_demos(delta, op, 1, seed=5, max_steps=150)[0]
+        p = collect_demos(env, op, 1, seed=5, max_steps=150)[0]
+        assert d.action.shape == (150, 6) and np.abs(d.action).max() <= 1.0
+        # The same commands, expressed as changes of the target: the same motion.
+        np.testing.assert_allclose(d.pose, p.pose, atol=1e-6)
+        rep = replay_demo(delta, d)
+        np.testing.assert_allclose(rep["pose"], d.pose, atol=1e-9)
+    finally:
+        delta.close()

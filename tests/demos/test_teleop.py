@@ -88,8 +88,8 @@ def test_bad_use_raises(env):
     op = ScriptedTeleoperator()
     with pytest.raises(RuntimeError, match="reset"):
         op.act({})
-    with pytest.raises(ValueError, match="action_mode='pose'"):
-        op.reset(KinematicRingEnv(action_mode="delta"), 10)
+    with pytest.raises(ValueError, match="action_mode='pose' or 'delta'"):
+        op.reset(KinematicRingEnv(action_mode="joint"), 10)
 
 
 def test_params_round_trip_and_presets():
