@@ -55,6 +55,12 @@ _DATASETS: dict[str, tuple[str, int, bool]] = {
 }
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _group_name(i: int) -> str:
     return f"{i:05d}"
 
@@ -109,6 +115,9 @@ def save_demos(demo_set: DemoSet, path: str | os.PathLike) -> Path:
         # pointing at an empty file.
         with open(tmp_name, "rb") as fh:
             os.fsync(fh.fileno())
+        # mkstemp creates the file private (0600); give it the permissions an ordinary
+        # new file would get, so datasets stay shareable.
+        os.chmod(tmp_name, 0o666 & ~_current_umask())
         os.replace(tmp_name, path)
     except BaseException:
         # Interrupted (exception, KeyboardInterrupt): leave the old file, if any, untouched.

@@ -38,6 +38,13 @@ def test_round_trip_is_exact(saved):
     assert loaded[0].meta["x"] == float(np.float32(0.1))
 
 
+def test_saved_file_has_ordinary_permissions(saved, tmp_path):
+    _, path = saved
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")
+    assert (path.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777)
+
+
 def test_empty_set_round_trip(tmp_path):
     ds = DemoSet([], meta={"seed": 1})
     save_demos(ds, tmp_path / "e.h5")
