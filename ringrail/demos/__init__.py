@@ -5,7 +5,7 @@ DemoSets on machines without MuJoCo); :func:`collect_demos` is given the env to 
 Plotting lives in :mod:`ringrail.demos.plot` (imports matplotlib on first use).
 """
 
-from ringrail.demos.collect import collect_demos, replay_demo
+from ringrail.demos.collect import collect_demos, make_env_from_meta, replay_demo
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.demos.io import SCHEMA_VERSION, load_demos, save_demos
 from ringrail.demos.teleop import OPERATOR_PRESETS, ScriptedTeleoperator, TeleopParams
@@ -21,4 +21,5 @@ __all__ = [
     "OPERATOR_PRESETS",
     "collect_demos",
     "replay_demo",
+    "make_env_from_meta",
 ]

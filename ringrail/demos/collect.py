@@ -13,7 +13,7 @@ import numpy as np
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.demos.teleop import ScriptedTeleoperator
 
-__all__ = ["collect_demos", "replay_demo", "env_metadata"]
+__all__ = ["collect_demos", "replay_demo", "env_metadata", "make_env_from_meta"]
 
 
 def _jsonable_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -44,6 +44,34 @@ def env_metadata(env: Any) -> dict[str, Any]:
 # Joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw) sit at these
 # indices of RingRail-v0's observation (see its class docstring).
 _OBS_QPOS = slice(7, 13)
+
+
+def make_env_from_meta(meta: Mapping[str, Any], **overrides: Any) -> Any:
+    """Rebuild the environment that recorded a DemoSet, from its ``meta``.
+
+    Args:
+        meta: ``DemoSet.meta`` as written by :func:`collect_demos` (``env_id``,
+            ``env_kwargs``, ``max_episode_steps``).
+        **overrides: Replace or add ``gym.make`` keyword arguments (e.g. ``render_mode``).
+
+    Returns:
+        The env from ``gymnasium.make``.
+
+    Raises:
+        ValueError: if ``meta`` has no ``env_id``.
+    """
+    import gymnasium as gym
+
+    import ringrail  # noqa: F401  (registers the env ids)
+
+    env_id = meta.get("env_id")
+    if not env_id:
+        raise ValueError(f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}")
+    kwargs = dict(meta.get("env_kwargs") or {})
+    if meta.get("max_episode_steps") is not None:
+        kwargs.setdefault("max_episode_steps", int(meta["max_episode_steps"]))
+    kwargs.update(overrides)
+    return gym.make(env_id, **kwargs)
 
 
 def _joint_positions(u: Any, obs: Any, info: Mapping[str, Any]) -> np.ndarray:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import ringrail
-from ringrail.demos import ScriptedTeleoperator, collect_demos, load_demos, replay_demo, save_demos
+from ringrail.demos import (ScriptedTeleoperator, collect_demos, load_demos, make_env_from_meta,
+                            replay_demo, save_demos)
 from ringrail.demos.analysis import contact_localisation
 from ringrail.geometry import RailSpec
 
@@ -62,8 +63,12 @@ def test_records_and_metadata(env, novice_set):
         assert np.all(np.diff(d.progress) > -0.05)  # moves forward along the rail
 
 
-def test_labels_agree_with_replay_in_a_fresh_env(novice_set):
-    fresh = _env()
+def test_labels_agree_with_replay_in_a_fresh_env(novice_set, tmp_path):
+    # The fresh env is rebuilt from the saved file's metadata alone.
+    save_demos(novice_set, tmp_path / "novice.h5")
+    loaded = load_demos(tmp_path / "novice.h5")
+    fresh = make_env_from_meta(loaded.meta)
+    assert fresh.spec.max_episode_steps == 3000
     try:
         for d in novice_set:
             rep = replay_demo(fresh, d)
