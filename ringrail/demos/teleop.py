@@ -224,7 +224,7 @@ OPERATOR_PRESETS: dict[str, TeleopParams] = {
 
 
 class ScriptedTeleoperator:
-    """A noisy human operator driving the PSM along the rail through ``"pose"`` actions.
+    """A noisy human operator driving the PSM along the rail (``"pose"`` or ``"delta"`` actions).
 
     Use :meth:`reset` at the start of every episode (after ``env.reset``), then
     :meth:`act` once per step with the latest ``info`` dict. All randomness comes from one
@@ -283,7 +283,13 @@ class ScriptedTeleoperator:
             rail: The rail (``ringrail.geometry.Rail``).
             dt: Control period, seconds.
             factor: Slack for speed variation, lag and corrections.
+
+        Raises:
+            ValueError: if ``dt`` or ``factor`` is not a positive number.
         """
+        for name, value in (("dt", dt), ("factor", factor)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
         s0 = float(getattr(rail, "s_start", 0.0))
         s1 = float(getattr(rail, "s_end", rail.length))
         s = np.linspace(s0, s1, max(2, int((s1 - s0) / _TABLE_STEP)))
