@@ -360,9 +360,9 @@ class DonutMixtureModel:
         gamma=None,
         n_starts: int = 4,
         start_radius: float = 0.5,
-        max_components: int = 12,
-        reg_covar: float = 1e-4,
-        bic_samples: int = 600,
+        max_components: int = 40,
+        reg_covar: float = 1e-6,
+        bic_samples: int = 2000,
         n_components=None,
         time_window: float = 0.05,
     ):

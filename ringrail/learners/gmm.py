@@ -1,16 +1,26 @@
 """Gaussian mixture over (t, x) and Gaussian Mixture Regression (GMR); the ``gmm`` learner.
 
 The mixture is fitted by scikit-learn's EM (:class:`sklearn.mixture.GaussianMixture`,
-full covariances). The number of components K is chosen by BIC over K = 1 ..
-``max_components`` (default cap 12; K = 1..6 then steps of ~25 %), evaluated on a time-stratified subsample of at most
-``bic_samples`` points (default 600): consecutive samples of a trajectory are
-strongly correlated, so BIC on every raw sample over-counts the evidence and always
-runs to the cap, and the subsample keeps the search fast. The search stops early once
-BIC has risen for two consecutive K. The chosen K is then refitted on (at most 4000,
-evenly strided) samples, warm-started from the subsample fit. EM is initialised from
-equal slices of time (deterministic); ``tol=1e-3``. ``reg_covar`` (default 1e-4, in the learner's
-standardised units, i.e. a standard deviation of 1 % of the data's spread) is added to
-every covariance diagonal.
+full covariances), initialised from equal slices of time (deterministic), ``tol=1e-3``.
+
+Number of components K: by BIC over K = 1 .. ``max_components`` (default cap 40; the
+grid is 1..6, then steps of ~25 %: 8, 10, 13, 17, 22, 28, 35, 40), evaluated on an
+evenly strided (in time) subsample of at most ``bic_samples`` points (default 2000).
+The search is coarse-to-fine: first the roughly doubling grid points 1, 2, 4, 8, 17,
+35 and the cap, stopping after two consecutive rises of BIC, then every grid value
+between the coarse neighbours of the coarse optimum; the lowest BIC wins. Neighbouring samples
+of a trajectory are strongly correlated, so BIC on every raw sample over-counts the
+evidence and runs to the cap; the subsample bounds both that and the cost. The chosen
+K is refitted on at most 4000 (strided) samples, warm-started from the subsample fit.
+Each component is locally linear in t, so a long, winding path needs many: on the
+default rail (34 cm of wire, sub-millimetre clearance, ~400-step demos) BIC picks
+K ~ 20-30, and a cap of 12 cut the bends enough to touch the wire.
+
+``reg_covar`` (default 1e-6, in the learner's standardised units: a standard deviation
+of 0.1 % of the data's spread) is added to every covariance diagonal, *time included*.
+It must stay far below a component's time variance (~(1/K)^2 / 12, 5e-5 for K = 40):
+regularising S_tt shrinks every component's slope S_xt / S_tt, and 1e-4 flattened the
+ring reproductions by millimetres.
 
 GMR conditions the joint on time t (``DESIGN.md``, "Method notes")::
 
@@ -132,9 +142,9 @@ def _time_binned_init(data: np.ndarray, k: int, reg_covar: float):
     return weights, means, precisions
 
 
-def _candidate_ks(k_max: int) -> list[int]:
-    """K values tried by the BIC search: every K up to 4, then steps of about 25 %
-    (1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 19, ...), always ending at the cap."""
+def _grid_ks(k_max: int) -> list[int]:
+    """The K grid: every K up to 6, then steps of about 25 % (8, 10, 13, 17, 22, 28,
+    35, ...), always ending at the cap."""
     ks = []
     k = 1
     while k < k_max:
@@ -148,9 +158,9 @@ def fit_time_gmm(
     t: np.ndarray,
     Z: np.ndarray,
     *,
-    max_components: int = 12,
-    reg_covar: float = 1e-4,
-    bic_samples: int = 600,
+    max_components: int = 40,
+    reg_covar: float = 1e-6,
+    bic_samples: int = 2000,
     n_components: int | None = None,
     seed: int = 0,
     max_iter: int = 100,
@@ -182,16 +192,9 @@ def fit_time_gmm(
     k_max = max(1, min(int(max_components), len(sub) // max(2, data.shape[1])))
     bics: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
-    if n_components is not None:
-        candidates = [int(n_components)]
-    else:
-        candidates = _candidate_ks(k_max)
-    rises = 0
-    best = None
-    with warnings.catch_warnings():
-        # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        for k in candidates:
+
+    def evaluate(k: int) -> float:
+        if k not in bics:
             k_eff = min(k, len(sub))
             w0, m0, p0 = _time_binned_init(sub, k_eff, reg_covar)
             gm = GaussianMixture(
@@ -207,12 +210,37 @@ def fit_time_gmm(
             ).fit(sub)
             fits[k] = gm
             bics[k] = float(gm.bic(sub))
-            if best is None or bics[k] < bics[best]:
-                best, rises = k, 0
-            else:
-                rises += 1
-                if rises >= 2:
-                    break
+        return bics[k]
+
+    with warnings.catch_warnings():
+        # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        if n_components is not None:
+            best = int(n_components)
+            evaluate(best)
+        else:
+            # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap),
+            # stopping after two consecutive rises; then every grid K between the
+            # coarse neighbours of the coarse optimum.
+            grid = _grid_ks(k_max)
+            coarse = [k for k in grid if k in (1, 2, 4)] + grid[6::3] + [k_max]
+            coarse = sorted(set(coarse))
+            best, rises = None, 0
+            for k in coarse:
+                value = evaluate(k)
+                if best is None or value < bics[best]:
+                    best, rises = k, 0
+                else:
+                    rises += 1
+                    if rises >= 2:
+                        break
+            i = coarse.index(best)
+            lo = coarse[i - 1] if i > 0 else 0
+            hi = coarse[i + 1] if i + 1 < len(coarse) else k_max + 1
+            for k in grid:
+                if lo < k < hi:
+                    evaluate(k)
+            best = min(bics, key=bics.get)
         start = fits[best]
         fit_stride = max(1, int(np.ceil(n / max_fit_samples)))
         if fit_stride < stride:
@@ -260,9 +288,9 @@ class GMMLearner(BaseLearner):
     the reproduction is the GMR conditional mean.
 
     Args:
-        max_components: cap of the BIC search over K (default 12).
-        reg_covar: covariance regularisation in standardised units (default 1e-4).
-        bic_samples: subsample size for the BIC search (default 600).
+        max_components: cap of the BIC search over K (default 40).
+        reg_covar: covariance regularisation in standardised units (default 1e-6).
+        bic_samples: subsample size for the BIC search (default 2000).
         n_components: fix K instead of choosing it by BIC (default None).
         align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
             (see :mod:`ringrail.learners.preprocess`).
@@ -275,9 +303,9 @@ class GMMLearner(BaseLearner):
 
     def __init__(
         self,
-        max_components: int = 12,
-        reg_covar: float = 1e-4,
-        bic_samples: int = 600,
+        max_components: int = 40,
+        reg_covar: float = 1e-6,
+        bic_samples: int = 2000,
         n_components: int | None = None,
         align: str = "auto",
         n_samples: int | None = None,

@@ -250,7 +250,7 @@ class ProposedLearner(BaseLearner):
         time_window: half-width, in normalised time, of "near in time" (default 0.05).
         n_near: failure points per time step for the hinge (default 32).
         max_components, reg_covar, bic_samples: GMM settings for both mixtures
-            (defaults 12, 1e-4, 600).
+            (defaults 40, 1e-6, 2000).
         max_iter: L-BFGS-B iteration cap (default 500).
         tol: L-BFGS-B relative tolerance on J (default 1e-10).
         align, n_samples, random_state: see :class:`BaseLearner`.
@@ -273,9 +273,9 @@ class ProposedLearner(BaseLearner):
         avoid: str = "hinge",
         time_window: float = 0.05,
         n_near: int = 32,
-        max_components: int = 12,
-        reg_covar: float = 1e-4,
-        bic_samples: int = 600,
+        max_components: int = 40,
+        reg_covar: float = 1e-6,
+        bic_samples: int = 2000,
         max_iter: int = 500,
         tol: float = 1e-10,
         align: str = "auto",

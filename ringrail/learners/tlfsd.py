@@ -112,7 +112,7 @@ class TLFSDLearner(BaseLearner):
             (default 0.9; must be < 1 for a bounded cost).
         gradient: "analytic" (default, L-BFGS-B) or "numeric" (scipy BFGS with
             finite differences, like the reference; slow, for benchmarks).
-        max_components, reg_covar, bic_samples: GMM settings (12, 1e-4, 600).
+        max_components, reg_covar, bic_samples: GMM settings (40, 1e-6, 2000).
         max_iter: optimiser iteration cap (default 1000).
         align, n_samples, random_state: see :class:`BaseLearner`.
 
@@ -128,9 +128,9 @@ class TLFSDLearner(BaseLearner):
         failure_metric: str = "covariance",
         max_repulsion: float = 0.9,
         gradient: str = "analytic",
-        max_components: int = 12,
-        reg_covar: float = 1e-4,
-        bic_samples: int = 600,
+        max_components: int = 40,
+        reg_covar: float = 1e-6,
+        bic_samples: int = 2000,
         max_iter: int = 1000,
         align: str = "auto",
         n_samples=None,
