@@ -153,6 +153,7 @@ def plot_paths(path, rail_points, demos: Sequence, rollouts: Mapping[str, object
         c2 = _project(np.asarray(focus, dtype=float)[None, :], origin, e1, e2)[0]
         half = 4.0 * (corridor_halfwidth or 0.003)
         _draw_paths(az, r2, demos2, rollouts2, corridor_halfwidth, legend=False)
+        az.set_aspect("equal", adjustable="box")  # fixed limits: let the box, not the data, adapt
         az.set_xlim(c2[0] - half, c2[0] + half)
         az.set_ylim(c2[1] - half, c2[1] + half)
         az.set_title("zoom on the learners' smallest clearance")

@@ -206,19 +206,29 @@ def _plot_mix(path, scen_results, learners) -> None:
     if not mixes:
         return
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4))
     k = np.array([r["config"]["n_failed"] for r in mixes])
     for i, name in enumerate(learners):
         sr = [r["summary"][name]["success_rate"] for r in mixes]
         rate = np.array([s["rate"] for s in sr])
         err = np.vstack([rate - [s["ci_low"] for s in sr], [s["ci_high"] for s in sr] - rate])
-        ax.errorbar(k + (i - 1) * 0.06, rate, yerr=err, marker="o", capsize=4, color=_colour(name, i), label=name)
-    ax.set_xticks(k)
-    ax.set_xticklabels([f"{x}/{mixes[0]['config']['n_demos']}" for x in k])
-    ax.set_xlabel("failed demonstrations in the set")
+        shift = (i - (len(learners) - 1) / 2) * 0.08
+        ax.errorbar(k + shift, rate, yerr=err, marker="o", capsize=4, color=_colour(name, i), label=name)
+        cs = [r["summary"][name]["metrics"]["contact_steps"] for r in mixes]
+        mean = np.array([c["mean"] if c["mean"] is not None else np.nan for c in cs], dtype=float)
+        half = np.array([c["ci_half"] if c.get("ci_half") is not None else np.nan for c in cs], dtype=float)
+        bx.errorbar(k + shift, mean, yerr=np.nan_to_num(half), marker="o", capsize=4, color=_colour(name, i),
+                    label=name)
+    labels = [f"{x}/{mixes[0]['config']['n_demos']}" for x in k]
+    for a in (ax, bx):
+        a.set_xticks(k)
+        a.set_xticklabels(labels)
+        a.set_xlabel("failed demonstrations in the set")
+        a.grid(alpha=0.3)
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.03, 1.05)
-    ax.set_title(f"Success rate against demo quality ({len(mixes[0]['seeds'])} seeds, 95 % Wilson CI)")
-    ax.grid(alpha=0.3)
+    ax.set_title(f"Success rate ({len(mixes[0]['seeds'])} seeds, 95 % Wilson CI)")
     ax.legend()
+    bx.set_ylabel("contact steps per rollout")
+    bx.set_title("Contact steps (mean, 95 % t-CI)")
     _save(fig, path)
