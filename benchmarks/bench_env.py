@@ -1,10 +1,12 @@
 """Benchmark RingRail-v0: env steps/s, real-time factor, overhead over raw physics,
 Gymnasium Reacher-v5 for reference, and off-screen rendering fps at 640x480.
 
-Run:  python benchmarks/bench_env.py [--steps 2000] [--trials 7]
+Run:  python benchmarks/bench_env.py [--steps 1000] [--trials 5]
 
-Pins itself to one CPU core. Timings are medians over interleaved trials, so that a
-busy shared machine slows the env and its raw physics alike.
+Pins itself to one CPU core (rendering excepted). Env steps and raw physics are timed in
+adjacent chunks of 100 steps, so that a busy shared machine slows both alike; medians
+and best chunks are printed (the best chunk is the least disturbed measurement, as
+``timeit`` recommends).
 """
 
 from __future__ import annotations
@@ -59,48 +61,61 @@ def teleop_actions(env, n: int, seed: int, speed: float = 0.015) -> np.ndarray:
     return np.clip(a, -1, 1).astype(np.float32), wrap
 
 
-def bench_env(steps: int, trials: int) -> dict:
+def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
+    """Time env steps and raw physics in adjacent chunks, so both see the same load.
+
+    Each chunk of ``chunk`` env steps is followed at once by ``chunk * frame_skip``
+    ``mj_step`` calls on the same model and data; the per-chunk ratio is the overhead.
+    """
     import mujoco
 
     from ringrail.envs.ring_rail_v0 import RingRailEnv
 
     env = RingRailEnv()
-    env.reset(seed=0)
     m, d = env.model, env.data
     acts, wrap = teleop_actions(env, steps, 0)
-    env_t, phys_t, zero_t, contacts = [], [], [], 0
+    env_t, phys_t, zero_t, ratios, contacts, n_steps = [], [], [], [], 0, 0
+    zero = np.zeros(6, dtype=np.float32)
     for trial in range(trials):
         env.reset(seed=trial, options={"init_noise": 0.0})
-        elapsed = 0.0
-        for a, w in zip(acts, wrap):
-            if w:
-                env.reset(seed=trial, options={"init_noise": 0.0})
+        k = 0
+        while k < steps:
+            elapsed, n = 0.0, 0
+            for a, w in zip(acts[k:k + chunk], wrap[k:k + chunk]):
+                if w:
+                    env.reset(seed=trial, options={"init_noise": 0.0})
+                    continue
+                t0 = time.perf_counter()
+                info = env.step(a)[4]
+                elapsed += time.perf_counter() - t0
+                contacts += info["contact"]
+                n += 1
+            k += chunk
+            if n == 0:
                 continue
+            n_steps += n
+            # Raw physics on the very same model and data, from the state the env left.
             t0 = time.perf_counter()
-            info = env.step(a)[4]
-            elapsed += time.perf_counter() - t0
-            contacts += info["contact"]
-        env_t.append(elapsed / (steps - int(wrap.sum())))
-        zero = np.zeros(6, dtype=np.float32)
+            for _ in range(n * env.frame_skip):
+                mujoco.mj_step(m, d)
+            phys = (time.perf_counter() - t0) / (n * env.frame_skip)
+            env_t.append(elapsed / n)
+            phys_t.append(phys)
+            ratios.append((elapsed / n) / (env.frame_skip * phys))
         env.reset(seed=trial)
         t0 = time.perf_counter()
-        for _ in range(steps // 4):
+        for _ in range(chunk):
             env.step(zero)
-        zero_t.append((time.perf_counter() - t0) / (steps // 4))
-        # Raw physics on the very same model and data, stepping from the state the env left.
-        n_phys = steps * env.frame_skip
-        t0 = time.perf_counter()
-        for _ in range(n_phys):
-            mujoco.mj_step(m, d)
-        phys_t.append((time.perf_counter() - t0) / n_phys)
+        zero_t.append((time.perf_counter() - t0) / chunk)
     env.close()
-    step = statistics.median(env_t)
-    mj = statistics.median(phys_t)
     return {
-        "dt": env.dt, "frame_skip": env.frame_skip, "step_s": step, "zero_step_s": statistics.median(zero_t),
-        "mj_step_s": mj, "overhead": step / (env.frame_skip * mj),
-        "overhead_per_trial": [e / (env.frame_skip * p) for e, p in zip(env_t, phys_t)],
-        "contact_steps": int(contacts), "total_steps": steps * trials,
+        "dt": env.dt, "frame_skip": env.frame_skip,
+        "step_s": statistics.median(env_t), "step_min_s": min(env_t),
+        "zero_step_s": statistics.median(zero_t),
+        "mj_step_s": statistics.median(phys_t), "mj_step_min_s": min(phys_t),
+        "overhead": statistics.median(ratios), "overhead_min_based": min(env_t) / (env.frame_skip * min(phys_t)),
+        "overhead_quartiles": statistics.quantiles(ratios, n=4),
+        "contact_steps": int(contacts), "total_steps": n_steps,
     }
 
 
@@ -124,30 +139,27 @@ def bench_reacher(steps: int, trials: int) -> float:
     return statistics.median(rates)
 
 
-def bench_render(quality: str, frames: int, camera: str = "overhead") -> float:
+def bench_render(quality: str, frames: int, camera: str = "overhead", chunk: int = 20) -> tuple[float, float]:
+    """Frames per second at 640x480: (median over chunks, best chunk)."""
     from ringrail.envs.ring_rail_v0 import RingRailEnv
 
     env = RingRailEnv(render_mode="rgb_array", width=640, height=480, render_quality=quality, camera=camera)
     env.reset(seed=0)
-    env.render()  # context creation is not part of the frame rate
-    a = np.zeros(6, dtype=np.float32)
-    t0 = time.perf_counter()
-    for k in range(frames):
-        env.step(a)
-        env.render()
-    render_and_step = frames / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    for k in range(frames):
-        env.render()
-    fps = frames / (time.perf_counter() - t0)
+    env.render()  # GL context creation is not part of the frame rate
+    rates = []
+    for _ in range(max(1, frames // chunk)):
+        t0 = time.perf_counter()
+        for _ in range(chunk):
+            env.render()
+        rates.append(chunk / (time.perf_counter() - t0))
     env.close()
-    return fps, render_and_step
+    return statistics.median(rates), max(rates)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=2000, help="env steps per trial")
-    p.add_argument("--trials", type=int, default=7)
+    p.add_argument("--steps", type=int, default=1000, help="env steps per trial")
+    p.add_argument("--trials", type=int, default=5)
     p.add_argument("--frames", type=int, default=200, help="frames per render measurement")
     p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
     args = p.parse_args(argv)
@@ -158,23 +170,26 @@ def main(argv=None) -> int:
     print(f"machine: {machine()}")
     print(f"pinned to one core: {not args.no_pin}")
     r = bench_env(args.steps, args.trials)
-    print(f"RingRail-v0 (delta actions following the rail at 1.5 cm/s with jitter): {1 / r['step_s']:.0f} env steps/s "
-          f"({r['step_s'] * 1e6:.0f} us/step; holding still: {r['zero_step_s'] * 1e6:.0f} us/step)")
-    print(f"  control period dt = {r['dt']:.3f} s -> real-time factor {r['dt'] / r['step_s']:.0f}x")
-    print(f"  raw mj_step on the same model: {r['mj_step_s'] * 1e6:.1f} us; frame_skip = {r['frame_skip']}")
-    print(f"  overhead = env step / (frame_skip x mj_step) = {r['overhead']:.2f}x "
-          f"(per trial: {', '.join(f'{x:.2f}' for x in r['overhead_per_trial'])})")
-    print(f"  contact steps during the benchmark: {r['contact_steps']} of {r['total_steps']}")
+    print(f"RingRail-v0, delta actions following the rail at 1.5 cm/s with jitter ({r['total_steps']} steps, "
+          f"{r['contact_steps']} with contact):")
+    print(f"  env: {1 / r['step_s']:.0f} steps/s median ({r['step_s'] * 1e6:.0f} us/step), "
+          f"{1 / r['step_min_s']:.0f} steps/s best chunk; holding still {r['zero_step_s'] * 1e6:.0f} us/step")
+    print(f"  real-time factor (dt = {r['dt']:.3f} s): {r['dt'] / r['step_s']:.0f}x median, "
+          f"{r['dt'] / r['step_min_s']:.0f}x best chunk")
+    print(f"  raw mj_step on the same model: {r['mj_step_s'] * 1e6:.1f} us median, {r['mj_step_min_s'] * 1e6:.1f} us best; "
+          f"frame_skip = {r['frame_skip']}")
+    q = r["overhead_quartiles"]
+    print(f"  overhead = env step / (frame_skip x mj_step): {r['overhead']:.2f}x median of adjacent chunks "
+          f"(quartiles {q[0]:.2f}-{q[2]:.2f}), {r['overhead_min_based']:.2f}x from the best chunks")
     reacher = bench_reacher(args.steps, args.trials)
-    print(f"Gymnasium Reacher-v5 (same run): {reacher:.0f} steps/s")
+    print(f"Gymnasium Reacher-v5 (same run, same core): {reacher:.0f} steps/s")
     if not args.no_pin and hasattr(os, "sched_setaffinity"):
         # Mesa's llvmpipe rasterises with one thread per core: let it use them all.
         os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
         print(f"rendering unpinned ({os.cpu_count()} cores available to Mesa llvmpipe)")
     for quality in ("fast", "high"):
-        fps, with_step = bench_render(quality, args.frames if quality == "fast" else max(20, args.frames // 5))
-        print(f"render 640x480 overhead camera, quality={quality}: {fps:.1f} fps "
-              f"({with_step:.1f} fps including an env step per frame)")
+        med, best = bench_render(quality, args.frames if quality == "fast" else max(20, args.frames // 5))
+        print(f"render 640x480, overhead camera, quality={quality}: {med:.1f} fps median, {best:.1f} fps best chunk")
     return 0
 
 

@@ -49,7 +49,7 @@
     <material name="psm_grey" rgba="0.72 0.74 0.78 1" specular="0.4" shininess="0.5"/>
     <material name="psm_blue" rgba="0.22 0.36 0.62 1" specular="0.3"/>
     <material name="psm_dark" rgba="0.12 0.12 0.13 1" specular="0.6" shininess="0.8"/>
-    <material name="psm_steel" rgba="0.85 0.86 0.88 1" specular="0.9" shininess="0.9" reflectance="0.1"/>
+    <material name="psm_steel" rgba="0.85 0.86 0.88 1" specular="0.9" shininess="0.9"/>
   </asset>
 
   <worldbody>

@@ -51,10 +51,11 @@
 
   <asset>
     <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.20 0.22 0.25" rgb2="0.16 0.18 0.20" width="256" height="256"/>
-    <material name="floor_mat" texture="floor_grid" texrepeat="8 8" reflectance="0.05"/>
+    <!-- No reflectance: a mirror floor renders the scene twice (~30% of the frame time on CPU). -->
+    <material name="floor_mat" texture="floor_grid" texrepeat="8 8"/>
     <material name="plate_mat" rgba="0.16 0.30 0.36 1" specular="0.1"/>
     <material name="ring_gold" rgba="0.95 0.75 0.25 1" specular="0.8" shininess="0.8"/>
-    <material name="wire_metal" rgba="0.70 0.70 0.74 1" specular="0.9" shininess="0.9" reflectance="0.15"/>
+    <material name="wire_metal" rgba="0.85 0.85 0.88 1" specular="0.9" shininess="0.9"/>
     <material name="led_mat" rgba="1 1 1 1" emission="0.8"/>
     <material name="led_housing_mat" rgba="0.1 0.1 0.1 1"/>
   </asset>

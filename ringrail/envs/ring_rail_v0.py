@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, IKResult, dls_ik
 from ringrail.envs.scene import DEFAULT_RCM_HEIGHT, build_scene
-from ringrail.errors import SceneError
+from ringrail.errors import RingRailError, SceneError
 from ringrail.geometry import Rail, RailSpec
 from ringrail.geometry.rotations import mat_to_quat, normalize_quat, quat_mul, rotvec_to_quat
 
@@ -407,10 +407,12 @@ class RingRailEnv(gym.Env):
         return np.concatenate([p[:3], p[3:] / n])
 
     def _apply_pose_target(self, pose: np.ndarray, clamp: bool = False) -> None:
-        # Warm-started from the last solution, a reachable target converges in 1-2
-        # iterations; 5 bounds the cost of unreachable ones.
+        # Warm-started from the last solution, a reachable target converges in one
+        # iteration (lighter damping than a cold solve: the start is already close, and
+        # the Levenberg-Marquardt fallback re-damps if a step ever makes things worse);
+        # 5 bounds the cost of unreachable ones.
         res = dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), self._q_target, LOWER, UPPER, max_iter=5,
-                     trust_linear=True)
+                     damping=3e-4, trust_linear=True)
         if clamp and not res.success:
             # Delta mode: do not let the target wind up beyond what the arm can reach, so
             # that reversing a command takes effect at once.
@@ -558,7 +560,13 @@ class RingRailEnv(gym.Env):
                                              camera_name=self.camera)
             return self._human.render("human")
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
+            try:
+                self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
+            except Exception as exc:  # mujoco.FatalError: no usable GL platform
+                raise RingRailError(
+                    f"off-screen rendering failed ({exc}); on a headless machine import ringrail before "
+                    "mujoco, or set MUJOCO_GL=egl (or osmesa) before starting Python"
+                ) from exc
             if self.render_mode == "depth_array":
                 self._renderer.enable_depth_rendering()
         self._renderer.update_scene(self.data, camera=self.camera)

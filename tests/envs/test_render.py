@@ -96,3 +96,22 @@ def test_render_command_writes_video(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "ringrail.cli", "render", "--out", str(tmp_path / "x.gif")],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "out" in bad.stderr
+
+
+def test_clear_error_when_mujoco_was_imported_first_without_gl(tmp_path):
+    """MuJoCo picks its GL backend at import: importing it before ringrail on a headless
+    machine leaves no GL platform, which must surface as a clear, actionable error."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
+    code = (
+        "import mujoco, ringrail\n"
+        "from ringrail.envs.ring_rail_v0 import RingRailEnv\n"
+        "from ringrail.errors import RingRailError\n"
+        "e = RingRailEnv(render_mode='rgb_array', width=64, height=48); e.reset(seed=0)\n"
+        "try:\n    e.render()\nexcept RingRailError as exc:\n    print('ERR', exc)\nelse:\n    print('OK')\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    out = res.stdout.strip()
+    # Either the platform still found a GL backend (then rendering simply works) or the
+    # error names the fix.
+    assert out == "OK" or ("ERR" in out and "MUJOCO_GL=egl" in out)
