@@ -209,7 +209,8 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
     q = np.minimum(np.maximum(np.asarray(q0, dtype=float), lower), upper)
     tp = np.asarray(target_pos, dtype=float)
     tr = np.asarray(target_rot, dtype=float)
-    w = np.array([1.0, 1.0, 1.0, rot_weight, rot_weight, rot_weight])
+    w = np.array((1.0, 1.0, 1.0, rot_weight, rot_weight, rot_weight))
+    wcol = w[:, None]
     lam2 = damping**2
     ep = er = np.inf
     best = None
@@ -233,16 +234,20 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
         if (ep < tol_pos and er < tol_rot) or it == max_iter:
             break
         e = np.concatenate([dp, dr]) * w
-        j = jac * w[:, None]
+        j = jac * wcol
         # Active set, recomputed every iteration: joints at a limit whose step would push
         # them further out are held; the others take up the error.
-        for _ in range(3):
-            dq = _dls_step(j, e, lam2)
-            push = ((q <= lower + 1e-12) & (dq < 0)) | ((q >= upper - 1e-12) & (dq > 0))
-            if not push.any():
-                break
-            j = j.copy()
-            j[:, push] = 0.0
+        dq = _dls_step(j, e, lam2)
+        if min(float((q - lower).min()), float((upper - q).min())) <= 0.0:
+            # At a limit (rare while tracking): an active set of the joints held there.
+            low, high = q <= lower, q >= upper
+            for _ in range(3):
+                push = (low & (dq < 0)) | (high & (dq > 0))
+                if not push.any():
+                    break
+                j = j.copy()
+                j[:, push] = 0.0
+                dq = _dls_step(j, e, lam2)
         big = float(np.abs(dq).max())
         if big > 0.5:  # keep far-off starts from leaping across the workspace
             dq *= 0.5 / big

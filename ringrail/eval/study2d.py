@@ -79,8 +79,8 @@ STUDY_SEED = 0
 #: Ablation of the proposed cost: name -> keyword arguments given to the learner on top
 #: of the caller's. ``alpha2..alpha5`` weigh the failure part of J_imit, J_avoid,
 #: J_smooth and J_grad (the study's eqs. 11-14); ``avoid`` picks the printed eq. 12
-#: (``"paper"``) or the one-sided near-in-time hinge (``"hinge"``); ``align`` replaces
-#: the learners' DTW alignment by linear resampling.
+#: (``"paper"``) or the one-sided near-in-time hinge (``"hinge"``); ``align`` picks DTW
+#: alignment or plain linear resampling of the demos.
 ABLATIONS: dict[str, dict[str, Any]] = {
     "full (defaults)": {},
     "no J_imit failure term (alpha2=0)": {"alpha2": 0.0},
@@ -89,9 +89,10 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no J_grad (alpha5=0)": {"alpha5": 0.0},
     'avoid="hinge"': {"avoid": "hinge"},
     'avoid="paper"': {"avoid": "paper"},
-    # Not a cost term: the demos here have no time warp, so DTW can only add distortion;
-    # this row shows how much of the error comes from the (default) DTW alignment.
-    'align="linear" (no DTW)': {"align": "linear"},
+    # Not cost terms: the alignment of the demos before learning. These demos have no
+    # time warp, so DTW can only add distortion; both are shown whatever the default is.
+    'align="dtw"': {"align": "dtw"},
+    'align="linear"': {"align": "linear"},
 }
 
 _LABELS = {"gmm": "GMM (all demos)", "tlfsd": "TLFSD", "proposed": "proposed"}

@@ -28,7 +28,7 @@ class Rail:
         spec: the rail description.
     """
 
-    def __init__(self, spec, _validate: bool = True) -> None:
+    def __init__(self, spec) -> None:
         from ringrail.geometry.spec import RailSpec
 
         if not isinstance(spec, RailSpec):

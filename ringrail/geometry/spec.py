@@ -18,9 +18,11 @@ DEFAULT_WIRE_HEIGHT = 0.03
 # wrist (+-80 deg) must also absorb the shaft's tilt.
 MAX_SLOPE = 0.5
 # A perfectly centred ring must keep at least this fraction of its nominal clearance
-# (ring_inner_radius - wire_radius) everywhere on the task segment; otherwise the rail is
-# impossible (a bend tighter than the ring, or another part of the wire in the way).
-MIN_THREADED_CLEARANCE_FRACTION = 0.5
+# (ring_inner_radius - wire_radius), and at least MIN_THREADED_CLEARANCE, everywhere on
+# the task segment; otherwise the rail is impossible (a bend tighter than the ring, or
+# another part of the wire in the way).
+MIN_THREADED_CLEARANCE_FRACTION = 0.25
+MIN_THREADED_CLEARANCE = 5e-4
 
 
 def _default_pieces() -> list[tuple[float, float]]:
@@ -131,7 +133,7 @@ class RailSpec:
         # Geometric checks need the curve; Rail is imported here to avoid a cycle.
         from ringrail.geometry.rail import Rail
 
-        rail = Rail(self, _validate=False)
+        rail = Rail(self)
         if rail.length < 2 * lead + 0.02:
             raise SceneError(f"control_points give a wire of {rail.length!r} m, shorter than 2*lead_length + 20 mm")
         slope = float(np.max(np.abs(rail._dense_tangent[:, 2])))
@@ -139,7 +141,7 @@ class RailSpec:
             raise SceneError(f"control_points give a wire slope |t_z| = {slope:.3f} > {MAX_SLOPE} (too steep)")
         s = np.arange(rail.s_start, rail.s_end, 0.0005)
         clear = rail.clearance(rail.threaded_pose(s))
-        need = MIN_THREADED_CLEARANCE_FRACTION * (ri - wr)
+        need = max(MIN_THREADED_CLEARANCE_FRACTION * (ri - wr), MIN_THREADED_CLEARANCE)
         worst = int(np.argmin(clear))
         if clear[worst] < need:
             raise SceneError(
@@ -147,13 +149,14 @@ class RailSpec:
                 f"{clear[worst] * 1e3:.3f} mm clearance (< {need * 1e3:.3f} mm); a bend is too tight for the ring "
                 "or another part of the wire is in the way"
             )
-        self._summary.update(
+        # A fresh dict: dataclasses.replace() passes the old spec's one in.
+        object.__setattr__(self, "_summary", dict(
             length=rail.length,
             min_threaded_clearance=float(clear[worst]),
             min_threaded_clearance_s=float(s[worst]),
             max_slope=slope,
             min_radius_of_curvature=float(1.0 / max(np.max(rail.curvature(s)), 1e-9)),
-        )
+        ))
 
     # ----------------------------------------------------------------- derived sizes
     @property

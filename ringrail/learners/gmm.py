@@ -7,8 +7,9 @@ Number of components K: by BIC over K = 1 .. ``max_components`` (default cap 40;
 grid is 1..6, then steps of ~25 %: 8, 10, 13, 17, 22, 28, 35, 40), evaluated on an
 evenly strided (in time) subsample of at most ``bic_samples`` points (default 2000).
 The search is coarse-to-fine: first the roughly doubling grid points 1, 2, 4, 8, 17,
-35 and the cap, stopping after two consecutive rises of BIC, then every grid value
-between the coarse neighbours of the coarse optimum; the lowest BIC wins. Neighbouring samples
+35 and the cap, until BIC rises, then a local search on the grid around the coarse
+optimum (step to the better neighbour while BIC falls); the lowest BIC wins. Search
+fits stop after 50 EM iterations; the chosen K is refitted to convergence. Neighbouring samples
 of a trajectory are strongly correlated, so BIC on every raw sample over-counts the
 evidence and runs to the cap; the subsample bounds both that and the cost. The chosen
 K is refitted on at most 4000 (strided) samples, warm-started from the subsample fit.
@@ -201,7 +202,7 @@ def fit_time_gmm(
                 n_components=k_eff,
                 covariance_type="full",
                 reg_covar=reg_covar,
-                max_iter=max_iter,
+                max_iter=search_iter,
                 tol=1e-3,
                 weights_init=w0,
                 means_init=m0,
@@ -212,6 +213,8 @@ def fit_time_gmm(
             bics[k] = float(gm.bic(sub))
         return bics[k]
 
+    search_iter = min(max_iter, 50)
+
     with warnings.catch_warnings():
         # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -219,31 +222,27 @@ def fit_time_gmm(
             best = int(n_components)
             evaluate(best)
         else:
-            # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap),
-            # stopping after two consecutive rises; then every grid K between the
-            # coarse neighbours of the coarse optimum.
+            # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap)
+            # until BIC rises; then a local search on the grid around the coarse
+            # optimum: step to the better grid neighbour while BIC keeps falling.
             grid = _grid_ks(k_max)
-            coarse = [k for k in grid if k in (1, 2, 4)] + grid[6::3] + [k_max]
-            coarse = sorted(set(coarse))
-            best, rises = None, 0
+            coarse = sorted(set([k for k in grid if k in (1, 2, 4)] + grid[6::3] + [k_max]))
+            best = None
             for k in coarse:
                 value = evaluate(k)
-                if best is None or value < bics[best]:
-                    best, rises = k, 0
-                else:
-                    rises += 1
-                    if rises >= 2:
-                        break
-            i = coarse.index(best)
-            lo = coarse[i - 1] if i > 0 else 0
-            hi = coarse[i + 1] if i + 1 < len(coarse) else k_max + 1
-            for k in grid:
-                if lo < k < hi:
-                    evaluate(k)
+                if best is not None and value >= bics[best]:
+                    break
+                best = k
+            i = grid.index(best)
+            for step in (-1, 1):
+                j = i + step
+                while 0 <= j < len(grid) and evaluate(grid[j]) < bics[best]:
+                    best = grid[j]
+                    j += step
             best = min(bics, key=bics.get)
         start = fits[best]
         fit_stride = max(1, int(np.ceil(n / max_fit_samples)))
-        if fit_stride < stride:
+        if fit_stride < stride or not start.converged_:
             full = GaussianMixture(
                 n_components=start.n_components,
                 covariance_type="full",
