@@ -6,7 +6,7 @@ time of a 20-seed run, and checks that both job counts give identical results. T
 one-minute load average before and after is printed: on a shared machine other work
 inflates the figures (and depresses the speed-up), so quote it with them.
 
-    python benchmarks/bench_evaluate.py --seeds 4
+    python benchmarks/bench_evaluate.py --seeds 8
 
 Targets (issue 6): 20 seeds without video in <= 5 min on 2 cores; --jobs 2 >= 1.7x.
 """
@@ -29,7 +29,7 @@ def _load() -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=4, help="seeds per measurement (default 4)")
+    parser.add_argument("--seeds", type=int, default=8, help="seeds per measurement (default 8)")
     parser.add_argument("--no-video", action="store_true", help="skip the video measurement")
     args = parser.parse_args(argv)
 
@@ -60,6 +60,8 @@ def main(argv=None) -> int:
         for t in r["timing"]["learners"]:
             per_seed_fit.setdefault(t["learner"], []).append(t["fit_time"])
     print("fit time per seed: " + ", ".join(f"{k} {sum(v) / len(v):.2f} s" for k, v in per_seed_fit.items()))
+    cpu = [r["timing"]["cpu"] for r in res]
+    print(f"CPU time per seed (this process only, load-independent): {sum(cpu) / len(cpu):.2f} s")
     speedup = timings[1] / timings[2]
     print(f"speed-up --jobs 2 over --jobs 1: {speedup:.2f}x (target >= 1.7x)")
     print(f"identical results for --jobs 1 and 2: {outputs[1] == outputs[2]}")

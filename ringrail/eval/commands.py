@@ -56,8 +56,9 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
                       help="use RailSpec.random(random_state=N) instead of the built-in rail")
     rail.add_argument("--rail", default=None, metavar="JSON",
                       help="use the rail described by this JSON file (RailSpec.to_dict() form)")
-    p.add_argument("--completion", type=float, default=0.98,
-                   help="progress fraction counting as the rail's end (default 0.98)")
+    p.add_argument("--completion", type=float, default=0.99,
+                   help="progress fraction counting as the rail's end "
+                        "(default 0.99: within ~3 mm of the end on the default rail)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bars")
 
 

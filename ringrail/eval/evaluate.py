@@ -86,7 +86,7 @@ class EvalConfig:
     env_kwargs: dict = field(default_factory=dict)
     learner_kwargs: dict = field(default_factory=dict)
     n_failed: int | None = None
-    completion_threshold: float = 0.98
+    completion_threshold: float = 0.99
     settle_time: float = 0.5
     scenario: str = "default"
     video_width: int = 480
@@ -216,6 +216,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     demo_meta = None
     if config.demos is not None:
         demo_set = load_demos(config.demos)
@@ -282,6 +283,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         if video_dir is not None and rollouts:
             out["videos"] = _write_videos(env, rollouts, Path(video_dir), config, render_rollout)
         out["timing"]["total"] = time.perf_counter() - t_start
+        out["timing"]["cpu"] = time.process_time() - cpu_start
         return out
     finally:
         env.close()
@@ -312,6 +314,10 @@ def _write_videos(env, rollouts, video_dir: Path, config: EvalConfig, render_rol
 
 
 # ---------------------------------------------------------------------------- many seeds
+
+_PRELOAD = ("ringrail.eval.evaluate", "ringrail.eval.rollout", "ringrail.envs.ring_rail_v0", "ringrail.demos",
+            "ringrail.learners", "gymnasium", "sklearn.mixture", "scipy.optimize", "threadpoolctl")
+
 
 def _init_worker() -> None:
     # One BLAS/OpenMP thread per process: --jobs is the parallelism, and a fixed thread
@@ -360,7 +366,12 @@ def run_tasks(tasks: Sequence[tuple[EvalConfig, int, dict]], jobs: int = 1, prog
             # forkserver/spawn: a fresh interpreter per worker, so no MuJoCo or GL state
             # is inherited from the parent; each worker builds its own environment.
             method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-            with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=mp.get_context(method),
+            ctx = mp.get_context(method)
+            if method == "forkserver":
+                # Import the heavy modules once in the fork server (no GL context or
+                # threads exist yet), so that each worker starts in a fraction of a second.
+                ctx.set_forkserver_preload(list(_PRELOAD))
+            with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx,
                                      initializer=_init_worker) as pool:
                 futures = {pool.submit(_run_task, task): i for i, task in enumerate(tasks)}
                 for fut in as_completed(futures):

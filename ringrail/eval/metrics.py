@@ -220,7 +220,7 @@ def rollout_metrics(
     success_demo_positions: Sequence = (),
     commanded_pose=None,
     tracking_error=None,
-    completion_threshold: float = 0.98,
+    completion_threshold: float = 0.99,
 ) -> dict[str, float]:
     """All metrics of one rollout.
 

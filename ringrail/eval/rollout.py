@@ -53,7 +53,7 @@ class Rollout:
     rollout_time: float = 0.0
     extra: dict = field(default_factory=dict)
 
-    def metrics(self, success_demo_positions=(), completion_threshold: float = 0.98) -> dict[str, float]:
+    def metrics(self, success_demo_positions=(), completion_threshold: float = 0.99) -> dict[str, float]:
         """The metrics of :func:`ringrail.eval.metrics.rollout_metrics` for this rollout."""
         return rollout_metrics(
             self.pose, self.contact, self.clearance, self.progress, self.dt,
