@@ -112,8 +112,8 @@ class RingRailEnv(gym.Env):
 
     ## Episode End
     ``terminated`` when the ring's closest centreline point is within 0.5 mm of the end
-    of the task segment (progress > 0.998 on the default rail). ``truncated`` by ``max_episode_steps`` (1000 via
-    ``gym.make``, i.e. 20 s at the default 50 Hz).
+    of the task segment (progress > 0.998 on the default rail). ``truncated`` by
+    ``max_episode_steps`` (1000 via ``gym.make``, i.e. 40 s at the default 25 Hz).
 
     ## Info
     Every ``reset`` and ``step`` returns: ``"contact"`` (bool, ring-wire contact during
@@ -134,7 +134,8 @@ class RingRailEnv(gym.Env):
     - ``camera``: ``"overhead"`` (like the trainer's) | ``"oblique"``.
     - ``render_quality``: ``"fast"`` (no shadows, no multisampling; ~60+ fps on CPU) |
       ``"high"``.
-    - ``frame_skip``: physics steps of 2 ms per env step (10, so dt = 0.02 s).
+    - ``frame_skip``: physics steps of 2 ms per env step (20, so dt = 0.04 s: 25 Hz, the
+      frame rate at which the trainer's overhead camera labels the LED).
     - ``max_delta_pos`` (0.002 m), ``max_delta_rot`` (0.1 rad): delta action scales
       (5 cm/s and 2.5 rad/s at 25 Hz; the ring turns ~2.3 rad/s in the tightest bend at
       1.5 cm/s).
@@ -144,13 +145,20 @@ class RingRailEnv(gym.Env):
 
     ## Helpers
     :meth:`execute` runs a whole pose trajectory and returns per-step records;
-    :meth:`set_external_wrench` applies a force/torque to the ring; :meth:`tip_pose`.
+    :meth:`set_external_wrench` applies a force/torque to the ring (its lateral
+    stiffness against the servos is ~9 N/mm); :meth:`tip_pose`, :meth:`joint_positions`,
+    :meth:`ik`, :meth:`set_led`; attributes ``rail``, ``rail_spec``, ``rcm``, ``model``,
+    ``data``, ``dt``, ``qpos_adr``.
+
+    Rendering off-screen needs a GL platform chosen before MuJoCo is imported: importing
+    ``ringrail`` first selects EGL on a headless Linux machine.
 
     ## Version History
     - v0: initial version (ringrail 0.1.0).
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}
+    # render_fps is reset per instance to 1 / dt (25 at the default frame_skip).
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
 
     def __init__(self, rail: RailSpec | dict | None = None, action_mode: str = "delta",
                  render_mode: str | None = None, width: int = 640, height: int = 480,
