@@ -74,6 +74,10 @@ def main(argv=None) -> int:
     }
     print(f"# {out['machine']}; 5 demos, Q = 6, best of {args.repeats}")
     print(f"{'T':>6} {'DTW (s)':>9} " + " ".join(f"{n + ' (s)':>14}" for n in names))
+    # Warm-up: first calls pay imports and dtaidistance's library load.
+    Xw, Lw = make_demos(100, np.random.default_rng(5))
+    for name in names:
+        make_learner(name, random_state=0).fit(Xw, Lw).reproduce(10)
     for T in args.sizes:
         X, L = make_demos(T, rng)
         demos, labels = preprocess.validate_demos(X, L)
@@ -106,29 +110,35 @@ def main(argv=None) -> int:
         def run():
             holder["m"] = make_learner("tlfsd", random_state=0, gradient=grad, max_iter=100000).fit(X, L)
 
-        res[grad] = {"time_s": best_of(run, reps)}
+        res[grad] = {"fit_s": best_of(run, reps)}
         m = holder["m"]
+        res[grad]["optimize_s"] = m.optimize_seconds_
         res[grad]["cost"] = float(m.objective_.value_and_grad_full(m.trajectory_)[0])
         res[grad]["evaluations"] = m.n_evaluations_
         res[grad]["trajectory"] = m.reproduce(T)
     diff = float(np.abs(res["analytic"]["trajectory"] - res["numeric"]["trajectory"]).max())
-    speedup = res["numeric"]["time_s"] / res["analytic"]["time_s"]
+    speedup_opt = res["numeric"]["optimize_s"] / res["analytic"]["optimize_s"]
+    speedup_fit = res["numeric"]["fit_s"] / res["analytic"]["fit_s"]
     out["tlfsd_gradient"] = {
         "T": T,
         "Q": 6,
-        "analytic_s": res["analytic"]["time_s"],
-        "numeric_s": res["numeric"]["time_s"],
-        "speedup": speedup,
+        "analytic_optimize_s": res["analytic"]["optimize_s"],
+        "numeric_optimize_s": res["numeric"]["optimize_s"],
+        "speedup_optimize": speedup_opt,
+        "analytic_fit_s": res["analytic"]["fit_s"],
+        "numeric_fit_s": res["numeric"]["fit_s"],
+        "speedup_fit": speedup_fit,
         "analytic_cost": res["analytic"]["cost"],
         "numeric_cost": res["numeric"]["cost"],
         "max_trajectory_difference": diff,
         "numeric_function_evaluations": res["numeric"]["evaluations"],
     }
     print(
-        f"TLFSD at T = {T}, Q = 6 (fit incl. DTW and GMMs): analytic L-BFGS-B {res['analytic']['time_s']:.3f} s, "
-        f"finite-difference BFGS {res['numeric']['time_s']:.2f} s ({res['numeric']['evaluations']} cost "
-        f"evaluations) -> {speedup:.0f}x; costs {res['analytic']['cost']:.6g} vs {res['numeric']['cost']:.6g}, "
-        f"max trajectory difference {diff:.2e}"
+        f"TLFSD at T = {T}, Q = 6 ({(T - 2) * 6} variables): optimisation analytic L-BFGS-B "
+        f"{res['analytic']['optimize_s']:.4f} s vs finite-difference BFGS {res['numeric']['optimize_s']:.2f} s "
+        f"({res['numeric']['evaluations']} cost evaluations) -> {speedup_opt:.0f}x; whole fit (DTW + 2 GMMs + "
+        f"optimisation) {res['analytic']['fit_s']:.3f} s vs {res['numeric']['fit_s']:.2f} s -> {speedup_fit:.0f}x; "
+        f"costs {res['analytic']['cost']:.8g} vs {res['numeric']['cost']:.8g}, max trajectory difference {diff:.1e}"
     )
     if args.json:
         d = os.path.dirname(os.path.abspath(args.json))

@@ -1,7 +1,8 @@
 """Gaussian mixture over (t, x) and Gaussian Mixture Regression (GMR); the ``gmm`` learner.
 
 The mixture is fitted by scikit-learn's EM (:class:`sklearn.mixture.GaussianMixture`,
-full covariances), initialised from equal slices of time (deterministic), ``tol=1e-3``.
+full covariances), initialised from equal slices of time (deterministic), ``tol=1e-3``
+(``tol=1e-2`` during the K search).
 
 Number of components K: by BIC over K = 1 .. ``max_components`` (default cap 40; the
 grid is 1..6, then steps of ~25 %: 8, 10, 13, 17, 22, 28, 35, 40), evaluated on an
@@ -203,7 +204,7 @@ def fit_time_gmm(
                 covariance_type="full",
                 reg_covar=reg_covar,
                 max_iter=search_iter,
-                tol=1e-3,
+                tol=search_tol,
                 weights_init=w0,
                 means_init=m0,
                 precisions_init=p0,
@@ -214,6 +215,7 @@ def fit_time_gmm(
         return bics[k]
 
     search_iter = min(max_iter, 50)
+    search_tol = 1e-2
 
     with warnings.catch_warnings():
         # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.

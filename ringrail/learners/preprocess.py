@@ -31,7 +31,10 @@ good state, while avoidance must use the states where a failure was really obser
 Orientation: :func:`poses_to_features` maps (T, 7) poses ``x y z qw qx qy qz`` to
 (T, 6) features ``[x, y, z, L * log(q_ref^-1 q)]`` about the mean rotation of all
 demos, where the length ``L`` (metres per radian) puts rotations and positions on one
-scale; :func:`features_to_poses` inverts it with the exponential map.
+scale; :func:`features_to_poses` inverts it with the exponential map. The rotation
+vectors of each demo are unwrapped in time (:func:`rotations.unwrap_rotvec`), so a
+demo whose orientation passes 180 degrees from the mean stays continuous (the exp map
+accepts any angle).
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ringrail.errors import RingRailError
-from ringrail.learners.rotations import as_quaternions, mean_rotation, quat_exp, quat_log
+from ringrail.learners.rotations import as_quaternions, mean_rotation, quat_exp, quat_log, unwrap_rotvec
 
 __all__ = [
     "DTWBackendError",
@@ -423,7 +426,11 @@ def poses_to_features(poses, rotation_length: float = 0.01, q_ref=None):
     if q_ref is None:
         q_ref = mean_rotation(np.concatenate([a[:, 3:] for a in arrs]))
     q_ref = as_quaternions(q_ref, "q_ref")[0]
-    feats = [np.hstack([a[:, :3], rotation_length * quat_log(a[:, 3:], q_ref)]) for a in arrs]
+    # Each demo's rotation vectors are unwrapped along time, so orientations more than
+    # 180 degrees from the mean (a ring carried round a sharp bend) stay continuous.
+    feats = [
+        np.hstack([a[:, :3], rotation_length * unwrap_rotvec(quat_log(a[:, 3:], q_ref, warn=False))]) for a in arrs
+    ]
     return feats, q_ref
 
 

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = [
+    "unwrap_rotvec",
     "as_quaternions",
     "mean_rotation",
     "quat_log",
@@ -75,7 +76,41 @@ def mean_rotation(q) -> np.ndarray:
     return mean if mean[0] >= 0 else -mean
 
 
-def quat_log(q, q_ref) -> np.ndarray:
+def unwrap_rotvec(rotvec) -> np.ndarray:
+    """Make a sequence of rotation vectors continuous across the 180-degree cut.
+
+    ``as_rotvec`` returns the shortest vector, |r| <= pi, which jumps from about pi u to
+    about -pi u when a trajectory's offset from the mean rotation passes 180 degrees (a
+    ring carried round a 270-degree bend does). r and (|r| + 2 pi n) r / |r| (any integer
+    n, negative allowed) are the same rotation, so along the sequence the axis sign is
+    kept continuous and the angle unwrapped; sequences that stay within 180 degrees are
+    returned unchanged.
+
+    Args:
+        rotvec: shape (T, 3), consecutive samples of one trajectory.
+
+    Returns:
+        shape (T, 3), the same rotations, continuous in time.
+    """
+    r = np.asarray(rotvec, dtype=float)
+    theta = np.linalg.norm(r, axis=1)
+    if len(r) < 2 or theta.max() < 0.5 * np.pi:
+        return r.copy()
+    axis = np.divide(r, theta[:, None], out=np.zeros_like(r), where=theta[:, None] > 0)
+    # Rows with a (near) zero angle have no axis: carry the previous one.
+    valid = theta > 1e-9
+    idx = np.where(valid, np.arange(len(r)), 0)
+    np.maximum.accumulate(idx, out=idx)
+    axis = axis[idx]
+    if not valid[0]:
+        axis[: np.argmax(valid)] = axis[np.argmax(valid)] if valid.any() else 0.0
+    dots = np.einsum("ij,ij->i", axis[1:], axis[:-1])
+    sign = np.concatenate([[1.0], np.where(np.cumsum(dots < 0) % 2 == 1, -1.0, 1.0)])
+    phi = np.unwrap(sign * theta)
+    return (phi * sign)[:, None] * axis
+
+
+def quat_log(q, q_ref, warn: bool = True) -> np.ndarray:
     """Rotation vectors of ``q`` relative to ``q_ref`` (body frame): log(q_ref^-1 q).
 
     Args:
@@ -88,12 +123,13 @@ def quat_log(q, q_ref) -> np.ndarray:
 
     Warns:
         RuntimeWarning: some offsets exceed 0.9 pi, close to the cut locus where the
-        log map jumps; the tangent-space model is unreliable there.
+        log map jumps (use :func:`unwrap_rotvec` on trajectories, as
+        :func:`ringrail.learners.preprocess.poses_to_features` does).
     """
     ref = _to_rotation(as_quaternions(q_ref, "q_ref")[0])
     rotvec = (ref.inv() * _to_rotation(as_quaternions(q))).as_rotvec()
     angle = np.linalg.norm(rotvec, axis=1)
-    if angle.size and angle.max() > 0.9 * np.pi:
+    if warn and angle.size and angle.max() > 0.9 * np.pi:
         warnings.warn(
             f"orientations up to {np.degrees(angle.max()):.0f} deg from the mean rotation: the "
             "log map is discontinuous at 180 deg, so tangent-space learning may break",

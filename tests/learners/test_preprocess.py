@@ -146,3 +146,21 @@ def test_learners_do_not_import_mujoco_or_envs():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_unwrap_rotvec_keeps_a_long_turn_continuous():
+    from ringrail.learners.rotations import unwrap_rotvec
+
+    # A ring turned by 300 degrees about z, with a wobble, logged about its start.
+    s = np.linspace(0, 1, 400)
+    R = Rotation.from_rotvec(np.stack([0.1 * np.sin(6 * s), 0.05 * s, np.radians(300) * s], axis=1))
+    q = R.as_quat(scalar_first=True)
+    q_ref = q[0]
+    raw = quat_log(q, q_ref, warn=False)
+    assert np.abs(np.diff(raw, axis=0)).max() > 1.0  # the principal log jumps at 180 deg
+    r = unwrap_rotvec(raw)
+    assert np.abs(np.diff(r, axis=0)).max() < 0.05
+    back = quat_exp(r, q_ref)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", back, q)), 1.0, atol=1e-10)
+    small = raw[:50]
+    np.testing.assert_array_equal(unwrap_rotvec(small), small)  # within 90 deg: unchanged
