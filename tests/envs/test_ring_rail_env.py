@@ -251,3 +251,17 @@ def test_rail_from_dict_kwarg():
     assert e.rail_spec == spec
     assert e.rail.length == pytest.approx(spec.summary["length"])
     e.close()
+
+
+@pytest.mark.parametrize("rail_seed", [0, 3, 4, 5, 6])
+def test_random_rails_are_reachable_and_followable(rail_seed):
+    """Construction checks IK along the whole threaded rail; following it is contact-free."""
+    e = RingRailEnv(rail=RailSpec.random(rail_seed), action_mode="pose")
+    e.reset(seed=0, options={"init_noise": 0.0})
+    r = e.rail
+    n = int((r.s_end - r.s_start) / (0.02 * e.dt))  # 2 cm/s
+    rec = e.execute(r.threaded_pose(np.linspace(r.s_start, r.s_end, n)))
+    assert not rec["contact"].any()
+    assert rec["progress"][-1] > 0.99
+    assert rec["tracking_error"].max() < 2e-4
+    e.close()
