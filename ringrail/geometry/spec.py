@@ -91,7 +91,7 @@ class RailSpec:
     lead_length: float = 0.008
     name: str = "custom"
     # Cached validation summary (min threaded clearance etc.); not part of equality.
-    _summary: dict = field(default_factory=dict, compare=False, repr=False)
+    _summary: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
