@@ -28,6 +28,9 @@ LED_ON = np.array([1.0, 0.12, 0.08, 1.0], dtype=np.float32)
 # truncated at 3 std so that a noisy start never touches the wire.
 INIT_POS_STD = 3e-4
 INIT_ROT_STD = 0.01
+# A joint within 1e-3 (rad, or m for insertion) of a limit is flagged in info.
+_NEAR_LOWER = LOWER + 1e-3
+_NEAR_UPPER = UPPER - 1e-3
 # The episode ends when the ring's closest centreline point is this close to the end of
 # the task segment, metres (a tracked trajectory ending exactly there reaches it).
 GOAL_TOLERANCE = 5e-4
@@ -392,8 +395,9 @@ class RingRailEnv(gym.Env):
         if self.action_mode == "delta":
             if not a.any():  # hold: the target (and so its IK solution) is unchanged
                 return None
-            a = np.clip(a, -1.0, 1.0)
-            pos = np.clip(self._target_pose[:3] + a[:3] * self.max_delta_pos, self._obs_lo[:3], self._obs_hi[:3])
+            a = np.minimum(np.maximum(a, -1.0), 1.0)
+            pos = np.minimum(np.maximum(self._target_pose[:3] + a[:3] * self.max_delta_pos, self._obs_lo[:3]),
+                             self._obs_hi[:3])
             quat = self._target_pose[3:].copy()
             rv = a[3:] * self.max_delta_rot
             angle = float(np.sqrt(rv @ rv))
@@ -487,8 +491,14 @@ class RingRailEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         d = self.data
-        obs = np.concatenate([self._meas_pose, d.qpos[self._qadr], d.qvel[self._dadr], (self._meas_progress,)])
-        return np.clip(obs, self._obs_lo, self._obs_hi)
+        obs = np.empty(20)
+        obs[:7] = self._meas_pose
+        obs[7:13] = d.qpos[self._qadr]
+        obs[13:19] = d.qvel[self._dadr]
+        obs[19] = self._meas_progress
+        # In-place clip (np.clip's wrapper costs more than the work on 20 numbers).
+        np.maximum(obs, self._obs_lo, out=obs)
+        return np.minimum(obs, self._obs_hi, out=obs)
 
     def _info(self) -> dict:
         q = self.data.qpos[self._qadr]
@@ -498,7 +508,7 @@ class RingRailEnv(gym.Env):
             "clearance": self._meas_clearance,
             "progress": self._meas_progress,
             "tip_pose": self._meas_pose.copy(),
-            "joint_limits": (q <= LOWER + 1e-3) | (q >= UPPER - 1e-3),
+            "joint_limits": (q <= _NEAR_LOWER) | (q >= _NEAR_UPPER),
             "target_pose": self._target_pose.copy(),
             "ik_error": float(self._ik_error),
             "s": self._meas_s,
