@@ -3,8 +3,10 @@
 From aligned, standardised demos (see :mod:`ringrail.learners.base`):
 
 * m_s(t): GMR mean of a GMM fitted to the successful demos. With no successful demo,
-  the GMM is fitted to the failed demos' *non-failed* steps instead (if every step
-  failed, m_s is dropped and the DMM mode alone is imitated).
+  the GMM is fitted to the failed demos' *non-failed* steps instead, plus all samples
+  of the time steps at which every demo failed (so the prior has no gap to
+  extrapolate across); with fewer than 2 (Q + 1) non-failed samples in all, m_s is
+  dropped and the DMM mode alone is imitated.
 * m_f(t): the donut mixture's time-indexed mode over the failed demos
   (:class:`ringrail.learners.dmm.DonutMixtureModel`, exploration ``epsilon``).
 * failure points F: every failure-labelled raw sample x_f of the failed demos, at the
@@ -28,9 +30,11 @@ failure times), thinned evenly in time to at most k = ``n_near``. Two refinement
   raw, on a fast-moving stretch a failure a few steps earlier sits where the good path
   is a few steps later, and the hinge would push the good path off its course;
 * *lag*: d^2 = |X_t - (m(t) + o_f)|^2 + (d_max (t - t_f) / time_window)^2, so the push of
-  a failure fades out towards the window's edge. ``avoid="paper"``: phi(d) = (d - d_max)^2 over
-*every* failure point, as printed in the study (it also pulls X towards failures that
-are farther than d_max). Differences from the printed sums, all constant rescalings of
+  a failure fades out towards the window's edge.
+
+``avoid="paper"``: phi(d) = (d - d_max)^2 with d = |X_t - x_f| over *every* failure
+point, as printed in the study (it also pulls X towards failures that are farther than
+d_max, so it distorts the whole trajectory; kept for comparison). Differences from the printed sums, all constant rescalings of
 the weights: the 1/T and h-powers make the weights independent of the grid size T
 (J_smooth and J_grad then approximate integrals of |X''|^2 and |X' - x'|^2 over
 normalised time), the hinge sum is divided by the constant k, and in "paper" mode
@@ -240,8 +244,8 @@ class ProposedLearner(BaseLearner):
     Args:
         alpha1: weight of |X - m_s|^2 (default 1.0).
         alpha2: weight of |X - m_f|^2, the DMM mode (default 0.1).
-        alpha3: weight of the failure avoidance term (default 100.0).
-        alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-7).
+        alpha3: weight of the failure avoidance term (default 1000.0).
+        alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-8).
         alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
         d_max: safety margin in data units, or None (default) for half the median
             distance of failure points from m_s (see module doc).
@@ -266,7 +270,7 @@ class ProposedLearner(BaseLearner):
         alpha1: float = 1.0,
         alpha2: float = 0.1,
         alpha3: float = 1000.0,
-        alpha4: float = 1e-7,
+        alpha4: float = 1e-8,
         alpha5: float = 1e-3,
         d_max=None,
         epsilon: float = 1.0,
@@ -346,7 +350,12 @@ class ProposedLearner(BaseLearner):
         if succ.any():
             self.success_gmr_ = self._gmm(tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)
         elif (~labels).sum() >= 2 * (Q + 1):
+            # No successful demo: the failed demos' non-failed steps. Where every demo
+            # failed at once, the GMR would extrapolate its local linear pieces across
+            # the gap (on the ring, centimetres off for a 10 % gap), so those steps
+            # contribute all their samples: the failures' spread, centred near the path.
             ok = ~labels
+            ok[:, ~ok.any(axis=0)] = True
             self.success_gmr_ = self._gmm(tt[ok], Z[ok], rng)
         if self.success_gmr_ is not None:
             m_s = self.success_gmr_.predict(t)
@@ -410,6 +419,7 @@ class ProposedLearner(BaseLearner):
             use = np.broadcast_to(succ[:, None], (N, T - 1))
         else:
             use = ~(labels[:, 1:] | labels[:, :-1])
+            use[:, ~use.any(axis=0)] = True  # as for m_s: no gap where every demo failed
         cnt = use.sum(axis=0)
         ref_diff = np.einsum("nt,ntq->tq", use, dZ) / np.maximum(cnt, 1)[:, None]
         diff_weight = (cnt > 0).astype(float)
