@@ -113,7 +113,7 @@ def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
         "step_s": statistics.median(env_t), "step_min_s": min(env_t),
         "zero_step_s": statistics.median(zero_t),
         "mj_step_s": statistics.median(phys_t), "mj_step_min_s": min(phys_t),
-        "overhead": statistics.median(ratios), "overhead_min_based": min(env_t) / (env.frame_skip * min(phys_t)),
+        "overhead": statistics.median(ratios),
         "overhead_quartiles": statistics.quantiles(ratios, n=4),
         "contact_steps": int(contacts), "total_steps": n_steps,
     }
@@ -180,7 +180,7 @@ def main(argv=None) -> int:
           f"frame_skip = {r['frame_skip']}")
     q = r["overhead_quartiles"]
     print(f"  overhead = env step / (frame_skip x mj_step): {r['overhead']:.2f}x median of adjacent chunks "
-          f"(quartiles {q[0]:.2f}-{q[2]:.2f}), {r['overhead_min_based']:.2f}x from the best chunks")
+          f"(quartiles {q[0]:.2f}-{q[2]:.2f})")
     reacher = bench_reacher(args.steps, args.trials)
     print(f"Gymnasium Reacher-v5 (same run, same core): {reacher:.0f} steps/s")
     if not args.no_pin and hasattr(os, "sched_setaffinity"):

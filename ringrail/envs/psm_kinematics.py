@@ -238,8 +238,11 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
         # Active set, recomputed every iteration: joints at a limit whose step would push
         # them further out are held; the others take up the error.
         dq = _dls_step(j, e, lam2)
-        if min(float((q - lower).min()), float((upper - q).min())) <= 0.0:
-            # At a limit (rare while tracking): an active set of the joints held there.
+        qn = q + dq
+        inside = float((qn - lower).min()) >= 0.0 and float((upper - qn).min()) >= 0.0
+        if not inside:
+            # Some joint would leave its range: hold the joints at a limit that the step
+            # pushes outwards (an active set) and let the others take up the error.
             low, high = q <= lower, q >= upper
             for _ in range(3):
                 push = (low & (dq < 0)) | (high & (dq > 0))
@@ -251,9 +254,9 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
         big = float(np.abs(dq).max())
         if big > 0.5:  # keep far-off starts from leaping across the workspace
             dq *= 0.5 / big
-        qn = q + dq
-        if (qn < lower).any() or (qn > upper).any():
-            qn = np.minimum(np.maximum(qn, lower), upper)
+            inside = False
+        if not inside:
+            qn = np.minimum(np.maximum(q + dq, lower), upper)
         elif trust_linear and big <= 0.5:
             res = e - j @ dq
             lp = math.sqrt(float(res[:3] @ res[:3]))
