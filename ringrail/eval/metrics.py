@@ -16,7 +16,11 @@ Definitions (all per rollout):
 * ``completion``: the largest progress (fraction of arc length) reached.
 * ``rmse_centreline``: RMS distance (m) of the ring centre to the wire's centreline.
 * ``rmse_demo``: RMS position error (m) to the nearest successful demonstration, both
-  resampled to a common normalised time; NaN when no demonstration succeeded.
+  resampled to a common normalised time; NaN when no demonstration succeeded. It mixes
+  timing with shape: a faithful path traversed at another pace scores badly.
+* ``rmse_demo_path``: the timing-free counterpart: RMS distance (m) of each rollout
+  position to the closest point of a successful demonstration's path (a KD-tree
+  search), for the demonstration that minimises it; NaN when none succeeded.
 * ``path_length``: summed length (m) of the ring-centre path.
 * ``jerk``: RMS magnitude of the third time derivative of position (m/s^3), by finite
   differences; ``angular_jerk``: RMS magnitude of the second derivative of the angular
@@ -38,6 +42,7 @@ __all__ = [
     "contact_events",
     "linear_jerk",
     "path_length",
+    "path_rmse_to_nearest",
     "rmse_to_nearest",
     "rollout_metrics",
 ]
@@ -53,6 +58,7 @@ METRIC_NAMES = (
     "completion",
     "rmse_centreline",
     "rmse_demo",
+    "rmse_demo_path",
     "path_length",
     "jerk",
     "angular_jerk",
@@ -209,6 +215,35 @@ def rmse_to_nearest(positions, references: Sequence) -> float:
     return best
 
 
+def path_rmse_to_nearest(positions, references: Sequence) -> float:
+    """RMS closest-point distance to the nearest of several reference paths.
+
+    For each reference, every position is matched to the reference's closest sample
+    (``scipy.spatial.cKDTree``); the RMS of those distances is taken and the smallest over
+    references returned. Time plays no part.
+
+    Args:
+        positions: shape (T, D).
+        references: sequence of arrays of shape (T_i, D), T_i >= 1.
+
+    Returns:
+        The smallest RMS distance, or NaN when ``references`` is empty.
+    """
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(positions, dtype=float)
+    best = float("nan")
+    for i, ref in enumerate(references):
+        r = np.asarray(ref, dtype=float)
+        if r.ndim != 2 or r.shape[1] != p.shape[1] or r.shape[0] < 1:
+            raise ValueError(f"references[{i}] must have shape (T_i >= 1, {p.shape[1]}), got {r.shape!r}")
+        dist, _ = cKDTree(r).query(p)
+        err = float(np.sqrt(np.mean(dist * dist)))
+        if not np.isfinite(best) or err < best:
+            best = err
+    return best
+
+
 def rollout_metrics(
     pose,
     contact,
@@ -266,6 +301,7 @@ def rollout_metrics(
         "completion": completion,
         "rmse_centreline": float("nan"),
         "rmse_demo": rmse_to_nearest(pose[:, :3], success_demo_positions),
+        "rmse_demo_path": path_rmse_to_nearest(pose[:, :3], success_demo_positions),
         "path_length": path_length(pose[:, :3]),
         "jerk": linear_jerk(pose[:, :3], dt),
         "angular_jerk": angular_jerk(pose[:, 3:], dt),

@@ -48,7 +48,8 @@ _DISPLAY = {
     "mean_clearance": ("mean clearance (mm)", 1e3, "{:.2f}"),
     "completion": ("completion", 1.0, "{:.3f}"),
     "rmse_centreline": ("RMSE to centreline (mm)", 1e3, "{:.2f}"),
-    "rmse_demo": ("RMSE to nearest successful demo (mm)", 1e3, "{:.2f}"),
+    "rmse_demo": ("RMSE to nearest successful demo, same time (mm)", 1e3, "{:.2f}"),
+    "rmse_demo_path": ("RMS distance to nearest successful demo path (mm)", 1e3, "{:.2f}"),
     "path_length": ("path length (m)", 1.0, "{:.3f}"),
     "jerk": ("jerk, executed (m/s³)", 1.0, "{:.3g}"),
     "angular_jerk": ("angular jerk, executed (rad/s³)", 1.0, "{:.3g}"),
@@ -135,7 +136,8 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def summary_table(summary: Mapping[str, Mapping]) -> str:
     """The headline table: success rate with Wilson CI and the key metrics per learner."""
-    keys = ["contact_steps", "contact_events", "min_clearance", "completion", "rmse_centreline", "rmse_demo"]
+    keys = ["contact_steps", "contact_events", "min_clearance", "completion", "rmse_centreline", "rmse_demo_path",
+            "cmd_angular_jerk"]
     header = ["learner", "success rate [95 % Wilson CI]"] + [_DISPLAY[k][0] for k in keys]
     rows = []
     for learner, s in summary.items():

@@ -61,6 +61,20 @@ def test_rmse_to_nearest_takes_the_closest_reference_after_resampling():
     assert math.isnan(M.rmse_to_nearest(path, []))
 
 
+def test_path_rmse_ignores_timing():
+    t = np.linspace(0, 1, 11)
+    path = np.column_stack([t, np.zeros_like(t), np.zeros_like(t)])
+    # the same line at 0.1 m offset but traversed at another pace (quadratic in time)
+    ref = np.column_stack([np.linspace(0, 1, 101) ** 2, np.full(101, 0.1), np.zeros(101)])
+    assert M.path_rmse_to_nearest(path, [ref]) == pytest.approx(0.1, abs=1e-3)
+    assert M.rmse_to_nearest(path, [ref]) > 0.15  # the time-indexed error sees the pace
+    # closest point of a 2-point reference: distances 1 and 0 -> RMS sqrt(1/2)
+    two = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    assert M.path_rmse_to_nearest(two, [np.array([[0.0, 0, 0]]), np.array([[5.0, 0, 0]])]) == pytest.approx(
+        np.sqrt(0.5))
+    assert math.isnan(M.path_rmse_to_nearest(path, []))
+
+
 def test_rollout_metrics_hand_computed():
     dt = 0.5
     pos = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [4, 0, 0]]
@@ -80,7 +94,7 @@ def test_rollout_metrics_hand_computed():
     assert m["mean_clearance"] == pytest.approx(0.0009)
     assert m["completion"] == 1.0
     assert m["rmse_centreline"] == pytest.approx(math.sqrt((9e-6 + 16e-6) / 5))
-    assert math.isnan(m["rmse_demo"])
+    assert math.isnan(m["rmse_demo"]) and math.isnan(m["rmse_demo_path"])
     assert m["path_length"] == pytest.approx(4.0)
     assert m["jerk"] == pytest.approx(0.0, abs=1e-9)
     assert m["angular_jerk"] == pytest.approx(0.0, abs=1e-9)
