@@ -177,10 +177,12 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
     recs = results.get("records", [])
     timing = results.get("timing", {})
     parts = [f"# {title}", ""]
+    n_demos = recs[0].get("n_demos", cfg.get("n_demos")) if recs else cfg.get("n_demos")
+    source = (f"loaded from `{cfg['demos']}` (the same set for every seed)" if cfg.get("demos")
+              else f"collected per seed with the `{cfg.get('operator')}` operator")
     parts.append(
         f"{len(seeds)} seeds ({_seed_range(seeds)}), learners {', '.join(cfg.get('learners', []))}, "
-        f"operator `{cfg.get('operator')}`, {cfg.get('n_demos')} demonstrations per seed"
-        + (f" loaded from `{cfg['demos']}`" if cfg.get("demos") else "") + f", rail `{cfg.get('rail_name')}`."
+        f"{n_demos} demonstrations {source}, rail `{cfg.get('rail_name')}`."
     )
     if recs:
         by_seed = {}
@@ -188,7 +190,7 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
             by_seed[r["seed"]] = r.get("n_failed_demos", 0)
         failed = sorted(by_seed.values())
         parts.append(f"Failed demonstrations per seed: mean {sum(failed) / len(failed):.2f} "
-                     f"(min {failed[0]}, max {failed[-1]}) of {cfg.get('n_demos')}.")
+                     f"(min {failed[0]}, max {failed[-1]}) of {n_demos}.")
     parts += ["", "Success = reaches the rail's end (progress ≥ "
               f"{cfg.get('completion_threshold')}) with zero contact steps. Intervals: success rate "
               "95 % Wilson score; other metrics mean ± 95 % Student-t CI over seeds.", ""]
