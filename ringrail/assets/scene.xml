@@ -50,9 +50,9 @@
   </default>
 
   <asset>
-    <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.20 0.22 0.25" rgb2="0.16 0.18 0.20" width="256" height="256"/>
-    <!-- No reflectance: a mirror floor renders the scene twice (~30% of the frame time on CPU). -->
-    <material name="floor_mat" texture="floor_grid" texrepeat="8 8"/>
+    <!-- Plain, non-reflective floor: on a CPU rasteriser (Mesa llvmpipe) a checker texture
+         cost ~40 % and a mirror floor ~30 % of the frame time. -->
+    <material name="floor_mat" rgba="0.20 0.22 0.25 1"/>
     <material name="plate_mat" rgba="0.16 0.30 0.36 1" specular="0.1"/>
     <material name="ring_gold" rgba="0.95 0.75 0.25 1" specular="0.8" shininess="0.8"/>
     <material name="wire_metal" rgba="0.85 0.85 0.88 1" specular="0.9" shininess="0.9"/>
@@ -63,7 +63,8 @@
   <worldbody>
     <light name="key_light" pos="0.2 -0.3 0.8" dir="-0.2 0.3 -0.8" directional="true" diffuse="0.6 0.6 0.6" castshadow="true"/>
     <light name="fill_light" pos="-0.3 0.2 0.6" dir="0.3 -0.2 -0.6" directional="true" diffuse="0.25 0.25 0.25" castshadow="false"/>
-    <geom name="floor" class="scene_visual" type="plane" pos="0 0 -0.02" size="1 1 0.01" material="floor_mat"/>
+    <!-- The plane's third size is its rendering grid spacing: 0.25 m keeps it to 8 x 8 quads. -->
+    <geom name="floor" class="scene_visual" type="plane" pos="0 0 -0.02" size="1 1 0.25" material="floor_mat"/>
     <!-- Trainer base plate; its top face is z = 0 (the posts of the wire end there). -->
     <geom name="base_plate" class="scene_visual" type="box" pos="0 0 -0.005" size="0.14 0.10 0.005" material="plate_mat"/>
     <!-- The LED the real trainer lights on ring-wire contact; the env recolours it. -->
