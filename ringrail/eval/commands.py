@@ -42,7 +42,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def _common(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--seeds", type=_positive_int, default=_DEFAULT_SEEDS,
-                   help=f"number of seeds (default {_DEFAULT_SEEDS}; the documented tables use 20)")
+                   help=f"number of seeds (default {_DEFAULT_SEEDS}; docs/evaluation.md uses 40)")
     p.add_argument("--first-seed", type=_non_negative_int, default=0, help="seeds are first..first+N-1 (default 0)")
     p.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
