@@ -5,6 +5,7 @@ Usage::
 
     python benchmarks/bench_learners.py                 # T = 250 500 1000 2000, Q = 6
     python benchmarks/bench_learners.py --sizes 250 500 --fd-steps 40 --repeats 1
+    python benchmarks/bench_learners.py --sizes 1000 --study2d-seeds 8 --rail-presets study novice
 
 Data: 5 demonstrations of a smooth 6-D trajectory (3-D positions on a few-cm curve plus
 3 rotation features, as produced by ``fit_demos``), lengths T +- 5 %, 2 of them failed
@@ -54,12 +55,66 @@ def best_of(fn, repeats: int) -> float:
     return min(times)
 
 
+def study2d(names, n_seeds: int) -> dict:
+    """Mean RMSE / band violation / max excursion over seeds on the 2-D study's scenarios."""
+    from ringrail.eval.study2d import generate_scenario, run_method
+
+    res = {}
+    print(f"# 2-D study (ringrail.eval.study2d defaults), seeds 0..{n_seeds - 1}, learner defaults")
+    for pattern in ("sine", "cosine"):
+        for name in names:
+            rows = [run_method(name, generate_scenario(pattern, random_state=s), random_state=0) for s in range(n_seeds)]
+            agg = {k: float(np.nanmean([r[k] for r in rows])) for k in ("rmse", "violation", "max_excursion", "seconds")}
+            res[f"{pattern}/{name}"] = agg
+            print(f"{pattern:>7} {name:>9}: RMSE {agg['rmse']:.3f}, violation {100 * agg['violation']:.1f} %, "
+                  f"max excursion {agg['max_excursion']:.3f}, {agg['seconds']:.2f} s")
+    return res
+
+
+def rail_clearance(names, presets) -> dict:
+    """Collect 5 demos per preset (seed 0) and check each learner's poses with Rail.clearance."""
+    import gymnasium as gym
+
+    import ringrail  # noqa: F401  (registers the env)
+    from ringrail.demos import ScriptedTeleoperator, collect_demos
+    from ringrail.geometry import Rail, RailSpec
+    from ringrail.learners import make_learner
+    from ringrail.learners.preprocess import features_to_poses
+
+    res = {}
+    env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=3000)
+    print("# default rail, 5 demos per preset (seed 0); clearance of the commanded poses (no rollout)")
+    for preset in presets:
+        ds = collect_demos(env, ScriptedTeleoperator.from_preset(preset), n=5, seed=0)
+        rail = Rail(RailSpec.from_dict(ds.meta["rail_spec"]))
+        n_failed = sum(bool(d.failed) for d in ds)
+        row = {"n_failed": n_failed}
+        for name in names:
+            m = make_learner(name, random_state=0).fit_demos(ds)
+            c = rail.clearance(m.reproduce_poses(len(m.t_)))
+            row[name] = {"min_clearance_m": float(c.min()), "contact_fraction": float(np.mean(c <= 0))}
+        ok = ~m.failed_ if (~m.failed_).any() else np.ones(len(ds), bool)
+        mean_poses = features_to_poses(m.aligned_[ok].mean(axis=0), m.mean_rotation_, m.rotation_length_)
+        row["mean_of_aligned_demos"] = {"min_clearance_m": float(rail.clearance(mean_poses).min())}
+        res[preset] = row
+        print(f"{preset:>12} ({n_failed}/5 failed): " + ", ".join(
+            f"{k} {1e3 * v['min_clearance_m']:+.2f} mm" + (f" ({100 * v['contact_fraction']:.1f} % <= 0)" if "contact_fraction" in v else "")
+            for k, v in row.items() if isinstance(v, dict)))
+    env.close()
+    return res
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000])
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--fd-steps", type=int, default=60, help="T for the finite-difference TLFSD comparison")
     p.add_argument("--json", default=None, help="write the figures to this JSON file")
+    p.add_argument("--study2d-seeds", type=int, default=0,
+                   help="also score the learners on ringrail.eval.study2d scenarios, seeds 0..N-1")
+    p.add_argument("--rail-presets", nargs="*", default=[],
+                   help="also collect 5 demos per teleoperator preset on the default rail (MuJoCo) and "
+                        "report the clearance of each learner's commanded poses")
     args = p.parse_args(argv)
 
     from ringrail.learners import available_learners, make_learner
@@ -140,6 +195,10 @@ def main(argv=None) -> int:
         f"optimisation) {res['analytic']['fit_s']:.3f} s vs {res['numeric']['fit_s']:.2f} s -> {speedup_fit:.0f}x; "
         f"costs {res['analytic']['cost']:.8g} vs {res['numeric']['cost']:.8g}, max trajectory difference {diff:.1e}"
     )
+    if args.study2d_seeds:
+        out["study2d"] = study2d(names, args.study2d_seeds)
+    if args.rail_presets:
+        out["rail"] = rail_clearance(names, args.rail_presets)
     if args.json:
         d = os.path.dirname(os.path.abspath(args.json))
         fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")

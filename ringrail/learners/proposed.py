@@ -255,6 +255,7 @@ class ProposedLearner(BaseLearner):
         n_near: failure points per time step for the hinge (default 32).
         max_components, reg_covar, bic_samples: GMM settings for both mixtures
             (defaults 40, 1e-6, 2000).
+        n_components: fix K of both mixtures instead of BIC (default None).
         max_iter: L-BFGS-B iteration cap (default 500).
         tol: L-BFGS-B relative tolerance on J (default 1e-10).
         align, n_samples, random_state: see :class:`BaseLearner`.
@@ -280,6 +281,7 @@ class ProposedLearner(BaseLearner):
         max_components: int = 40,
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
+        n_components=None,
         max_iter: int = 500,
         tol: float = 1e-10,
         align: str = "auto",
@@ -299,6 +301,7 @@ class ProposedLearner(BaseLearner):
         self.max_components = max_components
         self.reg_covar = reg_covar
         self.bic_samples = bic_samples
+        self.n_components = n_components
         self.max_iter = max_iter
         self.tol = tol
         self.align = align
@@ -325,7 +328,7 @@ class ProposedLearner(BaseLearner):
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
         if _check_weight(self.tol, "tol") <= 0:
             raise ValueError(f"tol must be > 0, got {self.tol!r}")
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, None)
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
     def _gmm(self, t, Z, rng):
         gm, _ = fit_time_gmm(
@@ -334,6 +337,7 @@ class ProposedLearner(BaseLearner):
             max_components=self.max_components,
             reg_covar=self.reg_covar,
             bic_samples=self.bic_samples,
+            n_components=self.n_components,
             seed=int(rng.integers(2**31 - 1)),
         )
         return GMR.from_mixture(gm)
@@ -374,6 +378,7 @@ class ProposedLearner(BaseLearner):
                 max_components=self.max_components,
                 reg_covar=self.reg_covar,
                 bic_samples=self.bic_samples,
+                n_components=self.n_components,
                 time_window=max(self.time_window, 0.05),
             ).fit(tt[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
             m_f = self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)

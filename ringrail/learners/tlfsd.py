@@ -113,6 +113,7 @@ class TLFSDLearner(BaseLearner):
         gradient: "analytic" (default, L-BFGS-B) or "numeric" (scipy BFGS with
             finite differences, like the reference; slow, for benchmarks).
         max_components, reg_covar, bic_samples: GMM settings (40, 1e-6, 2000).
+        n_components: fix K of both mixtures instead of BIC (default None).
         max_iter: optimiser iteration cap (default 1000).
         align, n_samples, random_state: see :class:`BaseLearner`.
 
@@ -131,6 +132,7 @@ class TLFSDLearner(BaseLearner):
         max_components: int = 40,
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
+        n_components=None,
         max_iter: int = 1000,
         align: str = "auto",
         n_samples=None,
@@ -144,6 +146,7 @@ class TLFSDLearner(BaseLearner):
         self.max_components = max_components
         self.reg_covar = reg_covar
         self.bic_samples = bic_samples
+        self.n_components = n_components
         self.max_iter = max_iter
         self.align = align
         self.n_samples = n_samples
@@ -167,7 +170,7 @@ class TLFSDLearner(BaseLearner):
         v = self.max_iter
         if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
             raise ValueError(f"max_iter must be an integer >= 1, got {v!r}")
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, None)
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
     def _gmr(self, t, Z, rng):
         gm, _ = fit_time_gmm(
@@ -176,6 +179,7 @@ class TLFSDLearner(BaseLearner):
             max_components=self.max_components,
             reg_covar=self.reg_covar,
             bic_samples=self.bic_samples,
+            n_components=self.n_components,
             seed=int(rng.integers(2**31 - 1)),
         )
         return GMR.from_mixture(gm)
