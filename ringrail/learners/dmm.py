@@ -187,9 +187,11 @@ class DonutMixture:
 
     def _coef(self, log_w, log_na, log_nb, ref):
         ra, rb, g = self.r_alpha, self.r_beta, self.gamma
-        ca = g * ra**2 * np.exp(log_w + log_na - ref[:, None])
+        # N / p is bounded for valid parameters except where the density vanishes (a
+        # donut with gamma at its bound, exactly at the centre): cap the exponent.
+        ca = g * ra**2 * np.exp(np.minimum(log_w + log_na - ref[:, None], 700.0))
         if np.isfinite(g):
-            cb = (g - 1.0) * rb**2 * np.exp(log_w + log_nb - ref[:, None])
+            cb = (g - 1.0) * rb**2 * np.exp(np.minimum(log_w + log_nb - ref[:, None], 700.0))
         else:
             cb = 0.0
         return cb - ca  # (n, K)
