@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -178,6 +180,10 @@ class RingRailEnv(gym.Env):
         _check_choice("action_mode", action_mode, ACTION_MODES)
         if render_mode is not None:
             _check_choice("render_mode", render_mode, RENDER_MODES)
+        if render_mode == "human" and sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ValueError("render_mode='human' needs a display (DISPLAY is not set); "
+                             "use render_mode='rgb_array' on a headless machine")
         _check_choice("camera", camera, CAMERAS)
         _check_choice("render_quality", render_quality, RENDER_QUALITIES)
         _check_number("width", width, 16, 8192, integer=True)

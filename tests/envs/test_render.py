@@ -72,6 +72,15 @@ def test_depth_array_and_quality():
     fast.close()
 
 
+def test_human_mode_without_display_raises(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is for Linux")
+    with pytest.raises(ValueError, match="render_mode"):
+        RingRailEnv(render_mode="human")
+
+
 @pytest.mark.skipif(not os.environ.get("DISPLAY"), reason="human rendering needs a display")
 def test_human_render_opens_window():  # pragma: no cover - needs a display
     env = RingRailEnv(render_mode="human")
