@@ -289,8 +289,14 @@ class RingRailEnv(gym.Env):
             :class:`ringrail.envs.psm_kinematics.IKResult`.
         """
         pose = np.asarray(pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"pose must be a finite array of shape (7,), got {pose!r}")
+        pose = self._check_pose(pose, "pose")
         if q0 is None:
             q0 = self._q_target
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (6,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be a finite array of shape (6,), got {q0!r}")
         return dls_ik(self._jac, pose[:3], _quat2mat(pose[3:]), q0, LOWER, UPPER, **kwargs)
 
     def _check_reachability(self) -> np.ndarray:
