@@ -46,13 +46,19 @@ def make_demos(T: int, rng: np.random.Generator, n_demos: int = 5, n_failed: int
     return X, L
 
 
-def best_of(fn, repeats: int) -> float:
-    times = []
+def best_of(fn, repeats: int, cpu: dict | None = None) -> float:
+    """Best wall time of ``repeats`` runs; the process CPU time of that run goes to
+    ``cpu["s"]`` (less sensitive than wall time to other jobs on a shared machine)."""
+    best = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        wall, proc = time.perf_counter() - t0, time.process_time() - c0
+        if best is None or wall < best[0]:
+            best = (wall, proc)
+    if cpu is not None:
+        cpu["s"] = best[1]
+    return best[0]
 
 
 def study2d(names, n_seeds: int) -> dict:
@@ -125,10 +131,12 @@ def main(argv=None) -> int:
     out = {
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "fit_reproduce_s": {},
+        "fit_reproduce_cpu_s": {},
         "dtw_s": {},
     }
     print(f"# {out['machine']}; 5 demos, Q = 6, best of {args.repeats}")
-    print(f"{'T':>6} {'DTW (s)':>9} " + " ".join(f"{n + ' (s)':>14}" for n in names))
+    print("wall-clock seconds (process CPU seconds of the same run)")
+    print(f"{'T':>6} {'DTW':>15} " + " ".join(f"{n:>15}" for n in names))
     # Warm-up: first calls pay imports and dtaidistance's library load.
     Xw, Lw = make_demos(100, np.random.default_rng(5))
     for name in names:
@@ -141,17 +149,25 @@ def main(argv=None) -> int:
             with threadpool_limits(1, "blas"):
                 preprocess.align_demos(demos, labels, method="dtw")
 
-        out["dtw_s"][T] = best_of(dtw_only, args.repeats)
-        row = {}
+        c = {}
+        out["dtw_s"][T] = best_of(dtw_only, args.repeats, c)
+        dtw_cpu = c["s"]
+        row, row_cpu = {}, {}
         for name in names:
-            row[name] = best_of(lambda: make_learner(name, random_state=0).fit(X, L).reproduce(T), args.repeats)
+            row[name] = best_of(lambda: make_learner(name, random_state=0).fit(X, L).reproduce(T), args.repeats, c)
+            row_cpu[name] = c["s"]
         out["fit_reproduce_s"][T] = row
-        print(f"{T:>6} {out['dtw_s'][T]:>9.3f} " + " ".join(f"{row[n]:>14.3f}" for n in names))
+        out["fit_reproduce_cpu_s"][T] = row_cpu
+        cells = [f"{out['dtw_s'][T]:.3f} ({dtw_cpu:.3f})"] + [f"{row[n]:.3f} ({row_cpu[n]:.3f})" for n in names]
+        print(f"{T:>6} " + " ".join(f"{x:>15}" for x in cells))
 
     if 500 in out["fit_reproduce_s"] and 2000 in out["fit_reproduce_s"]:
         ratio = {n: out["fit_reproduce_s"][2000][n] / out["fit_reproduce_s"][500][n] for n in names}
+        ratio_cpu = {n: out["fit_reproduce_cpu_s"][2000][n] / out["fit_reproduce_cpu_s"][500][n] for n in names}
         out["ratio_2000_over_500"] = ratio
-        print("time(T=2000) / time(T=500): " + ", ".join(f"{n} {r:.2f}x" for n, r in ratio.items()))
+        out["ratio_2000_over_500_cpu"] = ratio_cpu
+        print("time(T=2000) / time(T=500), wall (CPU): "
+              + ", ".join(f"{n} {ratio[n]:.2f}x ({ratio_cpu[n]:.2f}x)" for n in names))
 
     # TLFSD: analytic gradient + L-BFGS-B vs the reference's BFGS with finite differences,
     # same data, same objective, same run.

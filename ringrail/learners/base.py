@@ -202,6 +202,7 @@ class BaseLearner(BaseEstimator):
         for attr in ("duration_", "mean_rotation_", "rotation_length_"):
             self.__dict__.pop(attr, None)  # pose attributes belong to fit_demos only
         rng = as_generator(self.random_state)
+        self.is_fitted_ = False  # a fit that fails half-way must not look fitted
         aligned = preprocess.align_demos(demos, labs, method=self.align, n_samples=self.n_samples)
         Y = aligned.Y
         N, T, Q = Y.shape
@@ -219,9 +220,11 @@ class BaseLearner(BaseEstimator):
         self.aligned_labels_ = aligned.labels
         self.failed_ = aligned.failed
         self.reference_index_ = aligned.reference
-        self._aligned_info = aligned
-        self._fit_aligned((Y - center) / scale, aligned.labels, aligned.t, rng)
-        del self._aligned_info
+        self._aligned_info = aligned  # read by _fit_aligned (raw failure samples)
+        try:
+            self._fit_aligned((Y - center) / scale, aligned.labels, aligned.t, rng)
+        finally:
+            del self._aligned_info
         self.is_fitted_ = True
         return self
 
