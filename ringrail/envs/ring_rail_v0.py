@@ -493,13 +493,13 @@ class RingRailEnv(gym.Env):
         pose = self.tip_pose()
         xmat = self.data.site_xmat[self._site]
         axis = np.array([xmat[2], xmat[5], xmat[8]])  # ring local z in the world
-        s, _, idx = self.rail.closest_one(pose[:3], self._s_index)
+        s, _, idx, clearance = self.rail.measure_one(pose[:3], axis, self._s_index)
         self._s_index = idx
         self._meas_pose = pose
         self._meas_s = s
         span = self.rail.s_end - self.rail.s_start
         self._meas_progress = min(max((s - self.rail.s_start) / span, 0.0), 1.0)
-        self._meas_clearance = self.rail.clearance_one(pose[:3], axis, idx)
+        self._meas_clearance = clearance
 
     def _obs(self) -> np.ndarray:
         d = self.data

@@ -243,6 +243,41 @@ class Rail:
         d2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
         return float(np.sqrt(max(float(d2.min()) + R * R, 0.0)) - rt - rw)
 
+    def measure_one(self, centre, axis, hint: int | None = None) -> tuple[float, float, int, float]:
+        """:meth:`closest_one` and :meth:`clearance_one` in one pass, for per-step use.
+
+        Args:
+            centre: ring centre, shape (3,).
+            axis: ring axis (unit), shape (3,).
+            hint: dense-sample index from the previous call (None: search globally).
+
+        Returns:
+            ``(s, distance, index, clearance)``, identical to the two separate queries.
+        """
+        n, rn = len(self._s), self._reach_n
+        if hint is not None and rn <= hint < n - rn:
+            lo = hint - rn
+            w = self._x[lo:hint + rn + 1] - centre
+            ww = np.einsum("ij,ij->i", w, w)
+            k = int(ww.argmin())
+            i = lo + k
+            # The slice around the hint must also be the clearance slice around i: i may
+            # move by a fifth of it (the crowded flags were computed with that margin).
+            if abs(i - hint) <= rn // 5 and rn <= i < n - rn and ww[k] < 1.6e-5 and not self._crowded[i]:
+                t = self._dense_tangent[i]
+                rt = -float(w[k] @ t)
+                ds = self._s[1] - self._s[0]
+                along = min(max(rt, -ds), ds)
+                s = float(self._s[i]) + along
+                d2 = max(float(ww[k]) - 2.0 * along * rt + along * along, 0.0)
+                R = self.ring_core_radius
+                h = w @ axis
+                c2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
+                clear = float(np.sqrt(max(float(c2.min()) + R * R, 0.0))) - self.ring_tube_radius - self.wire_radius
+                return s, float(np.sqrt(d2)), i, clear
+        s, d, i = self.closest_one(centre, hint)
+        return s, d, i, self.clearance_one(centre, axis, i)
+
     def _near_end_idx(self, index: int) -> np.ndarray:
         lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
         return np.concatenate([np.arange(lo, hi), self._post_idx])
@@ -256,13 +291,15 @@ class Rail:
         # is used there instead.
         near = R + rt + rw + 0.005 + 0.004
         ds = self._s[1] - self._s[0]
-        self._reach_n = int(np.ceil(1.3 * near / ds))
+        self._reach_n = int(np.ceil(1.6 * near / ds))
         n = len(self._s)
         self._post_idx = np.arange(n, len(self._wire_samples))
         crowded = np.zeros(n, dtype=bool)
+        # measure_one may centre its slice up to reach_n // 5 samples off the closest one.
+        covered = self._reach_n - self._reach_n // 5 - 1
         for i, nb in enumerate(self._wire_tree.query_ball_point(self._x, near)):
             nb = np.asarray(nb, dtype=int)
-            far = (nb < n) & (np.abs(nb - i) > self._reach_n)
+            far = (nb < n) & (np.abs(nb - i) > covered)
             # Post samples are covered by the end slices (see clearance_one).
             post = nb >= n
             far |= post & (i >= self._reach_n) & (i <= n - 1 - self._reach_n)

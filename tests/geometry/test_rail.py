@@ -100,6 +100,11 @@ def test_fast_paths_match_vectorised(default_rail):
         axis = quat_to_mat(p[3:])[:, 2]
         assert default_rail.clearance_one(p[:3], axis, idx) == pytest.approx(exact[k], abs=1e-9)
         assert d1 == pytest.approx(d_all[k], abs=1e-6)
+        # The merged per-step query, with a hint from a nearby point, gives the same.
+        hint = min(max(idx + int(rng.integers(-10, 11)), 0), len(default_rail._s) - 1)
+        s2, d2, idx2, c2 = default_rail.measure_one(p[:3], axis, hint)
+        assert c2 == pytest.approx(exact[k], abs=1e-9)
+        assert s2 == pytest.approx(s1, abs=1e-6) and d2 == pytest.approx(d1, abs=1e-6)
 
 
 def test_threaded_pose_frame(default_rail):
