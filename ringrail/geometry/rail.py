@@ -68,7 +68,7 @@ class Rail:
         self.ring_core_radius = spec.ring_core_radius
         self.ring_tube_radius = spec.ring_tube_radius
         self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
-        self._prepare_local_search()
+        self._crowded = None  # per-step search tables, built on first use (~50 ms)
 
     # ----------------------------------------------------------------- curve queries
     def _as_s(self, s) -> tuple[np.ndarray, bool]:
@@ -225,6 +225,8 @@ class Rail:
                 :meth:`closest_one`); with it only the nearby stretch of wire is examined,
                 plus a ball search where another part of the wire passes within reach.
         """
+        if self._crowded is None:
+            self._prepare_local_search()
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
         if index is not None and not self._crowded[index] and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5:
             lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
@@ -254,6 +256,8 @@ class Rail:
         Returns:
             ``(s, distance, index, clearance)``, identical to the two separate queries.
         """
+        if self._crowded is None:
+            self._prepare_local_search()
         n, rn = len(self._s), self._reach_n
         if hint is not None and rn <= hint < n - rn:
             lo = hint - rn
