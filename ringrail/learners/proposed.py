@@ -38,7 +38,9 @@ d_max, so it distorts the whole trajectory; kept for comparison). Differences fr
 the weights: the 1/T and h-powers make the weights independent of the grid size T
 (J_smooth and J_grad then approximate integrals of |X''|^2 and |X' - x'|^2 over
 normalised time), the hinge sum is divided by the constant k, and in "paper" mode
-and in J_grad the sums over failure points and demos are means.
+and in J_grad the sums over failure points and demos are means. J_grad's reference
+velocity (the demos' mean) is low-passed by a Gaussian of std ``grad_smoothing``
+(normalised time): unfiltered, it copies the operators' tremor into the reproduction.
 
 Scale: everything is computed in the learner's isotropically standardised units (data
 divided by its overall spread), so the weights mean the same for a 2-D study with unit
@@ -58,6 +60,7 @@ import numbers
 import time
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
@@ -247,6 +250,8 @@ class ProposedLearner(BaseLearner):
         alpha3: weight of the failure avoidance term (default 1000.0).
         alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-8).
         alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
+        grad_smoothing: std, in normalised time, of the Gaussian low-pass applied to
+            the demos' mean velocity used by J_grad (default 0.005; 0 = none).
         d_max: safety margin in data units, or None (default) for half the median
             distance of failure points from m_s (see module doc).
         epsilon: DMM exploration in [0, 1] (default 1.0).
@@ -273,6 +278,7 @@ class ProposedLearner(BaseLearner):
         alpha3: float = 1000.0,
         alpha4: float = 1e-8,
         alpha5: float = 1e-3,
+        grad_smoothing: float = 0.005,
         d_max=None,
         epsilon: float = 1.0,
         avoid: str = "hinge",
@@ -293,6 +299,7 @@ class ProposedLearner(BaseLearner):
         self.alpha3 = alpha3
         self.alpha4 = alpha4
         self.alpha5 = alpha5
+        self.grad_smoothing = grad_smoothing
         self.d_max = d_max
         self.epsilon = epsilon
         self.avoid = avoid
@@ -310,7 +317,7 @@ class ProposedLearner(BaseLearner):
 
     def _validate_params(self):
         super()._validate_params()
-        for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5"):
+        for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5", "grad_smoothing"):
             _check_weight(getattr(self, name), name)
         if self.alpha1 + self.alpha2 <= 0:
             raise ValueError(f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}")
@@ -427,6 +434,10 @@ class ProposedLearner(BaseLearner):
             use[:, ~use.any(axis=0)] = True  # as for m_s: no gap where every demo failed
         cnt = use.sum(axis=0)
         ref_diff = np.einsum("nt,ntq->tq", use, dZ) / np.maximum(cnt, 1)[:, None]
+        if self.grad_smoothing > 0 and T > 3:
+            # Low-pass the reference velocity: J_grad would otherwise copy the demos'
+            # tremor into the reproduction (on the rail, ~30x the jerk of the GMR).
+            ref_diff = gaussian_filter1d(ref_diff, self.grad_smoothing * (T - 1), axis=0, mode="nearest")
         diff_weight = (cnt > 0).astype(float)
 
         obj = ProposedObjective(

@@ -164,3 +164,15 @@ def test_unwrap_rotvec_keeps_a_long_turn_continuous():
     np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", back, q)), 1.0, atol=1e-10)
     small = raw[:50]
     np.testing.assert_array_equal(unwrap_rotvec(small), small)  # within 90 deg: unchanged
+
+
+def test_missing_dtw_c_library_fails_loudly(monkeypatch):
+    from dtaidistance import dtw
+
+    monkeypatch.setattr(preprocess, "_DTW_CHECKED", False)
+    monkeypatch.setattr(dtw, "try_import_c", lambda verbose=False: False)
+    with pytest.raises(preprocess.DTWBackendError, match="C library"):
+        preprocess.dtw_path(np.zeros((5, 2)), np.ones((6, 2)))
+    # Linear alignment does not need it.
+    aligned = preprocess.align_demos([np.zeros((5, 2)), np.ones((6, 2))], [np.zeros(5, bool), np.zeros(6, bool)], method="linear")
+    assert aligned.Y.shape == (2, 5, 2)
