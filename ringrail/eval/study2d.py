@@ -965,15 +965,15 @@ def ablation_markdown(ablation: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _canvas(n_panels: int, height: float = 4.0):
+def _canvas(n_panels: int, height: float = 4.0, n_rows: int = 1):
     # Figure + Agg canvas directly: no pyplot global state, no backend switching.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6.0 * n_panels, height), dpi=110, layout="constrained")
+    fig = Figure(figsize=(6.0 * n_panels, height * n_rows), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, n_panels, squeeze=False)[0]
-    return fig, axes
+    axes = fig.subplots(n_rows, n_panels, squeeze=False)
+    return fig, (axes[0] if n_rows == 1 else axes)
 
 
 def _save_figure(fig: Any, path: Path) -> None:
@@ -1043,26 +1043,43 @@ def plot_study(
 
 
 def plot_sensitivity(sensitivity: Mapping[str, Any], path: str | os.PathLike) -> Path:
-    """RMSE (mean ± std) against the number of failed demos, one panel per pattern."""
+    """Against the number of failed demos, per pattern: RMSE and runs inside the band.
+
+    Top row: RMSE mean ± std on a log axis (TLFSD's all-failed straight line is 50×
+    the others; the lower bar is clipped at 10 % of the mean to stay on the axis).
+    Bottom row: the fraction of seeds whose whole reproduction stayed inside the band.
+    """
     path = Path(path)
     agg = sensitivity["aggregate"]
     patterns = list(dict.fromkeys(a["pattern"] for a in agg))
-    fig, axes = _canvas(len(patterns), height=3.6)
-    for ax, p in zip(axes, patterns):
+    n_demos = max(a["n_failed"] for a in agg)
+    fig, axes = _canvas(len(patterns), height=3.3, n_rows=2)
+    for j, p in enumerate(patterns):
+        top, bottom = axes[0][j], axes[1][j]
         methods = list(dict.fromkeys(a["method"] for a in agg if a["pattern"] == p))
         for m in methods:
-            rows = [a for a in agg if a["pattern"] == p and a["method"] == m]
+            rows = [a for a in agg if a["pattern"] == p and a["method"] == m and a["rmse"]["n"] > 0]
+            if not rows:
+                continue
             k = np.array([a["n_failed"] for a in rows])
             mu = np.array([a["rmse"]["mean"] for a in rows])
             sd = np.array([a["rmse"]["std"] for a in rows])
-            ax.errorbar(k, mu, yerr=sd, marker="o", capsize=3, color=_COLOURS.get(m), label=_LABELS.get(m, m))
+            top.errorbar(k, mu, yerr=[np.minimum(sd, 0.9 * mu), sd], marker="o", capsize=3,
+                         color=_COLOURS.get(m), label=_LABELS.get(m, m))
+            inside = np.array([a["inside_band_fraction"] for a in rows])
+            bottom.plot(k, 100 * inside, marker="o", color=_COLOURS.get(m), label=_LABELS.get(m, m))
         band = sensitivity["config"]["scenario_defaults"][p]["band"]
-        ax.axhline(band, color="k", ls="--", lw=0.8, label=f"band half-width {band:g}")
-        ax.set_title(f"{p}: RMSE vs failed demos")
-        ax.set_xlabel("failed demos (of 6)")
-        ax.set_ylabel("RMSE")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        top.axhline(band, color="k", ls="--", lw=0.8, label=f"band half-width {band:g}")
+        top.set_yscale("log")
+        top.set_title(f"{p}: RMSE vs failed demos (mean ± std)")
+        top.set_ylabel("RMSE (log)")
+        bottom.set_title(f"{p}: seeds whose reproduction stays inside the band")
+        bottom.set_ylabel("inside band (% of seeds)")
+        bottom.set_ylim(-5, 105)
+        for ax in (top, bottom):
+            ax.set_xlabel(f"failed demos (of {n_demos})")
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=7)
     _save_figure(fig, path)
     return path
 
