@@ -664,6 +664,8 @@ def run_study(
     config = replace(config, **overrides) if config is not None else StudyConfig(**overrides)
     config.validate()
     jobs = _check_count("jobs", jobs)
+    # Taken before any fit: the code that ran is the code at the start.
+    machine = machine_info()
     kwargs_of = {m: dict(config.learner_kwargs.get(m, {})) for m in config.methods}
     seeds = config.seed_list()
     if config.study_seed not in seeds:
@@ -692,7 +694,7 @@ def run_study(
     results = {
         "description": "2-D study (sine/cosine) of ringrail.eval.study2d; metrics against the ground truth",
         "config": _config_dict(config, seeds),
-        "machine": machine_info(),
+        "machine": machine,
         "study_reference_rmse": STUDY_RMSE,
         "study_like": {"seed": config.study_seed, "patterns": study_like},
         "aggregate": _aggregate(rows, ("pattern", "method")),
@@ -723,7 +725,7 @@ def run_study(
         sensitivity = {
             "description": "sensitivity to the number of failed demos (of n_demos)",
             "config": _config_dict(config, sseeds),
-            "machine": machine_info(),
+            "machine": machine,
             "aggregate": _aggregate(srows, ("pattern", "n_failed", "method")),
             "per_seed": srows,
         }
@@ -745,7 +747,7 @@ def run_study(
             "description": "ablation of the proposed cost (eqs. 10-14); kwargs added to the learner's defaults",
             "variants": {k: dict(v) for k, v in config.ablations.items()},
             "config": _config_dict(config, aseeds),
-            "machine": machine_info(),
+            "machine": machine,
             "aggregate": _aggregate(arows, ("pattern", "variant")),
             "per_seed": arows,
         }
@@ -776,6 +778,7 @@ def machine_info() -> dict[str, Any]:
     return {
         "ringrail": ringrail.__version__,
         "git_commit": _git_commit(),
+        "git_dirty": _git_dirty(),
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
@@ -797,6 +800,20 @@ def _git_commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return done.stdout.strip() or None if done.returncode == 0 else None
+
+
+def _git_dirty() -> bool | None:
+    """Whether the learners or this module differ from the commit (None if unknown)."""
+    import subprocess
+
+    try:
+        done = subprocess.run(
+            ["git", "status", "--porcelain", "--", "learners", "eval/study2d.py"], cwd=Path(__file__).parent.parent,
+            capture_output=True, text=True, timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return bool(done.stdout.strip()) if done.returncode == 0 else None
 
 
 # ---------------------------------------------------------------------------- outputs
