@@ -33,6 +33,10 @@
   dVRK controller does, so the servos hold position with no steady-state sag.
 -->
 <mujoco model="dvrk_psm">
+  <!-- Radians: without this MJCF reads joint ranges in degrees, and psm.xml loaded on its
+       own (as a menagerie robot file can be) would get +-1.588 deg instead of rad. -->
+  <compiler angle="radian" autolimits="true"/>
+
   <default>
     <default class="psm">
       <joint limited="true" damping="0.0"/>

@@ -34,7 +34,9 @@
     <default class="ring_visual">
       <geom type="mesh" contype="0" conaffinity="0" group="2" density="0" material="ring_gold"/>
     </default>
-    <!-- Ring collision capsules: about 0.5 g of stainless steel in total. -->
+    <!-- Ring collision capsules of steel density: MuJoCo gives the ring 1.6 g (each
+         capsule's end caps overlap its neighbours', so they count twice; the solid torus
+         would be 0.8 g). It is welded to the servoed wrist, where it only adds inertia. -->
     <default class="ring_collision">
       <geom type="capsule" contype="2" conaffinity="0" group="3" density="8000" condim="3"
             friction="0.3 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.0005" rgba="0.9 0.3 0.9 0.5"/>

@@ -4,8 +4,41 @@ import mujoco
 import numpy as np
 import pytest
 
-from ringrail.envs.psm_kinematics import LOWER, UPPER, PSMKinematics
+from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics
 from ringrail.envs.scene import asset_path
+
+
+@pytest.mark.parametrize("name", ["psm.xml", "scene.xml"])
+def test_asset_loads_alone_with_dvrk_limits_and_home_key(name):
+    """Each MJCF file is usable on its own (menagerie style), in radians."""
+    m = mujoco.MjModel.from_xml_path(asset_path(name))
+    ranges = np.array([m.joint(n).range for n in JOINT_NAMES])
+    np.testing.assert_array_equal(ranges[:, 0], LOWER)
+    np.testing.assert_array_equal(ranges[:, 1], UPPER)
+    ctrl = np.array([m.actuator(n + "_servo").ctrlrange for n in JOINT_NAMES])
+    np.testing.assert_array_equal(ctrl, ranges)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    np.testing.assert_allclose(d.qpos[:6], [0, 0, 0.1, 0, 0, 0])
+    # The arm never collides: only the env's ring and wire geoms may.
+    assert not m.geom_contype.any() and not m.geom_conaffinity.any()
+
+
+def test_tool_tip_on_shaft_at_dvrk_distance(env):
+    """Independent of the DH code: with the wrist straight the tool tip lies on the shaft,
+    (q3 - 0.4318 + 0.4162 + 0.0091 + 0.0102) m from the RCM; at yaw = pitch = 0 the shaft
+    points straight down."""
+    kin = PSMKinematics(env.rcm, env.rail_spec.ring_core_radius)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        q = rng.uniform(LOWER, UPPER)
+        q[4:] = 0.0
+        tip = kin.tip_fk(q)[:3, 3]
+        assert np.linalg.norm(tip - env.rcm) == pytest.approx(q[2] - 0.4318 + 0.4162 + 0.0091 + 0.0102, abs=1e-12)
+        shaft = kin.frames(q)[3][:3, 2]
+        np.testing.assert_allclose(np.cross(tip - env.rcm, shaft), 0.0, atol=1e-12)
+    q = np.array([0.0, 0.0, 0.12, 0.7, 0.0, 0.0])
+    np.testing.assert_allclose(kin.tip_fk(q)[:3, 3], env.rcm - [0.0, 0.0, 0.12 + 0.0037], atol=1e-12)
 
 
 def test_mjcf_matches_dvrk_modified_dh(env):
