@@ -546,8 +546,16 @@ class RingRailEnv(gym.Env):
         tr = np.asarray(traj, dtype=float)
         if tr.ndim != 2 or tr.shape[1] != 7 or len(tr) == 0:
             raise ValueError(f"traj must have shape (T, 7) with T >= 1, got shape {np.shape(traj)!r}")
-        if not np.all(np.isfinite(tr)):
-            raise ValueError("traj must be finite, got NaN or inf")
+        finite = np.isfinite(tr).all(axis=1)
+        if not finite.all():
+            i = int(np.argmin(finite))
+            raise ValueError(f"traj must be finite, got traj[{i}] = {tr[i]!r}")
+        # Every row is checked before the first step, so a bad row never leaves the env
+        # half-way along the trajectory.
+        norms = np.linalg.norm(tr[:, 3:], axis=1)
+        if norms.min() < 1e-6:
+            i = int(np.argmin(norms))
+            raise ValueError(f"traj[{i}] quaternion (elements 3-6) must be non-zero, got {tr[i]!r}")
         n = len(tr)
         out = {
             "pose": np.empty((n, 7)), "contact": np.zeros(n, dtype=bool), "n_contacts": np.zeros(n, dtype=int),
@@ -555,7 +563,7 @@ class RingRailEnv(gym.Env):
             "qpos": np.empty((n, 6)), "target": np.empty((n, 7)),
         }
         for i in range(n):
-            target = self._check_pose(tr[i], f"traj[{i}]")
+            target = self._check_pose(tr[i], f"traj[{i}]")  # normalised exactly as a "pose" step
             self._apply_pose_target(target)
             self._simulate()
             self._measure()

@@ -206,6 +206,33 @@ def test_bad_actions_raise_value_error(env, bad):
         env.step(bad)
 
 
+def test_only_ring_wire_pairs_can_collide(env):
+    """data.ncon counts ring-wire contacts only: no other geom pair passes MuJoCo's filter."""
+    m = env.model
+    names = [m.geom(i).name for i in range(m.ngeom)]
+    ct, ca = m.geom_contype, m.geom_conaffinity
+    live = np.nonzero(ct | ca)[0]
+    pairs = {(names[i].rsplit("_", 1)[0], names[j].rsplit("_", 1)[0])
+             for i in live for j in live if i < j and (ct[i] & ca[j] or ct[j] & ca[i])}
+    assert pairs == {("wire_capsule", "ring_capsule")} or pairs == {("ring_capsule", "wire_capsule")}
+    assert m.npair == 0  # no explicit contact pairs either
+
+
+def test_bad_trajectory_row_raises_before_any_step(env):
+    env.reset(seed=0, options={"init_noise": 0.0})
+    traj = env.rail.threaded_pose(np.linspace(env.rail.s_start, env.rail.s_start + 0.01, 5))
+    traj[3, 3:] = 0.0
+    t0, q0 = env.data.time, env.data.qpos.copy()
+    with pytest.raises(ValueError, match=r"traj\[3\]"):
+        env.execute(traj)
+    traj[3, 3:] = traj[2, 3:]
+    traj[4, 0] = np.inf
+    with pytest.raises(ValueError, match=r"traj\[4\]"):
+        env.execute(traj)
+    assert env.data.time == t0
+    np.testing.assert_array_equal(env.data.qpos, q0)
+
+
 def test_bad_pose_and_trajectory(env):
     e = RingRailEnv(action_mode="pose")
     e.reset(seed=0)
