@@ -509,8 +509,15 @@ class StudyConfig:
                 _check_count(name, getattr(self, name))
         if not isinstance(self.learner_kwargs, Mapping):
             raise ValueError(f"learner_kwargs must map method -> kwargs, got {self.learner_kwargs!r}")
-        # Building a config checks the scenario fields and n_failed early.
-        self.scenario_config(self.patterns[0], self.n_failed)
+        if not isinstance(self.scenario, Mapping):
+            raise ValueError(f"scenario must map ScenarioConfig fields to values, got {self.scenario!r}")
+        known = set(ScenarioConfig.__dataclass_fields__) - {"pattern", "n_steps", "n_failed"}
+        for key in self.scenario:
+            if key not in known:
+                raise ValueError(f"scenario fields must be in {sorted(known)}, got {key!r}")
+        # Building a config checks the scenario values and n_failed early.
+        for p in self.patterns:
+            self.scenario_config(p, self.n_failed)
 
     def scenario_config(self, pattern: str, n_failed: int) -> ScenarioConfig:
         """The :class:`ScenarioConfig` of one cell."""
@@ -875,6 +882,14 @@ def results_markdown(results: Mapping[str, Any]) -> str:
         "RMSE and max excursion |Y − g| against the ground truth; violation = fraction of "
         "reproduction steps outside the band.",
         "",
+    ]
+    if cfg.get("scenario"):
+        changes = ", ".join(f"{k}={v!r}" for k, v in cfg["scenario"].items())
+        lines += [f"Scenario changed from the defaults: {changes}.", ""]
+    if cfg.get("learner_kwargs"):
+        changes = "; ".join(f"{m}: {kw!r}" for m, kw in cfg["learner_kwargs"].items() if kw)
+        lines += [f"Learner arguments changed from their defaults: {changes}.", ""]
+    lines += [
         f"## Study-like seed ({sl['seed']})",
         "",
         "| pattern | method | RMSE | violation | max excursion | study's RMSE |",

@@ -19,6 +19,18 @@ def _kwargs(text: str) -> dict[str, Any]:
     return value
 
 
+def _scenario_fields(fields: dict[str, Any] | None) -> dict[str, Any]:
+    """JSON lists -> tuples for the (low, high) fields of ScenarioConfig."""
+    out = dict(fields or {})
+    for key in ("pattern", "n_steps", "n_failed"):
+        if key in out:
+            raise ValueError(f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed")
+    for key, value in out.items():
+        if isinstance(value, list):
+            out[key] = tuple(value)
+    return out
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``study2d`` subcommand."""
     p = subparsers.add_parser(
@@ -57,6 +69,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             metavar="JSON",
             help=f"constructor kwargs of {m!r} as a JSON object (default: its own defaults)",
         )
+    p.add_argument(
+        "--scenario",
+        type=_kwargs,
+        default=None,
+        metavar="JSON",
+        help='ScenarioConfig fields to change for both patterns, e.g. \'{"band": 0.1, "failure_direction": "in"}\'',
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_handle)
 
@@ -85,6 +104,7 @@ def _handle(args: argparse.Namespace) -> int:
         sensitivity_seeds=sens_seeds,
         ablation=not args.no_ablation,
         ablation_seeds=abl_seeds,
+        scenario=_scenario_fields(args.scenario),
     )
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_study(config, args.out, jobs=args.jobs, progress=progress)

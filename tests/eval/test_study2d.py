@@ -248,3 +248,14 @@ def test_worker_processes_give_the_same_numbers():
     for a, b in zip(one, two, strict=True):
         assert (a["seed"], a["method"]) == (b["seed"], b["method"])
         assert a["rmse"] == b["rmse"] and a["max_excursion"] == b["max_excursion"]
+
+
+def test_scenario_overrides_reach_the_generator_and_the_table(tmp_path):
+    out = run_study(seeds=1, patterns=("cosine",), methods=("gmm",), n_steps=30, sensitivity=False,
+                    ablation=False, scenario={"band": 0.3, "failure_direction": "out"},
+                    learner_factory=_MeanOfSuccesses, out=tmp_path)
+    table = (tmp_path / "table.md").read_text()
+    assert "band=0.3" in table and "failure_direction='out'" in table
+    assert out["results"]["config"]["scenario_defaults"]["cosine"]["band"] == 0.3
+    with pytest.raises(ValueError, match="scenario.*'bandd'"):
+        run_study(seeds=1, scenario={"bandd": 0.3}, learner_factory=_MeanOfSuccesses)
