@@ -93,3 +93,41 @@ def test_proposed_bad_hyper_parameters(bad):
     name = next(iter(bad))
     with pytest.raises(ValueError, match=name):
         make_learner("proposed", **bad).fit(X, L)
+
+
+def _band_signal_set(rng, T=200, n=6, n_failed=3, band=0.15):
+    """The study's 2-D kind of data: sin(2 pi t) demos, failed ones overshoot the crest."""
+    t = np.linspace(0, 1, T)
+    g = np.sin(2 * np.pi * t)
+    X, L = [], []
+    for i in range(n):
+        y = g * (1 + 0.03 * rng.standard_normal()) + 0.01 * np.sin(2 * np.pi * (rng.uniform(0.5, 3) * t + rng.random()))
+        y = y + 0.005 * rng.standard_normal(T)
+        if i < n_failed:
+            y = y + rng.uniform(0.35, 0.55) * np.exp(-0.5 * ((t - 0.25 - 0.03 * rng.standard_normal()) / 0.05) ** 2)
+        X.append(y[:, None])
+        L.append(np.abs(y - g) > band)
+    return X, L, g
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_band_study_proposed_stays_in_the_band(seed):
+    # Failures on a steep stretch must not push the good path off course: the hinge
+    # compares X with failures transported along the prior (module doc of proposed).
+    X, L, g = _band_signal_set(np.random.default_rng(seed))
+    prop = make_learner("proposed", random_state=0).fit(X, L)
+    Y = prop.reproduce(len(g))[:, 0]
+    # Within half the band (measured: 0.02-0.05 over seeds 0-5; comparing raw failure
+    # positions instead, 0.09-0.12 -- still inside the band, but pushed off course).
+    assert np.abs(Y - g).max() < 0.075
+    assert np.sqrt(np.mean((Y - g) ** 2)) < 0.03
+    gmm = make_learner("gmm", random_state=0).fit(X).reproduce(len(g))[:, 0]  # no labels, as in the study
+    assert np.abs(gmm - g).max() > 0.15
+
+
+def test_explicit_d_max_is_in_data_units():
+    X, L = _half_circle_set(np.random.default_rng(4), n_succ=2, n_fail=2, T=60)
+    learner = make_learner("proposed", random_state=0, d_max=0.2).fit([10 * x for x in X], L)
+    assert learner.d_max_ == pytest.approx(0.2)
+    auto = make_learner("proposed", random_state=0).fit(X, L)
+    assert 0 < auto.d_max_ < 1.0
