@@ -26,6 +26,11 @@ Scenario generator (:func:`generate_scenario`), all times normalised to ``t in [
   (the operator cuts the turn short, an undershoot). The bump leaves the band, so the
   steps around it are labelled failures; the rest of a failed demo is labelled fine.
 
+Optional, off by default (held-out variants; ``--scenario`` on the command line): a
+per-demo time warp (``time_warp``: the task phase runs ahead or behind the demo's own
+clock, the band and the bump living in task phase) and per-demo lengths
+(``length_jitter``). Any field of :class:`ScenarioConfig` can be changed the same way.
+
 Draw order does not depend on the number of failed demos: the demos' noise is the same
 for a given seed whatever ``n_failed`` is, and the failed sets are nested (the first
 ``n_failed`` of one seeded permutation), so the sensitivity study changes one thing only.
@@ -124,6 +129,12 @@ class ScenarioConfig:
             hard segment (sine crest 0.25/p, cosine trough 0.5/p).
         failure_direction: ``"out"`` (away from zero, overshoot) or ``"in"`` (towards
             zero, undershoot); ``None`` = ``"out"`` for sine, ``"in"`` for cosine.
+        time_warp: Each demo runs through the task at its own pace: its task phase is
+            ``tau + w sin(pi tau) / pi`` at its normalised time ``tau``, with ``w``
+            uniform in ``[-time_warp, time_warp]`` (0 = no warp, the default; < 1 keeps
+            the phase monotone). The band and the bump live in task phase.
+        length_jitter: Each demo has ``round(n_steps (1 + u))`` steps, ``u`` uniform in
+            ``[-length_jitter, length_jitter]`` (0 = all ``n_steps``, the default).
     """
 
     pattern: str = "sine"
@@ -141,6 +152,8 @@ class ScenarioConfig:
     bump_jitter: float = 0.03
     failure_centre: float | None = None
     failure_direction: str | None = None
+    time_warp: float = 0.0
+    length_jitter: float = 0.0
 
     def __post_init__(self) -> None:
         if self.pattern not in PATTERNS:
@@ -176,6 +189,10 @@ class ScenarioConfig:
             isinstance(self.failure_centre, (int, float)) and 0.0 <= self.failure_centre <= 1.0
         ):
             raise ValueError(f"failure_centre must be None or in [0, 1], got {self.failure_centre!r}")
+        if not (isinstance(self.time_warp, (int, float)) and 0.0 <= self.time_warp < 1.0):
+            raise ValueError(f"time_warp must be in [0, 1), got {self.time_warp!r}")
+        if not (isinstance(self.length_jitter, (int, float)) and 0.0 <= self.length_jitter <= 0.5):
+            raise ValueError(f"length_jitter must be in [0, 0.5], got {self.length_jitter!r}")
         if self.failure_direction not in (None, "out", "in"):
             raise ValueError(f"failure_direction must be None, 'out' or 'in', got {self.failure_direction!r}")
 
@@ -214,10 +231,12 @@ class Scenario:
     Attributes:
         config: The generating parameters.
         seed: The ``random_state`` it was drawn with (``None`` if a Generator was given).
-        t: Per demo, normalised times, shape ``(T,)``.
-        X: Per demo, positions, shape ``(T, 1)``.
-        labels: Per demo, per-step failure labels ``|X - g(t)| > band``, shape ``(T,)``.
+        t: Per demo, its own normalised times, shape ``(T_i,)``.
+        X: Per demo, positions, shape ``(T_i, 1)``.
+        labels: Per demo, per-step failure labels ``|X - g(phase)| > band``, shape ``(T_i,)``.
         failed_demos: Indices of the demos given a failure bump.
+        phase: Per demo, the task phase of each step, shape ``(T_i,)``; equal to ``t``
+            unless ``config.time_warp > 0``.
     """
 
     config: ScenarioConfig
@@ -226,6 +245,7 @@ class Scenario:
     X: list[np.ndarray]
     labels: list[np.ndarray]
     failed_demos: tuple[int, ...]
+    phase: list[np.ndarray] = field(default_factory=list)
 
     def ground_truth(self, t: np.ndarray) -> np.ndarray:
         """``g(t)`` of the scenario's pattern (see :meth:`ScenarioConfig.ground_truth`)."""
@@ -287,6 +307,13 @@ def generate_scenario(
     heights = rng.uniform(*config.bump_height, size=n)
     widths = rng.uniform(*config.bump_width, size=n)
     centres = config.centre + config.bump_jitter * rng.standard_normal(n)
+    # Drawn last, and only when asked for, so the default scenarios stay as they were.
+    warps = rng.uniform(-config.time_warp, config.time_warp, size=n) if config.time_warp else np.zeros(n)
+    lengths = np.full(n, T)
+    if config.length_jitter:
+        lengths = np.rint(T * (1.0 + rng.uniform(-config.length_jitter, config.length_jitter, size=n))).astype(int)
+        lengths = np.maximum(lengths, 10)
+        white = rng.standard_normal((n, int(lengths.max())))
 
     failed = tuple(sorted(int(i) for i in order[: config.n_failed]))
     # Sign of the bump: "out" pushes away from zero at the segment (overshoot), "in" towards it.
@@ -294,19 +321,23 @@ def generate_scenario(
     outward = 1.0 if g_centre >= 0 else -1.0
     sign = outward if config.direction == "out" else -outward
 
-    X, labels, ts = [], [], []
+    X, labels, ts, phs = [], [], [], []
     for i in range(n):
+        tau = t if lengths[i] == T else np.linspace(0.0, 1.0, lengths[i])
+        phase = tau + warps[i] * np.sin(np.pi * tau) / np.pi if warps[i] else tau
         # Three sinusoids with unit-variance weights have mean square 3/2; scale to the RMS asked.
-        smooth = (weights[i] @ np.sin(2.0 * np.pi * freqs[i][:, None] * t + phases[i][:, None])) * (
+        smooth = (weights[i] @ np.sin(2.0 * np.pi * freqs[i][:, None] * tau + phases[i][:, None])) * (
             config.smooth_noise / math.sqrt(1.5)
         )
-        y = amp[i] * g + smooth + config.white_noise * white[i]
+        g_i = g if phase is t else config.ground_truth(phase)
+        y = amp[i] * g_i + smooth + config.white_noise * white[i, : tau.shape[0]]
         if i in failed:
-            y = y + sign * heights[i] * np.exp(-0.5 * ((t - centres[i]) / widths[i]) ** 2)
+            y = y + sign * heights[i] * np.exp(-0.5 * ((phase - centres[i]) / widths[i]) ** 2)
         X.append(y[:, None])
-        labels.append(band_labels(y, t, config))
-        ts.append(t.copy())
-    return Scenario(config=config, seed=seed, t=ts, X=X, labels=labels, failed_demos=failed)
+        labels.append(band_labels(y, phase, config))
+        ts.append(tau.copy())
+        phs.append(np.array(phase, dtype=float))
+    return Scenario(config=config, seed=seed, t=ts, X=X, labels=labels, failed_demos=failed, phase=phs)
 
 
 def band_labels(y: np.ndarray, t: np.ndarray, config: ScenarioConfig) -> np.ndarray:
@@ -592,12 +623,15 @@ def success_mean_metrics(scenario: Scenario) -> dict[str, Any]:
     A reference floor: what an oracle that drops every failed demo and averages the
     rest achieves; a learner cannot be expected to beat the noise left in that mean.
     """
-    ok = [x for x, lab in zip(scenario.X, scenario.labels) if not lab.any()]
+    n = scenario.config.n_steps
+    grid = np.linspace(0.0, 1.0, n)
+    # Demos may differ in length: average them on a common normalised-time grid.
+    ok = [np.interp(grid, t, x[:, 0]) for t, x, lab in zip(scenario.t, scenario.X, scenario.labels) if not lab.any()]
     if not ok:
         res: dict[str, Any] = {m: float("nan") for m in METRICS}
         res["error"] = "no successful demo"
     else:
-        res = reproduction_metrics(np.mean(ok, axis=0), scenario.config)
+        res = reproduction_metrics(np.mean(ok, axis=0)[:, None], scenario.config)
         res["error"] = None
     res["seconds"] = 0.0
     return res

@@ -36,10 +36,11 @@ class _MeanOfSuccesses:
         self.name, self.kwargs = name, kwargs
 
     def fit(self, X, labels):
-        ok = [x for x, lab in zip(X, labels) if not np.any(lab)]
+        grid = np.linspace(0.0, 1.0, max(len(x) for x in X))
+        ok = [np.interp(grid, np.linspace(0.0, 1.0, len(x)), x[:, 0]) for x, lab in zip(X, labels) if not np.any(lab)]
         if not ok:
             raise ValueError("labels: no successful demonstration")
-        self.mean_ = np.mean(ok, axis=0)
+        self.mean_ = np.mean(ok, axis=0)[:, None]
         return self
 
     def reproduce(self, n_steps):
@@ -73,6 +74,7 @@ def test_labels_are_exactly_outside_the_band(pattern, seed):
     for i, (t, x, lab) in enumerate(zip(sc.t, sc.X, sc.labels)):
         assert x.shape == (cfg.n_steps, 1) and lab.shape == (cfg.n_steps,) and lab.dtype == bool
         np.testing.assert_array_equal(t, np.linspace(0.0, 1.0, cfg.n_steps))
+        np.testing.assert_array_equal(sc.phase[i], t)  # no time warp by default
         dev = np.abs(x[:, 0] - cfg.ground_truth(t))
         np.testing.assert_array_equal(lab, dev > cfg.band)
         # The generator's promise: failed demos leave the band, the others stay inside.
@@ -259,3 +261,23 @@ def test_scenario_overrides_reach_the_generator_and_the_table(tmp_path):
     assert out["results"]["config"]["scenario_defaults"]["cosine"]["band"] == 0.3
     with pytest.raises(ValueError, match="scenario.*'bandd'"):
         run_study(seeds=1, scenario={"bandd": 0.3}, learner_factory=_MeanOfSuccesses)
+
+
+def test_time_warp_and_lengths_are_opt_in_and_labelled_in_task_phase():
+    plain = generate_scenario("sine", random_state=5)
+    warped = generate_scenario("sine", random_state=5, time_warp=0.3, length_jitter=0.2)
+    assert plain.failed_demos == warped.failed_demos
+    lengths = {len(x) for x in warped.X}
+    assert len(lengths) > 1 and all(160 <= n <= 240 for n in lengths)
+    for t, ph, x, lab in zip(warped.t, warped.phase, warped.X, warped.labels):
+        assert x.shape == (len(t), 1) and ph.shape == t.shape and lab.shape == t.shape
+        assert ph[0] == 0.0 and ph[-1] == pytest.approx(1.0) and np.all(np.diff(ph) > 0)
+        np.testing.assert_array_equal(lab, np.abs(x[:, 0] - warped.ground_truth(ph)) > warped.config.band)
+    assert any(not np.allclose(ph, t) for t, ph in zip(warped.t, warped.phase))
+    assert [lab.any() for lab in warped.labels] == [i in warped.failed_demos for i in range(6)]
+    # The reference floor and the runner take demos of different lengths.
+    assert np.isfinite(study2d.success_mean_metrics(warped)["rmse"])
+    res = study2d.run_method("proposed", warped, learner_factory=_MeanOfSuccesses)
+    assert res["error"] is None and res["Y"].shape == (200, 1)
+    with pytest.raises(ValueError, match="time_warp"):
+        ScenarioConfig("sine", time_warp=1.0)
