@@ -127,7 +127,8 @@ class RingRailEnv(gym.Env):
     analytic geometry, <= 0 in contact), ``"progress"`` (float in [0, 1]),
     ``"tip_pose"`` ((7,) ring-centre pose), ``"joint_limits"`` ((6,) bool, joint within
     1e-3 of a limit), ``"target_pose"`` ((7,) commanded pose), ``"ik_error"`` (float,
-    m, position error of the IK solution for the target), ``"s"`` (float, m, arc
+    m, position error of the IK solution for the commanded target, by forward
+    kinematics), ``"s"`` (float, m, arc
     length of the closest centreline point), ``"qpos"`` ((6,) arm joint positions).
 
     ## Arguments
@@ -431,7 +432,7 @@ class RingRailEnv(gym.Env):
         return np.concatenate([p[:3], p[3:] / n])
 
     def _apply_pose_target(self, pose: np.ndarray, clamp: bool = False) -> None:
-        # Warm-started from the last solution, a reachable target converges in one
+        # Warm-started from the last solution, a reachable target usually takes one
         # iteration (lighter damping than a cold solve: the start is already close, and
         # the Levenberg-Marquardt fallback re-damps if a step ever makes things worse);
         # 5 bounds the cost of unreachable ones.
@@ -442,9 +443,19 @@ class RingRailEnv(gym.Env):
             # that reversing a command takes effect at once.
             _, pos, rot = self._jac(res.q)
             pose = np.concatenate([pos, mat_to_quat(rot)])
+            self._ik_error = res.pos_error  # how far short of the command the arm stops
+        elif res.success:
+            # trust_linear reports the linearised residual, which under-states the error
+            # in fast turns (1e-7 m predicted against 0.19 mm real at 3 cm/s in the tight
+            # bend); one forward-kinematics pass (~3 us) measures it.
+            d = self._ik_data
+            d.qpos[self._kin_qadr] = res.q
+            mujoco.mj_kinematics(self._kin_model, d)
+            self._ik_error = float(np.linalg.norm(d.site_xpos[self._kin_site] - pose[:3]))
+        else:
+            self._ik_error = res.pos_error
         self._target_pose = pose
         self._q_target = res.q
-        self._ik_error = res.pos_error
         self.data.ctrl[self._act] = res.q
 
     def _simulate(self) -> None:

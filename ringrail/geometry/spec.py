@@ -184,8 +184,11 @@ class RailSpec:
     def default(cls, **overrides: Any) -> "RailSpec":
         """The built-in rail: a mostly planar wire with bends of varying curvature.
 
-        It contains a tight bend (radius 10 mm) and a narrow passage (an Omega loop
-        whose legs pass ~8.6 mm apart, so a ring on one leg has ~2.6 mm to the other).
+        It contains a tight bend (an arc of nominal radius 10 mm) and a narrow passage
+        (an Omega loop whose legs pass ~8.6 mm apart, so a centred ring on one leg has
+        ~1.6 mm to the other). The spline through the arcs bends tighter where arcs of
+        opposite curvature meet: its smallest radius of curvature, 6.5 mm, is at the
+        Omega's 8 mm feet (``summary["min_radius_of_curvature"]``).
         Keyword overrides (e.g. ``ring_inner_radius=0.005``) replace fields.
         """
         xy = paths.turtle_path(_default_pieces())

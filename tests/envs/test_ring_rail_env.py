@@ -172,6 +172,26 @@ def test_reward_is_progress_gain_minus_contact_penalty():
     e.close()
 
 
+def test_ik_error_is_the_real_error_of_the_joint_targets():
+    """info["ik_error"] is measured by forward kinematics, also in fast turns where one
+    linearised IK step falls short (through the tight bend at 3 cm/s)."""
+    from ringrail.envs.psm_kinematics import PSMKinematics
+
+    e = RingRailEnv(action_mode="pose")
+    e.reset(seed=0, options={"init_noise": 0.0})
+    kin = PSMKinematics(e.rcm, e.rail_spec.ring_core_radius)
+    r = e.rail
+    errs = []
+    for s in np.arange(r.s_start, 0.11, 0.03 * e.dt):
+        target = r.threaded_pose(s)
+        info = e.step(target)[4]
+        q_target = e.data.ctrl[:6]  # the arm's six servos come first in psm.xml
+        errs.append((info["ik_error"], np.linalg.norm(kin.fk(q_target)[:3, 3] - target[:3])))
+    errs = np.array(errs)
+    np.testing.assert_allclose(errs[:, 0], errs[:, 1], rtol=1e-6, atol=1e-9)
+    e.close()
+
+
 def test_joint_mode_and_wrench(env):
     e = RingRailEnv(action_mode="joint")
     e.reset(seed=0)
