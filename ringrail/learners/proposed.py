@@ -352,44 +352,14 @@ class ProposedLearner(BaseLearner):
     def _fit_aligned(self, Z, labels, t, rng):
         N, T, Q = Z.shape
         failed = labels.any(axis=1)
-        succ = ~failed
-        tt = np.broadcast_to(t, (N, T))
-
-        # Prior m_s(t).
-        self.success_gmr_ = None
-        m_s = None
-        if succ.any():
-            self.success_gmr_ = self._gmm(tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)
-        elif (~labels).sum() >= 2 * (Q + 1):
-            # No successful demo: the failed demos' non-failed steps. Where every demo
-            # failed at once, the GMR would extrapolate its local linear pieces across
-            # the gap (on the ring, centimetres off for a 10 % gap), so those steps
-            # contribute all their samples: the failures' spread, centred near the path.
-            ok = ~labels
-            ok[:, ~ok.any(axis=0)] = True
-            self.success_gmr_ = self._gmm(tt[ok], Z[ok], rng)
-        if self.success_gmr_ is not None:
-            m_s = self.success_gmr_.predict(t)
-
-        # DMM mode m_f(t) and failure points.
-        self.dmm_ = None
-        m_f = None
         # Failure points: the failed raw samples at their matched times (not the warp's
         # averages, see preprocess.AlignedDemos), standardised like Z.
         info = self._aligned_info
         f_t = np.asarray(info.failure_t, float)
         f_z = (np.asarray(info.failure_x, float) - self.center_) / self.scale_
-        if failed.any():
-            self.dmm_ = DonutMixtureModel(
-                epsilon=self.epsilon,
-                max_components=self.max_components,
-                reg_covar=self.reg_covar,
-                bic_samples=self.bic_samples,
-                n_components=self.n_components,
-                time_window=max(self.time_window, 0.05),
-            ).fit(tt[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
-            m_f = self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)
 
+        m_s = self._fit_prior(Z, labels, t, rng)
+        m_f = self._fit_dmm(Z, labels, t, rng) if failed.any() else None
         targets = []
         if m_s is not None and self.alpha1 > 0:
             targets.append((self.alpha1, m_s))
@@ -399,46 +369,11 @@ class ProposedLearner(BaseLearner):
             targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
         prior = m_s if m_s is not None else m_f
 
-        # d_max in standardised units.
-        if self.d_max is not None:
-            d_max = float(self.d_max) / self.scale_
-        elif len(f_z):
-            at = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(Q)], axis=1)
-            d_max = 0.5 * float(np.median(np.linalg.norm(f_z - at, axis=1)))
-        else:
-            d_max = 0.0
-        if len(f_z) and d_max <= 0:
-            d_max = 1e-3  # failures exactly on the prior: keep a tiny margin (standardised units)
-
-        # Failure points near in time: those within the window (cKDTree on the failure
-        # times), thinned evenly in time to at most n_near per step.
-        near = None
+        d_max = self._margin(f_t, f_z, t, prior)
+        near = near_lag = near_points = None
         if len(f_z) and self.avoid == "hinge":
-            near = _near_in_time(f_t, t, self.time_window, self.n_near)
-            safe = np.minimum(near, len(f_t) - 1)
-            near_lag = (t[:, None] - f_t[safe]) / self.time_window
-            # Transport: a failure seen at t_f, offset o_f = x_f - prior(t_f) from the
-            # prior, is compared with X_t as the point prior(t) + o_f.
-            prior_at_f = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(Q)], axis=1)
-            offsets = f_z - prior_at_f
-            near_points = prior[:, None, :] + offsets[safe]
-        else:
-            near_lag = near_points = None
-
-        # Reference differences for J_grad: successes, else the non-failed steps.
-        dZ = np.diff(Z, axis=1)  # (N, T-1, Q)
-        if succ.any():
-            use = np.broadcast_to(succ[:, None], (N, T - 1))
-        else:
-            use = ~(labels[:, 1:] | labels[:, :-1])
-            use[:, ~use.any(axis=0)] = True  # as for m_s: no gap where every demo failed
-        cnt = use.sum(axis=0)
-        ref_diff = np.einsum("nt,ntq->tq", use, dZ) / np.maximum(cnt, 1)[:, None]
-        if self.grad_smoothing > 0 and T > 3:
-            # Low-pass the reference velocity: J_grad would otherwise copy the demos'
-            # tremor into the reproduction (on the rail, ~30x the jerk of the GMR).
-            ref_diff = gaussian_filter1d(ref_diff, self.grad_smoothing * (T - 1), axis=0, mode="nearest")
-        diff_weight = (cnt > 0).astype(float)
+            near, near_lag, near_points = self._hinge_pairs(f_t, f_z, t, prior)
+        ref_diff, diff_weight = self._grad_reference(Z, labels)
 
         obj = ProposedObjective(
             T, targets, self.alpha3, d_max, self.avoid, f_z, near, self.alpha4, self.alpha5, ref_diff, diff_weight,
@@ -456,3 +391,74 @@ class ProposedLearner(BaseLearner):
         self.m_f_ = None if m_f is None else self._unscale(m_f)
         self.d_max_ = d_max * self.scale_
         self.failure_points_ = self._unscale(f_z) if len(f_z) else np.zeros((0, Q))
+
+    def _fit_prior(self, Z, labels, t, rng):
+        """m_s(t) (T, Q) from the successes (see the module doc), or None."""
+        N, T, Q = Z.shape
+        succ = ~labels.any(axis=1)
+        tt = np.broadcast_to(t, (N, T))
+        self.success_gmr_ = None
+        if succ.any():
+            self.success_gmr_ = self._gmm(tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)
+        elif (~labels).sum() >= 2 * (Q + 1):
+            # No successful demo: the failed demos' non-failed steps. Where every demo
+            # failed at once, the GMR would extrapolate its local linear pieces across
+            # the gap (on the ring, centimetres off for a 10 % gap), so those steps
+            # contribute all their samples: the failures' spread, centred near the path.
+            ok = ~labels
+            ok[:, ~ok.any(axis=0)] = True
+            self.success_gmr_ = self._gmm(tt[ok], Z[ok], rng)
+        return None if self.success_gmr_ is None else self.success_gmr_.predict(t)
+
+    def _fit_dmm(self, Z, labels, t, rng):
+        """m_f(t) (T, Q): the donut mode over the failed demos."""
+        N, T, Q = Z.shape
+        failed = labels.any(axis=1)
+        self.dmm_ = DonutMixtureModel(
+            epsilon=self.epsilon,
+            max_components=self.max_components,
+            reg_covar=self.reg_covar,
+            bic_samples=self.bic_samples,
+            n_components=self.n_components,
+            time_window=max(self.time_window, 0.05),
+        ).fit(np.broadcast_to(t, (N, T))[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
+        return self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)
+
+    def _margin(self, f_t, f_z, t, prior) -> float:
+        """d_max in standardised units (explicit, or half the median failure offset)."""
+        if self.d_max is not None:
+            return float(self.d_max) / self.scale_
+        if not len(f_z):
+            return 0.0
+        at = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(prior.shape[1])], axis=1)
+        d_max = 0.5 * float(np.median(np.linalg.norm(f_z - at, axis=1)))
+        return d_max if d_max > 0 else 1e-3  # failures exactly on the prior: a tiny margin
+
+    def _hinge_pairs(self, f_t, f_z, t, prior):
+        """(near, lag, transported points) of the hinge (see ProposedObjective)."""
+        near = _near_in_time(f_t, t, self.time_window, self.n_near)
+        safe = np.minimum(near, len(f_t) - 1)
+        lag = (t[:, None] - f_t[safe]) / self.time_window
+        # Transport: a failure seen at t_f, offset o_f = x_f - prior(t_f) from the prior,
+        # is compared with X_t as the point prior(t) + o_f.
+        prior_at_f = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(prior.shape[1])], axis=1)
+        points = prior[:, None, :] + (f_z - prior_at_f)[safe]
+        return near, lag, points
+
+    def _grad_reference(self, Z, labels):
+        """J_grad's reference first differences (T-1, Q) and their weights (T-1,)."""
+        N, T, Q = Z.shape
+        succ = ~labels.any(axis=1)
+        dZ = np.diff(Z, axis=1)  # (N, T-1, Q)
+        if succ.any():
+            use = np.broadcast_to(succ[:, None], (N, T - 1))
+        else:  # the non-failed steps, with the same gap rule as the prior
+            use = ~(labels[:, 1:] | labels[:, :-1])
+            use[:, ~use.any(axis=0)] = True
+        cnt = use.sum(axis=0)
+        ref = np.einsum("nt,ntq->tq", use, dZ) / np.maximum(cnt, 1)[:, None]
+        if self.grad_smoothing > 0 and T > 3:
+            # Low-pass the reference velocity: J_grad would otherwise copy the demos'
+            # tremor into the reproduction (on the rail, ~15x the jerk).
+            ref = gaussian_filter1d(ref, self.grad_smoothing * (T - 1), axis=0, mode="nearest")
+        return ref, (cnt > 0).astype(float)
