@@ -183,8 +183,9 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
            trust_linear: bool = False) -> IKResult:
     """Damped-least-squares IK with joint limits; the RCM holds by construction.
 
-    Joints that reach a limit while the step pushes them further are frozen for the
-    following iterations (an active set), so the other joints keep reducing the error.
+    Joints at a limit that a step would push further out are held for that step (an
+    active set, recomputed every iteration), so the other joints keep reducing the
+    error; any remaining overshoot is clipped to the limits.
 
     Args:
         jac_fn: ``q -> (J (6, n), position (3,), rotation (3, 3))`` of the ring centre,
@@ -235,8 +236,6 @@ def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e
             break
         e = np.concatenate([dp, dr]) * w
         j = jac * wcol
-        # Active set, recomputed every iteration: joints at a limit whose step would push
-        # them further out are held; the others take up the error.
         dq = _dls_step(j, e, lam2)
         qn = q + dq
         inside = float((qn - lower).min()) >= 0.0 and float((upper - qn).min()) >= 0.0

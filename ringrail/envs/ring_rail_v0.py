@@ -420,9 +420,7 @@ class RingRailEnv(gym.Env):
                 mujoco.mju_mulQuat(quat, dq, self._target_pose[3:])
                 mujoco.mju_normalize4(quat)
             return np.concatenate([pos, quat])
-        if self.action_mode == "pose":
-            return self._check_pose(a, "action")
-        return None
+        return self._check_pose(a, "action")  # "pose" mode
 
     @staticmethod
     def _check_pose(p: np.ndarray, name: str) -> np.ndarray:
@@ -475,18 +473,17 @@ class RingRailEnv(gym.Env):
 
     def step(self, action):
         a = self._validate_action(action)
-        pose = self._pose_from_action(a)
-        if pose is None and self.action_mode == "delta":
-            pass
-        elif pose is None:
+        if self.action_mode == "joint":
             q = np.clip(a, LOWER, UPPER)
             self._q_target = q
             self.data.ctrl[self._act] = q
-            jac, pos, rot = self._jac(q)
+            _, pos, rot = self._jac(q)
             self._target_pose = np.concatenate([pos, mat_to_quat(rot)])
             self._ik_error = 0.0
         else:
-            self._apply_pose_target(pose, clamp=self.action_mode == "delta")
+            pose = self._pose_from_action(a)
+            if pose is not None:  # None: a zero delta holds the current target
+                self._apply_pose_target(pose, clamp=self.action_mode == "delta")
         self._simulate()
         self._measure()
         prev = self._progress
