@@ -291,7 +291,7 @@ class BaseLearner(BaseEstimator):
             raise ValueError(f"demo_set must be an iterable of demonstrations, got {demo_set!r}") from None
         if not demos:
             raise ValueError(f"demo_set must contain at least one demonstration, got {demo_set!r}")
-        poses, labels, durations = [], [], []
+        poses, labels, durations, times = [], [], [], []
         for i, d in enumerate(demos):
             for attr in ("t", "pose", "contact"):
                 if not hasattr(d, attr):
@@ -299,10 +299,18 @@ class BaseLearner(BaseEstimator):
             t = np.asarray(d.t, dtype=float)
             if t.ndim != 1 or len(t) < 2 or not np.all(np.isfinite(t)):
                 raise ValueError(f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape {t.shape!r}")
+            if np.any(np.diff(t) <= 0):
+                raise ValueError(f"demo_set[{i}].t must be strictly increasing, got {t[:5]!r}...")
             poses.append(np.asarray(d.pose, dtype=float))
             labels.append(np.asarray(d.contact))
             durations.append(float(t[-1] - t[0]))
+            times.append(t)
         feats, q_ref = preprocess.poses_to_features(poses, rotation_length)
+        # The learners index samples, not seconds: a demo recorded at an uneven rate is
+        # first resampled to uniform time (same number of samples).
+        for i, (f, t) in enumerate(zip(feats, times)):
+            if len(t) > 2 and np.ptp(np.diff(t)) > 1e-6 * (t[-1] - t[0]) / (len(t) - 1):
+                feats[i], labels[i] = preprocess.uniform_in_time(f, np.asarray(labels[i]), t)
         self.fit(feats, labels)
         self.duration_ = float(np.mean(durations))
         self.mean_rotation_ = q_ref

@@ -57,6 +57,7 @@ __all__ = [
     "warp_to_reference",
     "resample",
     "resample_labels",
+    "uniform_in_time",
     "align_demos",
     "poses_to_features",
     "features_to_poses",
@@ -278,6 +279,30 @@ def resample(series: np.ndarray, n_samples: int) -> np.ndarray:
     t_old = np.linspace(0.0, 1.0, len(series))
     t_new = np.linspace(0.0, 1.0, n_samples)
     return np.stack([np.interp(t_new, t_old, series[:, q]) for q in range(series.shape[1])], axis=1)
+
+
+def uniform_in_time(series: np.ndarray, labels: np.ndarray, t: np.ndarray):
+    """Resample a series recorded at times t (increasing) to uniform time, same length.
+
+    Args:
+        series: shape (T, Q).
+        labels: shape (T,) (bool-like; kept at the nearest original sample, and no
+            failed sample is dropped).
+        t: shape (T,) strictly increasing times.
+
+    Returns:
+        (series (T, Q), labels (T,) bool) on ``linspace(t[0], t[-1], T)``.
+    """
+    t = np.asarray(t, dtype=float)
+    grid = np.linspace(t[0], t[-1], len(t))
+    out = np.stack([np.interp(grid, t, series[:, q]) for q in range(series.shape[1])], axis=1)
+    lab = np.asarray(labels).astype(bool)
+    nearest = np.clip(np.searchsorted(t, grid), 1, len(t) - 1)
+    nearest = np.where(grid - t[nearest - 1] < t[nearest] - grid, nearest - 1, nearest)
+    new_lab = lab[nearest]
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    new_lab[np.clip(np.rint((t[lab] - t[0]) / dt).astype(int), 0, len(t) - 1)] = True
+    return out, new_lab
 
 
 def resample_labels(labels: np.ndarray, n_samples: int) -> np.ndarray:

@@ -137,3 +137,14 @@ def test_fit_demos_bad_input():
         learner.fit_demos([])
     with pytest.raises(ValueError, match=r"demo_set\[0\] has no attribute 't'"):
         learner.fit_demos([object()])
+
+
+def test_fit_demos_uneven_time_stamps():
+    demos = pose_demos(np.random.default_rng(5))
+    for d in demos:
+        d.t = d.t + 0.005 * np.sin(np.arange(len(d.t)))  # jittered clock, still increasing
+    learner = make_learner("gmm", random_state=0).fit_demos(demos)
+    assert learner.reproduce_poses(10).shape == (10, 7)
+    demos[0].t = demos[0].t[::-1].copy()
+    with pytest.raises(ValueError, match=r"demo_set\[0\].t must be strictly increasing"):
+        make_learner("gmm").fit_demos(demos)

@@ -176,3 +176,12 @@ def test_missing_dtw_c_library_fails_loudly(monkeypatch):
     # Linear alignment does not need it.
     aligned = preprocess.align_demos([np.zeros((5, 2)), np.ones((6, 2))], [np.zeros(5, bool), np.zeros(6, bool)], method="linear")
     assert aligned.Y.shape == (2, 5, 2)
+
+
+def test_uniform_in_time():
+    t = np.array([0.0, 0.1, 0.3, 0.6, 1.0])
+    x = np.stack([2 * t, t**0 * 3], axis=1)
+    lab = np.array([0, 0, 1, 0, 0], bool)
+    y, lab2 = preprocess.uniform_in_time(x, lab, t)
+    np.testing.assert_allclose(y[:, 0], 2 * np.linspace(0, 1, 5))
+    assert lab2.any() and lab2.sum() <= 2
