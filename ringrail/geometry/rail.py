@@ -320,9 +320,7 @@ class Rail:
             shape (N,) (or float) in [0, 1].
         """
         s, _ = self.closest(points)
-        span = max(self.s_end - self.s_start, 1e-12)
-        return np.clip((np.asarray(s) - self.s_start) / span, 0.0, 1.0) if np.ndim(s) else float(
-            np.clip((s - self.s_start) / span, 0.0, 1.0))
+        return self.progress_of_s(s) if np.ndim(s) else float(self.progress_of_s(s))
 
     # ----------------------------------------------------------------- ring vs wire
     def clearance(self, poses):

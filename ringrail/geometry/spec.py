@@ -102,8 +102,10 @@ class RailSpec:
             raise ValueError(f"control_points must be an (M, 3) array of numbers, got {self.control_points!r}") from None
         if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 4:
             raise ValueError(f"control_points must have shape (M, 3) with M >= 4, got shape {pts.shape!r}")
-        if not np.all(np.isfinite(pts)):
-            raise ValueError("control_points must be finite, got NaN or inf")
+        finite = np.isfinite(pts).all(axis=1)
+        if not finite.all():
+            i = int(np.argmin(finite))
+            raise ValueError(f"control_points must be finite, got control_points[{i}] = {pts[i].tolist()!r}")
         gaps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         if np.any(gaps < 1e-4):
             i = int(np.argmin(gaps))
@@ -278,7 +280,7 @@ class RailSpec:
     def from_dict(cls, d: dict[str, Any]) -> "RailSpec":
         """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
         if not isinstance(d, dict):
-            raise ValueError(f"d must be a dict from RailSpec.to_dict(), got {type(d).__name__}")
+            raise ValueError(f"d must be a dict from RailSpec.to_dict(), got {d!r}")
         allowed = {"name", "control_points", "wire_radius", "ring_inner_radius", "ring_tube_radius", "lead_length"}
         unknown = set(d) - allowed
         if unknown:

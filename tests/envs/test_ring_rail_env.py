@@ -288,7 +288,7 @@ def test_ring_smaller_than_wire_and_unreachable_rail():
         RingRailEnv(rail=RailSpec.default(ring_inner_radius=0.0008))
     # A rail larger than the arm's reach (insertion range) from the RCM.
     far = np.array(RailSpec.default().control_points) * [3.0, 3.0, 1.0]
-    with pytest.raises(SceneError, match="reachable|rail"):
+    with pytest.raises(SceneError, match="not reachable by the PSM"):
         RingRailEnv(rail=RailSpec(control_points=tuple(map(tuple, far)), name="huge"))
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
-from ringrail.geometry.rotations import quat_to_mat
+from ringrail.geometry.rotations import quat_mul, quat_to_mat, rotvec_to_quat
 
 Z = 0.03
 
@@ -93,6 +93,8 @@ def test_fast_paths_match_vectorised(default_rail):
     s = rng.uniform(0, default_rail.length, 300)
     poses = default_rail.threaded_pose(s)
     poses[:, :3] += rng.normal(0, 0.0015, (300, 3))
+    # Tilted rings too (~0.4 rad): the fast paths take the ring axis, not the tangent.
+    poses[:, 3:] = quat_mul(rotvec_to_quat(rng.normal(0, 0.4, (300, 3))), poses[:, 3:])
     exact = default_rail.clearance(poses)
     s_all, d_all = default_rail.closest(poses[:, :3])
     for k, p in enumerate(poses):
@@ -174,7 +176,7 @@ def test_bad_fields_raise_value_error(kwargs, word):
 
 
 def test_bad_control_points():
-    with pytest.raises(ValueError, match="control_points"):
+    with pytest.raises(ValueError, match=r"control_points\[2\] = \[nan"):
         RailSpec(control_points=((0, 0, Z), (0.01, 0, Z), (np.nan, 0, Z), (0.03, 0, Z)))
     with pytest.raises(ValueError, match="control_points"):
         RailSpec(control_points=((0, 0, Z), (0.01, 0, Z)))
