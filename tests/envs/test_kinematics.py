@@ -109,3 +109,27 @@ def test_numpy_ik_agrees(env):
 
     res = kin.ik(pose[:3], quat_to_mat(pose[3:]), np.array([0, 0, 0.1, 0, 0, 0.0]), max_iter=200)
     assert res.success and res.pos_error < 1e-5
+
+
+def test_jacobians_match_finite_differences(env):
+    """The IK's MuJoCo Jacobian (env._jac) and the numpy one agree with central
+    differences of the numpy forward kinematics."""
+    from ringrail.envs.psm_kinematics import _rot_error
+
+    kin = PSMKinematics(env.rcm, env.rail_spec.ring_core_radius)
+    rng = np.random.default_rng(4)
+    h = 1e-6
+    for _ in range(5):
+        q = rng.uniform(LOWER + 0.1, UPPER - 0.1)
+        fd = np.empty((6, 6))
+        for i in range(6):
+            dq = np.zeros(6)
+            dq[i] = h
+            tp, tm = kin.fk(q + dq), kin.fk(q - dq)
+            fd[:3, i] = (tp[:3, 3] - tm[:3, 3]) / (2 * h)
+            fd[3:, i] = _rot_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
+        jac_np, _ = kin.jacobian(q)
+        jac_mj, pos, rot = env._jac(q)
+        np.testing.assert_allclose(jac_np, fd, atol=1e-6)
+        np.testing.assert_allclose(jac_mj, fd, atol=1e-6)
+        np.testing.assert_allclose(pos, kin.fk(q)[:3, 3], atol=1e-12)
