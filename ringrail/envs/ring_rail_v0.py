@@ -38,6 +38,10 @@ _NEAR_UPPER = UPPER - 1e-3
 GOAL_TOLERANCE = 5e-4
 # IK must place the ring within this of a target for the rail to count as reachable.
 REACH_TOL = 5e-4
+# Delta mode: the target position stays within this of the measured ring centre, so that
+# pushing against the wire cannot wind the target up (free-motion tracking lag is
+# < 0.5 mm even at the largest delta, so this never binds away from contact).
+MAX_TARGET_GAP = 3e-3
 
 
 def _quat2mat(q: np.ndarray) -> np.ndarray:
@@ -82,7 +86,9 @@ class RingRailEnv(gym.Env):
     dy, dz (m, world frame); elements 3-5 times ``max_delta_rot`` are a rotation
     vector (rad, world frame) applied on the left of the target orientation. The
     target is kept reachable: if IK cannot reach it (joint limits), the target becomes
-    the pose IK did reach, so commands never wind up beyond the workspace.
+    the pose IK did reach, so commands never wind up beyond the workspace; and its
+    position is kept within ``MAX_TARGET_GAP`` (3 mm) of the measured ring centre, so
+    pushing against the wire does not wind it up either.
 
     ``action_mode="pose"``: ``Box((7,), float64)``, the absolute target ring-centre pose
     x y z qw qx qy qz (world frame; the quaternion is normalised, it must not be zero).
@@ -409,8 +415,12 @@ class RingRailEnv(gym.Env):
             if not a.any():  # hold: the target (and so its IK solution) is unchanged
                 return None
             a = np.minimum(np.maximum(a, -1.0), 1.0)
-            pos = np.minimum(np.maximum(self._target_pose[:3] + a[:3] * self.max_delta_pos, self._obs_lo[:3]),
-                             self._obs_hi[:3])
+            base = self._target_pose[:3]
+            gap = base - self._meas_pose[:3]
+            g = float(np.sqrt(gap @ gap))
+            if g > MAX_TARGET_GAP:  # blocked (by the wire): do not wind the target up
+                base = self._meas_pose[:3] + gap * (MAX_TARGET_GAP / g)
+            pos = np.minimum(np.maximum(base + a[:3] * self.max_delta_pos, self._obs_lo[:3]), self._obs_hi[:3])
             quat = self._target_pose[3:].copy()
             rv = a[3:] * self.max_delta_rot
             angle = float(np.sqrt(rv @ rv))

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ringrail  # noqa: F401  (registers the id)
-from ringrail.envs.ring_rail_v0 import RingRailEnv
+from ringrail.envs.ring_rail_v0 import MAX_TARGET_GAP, RingRailEnv
 from ringrail.errors import SceneError
 from ringrail.geometry import RailSpec
 
@@ -159,6 +159,21 @@ def test_pushing_sideways_lights_contact_and_led(env):
         obs, reward, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
     assert not info["contact"]
     np.testing.assert_allclose(env.model.geom_rgba[led], off)
+
+
+def test_delta_target_does_not_wind_up_against_the_wire(env):
+    env.reset(seed=0, options={"init_noise": 0.0})
+    up = np.array([0, 0, 1, 0, 0, 0], dtype=np.float32)  # the wire blocks the ring's top
+    for _ in range(80):
+        obs, reward, term, trunc, info = env.step(up)
+    assert info["contact"]
+    gap = np.linalg.norm(info["target_pose"][:3] - info["tip_pose"][:3])
+    assert gap <= MAX_TARGET_GAP + env.max_delta_pos + 1e-9
+    z_blocked = info["tip_pose"][2]
+    for _ in range(3):  # reversing takes effect at once, not after 80 steps
+        obs, reward, term, trunc, info = env.step(-up)
+    assert z_blocked - info["tip_pose"][2] > 2e-3
+    assert not info["contact"]
 
 
 def test_reward_is_progress_gain_minus_contact_penalty():
