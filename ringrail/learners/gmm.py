@@ -47,7 +47,7 @@ from sklearn.mixture import GaussianMixture
 
 from ringrail.learners.base import BaseLearner, register_learner
 
-__all__ = ["GMR", "fit_time_gmm", "GMMLearner"]
+__all__ = ["GMR", "fit_time_gmm", "fit_gmr", "GMMLearner"]
 
 
 @dataclass(frozen=True)
@@ -261,6 +261,31 @@ def fit_time_gmm(
     return full, {"bic": bics, "n_components": int(full.n_components)}
 
 
+def fit_gmr(estimator, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator) -> tuple[GMR, dict]:
+    """:func:`fit_time_gmm` with a learner's GMM hyper-parameters, seeded from its generator.
+
+    Args:
+        estimator: object with ``max_components``, ``reg_covar``, ``bic_samples`` and
+            ``n_components`` attributes (the learners' shared GMM settings).
+        t: shape (n,) normalised times.
+        Z: shape (n, Q) samples.
+        rng: the fit's generator; one integer is drawn from it for scikit-learn.
+
+    Returns:
+        (gmr, info): the :class:`GMR` of the fitted mixture and ``fit_time_gmm``'s info.
+    """
+    gm, info = fit_time_gmm(
+        t,
+        Z,
+        max_components=estimator.max_components,
+        reg_covar=estimator.reg_covar,
+        bic_samples=estimator.bic_samples,
+        n_components=estimator.n_components,
+        seed=int(rng.integers(2**31 - 1)),
+    )
+    return GMR.from_mixture(gm), info
+
+
 def _check_int(value, name: str, low: int):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -326,16 +351,7 @@ class GMMLearner(BaseLearner):
 
     def _fit_aligned(self, Z, labels, t, rng):
         N, T, Q = Z.shape
-        gm, info = fit_time_gmm(
-            np.tile(t, N),
-            Z.reshape(N * T, Q),
-            max_components=self.max_components,
-            reg_covar=self.reg_covar,
-            bic_samples=self.bic_samples,
-            n_components=self.n_components,
-            seed=int(rng.integers(2**31 - 1)),
-        )
-        self.gmr_ = GMR.from_mixture(gm)
+        self.gmr_, info = fit_gmr(self, np.tile(t, N), Z.reshape(N * T, Q), rng)
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
 

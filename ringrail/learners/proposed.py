@@ -67,7 +67,7 @@ from scipy.spatial.distance import cdist
 
 from ringrail.learners.base import BaseLearner, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
-from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
+from ringrail.learners.gmm import check_gmm_params, fit_gmr
 from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
 
 __all__ = ["ProposedLearner", "ProposedObjective"]
@@ -337,18 +337,6 @@ class ProposedLearner(BaseLearner):
             raise ValueError(f"tol must be > 0, got {self.tol!r}")
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
-    def _gmm(self, t, Z, rng):
-        gm, _ = fit_time_gmm(
-            t,
-            Z,
-            max_components=self.max_components,
-            reg_covar=self.reg_covar,
-            bic_samples=self.bic_samples,
-            n_components=self.n_components,
-            seed=int(rng.integers(2**31 - 1)),
-        )
-        return GMR.from_mixture(gm)
-
     def _fit_aligned(self, Z, labels, t, rng):
         N, T, Q = Z.shape
         failed = labels.any(axis=1)
@@ -399,7 +387,7 @@ class ProposedLearner(BaseLearner):
         tt = np.broadcast_to(t, (N, T))
         self.success_gmr_ = None
         if succ.any():
-            self.success_gmr_ = self._gmm(tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)
+            self.success_gmr_ = fit_gmr(self, tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)[0]
         elif (~labels).sum() >= 2 * (Q + 1):
             # No successful demo: the failed demos' non-failed steps. Where every demo
             # failed at once, the GMR would extrapolate its local linear pieces across
@@ -407,7 +395,7 @@ class ProposedLearner(BaseLearner):
             # contribute all their samples: the failures' spread, centred near the path.
             ok = ~labels
             ok[:, ~ok.any(axis=0)] = True
-            self.success_gmr_ = self._gmm(tt[ok], Z[ok], rng)
+            self.success_gmr_ = fit_gmr(self, tt[ok], Z[ok], rng)[0]
         return None if self.success_gmr_ is None else self.success_gmr_.predict(t)
 
     def _fit_dmm(self, Z, labels, t, rng):

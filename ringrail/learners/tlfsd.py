@@ -38,7 +38,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ringrail.learners.base import BaseLearner, register_learner
-from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
+from ringrail.learners.gmm import check_gmm_params, fit_gmr
 from ringrail.learners.objective import diff1, diff1_T
 
 __all__ = ["TLFSDLearner", "TLFSDObjective"]
@@ -172,18 +172,6 @@ class TLFSDLearner(BaseLearner):
             raise ValueError(f"max_iter must be an integer >= 1, got {v!r}")
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
-    def _gmr(self, t, Z, rng):
-        gm, _ = fit_time_gmm(
-            t,
-            Z,
-            max_components=self.max_components,
-            reg_covar=self.reg_covar,
-            bic_samples=self.bic_samples,
-            n_components=self.n_components,
-            seed=int(rng.integers(2**31 - 1)),
-        )
-        return GMR.from_mixture(gm)
-
     def _fit_aligned(self, Z, labels, t, rng):
         N, T, Q = Z.shape
         failed = labels.any(axis=1)
@@ -193,11 +181,14 @@ class TLFSDLearner(BaseLearner):
         start, end = ends_from[:, 0].mean(axis=0), ends_from[:, -1].mean(axis=0)
         eye = np.eye(Q)
 
+        def gmr_at_t(rows):
+            return fit_gmr(self, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(t, return_cov=True)
+
         mu_f = cov_f = None
         if failed.any():
-            mu_f, cov_f = self._gmr(tt[failed].ravel(), Z[failed].reshape(-1, Q), rng).predict(t, return_cov=True)
+            mu_f, cov_f = gmr_at_t(failed)
         if succ.any():
-            mu_s, cov_s = self._gmr(tt[succ].ravel(), Z[succ].reshape(-1, Q), rng).predict(t, return_cov=True)
+            mu_s, cov_s = gmr_at_t(succ)
         else:
             mu_s = start + t[:, None] * (end - start)  # straight-line prior
             cov_s = cov_f
