@@ -267,8 +267,9 @@ class ProposedLearner(BaseLearner):
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised solution, ``m_s_``,
     ``m_f_`` ((T, Q) in data units or None), ``d_max_`` (data units), ``costs_`` (the
-    four terms at the solution), ``n_iter_``, ``optimize_seconds_``, ``success_gmr_``, ``dmm_``,
-    ``failure_points_`` (F, Q) data units.
+    four terms at the solution), ``n_iter_``, ``optimize_seconds_``, ``success_gmr_`` (GMR of
+    the prior, standardised units, or None), ``dmm_`` (the fitted DonutMixtureModel, or None
+    without failed demos), ``failure_points_`` (F, Q) data units.
     """
 
     def __init__(
@@ -347,6 +348,7 @@ class ProposedLearner(BaseLearner):
         f_z = (np.asarray(info.failure_x, float) - self.center_) / self.scale_
 
         m_s = self._fit_prior(Z, labels, t, rng)
+        self.dmm_ = None  # a refit on a set without failures must not keep an old DMM
         m_f = self._fit_dmm(Z, labels, t, rng) if failed.any() else None
         targets = []
         if m_s is not None and self.alpha1 > 0:

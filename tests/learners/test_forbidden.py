@@ -54,8 +54,20 @@ def test_all_failed_set_uses_the_non_failed_segments():
     assert _max_radius(gmm) > 1.25
     assert _max_radius(prop) < 1.25
     tl = make_learner("tlfsd", random_state=0).fit(X, L)
-    # TLFSD without successes: the straight-line prior pulls it inside the circle.
-    assert np.all(np.isfinite(tl.reproduce(50))) and tl.mu_s_ is not None
+    # TLFSD without successes: mu_s is the straight line between the mean endpoints
+    # (1, 0) and (-1, 0), so it pulls the reproduction far inside the circle.
+    line = tl.mu_s_
+    np.testing.assert_allclose(np.diff(line, 2, axis=0), 0.0, atol=1e-12)
+    np.testing.assert_allclose(line[[0, -1]], [[1.0, 0.0], [-1.0, 0.0]], atol=0.02)
+    assert np.linalg.norm(tl.reproduce(201)[50:151], axis=1).max() < 0.7
+
+
+def test_refit_without_failures_drops_the_dmm():
+    X, L = _half_circle_set(np.random.default_rng(5), n_succ=1, n_fail=2, T=60)
+    learner = make_learner("proposed", random_state=0).fit(X, L)
+    assert learner.dmm_ is not None and learner.m_f_ is not None
+    learner.fit(X[:1], L[:1])
+    assert learner.dmm_ is None and learner.m_f_ is None
 
 
 def test_all_successful_set_has_no_avoidance():
