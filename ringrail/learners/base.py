@@ -301,8 +301,13 @@ class BaseLearner(BaseEstimator):
                 raise ValueError(f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape {t.shape!r}")
             if np.any(np.diff(t) <= 0):
                 raise ValueError(f"demo_set[{i}].t must be strictly increasing, got {t[:5]!r}...")
-            poses.append(np.asarray(d.pose, dtype=float))
-            labels.append(np.asarray(d.contact))
+            pose, contact = np.asarray(d.pose, dtype=float), np.asarray(d.contact)
+            if pose.ndim != 2 or len(pose) != len(t):
+                raise ValueError(f"demo_set[{i}].pose must have one row per time stamp ({len(t)}), got shape {pose.shape!r}")
+            if contact.shape != t.shape:
+                raise ValueError(f"demo_set[{i}].contact must have shape {t.shape!r} like .t, got shape {contact.shape!r}")
+            poses.append(pose)
+            labels.append(contact)
             durations.append(float(t[-1] - t[0]))
             times.append(t)
         feats, q_ref = preprocess.poses_to_features(poses, rotation_length)

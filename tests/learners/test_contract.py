@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from sklearn.base import clone
@@ -59,11 +62,13 @@ def test_hyper_parameters_stored_unchanged(name, data):
     X, L = data
     learner = make_learner(name, random_state=0)
     before = learner.get_params()
+    snapshot = copy.deepcopy(before)  # catches in-place changes to mutable values too
     learner.fit(X, L)
     after = learner.get_params()
     assert before.keys() == after.keys()
     for key in before:
-        assert before[key] is after[key] or before[key] == after[key]
+        assert after[key] is before[key], key  # not replaced...
+        assert type(after[key]) is type(snapshot[key]) and after[key] == snapshot[key], key  # ...nor mutated
     assert clone(learner).get_params().keys() == before.keys()
 
 
@@ -137,6 +142,14 @@ def test_fit_demos_bad_input():
         learner.fit_demos([])
     with pytest.raises(ValueError, match=r"demo_set\[0\] has no attribute 't'"):
         learner.fit_demos([object()])
+    # Lengths of .t, .pose and .contact must agree (checked before any resampling).
+    good = pose_demos(np.random.default_rng(6))
+    short_pose = SimpleNamespace(t=good[1].t, pose=good[1].pose[:-1], contact=good[1].contact)
+    with pytest.raises(ValueError, match=r"demo_set\[1\].pose must have one row per time stamp"):
+        learner.fit_demos([good[0], short_pose])
+    short_contact = SimpleNamespace(t=good[0].t, pose=good[0].pose, contact=good[0].contact[:-1])
+    with pytest.raises(ValueError, match=r"demo_set\[0\].contact must have shape"):
+        learner.fit_demos([short_contact])
 
 
 def test_fit_demos_uneven_time_stamps():
