@@ -11,23 +11,29 @@ from ringrail.learners.proposed import ProposedObjective, _near_in_time
 from ringrail.learners.tlfsd import TLFSDObjective
 
 
-def _proposed_objective(mode, rng, T=30, Q=3):
+def _proposed_objective(mode, rng, T=30, Q=3, transport=False):
     t = np.linspace(0, 1, T)
     m_s = rng.normal(size=(T, Q))
     m_f = rng.normal(size=(T, Q))
     f_t = rng.random(40)
     failures = rng.normal(size=(40, Q))
     near = _near_in_time(f_t, t, 0.1, 8) if mode == "hinge" else None
+    lag = points = None
+    if transport:  # the learner's lag and transported failure points (one per pair)
+        safe = np.minimum(near, len(f_t) - 1)
+        lag = (t[:, None] - f_t[safe]) / 0.1
+        points = failures[safe] + 0.3 * rng.normal(size=safe.shape + (Q,))
     return ProposedObjective(
         T, [(1.0, m_s), (0.3, m_f)], 50.0, 1.5, mode, failures, near, 1e-5, 1e-2,
         rng.normal(size=(T - 1, Q)) * 0.1, (rng.random(T - 1) > 0.2).astype(float),
+        near_lag=lag, near_points=points,
     )
 
 
-@pytest.mark.parametrize("mode", ["hinge", "paper"])
-def test_proposed_gradient_matches_finite_differences(mode):
+@pytest.mark.parametrize("mode, transport", [("hinge", False), ("hinge", True), ("paper", False)])
+def test_proposed_gradient_matches_finite_differences(mode, transport):
     rng = np.random.default_rng(0)
-    obj = _proposed_objective(mode, rng)
+    obj = _proposed_objective(mode, rng, transport=transport)
     T, Q = 30, 3
     f = lambda x: obj.value_and_grad(x.reshape(T, Q))[0]  # noqa: E731
     g = lambda x: obj.value_and_grad(x.reshape(T, Q))[1].ravel()  # noqa: E731

@@ -16,9 +16,23 @@ def _curve(s):
     return np.stack([np.sin(3 * np.pi * s), np.cos(2 * np.pi * s), s**2], axis=1)
 
 
-def test_dtw_c_backend_is_used():
+def test_dtw_c_backend_is_used(monkeypatch):
     preprocess.check_dtw_backend()  # raises DTWBackendError without the C library
-    from dtaidistance import dtw_cc  # noqa: F401
+    from dtaidistance import dtw, dtw_cc
+
+    # dtw_path must fill the cost matrix with the compiled multivariate kernel (the
+    # pure-Python fallback never calls it).
+    calls = []
+    kernel = dtw_cc.warping_paths_ndim
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return kernel(*args, **kwargs)
+
+    monkeypatch.setattr(dtw.dtw_cc, "warping_paths_ndim", spy)
+    s = np.linspace(0, 1, 40)
+    i, j = preprocess.dtw_path(_curve(s), _curve(s[::2]))
+    assert calls == [1] and i[-1] == 39 and j[-1] == 19
 
 
 def test_dtw_recovers_known_time_warp():
