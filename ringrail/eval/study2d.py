@@ -705,7 +705,11 @@ def run_study(
     config = replace(config, **overrides) if config is not None else StudyConfig(**overrides)
     config.validate()
     jobs = _check_count("jobs", jobs)
-    # Taken before any fit: the code that ran is the code at the start.
+    # Taken before any fit: the code that ran is the code at the start. The learners are
+    # imported here, before any worker is forked, so that every fit of one study runs the
+    # same code even if the source changes on disk meanwhile.
+    if learner_factory is None:
+        import ringrail.learners  # noqa: F401
     machine = machine_info()
     kwargs_of = {m: dict(config.learner_kwargs.get(m, {})) for m in config.methods}
     seeds = config.seed_list()
