@@ -10,7 +10,8 @@ A donut is the difference of two Gaussians with one mean and scaled covariances:
 rho = r_b / r_a and Q the dimension, writing D as a function of the Mahalanobis
 distance m (w.r.t. S) gives closed-form **validity conditions** for one donut:
 
-* non-negative everywhere  <=>  rho^Q <= gamma / (gamma - 1)   (D is smallest at mu);
+* non-negative everywhere  <=>  rho^Q <= gamma / (gamma - 1)   (the ratio N_b / N_a is
+  largest at mu, where it is rho^Q);
 * a ring of maxima (not a peak at mu)  <=>  rho^(Q+2) > gamma / (gamma - 1);
 * the ring's radius: m*^2 = 2 ln(rho^(Q+2) (gamma - 1) / gamma) / (r_b^2 - r_a^2).
 

@@ -10,10 +10,14 @@ evenly strided (in time) subsample of at most ``bic_samples`` points (default 20
 The search is coarse-to-fine: first the roughly doubling grid points 1, 2, 4, 8, 17,
 35 and the cap, until BIC rises, then a local search on the grid around the coarse
 optimum (step to the better neighbour while BIC falls); the lowest BIC wins. Search
-fits stop after 50 EM iterations; the chosen K is refitted to convergence. Neighbouring samples
-of a trajectory are strongly correlated, so BIC on every raw sample over-counts the
+fits stop after 50 EM iterations or at ``tol=1e-2``. Neighbouring samples of a
+trajectory are strongly correlated, so BIC on every raw sample over-counts the
 evidence and runs to the cap; the subsample bounds both that and the cost. The chosen
-K is refitted on at most 4000 (strided) samples, warm-started from the subsample fit.
+K is refitted (``tol=1e-3``, warm-started from the search fit) on at most 4000
+(strided) samples when the data have more samples than the BIC subsample, or when the
+search fit had not converged; otherwise (e.g. the 2-D study's 6 x 200 samples) the
+search fit is kept: refitting those at ``tol=1e-3`` changed the 2-D study's mean RMSEs
+by less than 0.001.
 Each component is locally linear in t, so a long, winding path needs many: on the
 default rail (34 cm of wire, sub-millimetre clearance, ~400-step demos) BIC picks
 K ~ 20-30, and a cap of 12 cut the bends enough to touch the wire.

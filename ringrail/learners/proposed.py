@@ -38,16 +38,18 @@ d_max, so it distorts the whole trajectory; kept for comparison). Differences fr
 the weights: the 1/T and h-powers make the weights independent of the grid size T
 (J_smooth and J_grad then approximate integrals of |X''|^2 and |X' - x'|^2 over
 normalised time), the hinge sum is divided by the constant k, and in "paper" mode
-and in J_grad the sums over failure points and demos are means. J_grad's reference
-velocity (the demos' mean) is low-passed by a Gaussian of std ``grad_smoothing``
+and in J_grad the sums over failure points and demos are means. J_grad is computed as
+|(X_{t+1} - X_t) - mean_n (x^n_{t+1} - x^n_t)|^2, which equals the mean over demos up to
+a constant (their spread about the mean; ``costs_["grad"]`` leaves it out). J_grad's
+reference velocity (the demos' mean) is low-passed by a Gaussian of std ``grad_smoothing``
 (normalised time): unfiltered, it copies the operators' tremor into the reproduction.
 
 Scale: everything is computed in the learner's isotropically standardised units (data
 divided by its overall spread), so the weights mean the same for a 2-D study with unit
 amplitudes and for ring poses in metres. ``d_max=None`` (default) sets d_max to half the
-median distance between the failure points and the prior m_s at their time: the
-hinge then only acts where the reproduction drifts at least halfway towards where
-failures typically happened. A number is taken in the data's units (e.g. metres).
+median distance between the failure points and the prior (m_s, or m_f without one)
+at their time: the hinge then only acts where the reproduction drifts at least
+halfway towards where failures typically happened. A number is taken in the data's units (e.g. metres).
 
 The optimisation is scipy's L-BFGS-B with analytic gradients, started from the exact
 minimiser of the quadratic terms and preconditioned by their banded Cholesky factor
@@ -256,7 +258,8 @@ class ProposedLearner(BaseLearner):
             distance of failure points from m_s (see module doc).
         epsilon: DMM exploration in [0, 1] (default 1.0).
         avoid: "hinge" (default) or "paper".
-        time_window: half-width, in normalised time, of "near in time" (default 0.05).
+        time_window: half-width, in normalised time, of "near in time" (default 0.05);
+            the DMM's escape directions use a kernel of std max(time_window, 0.05).
         n_near: failure points per time step for the hinge (default 32).
         max_components, reg_covar, bic_samples: GMM settings for both mixtures
             (defaults 40, 1e-6, 2000).
@@ -410,6 +413,8 @@ class ProposedLearner(BaseLearner):
             reg_covar=self.reg_covar,
             bic_samples=self.bic_samples,
             n_components=self.n_components,
+            # The escape direction is a kernel average of samples near t: a floor on its
+            # width keeps a narrow hinge window from making it rest on a few samples.
             time_window=max(self.time_window, 0.05),
         ).fit(np.broadcast_to(t, (N, T))[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
         return self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)

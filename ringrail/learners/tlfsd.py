@@ -24,6 +24,13 @@ demo, mu_s is the straight line between the endpoints (as in the reference) and 
 is the failed demos' GMR covariance (the reference then drops the attractive term and
 starts from random noise).
 
+Other differences from the reference code, which are choices rather than needs: the
+number of components of each mixture by BIC (:func:`ringrail.learners.gmm.fit_time_gmm`;
+the reference's scripts fix 3-8 states by hand); the endpoints are hard constraints on
+the mean start and end (the reference adds a 1e12 penalty on user-given constraint
+points); ``k_elastic`` is a fixed hyper-parameter in standardised units (the
+reference's scripts set K by hand, per task, in the data's units).
+
 The reference minimises with scipy BFGS and finite-difference gradients
 (``gradient="numeric"`` reproduces that, for comparison); the default uses the
 analytic gradient and L-BFGS-B.
