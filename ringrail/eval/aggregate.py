@@ -17,7 +17,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["summarise", "wilson_interval", "success_rate", "aggregate_records"]
+__all__ = ["summarise", "wilson_interval", "success_rate", "aggregate_records", "paired_success"]
 
 
 def summarise(values: Iterable[float], confidence: float = 0.95) -> dict[str, float]:
@@ -116,3 +116,34 @@ def aggregate_records(
             "metrics": {m: summarise(r["metrics"][m] for r in recs) for m in metric_names},
         }
     return out
+
+
+def paired_success(records: Sequence[Mapping], a: str, b: str) -> dict[str, float]:
+    """Seed-paired comparison of two learners' successes (exact McNemar test).
+
+    Both learners are scored on the same demonstrations in every seed, so the fair test
+    looks only at the discordant seeds: ``a_only`` (a succeeded, b failed) and ``b_only``.
+    Under "no difference" each discordant seed is a fair coin; the two-sided p-value is
+    ``scipy.stats.binomtest(a_only, a_only + b_only, 0.5)``.
+
+    Args:
+        records: dicts with ``seed``, ``learner`` and ``metrics["success"]``.
+        a, b: learner names.
+
+    Returns:
+        dict with ``n_pairs``, ``a_only``, ``b_only``, ``both``, ``neither``, ``p_value``
+        (NaN without discordant seeds).
+    """
+    by = {}
+    for r in records:
+        by[(r.get("scenario"), r["seed"], r["learner"])] = bool(r["metrics"]["success"])
+    keys = sorted({(sc, sd) for sc, sd, _ in by}, key=str)
+    pairs = [(by[(sc, sd, a)], by[(sc, sd, b)]) for sc, sd in keys if (sc, sd, a) in by and (sc, sd, b) in by]
+    if not pairs:
+        raise ValueError(f"no seed has both learners {a!r} and {b!r}")
+    a_only = sum(x and not y for x, y in pairs)
+    b_only = sum(y and not x for x, y in pairs)
+    both = sum(x and y for x, y in pairs)
+    p = float(stats.binomtest(a_only, a_only + b_only, 0.5).pvalue) if a_only + b_only else float("nan")
+    return {"n_pairs": len(pairs), "a_only": a_only, "b_only": b_only, "both": both,
+            "neither": len(pairs) - a_only - b_only - both, "p_value": p}

@@ -397,7 +397,7 @@ def _validate_seeds(seeds: Sequence[int]) -> list[int]:
 def collect_results(config: EvalConfig, seed_results: Sequence[dict], jobs: int, wall_time: float) -> dict:
     """Assemble the ``results.json`` dict from per-seed outputs."""
     import ringrail
-    from ringrail.eval.aggregate import aggregate_records, summarise
+    from ringrail.eval.aggregate import aggregate_records, paired_success, summarise
     from ringrail.eval.report import SCHEMA
 
     records, timing_rows, mixes = [], [], []
@@ -418,6 +418,13 @@ def collect_results(config: EvalConfig, seed_results: Sequence[dict], jobs: int,
         summary[name]["errors"] = len(errs)
         if errs:
             summary[name]["first_error"] = errs[0]
+    learners = list(summary)
+    paired = {}
+    if len(learners) > 1:
+        ref = "proposed" if "proposed" in learners else learners[-1]
+        for other in learners:
+            if other != ref:
+                paired[f"{ref} vs {other}"] = {"a": ref, "b": other, **paired_success(records, ref, other)}
     fit_time = {name: summarise(t["fit_time"] for t in timing_rows if t["learner"] == name) for name in summary}
     roll_time = {name: summarise(t["rollout_time"] for t in timing_rows if t["learner"] == name) for name in summary}
     results = {
@@ -427,6 +434,7 @@ def collect_results(config: EvalConfig, seed_results: Sequence[dict], jobs: int,
         "seeds": [sr["seed"] for sr in seed_results],
         "records": records,
         "summary": summary,
+        "paired": paired,
         "timing": {
             "jobs": jobs,
             "wall_time": wall_time,

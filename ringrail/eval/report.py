@@ -149,6 +149,17 @@ def summary_table(summary: Mapping[str, Mapping]) -> str:
     return _md_table(header, rows)
 
 
+def paired_table(paired: Mapping[str, Mapping]) -> str:
+    """One row per comparison: discordant seeds and the exact McNemar p-value."""
+    rows = []
+    for label, p in paired.items():
+        pv = p.get("p_value")
+        rows.append([label, str(p["n_pairs"]), str(p["a_only"]), str(p["b_only"]), str(p["both"]), str(p["neither"]),
+                     "–" if pv is None or not math.isfinite(pv) else f"{pv:.2g}"])
+    return _md_table(["comparison (a vs b)", "seeds", "only a succeeded", "only b succeeded", "both", "neither",
+                      "p (exact McNemar)"], rows)
+
+
 def learner_table(stats: Mapping[str, Mapping]) -> str:
     """Every metric of one learner: mean ± 95 % t-CI, std, n."""
     rows = []
@@ -195,6 +206,9 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
               f"{cfg.get('completion_threshold')}) with zero contact steps. Intervals: success rate "
               "95 % Wilson score; other metrics mean ± 95 % Student-t CI over seeds.", ""]
     parts += ["## Summary", "", summary_table(results["summary"]), ""]
+    if results.get("paired"):
+        parts += ["Seed-paired successes (same demonstrations; exact McNemar test on the discordant seeds):", "",
+                  paired_table(results["paired"]), ""]
     for learner, s in results["summary"].items():
         parts += [f"## `{learner}`", "", f"Success rate {format_rate(s['success_rate'])} (95 % Wilson).", "",
                   learner_table(s["metrics"]), ""]
