@@ -16,8 +16,8 @@ evidence and runs to the cap; the subsample bounds both that and the cost. The c
 K is refitted (``tol=1e-3``, warm-started from the search fit) on at most 4000
 (strided) samples when the data have more samples than the BIC subsample, or when the
 search fit had not converged; otherwise (e.g. the 2-D study's 6 x 200 samples) the
-search fit is kept: refitting those at ``tol=1e-3`` changed the 2-D study's mean RMSEs
-by less than 0.001.
+search fit is kept: refitting those at ``tol=1e-3`` moved the 2-D study's mean RMSEs
+(seeds 0-7) by at most 0.0011 (``gmm`` on the sine, 0.0709 -> 0.0698).
 Each component is locally linear in t, so a long, winding path needs many: on the
 default rail (34 cm of wire, sub-millimetre clearance, ~400-step demos) BIC picks
 K ~ 20-30, and a cap of 12 cut the bends enough to touch the wire.
