@@ -69,8 +69,9 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    # Clip the rounding noise at the exact bounds 0 and 1.
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # Clip rounding noise: the interval lies in [0, 1] and always contains p itself
+    # (at p = 1 the computed upper bound can come out a few ulps below 1).
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def success_rate(flags: Sequence[float], confidence: float = 0.95) -> dict[str, float]:

@@ -299,7 +299,7 @@ def plot_success_rates(path, summary: Mapping[str, Mapping], title: str | None =
     hi = np.array([summary[n]["success_rate"]["ci_high"] for n in names])
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.5))
     ax.bar(names, rates, color=[_colour(n, i) for i, n in enumerate(names)],
-           yerr=np.vstack([rates - lo, hi - rates]), capsize=6)
+           yerr=np.clip(np.vstack([rates - lo, hi - rates]), 0.0, None), capsize=6)
     n = summary[names[0]]["success_rate"]["n"] if names else 0
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")

@@ -211,7 +211,7 @@ def _plot_mix(path, scen_results, learners) -> None:
     for i, name in enumerate(learners):
         sr = [r["summary"][name]["success_rate"] for r in mixes]
         rate = np.array([s["rate"] for s in sr])
-        err = np.vstack([rate - [s["ci_low"] for s in sr], [s["ci_high"] for s in sr] - rate])
+        err = np.clip(np.vstack([rate - [s["ci_low"] for s in sr], [s["ci_high"] for s in sr] - rate]), 0.0, None)
         shift = (i - (len(learners) - 1) / 2) * 0.08
         ax.errorbar(k + shift, rate, yerr=err, marker="o", capsize=4, color=_colour(name, i), label=name)
         cs = [r["summary"][name]["metrics"]["contact_steps"] for r in mixes]

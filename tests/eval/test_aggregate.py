@@ -28,6 +28,10 @@ def test_wilson_known_values():
     assert lo == 0.0 and hi == pytest.approx(z * z / (20 + z * z))
     lo, hi = wilson_interval(20, 20)
     assert hi == 1.0 and lo == pytest.approx(20 / (20 + z * z))
+    for n in range(1, 60):  # the interval always contains the observed rate
+        for k in (0, n // 3, n):
+            lo, hi = wilson_interval(k, n)
+            assert 0.0 <= lo <= k / n <= hi <= 1.0
     lo, hi = wilson_interval(10, 20)  # symmetric about 0.5
     assert lo + hi == pytest.approx(1.0)
     assert (lo, hi) == pytest.approx((0.2993, 0.7007), abs=1e-4)
