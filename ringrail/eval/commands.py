@@ -7,7 +7,7 @@ import argparse
 __all__ = ["register"]
 
 _DEFAULT_LEARNERS = ("gmm", "tlfsd", "proposed")
-_DEFAULT_SEEDS = 10  # mirrors ringrail.eval.evaluate.DEFAULT_SEEDS without importing it
+_DEFAULT_SEEDS = 20  # mirrors ringrail.eval.evaluate.DEFAULT_SEEDS without importing it
 
 
 def _positive_int(text: str) -> int:

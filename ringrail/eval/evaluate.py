@@ -40,7 +40,7 @@ __all__ = [
 DEFAULT_LEARNERS = ("gmm", "tlfsd", "proposed")
 # Chosen so that the README's first command (`ringrail evaluate`) takes a few minutes on
 # two cores; the documented tables use --seeds 20 or more.
-DEFAULT_SEEDS = 10
+DEFAULT_SEEDS = 20
 
 _TAGS = {"demos": 1, "env": 2, "learner": 3, "pool": 4}
 
