@@ -229,6 +229,8 @@ def _plot_mix(path, scen_results, learners) -> None:
     ax.set_ylim(-0.03, 1.05)
     ax.set_title(f"Success rate ({len(mixes[0]['seeds'])} seeds, 95 % Wilson CI)")
     ax.legend()
-    bx.set_ylabel("contact steps per rollout")
+    bx.set_yscale("symlog", linthresh=1.0)  # all-failed TLFSD reaches hundreds; the rest are a few
+    bx.set_ylim(bottom=0.0)  # counts: the t-interval's negative tail carries no information
+    bx.set_ylabel("contact steps per rollout (symlog)")
     bx.set_title("Contact steps (mean, 95 % t-CI)")
     _save(fig, path)
