@@ -56,9 +56,10 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
                       help="use RailSpec.random(random_state=N) instead of the built-in rail")
     rail.add_argument("--rail", default=None, metavar="JSON",
                       help="use the rail described by this JSON file (RailSpec.to_dict() form)")
-    p.add_argument("--completion", type=float, default=0.99,
-                   help="progress fraction counting as the rail's end "
-                        "(default 0.99: within ~3 mm of the end on the default rail)")
+    p.add_argument("--end-tolerance", type=float, default=3.0, metavar="MM",
+                   help="the ring must come within this distance (mm) of the rail's end to reach it (default 3)")
+    p.add_argument("--completion", type=float, default=None, metavar="FRACTION",
+                   help="progress fraction counting as the rail's end, instead of --end-tolerance")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bars")
 
 
@@ -120,7 +121,7 @@ def _base_config(args):
         if name not in known:
             raise ValueError(f"--learners: unknown learner {name!r}; available: {known!r}")
     kw = dict(learners=tuple(args.learners), operator=args.operator, n_demos=args.n_demos, rail=rail,
-              completion_threshold=args.completion)
+              completion_threshold=args.completion, end_tolerance=args.end_tolerance / 1e3)
     if getattr(args, "video_size", None):
         kw.update(video_width=args.video_size[0], video_height=args.video_size[1], frame_stride=args.frame_stride)
     if getattr(args, "demos", None):

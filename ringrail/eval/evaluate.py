@@ -72,7 +72,11 @@ class EvalConfig:
         learner_kwargs: learner name → hyper-parameters.
         n_failed: when set, the demo set is assembled to have exactly this many failed
             demonstrations (see :func:`ringrail.eval.sweep.mixed_demo_set`).
-        completion_threshold: progress that counts as reaching the rail's end.
+        end_tolerance: the ring's centre must come within this distance (m, along the
+            wire) of the task segment's end to count as having reached it; 3 mm, less
+            than the ring's inner radius.
+        completion_threshold: progress fraction that counts as the end instead, or None
+            to derive it from ``end_tolerance`` and the rail (0.991 on the default rail).
         settle_time: seconds the last target is held after the reproduction.
         scenario: a label for tables.
         video_width, video_height, video_camera, frame_stride, video_fps: video settings.
@@ -86,7 +90,8 @@ class EvalConfig:
     env_kwargs: dict = field(default_factory=dict)
     learner_kwargs: dict = field(default_factory=dict)
     n_failed: int | None = None
-    completion_threshold: float = 0.99
+    end_tolerance: float = 0.003
+    completion_threshold: float | None = None
     settle_time: float = 0.5
     scenario: str = "default"
     video_width: int = 480
@@ -105,8 +110,10 @@ class EvalConfig:
             raise ValueError(f"n_demos must be a positive integer, got {self.n_demos!r}")
         if self.n_failed is not None and (not isinstance(self.n_failed, int) or not 0 <= self.n_failed <= self.n_demos):
             raise ValueError(f"n_failed must be an integer in [0, n_demos={self.n_demos}], got {self.n_failed!r}")
-        if not 0 < self.completion_threshold <= 1:
-            raise ValueError(f"completion_threshold must be in (0, 1], got {self.completion_threshold!r}")
+        if self.completion_threshold is not None and not 0 < self.completion_threshold <= 1:
+            raise ValueError(f"completion_threshold must be None or in (0, 1], got {self.completion_threshold!r}")
+        if not isinstance(self.end_tolerance, (int, float)) or not 0 <= self.end_tolerance < 0.1:
+            raise ValueError(f"end_tolerance must be in [0, 0.1) m, got {self.end_tolerance!r}")
         for name in ("video_width", "video_height", "frame_stride"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
@@ -239,6 +246,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
             mix_info = None
         demo_time = time.perf_counter() - t0
         demos = list(demo_set)
+        threshold = completion_threshold(config, env.unwrapped.rail)
         success_pos = [np.asarray(d.pose)[:, :3] for d in demos if not d.failed]
         records, timing, rollouts = [], [], {}
         for i, name in enumerate(config.learners):
@@ -253,7 +261,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
                 ro = rollout_learner(env, learner, seed=subseed(seed, "env"), name=name,
                                      settle_time=config.settle_time)
                 tim["rollout_time"] = ro.rollout_time
-                rec["metrics"] = ro.metrics(success_pos, config.completion_threshold)
+                rec["metrics"] = ro.metrics(success_pos, threshold)
                 rollouts[name] = ro
             except Exception as exc:  # noqa: BLE001 - a failing learner is a result, not a crash
                 rec["metrics"] = _nan_metrics()
@@ -267,6 +275,7 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
             "n_demos": len(demos),
             "n_failed_demos": int(sum(bool(d.failed) for d in demos)),
             "mix": mix_info,
+            "completion_threshold": threshold,
             "records": records,
             "timing": {"learners": timing, "demo_time": demo_time},
         }
@@ -287,6 +296,14 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         return out
     finally:
         env.close()
+
+
+def completion_threshold(config: EvalConfig, rail) -> float:
+    """The progress fraction that counts as the rail's end for ``config`` on ``rail``."""
+    if config.completion_threshold is not None:
+        return float(config.completion_threshold)
+    span = float(rail.s_end - rail.s_start)
+    return float(min(1.0, max(1e-6, 1.0 - config.end_tolerance / span)))
 
 
 def _corridor_halfwidth(spec) -> float | None:
@@ -432,6 +449,7 @@ def collect_results(config: EvalConfig, seed_results: Sequence[dict], jobs: int,
         "ringrail_version": ringrail.__version__,
         "config": config.to_dict() | {"rail_name": _rail_name(config)},
         "seeds": [sr["seed"] for sr in seed_results],
+        "completion_threshold": seed_results[0].get("completion_threshold") if seed_results else None,
         "records": records,
         "summary": summary,
         "paired": paired,

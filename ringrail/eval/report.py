@@ -202,8 +202,12 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
         failed = sorted(by_seed.values())
         parts.append(f"Failed demonstrations per seed: mean {sum(failed) / len(failed):.2f} "
                      f"(min {failed[0]}, max {failed[-1]}) of {n_demos}.")
-    parts += ["", "Success = reaches the rail's end (progress ≥ "
-              f"{cfg.get('completion_threshold')}) with zero contact steps. Intervals: success rate "
+    thr = results.get("completion_threshold")
+    thr_s = f"{thr:.4f}" if isinstance(thr, float) else str(thr)
+    if cfg.get("completion_threshold") is None and cfg.get("end_tolerance") is not None:
+        thr_s += f", i.e. within {1e3 * cfg['end_tolerance']:.1f} mm of the end"
+    parts += ["", f"Success = reaches the rail's end (progress ≥ {thr_s}) with zero contact steps. "
+              "Intervals: success rate "
               "95 % Wilson score; other metrics mean ± 95 % Student-t CI over seeds.", ""]
     parts += ["## Summary", "", summary_table(results["summary"]), ""]
     if results.get("paired"):
