@@ -51,6 +51,8 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--operator", default="study",
                    help="teleoperator preset for the demonstrations (default study: 5 perturbed demos)")
     p.add_argument("--n-demos", type=_positive_int, default=5, help="demonstrations per seed (default 5)")
+    p.add_argument("--learner-kwargs", default=None, metavar="JSON",
+                   help='hyper-parameters per learner, e.g. \'{"gmm": {"n_components": 40}}\'')
     rail = p.add_mutually_exclusive_group()
     rail.add_argument("--rail-seed", type=_non_negative_int, default=None,
                       help="use RailSpec.random(random_state=N) instead of the built-in rail")
@@ -120,7 +122,20 @@ def _base_config(args):
     for name in args.learners:
         if name not in known:
             raise ValueError(f"--learners: unknown learner {name!r}; available: {known!r}")
-    kw = dict(learners=tuple(args.learners), operator=args.operator, n_demos=args.n_demos, rail=rail,
+    learner_kwargs = {}
+    if args.learner_kwargs:
+        import json
+
+        try:
+            learner_kwargs = json.loads(args.learner_kwargs)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--learner-kwargs {args.learner_kwargs!r} is not valid JSON: {exc}") from None
+        if not isinstance(learner_kwargs, dict) or not all(isinstance(v, dict) for v in learner_kwargs.values()):
+            raise ValueError(f"--learner-kwargs must map learner names to objects, got {args.learner_kwargs!r}")
+        unknown = sorted(set(learner_kwargs) - set(args.learners))
+        if unknown:
+            raise ValueError(f"--learner-kwargs names learners not evaluated: {unknown!r}")
+    kw = dict(learners=tuple(args.learners), learner_kwargs=learner_kwargs, operator=args.operator, n_demos=args.n_demos, rail=rail,
               completion_threshold=args.completion, end_tolerance=args.end_tolerance / 1e3)
     if getattr(args, "video_size", None):
         kw.update(video_width=args.video_size[0], video_height=args.video_size[1], frame_stride=args.frame_stride)

@@ -106,6 +106,8 @@ def test_sweep_writes_one_table(short_rail, tmp_path):
     (["evaluate", "--learners", "nope"], "unknown learner"),
     (["evaluate", "--operator", "nope"], "--operator"),
     (["sweep", "--mixes", "9"], "--mixes"),
+    (["evaluate", "--learner-kwargs", '{"x": {}}'], "--learner-kwargs"),
+    (["evaluate", "--learner-kwargs", "{bad"], "not valid JSON"),
 ])
 def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
     assert main(argv + ["--out", str(tmp_path)]) == 2
