@@ -373,7 +373,7 @@ class RingRailEnv(gym.Env):
         self._ik_error = res.pos_error
         self._contact = False
         self._n_contacts = int(d.ncon)
-        self._set_led(False)
+        self.set_led(False)
         self._s_index = None
         self._measure()
         self._progress = self._meas_progress
@@ -479,7 +479,7 @@ class RingRailEnv(gym.Env):
                     most = n
         self._contact = any_contact
         self._n_contacts = most
-        self._set_led(any_contact)
+        self.set_led(any_contact)
 
     def step(self, action):
         a = self._validate_action(action)
@@ -601,8 +601,6 @@ class RingRailEnv(gym.Env):
     def set_led(self, on: bool) -> None:
         """Light (or darken) the trainer's LED in rendered frames; steps set it from contact."""
         self.model.geom_rgba[self._led] = LED_ON if on else LED_OFF
-
-    _set_led = set_led
 
     def render(self):
         if self.render_mode is None:

@@ -159,12 +159,10 @@ def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = ""
     idx = list(range(0, len(rollout.t), frame_stride))
     if idx[-1] != len(rollout.t) - 1:
         idx.append(len(rollout.t) - 1)
-    qadr = _joint_qpos_addresses(u)
-    set_led = getattr(u, "_set_led", None)  # the scene's own LED geom, seen by the camera
+    qadr = np.asarray(u.qpos_adr, dtype=int)
     frames = []
     for k in idx:
-        if set_led is not None:
-            set_led(bool(rollout.contact[k]))
+        u.set_led(bool(rollout.contact[k]))  # the scene's own LED geom, seen by the camera
         u.data.qpos[qadr] = rollout.qpos[k]
         u.data.qvel[:] = 0.0
         mujoco.mj_forward(u.model, u.data)
@@ -172,12 +170,3 @@ def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = ""
         frames.append(annotate_frame(np.asarray(frame, dtype=np.uint8), bool(rollout.contact[k]), label,
                                      float(rollout.t[k])))
     return frames
-
-
-def _joint_qpos_addresses(u) -> np.ndarray:
-    """qpos addresses of the joints that ``execute`` records in ``qpos``."""
-    for attr in ("_qadr", "qpos_adr", "_qpos_adr"):
-        adr = getattr(u, attr, None)
-        if adr is not None:
-            return np.asarray(adr, dtype=int)
-    raise ValueError(f"cannot find the arm's qpos addresses on {type(u).__name__}; expected attribute '_qadr'")
