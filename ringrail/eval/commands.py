@@ -98,6 +98,11 @@ def register(subparsers) -> None:
 def _base_config(args):
     from ringrail.eval.evaluate import EvalConfig
 
+    # Checked here so that the message names the option and its unit, not the config field.
+    if args.completion is not None and not 0.0 < args.completion <= 1.0:
+        raise ValueError(f"--completion must be a progress fraction in (0, 1], got {args.completion!r}")
+    if not 0.0 <= args.end_tolerance < 100.0:
+        raise ValueError(f"--end-tolerance must be in [0, 100) mm, got {args.end_tolerance!r}")
     rail = None
     if args.rail_seed is not None or args.rail is not None:
         from ringrail.geometry import RailSpec
@@ -108,6 +113,8 @@ def _base_config(args):
             try:
                 with open(args.rail, encoding="utf-8") as fh:
                     rail = RailSpec.from_dict(json.load(fh)).to_dict()
+            except FileNotFoundError:
+                raise FileNotFoundError(f"--rail {args.rail!r}: no such file") from None
             except json.JSONDecodeError as exc:
                 raise ValueError(f"--rail {args.rail!r} is not valid JSON: {exc}") from None
         else:

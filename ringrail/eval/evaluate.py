@@ -30,6 +30,7 @@ __all__ = [
     "DEFAULT_LEARNERS",
     "DEFAULT_SEEDS",
     "EvalConfig",
+    "check_inputs",
     "evaluate_seed",
     "machine_description",
     "run_evaluation",
@@ -411,6 +412,36 @@ def _validate_seeds(seeds: Sequence[int]) -> list[int]:
     return [int(s) for s in seeds]
 
 
+def check_inputs(config: EvalConfig) -> None:
+    """Fail before any seed runs on what would otherwise fail in every seed.
+
+    Checks that every learner name is registered, that each learner's constructor accepts
+    its ``learner_kwargs`` (a wrong keyword would otherwise turn into a recorded error,
+    hence a "failed" rollout, in every seed) and that the ``demos`` file exists. Values
+    of hyper-parameters are validated by the learners' ``fit``, as their contract says.
+
+    Raises:
+        ValueError: an unknown learner, kwargs for a learner that is not evaluated, or
+            kwargs a learner does not take.
+        FileNotFoundError: ``config.demos`` is not a file.
+    """
+    from ringrail.learners import make_learner
+
+    unknown = sorted(set(config.learner_kwargs) - set(config.learners))
+    if unknown:
+        raise ValueError(f"learner_kwargs names learners that are not evaluated: {unknown!r}")
+    for name in config.learners:
+        kwargs = config.learner_kwargs.get(name, {})
+        if not isinstance(kwargs, dict):
+            raise ValueError(f"learner_kwargs[{name!r}] must be a dict, got {kwargs!r}")
+        try:
+            make_learner(name, random_state=0, **kwargs)  # ValueError for an unknown name
+        except TypeError as exc:
+            raise ValueError(f"learner_kwargs[{name!r}] = {kwargs!r} is not accepted by {name!r}: {exc}") from None
+    if config.demos is not None and not Path(config.demos).is_file():
+        raise FileNotFoundError(f"demos file {os.fspath(config.demos)!r} does not exist")
+
+
 def collect_results(config: EvalConfig, seed_results: Sequence[dict], jobs: int, wall_time: float) -> dict:
     """Assemble the ``results.json`` dict from per-seed outputs."""
     import ringrail
@@ -489,10 +520,15 @@ def run_evaluation(config: EvalConfig, seeds: Sequence[int], out_dir: str | os.P
 
     Returns:
         The results dict written to ``results.json``.
+
+    Raises:
+        ValueError, FileNotFoundError: bad seeds or inputs (:func:`check_inputs`), before
+            any seed runs.
     """
     from ringrail.eval import plots, report
 
     seeds = _validate_seeds(seeds)
+    check_inputs(config)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     first_kwargs = {"keep_arrays": figures, "video_dir": os.fspath(out / "videos") if video else None}

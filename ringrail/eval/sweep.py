@@ -153,12 +153,13 @@ def run_sweep(base: EvalConfig, seeds: Sequence[int], out_dir: str | os.PathLike
         dict with ``scenarios`` (each a results dict like ``results.json``) and ``timing``.
     """
     from ringrail.eval import report
-    from ringrail.eval.evaluate import _validate_seeds
+    from ringrail.eval.evaluate import _validate_seeds, check_inputs
     from ringrail.eval.fileio import atomic_write_text
 
     seeds = _validate_seeds(seeds)
     if base.demos is not None:
         raise ValueError("a sweep collects its own demonstrations; do not pass demos")
+    check_inputs(base)
     scenarios = sweep_scenarios(base, mixes, operators)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -108,7 +108,15 @@ def test_sweep_writes_one_table(short_rail, tmp_path):
     (["sweep", "--mixes", "9"], "--mixes"),
     (["evaluate", "--learner-kwargs", '{"x": {}}'], "--learner-kwargs"),
     (["evaluate", "--learner-kwargs", "{bad"], "not valid JSON"),
+    (["evaluate", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"bogus": 1}}'], "'bogus'"),
+    (["sweep", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"bogus": 1}}'], "'bogus'"),
+    (["evaluate", "--completion", "1.5"], "--completion"),
+    (["evaluate", "--end-tolerance", "-1"], "--end-tolerance"),
+    (["evaluate", "--rail", "/nonexistent/rail.json"], "--rail '/nonexistent/rail.json'"),
+    (["evaluate", "--demos", "/nonexistent/demos.h5"], "'/nonexistent/demos.h5'"),
 ])
 def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
-    assert main(argv + ["--out", str(tmp_path)]) == 2
+    out = tmp_path / "out"
+    assert main(argv + ["--out", str(out), "--no-progress"]) == 2
     assert message in capsys.readouterr().err
+    assert not out.exists()  # rejected before any seed ran or any file was written
