@@ -706,12 +706,12 @@ def run_study(
     config.validate()
     jobs = _check_count("jobs", jobs)
     # Taken before any fit: the code that ran is the code at the start. The learners are
-    # imported here, before any worker is forked, so that every fit of one study runs the
-    # same code even if the source changes on disk meanwhile.
-    if learner_factory is None:
-        import ringrail.learners  # noqa: F401
-    machine = machine_info()
+    # imported here (by _check_learners), before any worker is forked, so that every fit
+    # of one study runs the same code even if the source changes on disk meanwhile.
     kwargs_of = {m: dict(config.learner_kwargs.get(m, {})) for m in config.methods}
+    if learner_factory is None:
+        _check_learners(config, kwargs_of)
+    machine = machine_info()
     seeds = config.seed_list()
     if config.study_seed not in seeds:
         seeds_main = [config.study_seed] + seeds
@@ -803,6 +803,26 @@ def run_study(
     results_out = dict(results)
     results_out["study_like"] = dict(results["study_like"], reproductions=reproductions)
     return {"results": results_out, "sensitivity": sensitivity, "ablation": ablation, "files": files}
+
+
+def _check_learners(config: StudyConfig, kwargs_of: Mapping[str, dict[str, Any]]) -> None:
+    """Build every learner the study will fit once, so that an unknown method or a keyword
+    its constructor does not take fails here instead of being recorded as "raised" in
+    every cell (``run_method`` turns a fit's ``ValueError`` into a result)."""
+    from ringrail.learners import make_learner
+
+    unknown = sorted(set(config.learner_kwargs) - set(config.methods) - ({"proposed"} if config.ablation else set()))
+    if unknown:
+        raise ValueError(f"learner_kwargs names methods that are not run: {unknown!r}")
+    checks = [(m, kwargs_of[m], f"learner_kwargs[{m!r}]") for m in config.methods]
+    if config.ablation:
+        base = dict(config.learner_kwargs.get("proposed", {}))
+        checks += [("proposed", {**base, **extra}, f"ablations[{name!r}]") for name, extra in config.ablations.items()]
+    for method, kwargs, where in checks:
+        try:
+            make_learner(method, random_state=0, **kwargs)  # ValueError names an unknown method
+        except TypeError as exc:
+            raise ValueError(f"{where} = {kwargs!r} is not accepted by {method!r}: {exc}") from None
 
 
 def _config_dict(config: StudyConfig, seeds: list[int]) -> dict[str, Any]:

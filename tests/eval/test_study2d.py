@@ -152,10 +152,21 @@ def test_bad_arguments_raise_value_error_naming_them(tmp_path):
         ScenarioConfig("sine", band=0.0)
     with pytest.raises(ValueError, match="jobs"):
         run_study(seeds=1, jobs=0, learner_factory=_MeanOfSuccesses)
+    # With the real learners, names and constructor keywords are checked before any fit
+    # (a fit's ValueError is otherwise recorded as "raised" in every cell, exit 0).
+    with pytest.raises(ValueError, match="unknown learner 'nope'"):
+        run_study(seeds=1, methods=("gmm", "nope"), sensitivity=False, ablation=False)
+    with pytest.raises(ValueError, match=r"learner_kwargs\['gmm'\].*'bogus'"):
+        run_study(seeds=1, methods=("gmm",), learner_kwargs={"gmm": {"bogus": 1}}, ablation=False)
+    with pytest.raises(ValueError, match=r"ablations\['x'\].*'bogus'"):
+        run_study(seeds=1, methods=("gmm",), ablations={"x": {"bogus": 1}})
+    with pytest.raises(ValueError, match="not run.*'tlfsd'"):
+        run_study(seeds=1, methods=("gmm",), learner_kwargs={"tlfsd": {}}, ablation=False)
     from ringrail.cli import main
 
     assert main(["study2d", "--seeds", "0", "--out", str(tmp_path / "x")]) == 2
-    assert not (tmp_path / "x").exists()
+    assert main(["study2d", "--seeds", "1", "--methods", "nope", "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
 def test_study_writes_every_file_with_a_stand_in(tmp_path):
