@@ -52,7 +52,6 @@ Outputs of :func:`run_study` in ``out``: ``study2d_figure.png``, ``table.md``,
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -64,7 +63,8 @@ from typing import Any
 
 import numpy as np
 
-from ringrail.eval.fileio import atomic_write_bytes as _atomic_write_bytes
+from ringrail.eval.fileio import atomic_write_bytes, atomic_write_text
+from ringrail.eval.report import write_json
 
 PATTERNS = ("sine", "cosine")
 METHODS = ("gmm", "tlfsd", "proposed")
@@ -884,32 +884,6 @@ def _git_dirty() -> bool | None:
 # ---------------------------------------------------------------------------- outputs
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    if isinstance(obj, tuple):
-        return list(obj)
-    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
-
-
-def _write_json(path: Path, obj: Any) -> None:
-    # NaN is written as null so that strict JSON readers accept the file.
-    text = json.dumps(_nan_to_none(obj), indent=2, default=_json_default, allow_nan=False)
-    _atomic_write_bytes(path, (text + "\n").encode())
-
-
-def _nan_to_none(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _nan_to_none(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_nan_to_none(v) for v in obj]
-    return obj
-
-
 def _fmt(s: Mapping[str, Any], pct: bool = False) -> str:
     if s["n"] == 0:
         return "n/a"
@@ -1071,7 +1045,7 @@ def _save_figure(fig: Any, path: Path) -> None:
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def plot_study(
@@ -1197,16 +1171,16 @@ def write_outputs(
         results["study_like"],
         reproductions={p: {m: Y for m, Y in d.items()} for p, d in reproductions.items()},
     )
-    _atomic_write_bytes(out / "table.md", results_markdown(results).encode())
-    _write_json(out / "results.json", study_json)
+    atomic_write_text(out / "table.md", results_markdown(results))
+    write_json(out / "results.json", study_json)
     written += [out / "table.md", out / "results.json"]
     if sensitivity is not None:
-        _atomic_write_bytes(out / "sensitivity.md", sensitivity_markdown(sensitivity).encode())
-        _write_json(out / "sensitivity.json", sensitivity)
+        atomic_write_text(out / "sensitivity.md", sensitivity_markdown(sensitivity))
+        write_json(out / "sensitivity.json", sensitivity)
         written += [out / "sensitivity.md", out / "sensitivity.json"]
         written.append(plot_sensitivity(sensitivity, out / "study2d_sensitivity.png"))
     if ablation is not None:
-        _atomic_write_bytes(out / "ablation.md", ablation_markdown(ablation).encode())
-        _write_json(out / "ablation.json", ablation)
+        atomic_write_text(out / "ablation.md", ablation_markdown(ablation))
+        write_json(out / "ablation.json", ablation)
         written += [out / "ablation.md", out / "ablation.json"]
     return [str(p) for p in written]
