@@ -85,12 +85,15 @@ def _as_poses(name: str, value) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != 7 or arr.shape[0] < 1:
         raise ValueError(f"{name} must have shape (T, 7) with T >= 1, got {arr.shape!r}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains non-finite values")
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"{name} contains non-finite values, first at [{bad[0]}, {bad[1]}]: {arr[tuple(bad)]!r}")
     return arr
 
 
 def _check_dt(dt) -> float:
-    if not np.isscalar(dt) or not np.isfinite(dt) or dt <= 0:
+    # bool is an int subclass and a string is a numpy scalar: neither is a period.
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(dt) or dt <= 0:
         raise ValueError(f"dt must be a positive finite number, got {dt!r}")
     return float(dt)
 

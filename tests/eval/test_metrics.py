@@ -121,6 +121,9 @@ def test_success_needs_the_end_and_no_contact():
         (dict(contact=np.zeros(2, bool)), "contact"),
         (dict(clearance=[0.0, np.nan, 0.0]), "clearance"),
         (dict(dt=0.0), "dt"),
+        (dict(dt="0.1"), "dt.*'0.1'"),
+        (dict(dt=True), "dt"),
+        (dict(pose=np.column_stack([np.zeros((3, 3)), np.full((3, 4), np.nan)])), r"pose.*\[0, 3\]"),
         (dict(completion_threshold=1.5), "completion_threshold"),
     ],
 )
