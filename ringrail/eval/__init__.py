@@ -10,7 +10,8 @@ Modules (one job each; import them directly, nothing heavy is imported here):
 * :mod:`ringrail.eval.sweep` — demo-mix and teleoperator sweep (``ringrail sweep``);
 * :mod:`ringrail.eval.plots`, :mod:`ringrail.eval.video`, :mod:`ringrail.eval.report`,
   :mod:`ringrail.eval.fileio` — figures, MP4 videos, result files, atomic writes;
-* :mod:`ringrail.eval.study2d` — the study's 2-D sine/cosine experiment.
+* :mod:`ringrail.eval.study2d` — the study's 2-D sine/cosine experiment, and
+  :mod:`ringrail.eval.study2d_report` — its tables, figures and files.
 
 ``EvalConfig``, ``run_evaluation`` and ``run_sweep`` are also reachable from here; they
 are imported on first access so that ``import ringrail.eval`` stays cheap.

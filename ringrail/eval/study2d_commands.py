@@ -108,7 +108,7 @@ def _handle(args: argparse.Namespace) -> int:
     )
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_study(config, args.out, jobs=args.jobs, progress=progress)
-    from ringrail.eval.study2d import results_markdown
+    from ringrail.eval.study2d_report import results_markdown
 
     print(results_markdown(out["results"]))
     for path in out["files"]:

@@ -200,7 +200,12 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     np.testing.assert_allclose(Y, ok)
     rmse = res["study_like"]["patterns"]["sine"]["methods"]["proposed"]["rmse"]
     assert rmse == pytest.approx(reproduction_metrics(ok, sc.config)["rmse"])
-    assert not list((tmp_path / "run").glob(".*tmp"))  # no temp files left behind
+    assert not list((tmp_path / "run").glob(".*"))  # no temp files left behind
+    # The writers moved to study2d_report; the old names still resolve.
+    from ringrail.eval import study2d_report
+
+    assert study2d.results_markdown is study2d_report.results_markdown
+    assert study2d.write_outputs is study2d_report.write_outputs
 
 
 def test_cli_runs_the_real_learners_end_to_end(tmp_path, capsys):
