@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ringrail.eval.fileio import atomic_write_bytes, atomic_write_text
+from ringrail.eval.plots import LEARNER_COLOURS
 from ringrail.eval.report import write_json
 from ringrail.eval.study2d import STUDY_RMSE, Scenario, StudyConfig, generate_scenario
 
@@ -31,7 +32,9 @@ __all__ = [
 ]
 
 _LABELS = {"gmm": "GMM (all demos)", "tlfsd": "TLFSD", "proposed": "proposed"}
-_COLOURS = {"gmm": "tab:orange", "tlfsd": "tab:green", "proposed": "tab:blue"}
+# The same colour per learner as the rollout figures (ringrail.eval.plots), so that the
+# README's figures read alike.
+_COLOURS = LEARNER_COLOURS
 
 
 def _fmt(s: Mapping[str, Any], pct: bool = False) -> str:
