@@ -121,6 +121,10 @@ class EvalConfig:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if self.demos is not None and self.n_failed is not None:
             raise ValueError("demos and n_failed cannot be combined: a loaded file fixes the mix")
+        if self.demos is not None and self.rail is not None:
+            # The file's own rail_spec is used (the demos were recorded on it); a second
+            # rail would be silently ignored.
+            raise ValueError(f"demos and rail cannot be combined: {self.demos!r} fixes the rail it was recorded on")
 
     def to_dict(self) -> dict:
         """JSON-able form (for results.json)."""

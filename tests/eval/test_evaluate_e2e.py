@@ -114,6 +114,7 @@ def test_sweep_writes_one_table(short_rail, tmp_path):
     (["evaluate", "--end-tolerance", "-1"], "--end-tolerance"),
     (["evaluate", "--rail", "/nonexistent/rail.json"], "--rail '/nonexistent/rail.json'"),
     (["evaluate", "--demos", "/nonexistent/demos.h5"], "'/nonexistent/demos.h5'"),
+    (["evaluate", "--demos", "/nonexistent/demos.h5", "--rail-seed", "3"], "demos and rail cannot be combined"),
 ])
 def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
     out = tmp_path / "out"
