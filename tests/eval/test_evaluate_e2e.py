@@ -121,3 +121,30 @@ def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
     assert main(argv + ["--out", str(out), "--no-progress"]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()  # rejected before any seed ran or any file was written
+
+
+def test_demos_file_is_used_for_every_seed(short_rail, tmp_path):
+    from ringrail.demos import ScriptedTeleoperator, save_demos
+    from ringrail.eval import evaluate
+
+    spec, _ = short_rail
+    base = EvalConfig(rail=spec.to_dict())
+    env = evaluate._make_env(base, spec, render=False)
+    try:
+        demo_set = evaluate.collect(env, ScriptedTeleoperator.from_preset("study", random_state=1), 3, seed=2)
+    finally:
+        env.close()
+    path = save_demos(demo_set, tmp_path / "demos.h5")
+    n_failed = sum(d.failed for d in demo_set)
+    res = run_evaluation(EvalConfig(demos=str(path), learners=("gmm", "proposed")), [0, 1], tmp_path / "out",
+                         video=False, figures=False, progress=False)
+    assert [(r["seed"], r["n_demos"], r["n_failed_demos"]) for r in res["records"]] == \
+        [(0, 3, n_failed), (0, 3, n_failed), (1, 3, n_failed), (1, 3, n_failed)]
+    assert not any(r.get("error") for r in res["records"])
+    assert res["config"]["rail_name"] == "from demos.h5"
+    # the rollouts ran on the file's (short) rail, not on the built-in default
+    from ringrail.geometry import Rail
+
+    assert res["completion_threshold"] == pytest.approx(evaluate.completion_threshold(base, Rail(spec)))
+    assert res["completion_threshold"] != pytest.approx(evaluate.completion_threshold(base, Rail(RailSpec.default())))
+    assert "loaded from" in (tmp_path / "out" / "report.md").read_text()
