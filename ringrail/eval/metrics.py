@@ -192,6 +192,17 @@ def _resample(path: np.ndarray, n: int) -> np.ndarray:
     return np.column_stack([np.interp(dst, src, path[:, d]) for d in range(path.shape[1])])
 
 
+def _references(references: Sequence, dim: int, min_len: int) -> list[np.ndarray]:
+    """The reference paths as float arrays, each checked to be (T_i >= min_len, dim)."""
+    out = []
+    for i, ref in enumerate(references):
+        r = np.asarray(ref, dtype=float)
+        if r.ndim != 2 or r.shape[1] != dim or r.shape[0] < min_len:
+            raise ValueError(f"references[{i}] must have shape (T_i >= {min_len}, {dim}), got {r.shape!r}")
+        out.append(r)
+    return out
+
+
 def rmse_to_nearest(positions, references: Sequence) -> float:
     """RMS position error to the nearest of several reference paths.
 
@@ -207,15 +218,8 @@ def rmse_to_nearest(positions, references: Sequence) -> float:
         The smallest RMSE, or NaN when ``references`` is empty.
     """
     p = np.asarray(positions, dtype=float)
-    best = float("nan")
-    for i, ref in enumerate(references):
-        r = np.asarray(ref, dtype=float)
-        if r.ndim != 2 or r.shape[1] != p.shape[1] or r.shape[0] < 2:
-            raise ValueError(f"references[{i}] must have shape (T_i >= 2, {p.shape[1]}), got {r.shape!r}")
-        err = _rms_norm(p - _resample(r, p.shape[0]))
-        if not np.isfinite(best) or err < best:
-            best = err
-    return best
+    errs = [_rms_norm(p - _resample(r, p.shape[0])) for r in _references(references, p.shape[1], 2)]
+    return min(errs, default=float("nan"))
 
 
 def path_rmse_to_nearest(positions, references: Sequence) -> float:
@@ -235,16 +239,8 @@ def path_rmse_to_nearest(positions, references: Sequence) -> float:
     from scipy.spatial import cKDTree
 
     p = np.asarray(positions, dtype=float)
-    best = float("nan")
-    for i, ref in enumerate(references):
-        r = np.asarray(ref, dtype=float)
-        if r.ndim != 2 or r.shape[1] != p.shape[1] or r.shape[0] < 1:
-            raise ValueError(f"references[{i}] must have shape (T_i >= 1, {p.shape[1]}), got {r.shape!r}")
-        dist, _ = cKDTree(r).query(p)
-        err = float(np.sqrt(np.mean(dist * dist)))
-        if not np.isfinite(best) or err < best:
-            best = err
-    return best
+    errs = [float(np.sqrt(np.mean(cKDTree(r).query(p)[0] ** 2))) for r in _references(references, p.shape[1], 1)]
+    return min(errs, default=float("nan"))
 
 
 def rollout_metrics(

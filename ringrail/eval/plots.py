@@ -54,9 +54,11 @@ def _colour(name: str, i: int) -> str:
 
 
 def _save(fig, path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
-    _pyplot().close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    finally:  # a failed write must not leave the figure open in pyplot's registry
+        _pyplot().close(fig)
     return Path(path)
 
 
