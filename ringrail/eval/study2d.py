@@ -385,7 +385,8 @@ def reproduction_metrics(Y: np.ndarray, config: ScenarioConfig) -> dict[str, flo
 
 
 def summarise(values: Iterable[float]) -> dict[str, float | int]:
-    """Mean, sample std (ddof=1; 0 for one value), min, max and count of finite values.
+    """Mean, sample std (ddof=1; NaN for one value, as in :mod:`ringrail.eval.aggregate`),
+    min, max and count of finite values.
 
     Non-finite values (a learner that raised) are counted in ``n_failed_runs``.
     """
@@ -396,7 +397,7 @@ def summarise(values: Iterable[float]) -> dict[str, float | int]:
                 "n": 0, "n_failed_runs": int(arr.size)}
     return {
         "mean": float(ok.mean()),
-        "std": float(ok.std(ddof=1)) if ok.size > 1 else 0.0,
+        "std": float(ok.std(ddof=1)) if ok.size > 1 else float("nan"),
         "min": float(ok.min()),
         "max": float(ok.max()),
         "n": int(ok.size),

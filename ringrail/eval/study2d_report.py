@@ -42,7 +42,10 @@ def _fmt(s: Mapping[str, Any], pct: bool = False) -> str:
         return "n/a"
     scale, unit = (100.0, "%") if pct else (1.0, "")
     digits = 1 if pct else 3
-    text = f"{s['mean'] * scale:.{digits}f} ± {s['std'] * scale:.{digits}f}{unit}"
+    text = f"{s['mean'] * scale:.{digits}f}"
+    # One value has no spread: "± 0.000" would claim one.
+    std = s["std"]
+    text += f" ± {std * scale:.{digits}f}{unit}" if std is not None and math.isfinite(std) else f"{unit} (n = 1)"
     if s["n_failed_runs"]:
         text += f" ({s['n_failed_runs']} raised)"
     return text
@@ -280,7 +283,7 @@ def plot_sensitivity(sensitivity: Mapping[str, Any], path: str | os.PathLike) ->
                 continue
             k = np.array([a["n_failed"] for a in rows])
             mu = np.array([a["rmse"]["mean"] for a in rows])
-            sd = np.array([a["rmse"]["std"] for a in rows])
+            sd = np.nan_to_num(np.array([a["rmse"]["std"] for a in rows], dtype=float))  # NaN for one seed
             top.errorbar(k, mu, yerr=[np.minimum(sd, 0.9 * mu), sd], marker="o", capsize=3,
                          color=_COLOURS.get(m), label=_LABELS.get(m, m))
             inside = np.array([a["inside_band_fraction"] for a in rows])

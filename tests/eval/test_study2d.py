@@ -188,7 +188,11 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     # With all six demos failed the stand-in has nothing to imitate: recorded, not fatal.
     six = [a for a in sens["aggregate"] if a["n_failed"] == 6 and a["method"] == "proposed"]
     assert all(a["rmse"]["n"] == 0 and a["errors"] for a in six)
-    assert "raised" in (tmp_path / "run" / "sensitivity.md").read_text()
+    sens_md = (tmp_path / "run" / "sensitivity.md").read_text()
+    assert "raised" in sens_md
+    # one seed has no spread: the mean alone, never "± 0.000"
+    assert "(n = 1)" in sens_md and "± 0.000 " not in sens_md
+    assert all(a["rmse"]["std"] is None for a in sens["aggregate"] if a["rmse"]["n"] == 1)
     abl = json.loads((tmp_path / "run" / "ablation.json").read_text())
     assert {a["variant"] for a in abl["aggregate"]} == set(study2d.ABLATIONS)
     table = (tmp_path / "run" / "table.md").read_text()
