@@ -18,7 +18,7 @@ import platform
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -553,8 +553,3 @@ def run_evaluation(config: EvalConfig, seeds: Sequence[int], out_dir: str | os.P
     if log:
         log(f"wrote {out / 'results.json'}, results.csv, report.md, {len(fig_names)} figures, {len(videos)} videos")
     return results
-
-
-def with_overrides(config: EvalConfig, **changes) -> EvalConfig:
-    """A copy of ``config`` with some fields changed (validated again)."""
-    return replace(config, **changes)

@@ -81,14 +81,13 @@ def mixed_demo_set(env, operator: str, n: int, n_failed: int, seed: int, max_poo
     pool = _collect_until(env, op, want_succ, want_fail, max_pool, seed, succ, fail, 0)
     info = {"n_failed": n_failed, "operator": operator, "pool": pool, "pool_failed": len(fail),
             "fallback_success": 0, "fallback_failed": 0}
-    index = pool
     if len(succ) < want_succ:
         before = len(succ)
         # The expert is used only for what the operator could not supply; a separate list
         # keeps these behind every demonstration of the requested operator.
         extra_s: list = []
         fb = ScriptedTeleoperator.from_preset(FALLBACK_SUCCESS, random_state=subseed(seed, "demos", 1))
-        index += _collect_until(env, fb, want_succ - before, 0, 6 * n, seed, extra_s, [], 10_000)
+        _collect_until(env, fb, want_succ - before, 0, 6 * n, seed, extra_s, [], 10_000)
         succ += extra_s
         info["fallback_success"] = min(len(extra_s), want_succ - before)
     if len(fail) < want_fail:
