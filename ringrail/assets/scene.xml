@@ -71,7 +71,7 @@
     <geom name="base_plate" class="scene_visual" type="box" pos="0 0 -0.005" size="0.14 0.10 0.005" material="plate_mat"/>
     <!-- The LED the real trainer lights on ring-wire contact; the env recolours it. -->
     <geom name="led_housing" class="scene_visual" type="cylinder" pos="-0.115 -0.075 0.002" size="0.008 0.002" material="led_housing_mat"/>
-    <geom name="led" class="scene_visual" type="sphere" pos="-0.115 -0.075 0.007" size="0.005" material="led_mat" rgba="0.25 0.03 0.03 1"/>
+    <geom name="led" class="scene_visual" type="sphere" pos="-0.115 -0.075 0.007" size="0.005" material="led_mat" rgba="0.3 0.3 0.3 1"/>
     <!-- Overhead camera like the trainer's, 23 deg off vertical (from the front) so the shaft
          hides little of the wire. -->
     <camera name="overhead" mode="fixed" pos="0 -0.22 0.55" xyaxes="1 0 0  0 0.921 0.390" fovy="26"/>

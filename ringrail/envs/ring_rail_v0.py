@@ -24,7 +24,7 @@ CAMERAS = ("overhead", "oblique")
 RENDER_QUALITIES = ("fast", "high")
 # Jaw angle (rad, each jaw) that closes the jaws on the ring's tube; visual only.
 JAW_GRASP = 0.12
-LED_OFF = np.array([0.25, 0.03, 0.03, 1.0], dtype=np.float32)
+LED_OFF = np.array([0.3, 0.3, 0.3, 1.0], dtype=np.float32)
 LED_ON = np.array([1.0, 0.12, 0.08, 1.0], dtype=np.float32)
 # Reset noise at init_noise = 1: per-axis position std (m) and rotation std (rad), each
 # truncated at 3 std so that a noisy start never touches the wire.
