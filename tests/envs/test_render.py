@@ -55,7 +55,11 @@ def test_led_follows_contact_in_frames():
     assert info["contact"]
     lit = env.render()
     rows, cols = led_pixels(env)
-    assert lit[rows, cols, 0].astype(int).max() > before[rows, cols, 0].astype(int).max() + 40
+    def redness(img):  # red over green: the lit LED is red, the unlit one grey
+        patch = img[rows, cols].astype(int)
+        return int((patch[..., 0] - patch[..., 1]).max())
+
+    assert redness(lit) > redness(before) + 60
     env.close()
 
 
