@@ -55,6 +55,17 @@ _DATASETS: dict[str, tuple[str, int, bool]] = {
 }
 
 
+def _int_attr(value: Any) -> int | None:
+    """``value`` as an int if it is a scalar integer attribute, else None.
+
+    Strings, floats and booleans are refused: ``int("1")`` or ``int(1.5)`` would let a
+    hand-edited or foreign file pass as schema version 1.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        return None
+    return int(value)
+
+
 def _current_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -163,7 +174,9 @@ def _read_demo(group: h5py.Group, path: Path) -> Demonstration:
                 f"got shape {item.shape!r} dtype {str(item.dtype)!r}")
         arr = item[()]
         if kind == "f" and not np.all(np.isfinite(arr)):
-            raise DemoFileError(f"{str(path)!r}: dataset {item.name!r} contains NaN or infinite values")
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+            raise DemoFileError(f"{str(path)!r}: dataset {item.name!r} contains NaN or infinite values "
+                                f"(first at index {bad!r}: {arr[bad]!r})")
         arrays[name] = arr
     meta = _parse_meta(group.attrs.get("meta", "{}"), where, path)
     try:
@@ -202,16 +215,18 @@ def load_demos(path: str | os.PathLike) -> DemoSet:
             if fmt != FORMAT_NAME:
                 raise DemoFileError(f"{str(path)!r} is not a ringrail demonstration file (format={fmt!r})")
             version = f.attrs.get("schema_version")
-            if version is None or np.ndim(version) != 0 or int(version) != SCHEMA_VERSION:
+            if _int_attr(version) != SCHEMA_VERSION:
                 raise DemoFileError(
-                    f"{str(path)!r} has schema_version={version!r}; this ringrail reads version {SCHEMA_VERSION}")
+                    f"{str(path)!r} has schema_version={version!r}; this ringrail reads version {SCHEMA_VERSION} (an integer attribute)")
             meta = _parse_meta(f.attrs.get("meta", "{}"), "the root", path)
             if "demos" not in f or not isinstance(f["demos"], h5py.Group):
                 raise DemoFileError(f"{str(path)!r} has no 'demos' group")
             groups = f["demos"]
             n_expected = f.attrs.get("n_demos")
             names = sorted(groups.keys())
-            if n_expected is None or int(n_expected) != len(names):
+            if _int_attr(n_expected) is None:
+                raise DemoFileError(f"{str(path)!r}: attribute n_demos must be an integer, got {n_expected!r}")
+            if _int_attr(n_expected) != len(names):
                 raise DemoFileError(
                     f"{str(path)!r} declares n_demos={n_expected!r} but holds {len(names)} demonstrations")
             if names != [_group_name(i) for i in range(len(names))]:

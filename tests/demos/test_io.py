@@ -112,6 +112,23 @@ def test_wrong_schema_version(saved):
         load_demos(path)
 
 
+@pytest.mark.parametrize("version", ["1", "abc", 1.5, True, b"1"])
+def test_schema_version_must_be_the_integer_1(saved, version):
+    # int("1") or int(1.5) would have let these pass as version 1 (or leak a bare ValueError).
+    _, path = saved
+    _edit(path, lambda f: f.attrs.__setitem__("schema_version", version))
+    with pytest.raises(DemoFileError, match=r"demos.h5' has schema_version=.*reads version 1"):
+        load_demos(path)
+
+
+@pytest.mark.parametrize("count", ["3", "x", 3.0])
+def test_n_demos_must_be_an_integer(saved, count):
+    _, path = saved
+    _edit(path, lambda f: f.attrs.__setitem__("n_demos", count))
+    with pytest.raises(DemoFileError, match="n_demos must be an integer"):
+        load_demos(path)
+
+
 def test_wrong_format(saved):
     _, path = saved
     _edit(path, lambda f: f.attrs.__setitem__("format", "something-else"))
@@ -126,7 +143,7 @@ def test_nan_rejected(saved):
         f["demos/00001/clearance"][3] = np.nan
 
     _edit(path, put_nan)
-    with pytest.raises(DemoFileError, match=r"00001/clearance.*NaN"):
+    with pytest.raises(DemoFileError, match=r"demos.h5'.*00001/clearance.*NaN.*index \(3,\)"):
         load_demos(path)
 
 
