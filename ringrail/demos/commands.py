@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 from ringrail.demos.teleop import OPERATOR_PRESETS
@@ -49,7 +50,22 @@ def _positive(value: int | None, name: str) -> None:
         raise ValueError(f"{name} must be >= 1, got {value!r}")
 
 
+def _check_out(out: str) -> None:
+    """Refuse an unusable ``--out`` before minutes of collection, not after."""
+    path = Path(out)
+    if path.is_dir():
+        raise ValueError(f"--out must be a file, not a directory: {out!r}")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"--out {out!r}: directory {str(path.parent)!r} does not exist")
+
+
 def _collect(args: argparse.Namespace) -> int:
+    _positive(args.n, "--n")
+    _positive(args.max_steps, "--max-steps")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed!r}")
+    _check_out(args.out)
+
     import gymnasium as gym
 
     import ringrail  # noqa: F401  (registers the env id)
@@ -57,10 +73,6 @@ def _collect(args: argparse.Namespace) -> int:
     from ringrail.demos.io import save_demos
     from ringrail.demos.teleop import ScriptedTeleoperator
 
-    _positive(args.n, "--n")
-    _positive(args.max_steps, "--max-steps")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed!r}")
     kwargs: dict[str, Any] = {"action_mode": "pose"}
     if args.rail_seed is not None:
         from ringrail.geometry import RailSpec
