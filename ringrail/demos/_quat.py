@@ -1,7 +1,9 @@
 """Small unit-quaternion helpers (w x y z order, MuJoCo's) for the per-step control loop.
 
-scipy's ``Rotation`` is used for anything vectorised; these scalar versions avoid its
-per-call object overhead inside the closed loop, which runs once per control step.
+:mod:`ringrail.geometry.rotations` has vectorised versions of the same formulas (tested
+to agree in ``tests/demos/test_quat.py``); these scalar ones cost ~1-2 us per call
+against its ~7-10 us, which matters in the closed loop (several calls per control step).
+Slerp has no counterpart there.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["quat_mul", "quat_conj", "quat_from_rotvec", "quat_to_rotvec", "quat_slerp", "quat_to_matrix"]
+__all__ = ["quat_mul", "quat_conj", "quat_from_rotvec", "quat_to_rotvec", "quat_slerp"]
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,16 +47,6 @@ def quat_slerp(q0: np.ndarray, q1: np.ndarray, frac: float) -> np.ndarray:
     theta = math.acos(min(1.0, dot))
     s = math.sin(theta)
     return (math.sin((1 - frac) * theta) * q0 + math.sin(frac * theta) * q1) / s
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) of the unit quaternion ``q`` (4,)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
