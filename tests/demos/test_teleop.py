@@ -101,3 +101,64 @@ def test_params_round_trip_and_presets():
     assert OPERATOR_PRESETS["expert"].disturbance_rate == 0
     assert OPERATOR_PRESETS["novice"].lag_tau > OPERATOR_PRESETS["intermediate"].lag_tau > OPERATOR_PRESETS["expert"].lag_tau
     assert dataclasses.replace(OPERATOR_PRESETS["novice"], speed=0.01).speed == 0.01
+
+
+def _open_loop_actions(env, n, **params):
+    """Actions of an operator that ignores the ring (feedback off), over ``n`` steps."""
+    base = dict(QUIET, speed=0.01, feedback_gain=0.0)
+    base.update(params)
+    op = ScriptedTeleoperator(TeleopParams(**base), random_state=11)
+    _, info = env.reset(seed=0)
+    op.reset(env, n)
+    out = []
+    for _ in range(n):
+        out.append(op.act(info))
+        _, _, _, _, info = env.step(out[-1])
+    return np.array(out)
+
+
+def test_tremor_in_the_commands_is_8_to_12_hz():
+    # At RingRail-v0's control period (0.04 s, Nyquist 12.5 Hz); tremor is added after the
+    # lag and, with feedback off, is the whole difference from a tremor-free operator.
+    from scipy import signal
+
+    env = KinematicRingEnv(dt=0.04)
+    n = 2000
+    quiet = _open_loop_actions(env, n)
+    shaky = _open_loop_actions(env, n, tremor_pos=1e-4)
+    d = shaky[:, :3] - quiet[:, :3]
+    np.testing.assert_allclose(d.std(axis=0), 1e-4, rtol=0.1)
+    f, pxx = signal.welch(d, fs=1 / env.dt, nperseg=256, axis=0)
+    assert pxx[f >= 8].sum() / pxx.sum() > 0.9
+    assert pxx[f < 6].sum() / pxx.sum() < 0.01
+
+
+def test_orientation_error_is_a_tilt_of_the_ring_with_the_documented_std():
+    from ringrail.geometry.rotations import quat_conj, quat_mul, quat_to_rotvec
+
+    env = KinematicRingEnv(dt=0.02)
+    quiet = _open_loop_actions(env, 2000, lag_tau=0.0)
+    tilted = _open_loop_actions(env, 2000, lag_tau=0.0, tilt_sigma=0.03, tilt_tau=0.2)
+    np.testing.assert_allclose(tilted[:, :3], quiet[:, :3], atol=1e-15)  # position untouched
+    # Error in the ring's own frame: q_quiet^-1 q_tilted.
+    err = quat_to_rotvec(quat_mul(quat_conj(quiet[:, 3:]), tilted[:, 3:]))
+    np.testing.assert_allclose(err.std(axis=0), 0.03, rtol=0.15)
+    lag = int(0.2 / 0.02)
+    rho = np.mean([np.corrcoef(err[:-lag, i], err[lag:, i])[0, 1] for i in range(3)])
+    assert rho == pytest.approx(np.exp(-1), abs=0.1)
+
+
+def test_speed_variation_is_a_mean_one_log_normal_modulation():
+    env = KinematicRingEnv(dt=0.02)
+    op = ScriptedTeleoperator(TeleopParams(**dict(QUIET, speed=0.002, speed_variation=0.2,
+                                                  speed_variation_tau=0.3)), random_state=3)
+    _, info = env.reset(seed=0)
+    op.reset(env, 2000)
+    s = []
+    for _ in range(2000):
+        _, _, _, _, info = env.step(op.act(info))
+        s.append(op.s_plan)
+    ratio = np.diff(s) / (op.params.speed * env.dt)  # instantaneous speed / nominal speed
+    assert s[-1] < op._s_goal  # never clamped at the goal in this window
+    assert ratio.mean() == pytest.approx(1.0, abs=0.05)
+    assert np.log(ratio).std() == pytest.approx(0.2, rel=0.15)
