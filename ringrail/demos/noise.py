@@ -136,7 +136,10 @@ def disturbance_pulses(n: int, dt: float, rng: np.random.Generator, rate: float,
         n: Number of control steps.
         dt: Control period, seconds.
         rng: The generator to draw from.
-        rate: Mean pulses per second (0 for none).
+        rate: Rate of the Poisson process of onsets, per second, while no pulse is
+            running (0 for none). Pulses never overlap: each waiting time starts when the
+            previous pulse ends, so the mean number per second is
+            ``rate / (1 + rate * duration)``.
         peak: Peak force magnitude of a pulse (N); each pulse's peak is drawn uniformly
             in [0.5, 1] x ``peak``.
         duration: Length of one pulse, seconds.

@@ -97,7 +97,8 @@ class TeleopParams:
         tilt_sigma: Stationary std of the ring's orientation error per axis (ring frame), rad.
         tilt_tau: Correlation time of the orientation error, s.
         tilt_bias: Std of a constant per-demonstration orientation error per axis, rad.
-        disturbance_rate: Mean number of disturbance pulses per second (Poisson).
+        disturbance_rate: Poisson rate of pulse onsets, per second, counted while no pulse is
+            running (pulses never overlap; see :func:`noise.disturbance_pulses`).
         disturbance_force: Peak force of a pulse, N (on the master, or on the instrument).
         disturbance_duration: Duration of a pulse, s (half-sine profile).
         disturbance_start: No pulse before this time, s.
