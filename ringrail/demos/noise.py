@@ -74,11 +74,13 @@ def band_limited_noise(n: int, dt: float, rng: np.random.Generator, rms: float,
     fs = sub / dt
     if high >= 0.45 * fs:
         raise ValueError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
+    warm = int(round(_WARMUP * fs))
+    # Drawn even for rms = 0, so that switching tremor off leaves every later draw (drift,
+    # tilt, speed, pulses) unchanged: an ablation then compares the same realisation.
+    white = rng.standard_normal((warm + n * sub, dim))
     if rms == 0:
         return np.zeros((n, dim))
     sos = signal.butter(order, (low, high), btype="bandpass", fs=fs, output="sos")
-    warm = int(round(_WARMUP * fs))
-    white = rng.standard_normal((warm + n * sub, dim))
     filtered = signal.sosfilt(sos, white, axis=0)[warm::sub][:n]
     # Noise gain = sqrt(sum of the squared impulse response); long enough to converge.
     impulse = np.zeros(int(20 * fs / low))

@@ -119,13 +119,14 @@ def _open_loop_actions(env, n, **params):
 
 def test_tremor_in_the_commands_is_8_to_12_hz():
     # At RingRail-v0's control period (0.04 s, Nyquist 12.5 Hz); tremor is added after the
-    # lag and, with feedback off, is the whole difference from a tremor-free operator.
+    # lag and, with feedback off, is the whole difference from a tremor-free operator with
+    # the same generator (switching tremor off must not change the drift's realisation).
     from scipy import signal
 
     env = KinematicRingEnv(dt=0.04)
     n = 2000
-    quiet = _open_loop_actions(env, n)
-    shaky = _open_loop_actions(env, n, tremor_pos=1e-4)
+    quiet = _open_loop_actions(env, n, drift_sigma=3e-4)
+    shaky = _open_loop_actions(env, n, drift_sigma=3e-4, tremor_pos=1e-4)
     d = shaky[:, :3] - quiet[:, :3]
     np.testing.assert_allclose(d.std(axis=0), 1e-4, rtol=0.1)
     f, pxx = signal.welch(d, fs=1 / env.dt, nperseg=256, axis=0)
