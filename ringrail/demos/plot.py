@@ -7,6 +7,7 @@ backend was already chosen, so this works headless.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -65,7 +66,7 @@ def plot_demos(demo_set: DemoSet, rail: Any = None, *, out: str | os.PathLike | 
     """
     import matplotlib
 
-    if "matplotlib.pyplot" not in __import__("sys").modules:
+    if "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

@@ -63,6 +63,8 @@ _SEARCH_AHEAD = 0.01
 
 
 def _as_generator(random_state: Any, name: str = "random_state") -> np.random.Generator:
+    if isinstance(random_state, (bool, np.bool_)):  # an int subclass, but surely a mistake
+        raise ValueError(f"{name} must be None, an int or a numpy Generator, got {random_state!r}")
     if random_state is None or isinstance(random_state, (int, np.integer)):
         if random_state is not None and random_state < 0:
             raise ValueError(f"{name} must be a non-negative int, got {random_state!r}")

@@ -83,8 +83,9 @@ def test_bad_use_raises(env):
         TeleopParams(speed=0.0)
     with pytest.raises(ValueError, match="disturbance_target"):
         TeleopParams(disturbance_target="hand")
-    with pytest.raises(ValueError, match="random_state"):
-        ScriptedTeleoperator(random_state="x")
+    for bad in ("x", True, -1):
+        with pytest.raises(ValueError, match="random_state"):
+            ScriptedTeleoperator(random_state=bad)
     op = ScriptedTeleoperator()
     with pytest.raises(RuntimeError, match="reset"):
         op.act({})
