@@ -200,6 +200,8 @@ def load_demos(path: str | os.PathLike) -> DemoSet:
             inconsistent lengths. The message names the file and the offending item.
     """
     path = Path(path)
+    if path.is_dir():
+        raise DemoFileError(f"demonstration file {str(path)!r} is a directory, not a file")
     if not path.is_file():
         raise DemoFileError(f"demonstration file {str(path)!r} does not exist")
     try:

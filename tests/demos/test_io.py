@@ -64,6 +64,8 @@ def test_schema_attributes(saved):
 def test_missing_file(tmp_path):
     with pytest.raises(DemoFileError, match="does not exist"):
         load_demos(tmp_path / "nope.h5")
+    with pytest.raises(DemoFileError, match="is a directory"):
+        load_demos(tmp_path)
 
 
 def test_not_hdf5(tmp_path):
