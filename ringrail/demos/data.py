@@ -92,7 +92,8 @@ class Demonstration:
         action: Action sent to the environment at this step, shape (T, A).
         contact: Per-step failure label, shape (T,), bool.
         clearance: Ring-to-wire surface distance, metres, <= 0 in contact, shape (T,).
-        progress: Fraction of the rail's arc length passed, in [0, 1], shape (T,).
+        progress: Fraction of the task segment (``rail.s_start`` to ``rail.s_end``) passed,
+            in [0, 1], shape (T,).
         n_contacts: Number of ring-wire contacts at the end of the step, shape (T,), int64,
             or None if not recorded.
         external_wrench: Wrench applied to the instrument (force N, torque N·m) during the
