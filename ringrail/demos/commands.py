@@ -29,7 +29,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="output .h5 file")
     p.add_argument("--max-steps", type=int, default=None,
                    help="time limit per demonstration in control steps "
-                        "(default: 2x the operator's nominal traversal time)")
+                        "(default: 2x the operator's nominal traversal time + 1 s)")
     p.add_argument("--rail-seed", type=int, default=None,
                    help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail")
     p.add_argument("--disturbance-target", choices=("command", "instrument"), default=None,
