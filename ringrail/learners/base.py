@@ -48,6 +48,7 @@ __all__ = [
     "available_learners",
     "get_learner_factory",
     "as_generator",
+    "check_number",
     "ENTRY_POINT_GROUP",
 ]
 
@@ -135,6 +136,18 @@ def _ensure_builtins():
     # The built-in modules register themselves on import; importing them here (not at
     # the top) avoids a circular import, since they import this module.
     from ringrail.learners import gmm, proposed, tlfsd  # noqa: F401
+
+
+def check_number(value, name: str, allow_zero: bool = True) -> float:
+    """A hyper-parameter that must be a finite real >= 0 (or > 0); returns it as float.
+
+    Raises:
+        ValueError: a bool, a non-real, NaN/inf or a value out of range, naming ``name``.
+    """
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and np.isfinite(value)
+    if not ok or (value < 0 if allow_zero else value <= 0):
+        raise ValueError(f"{name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+    return float(value)
 
 
 def as_generator(random_state) -> np.random.Generator:

@@ -49,7 +49,7 @@ from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
-from ringrail.learners.base import BaseLearner, register_learner
+from ringrail.learners.base import BaseLearner, check_number, register_learner
 
 __all__ = ["GMR", "fit_time_gmm", "fit_gmr", "GMMLearner"]
 
@@ -295,18 +295,10 @@ def _check_int(value, name: str, low: int):
         raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
 
 
-def _check_positive(value, name: str, allow_zero: bool = False):
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    ok = ok and np.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
-
-
 def check_gmm_params(max_components, reg_covar, bic_samples, n_components):
     """Validate the GMM hyper-parameters shared by the learners (raises ValueError)."""
     _check_int(max_components, "max_components", 1)
-    _check_positive(reg_covar, "reg_covar")
+    check_number(reg_covar, "reg_covar", allow_zero=False)
     _check_int(bic_samples, "bic_samples", 10)
     if n_components is not None:
         _check_int(n_components, "n_components", 1)

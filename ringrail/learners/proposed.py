@@ -67,7 +67,7 @@ from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from ringrail.learners.base import BaseLearner, register_learner
+from ringrail.learners.base import BaseLearner, check_number, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
 from ringrail.learners.gmm import check_gmm_params, fit_gmr
 from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
@@ -97,12 +97,6 @@ def _near_in_time(f_t, t, window: float, n_near: int) -> np.ndarray:
             idx = idx[(np.arange(n_near) * len(idx)) // n_near]
         near[i, : len(idx)] = idx
     return near
-
-
-def _check_weight(value, name):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
 
 
 class ProposedObjective:
@@ -322,22 +316,22 @@ class ProposedLearner(BaseLearner):
     def _validate_params(self):
         super()._validate_params()
         for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5", "grad_smoothing"):
-            _check_weight(getattr(self, name), name)
+            check_number(getattr(self, name), name)
         if self.alpha1 + self.alpha2 <= 0:
             raise ValueError(f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}")
         if self.d_max is not None:
-            if _check_weight(self.d_max, "d_max") <= 0:
+            if check_number(self.d_max, "d_max") <= 0:
                 raise ValueError(f"d_max must be None or > 0, got {self.d_max!r}")
         if not isinstance(self.avoid, str) or self.avoid not in AVOID_MODES:
             raise ValueError(f"avoid must be one of {AVOID_MODES!r}, got {self.avoid!r}")
         check_donut_params(self.epsilon, (1.0, 0.5), (1.0, 1.0), None, 1)
-        if _check_weight(self.time_window, "time_window") <= 0:
+        if check_number(self.time_window, "time_window") <= 0:
             raise ValueError(f"time_window must be > 0, got {self.time_window!r}")
         for name, low in (("n_near", 1), ("max_iter", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        if _check_weight(self.tol, "tol") <= 0:
+        if check_number(self.tol, "tol") <= 0:
             raise ValueError(f"tol must be > 0, got {self.tol!r}")
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 

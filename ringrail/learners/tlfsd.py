@@ -44,7 +44,7 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
-from ringrail.learners.base import BaseLearner, register_learner
+from ringrail.learners.base import BaseLearner, check_number, register_learner
 from ringrail.learners.gmm import check_gmm_params, fit_gmr
 from ringrail.learners.objective import diff1, diff1_T
 
@@ -162,9 +162,7 @@ class TLFSDLearner(BaseLearner):
     def _validate_params(self):
         super()._validate_params()
         for name in ("alpha", "k_elastic"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) or v < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+            check_number(getattr(self, name), name)
         if not self.alpha > 0:
             raise ValueError(f"alpha must be > 0, got {self.alpha!r}")
         m = self.max_repulsion
