@@ -51,6 +51,12 @@ def _fmt(s: Mapping[str, Any], pct: bool = False) -> str:
     return text
 
 
+def _errors_section(aggregate, heading: str) -> list[str]:
+    """Markdown lines listing the distinct learner errors of a table's cells (none: [])."""
+    errors = sorted({e for a in aggregate for e in a["errors"]})
+    return ["", heading, ""] + [f"- {e}" for e in errors] if errors else []
+
+
 def _fmt1(x: float, pct: bool = False) -> str:
     if not math.isfinite(x):
         return "n/a"
@@ -131,10 +137,7 @@ def results_markdown(results: Mapping[str, Any]) -> str:
                 f"| {c['pattern']} | {_LABELS.get(c['other'], c['other'])} | {c['wins']} / {c['n']} | "
                 f"{_fmt1(c['median_ratio'])} | {_fmt1(c['geomean_ratio'])} | {study_ratio} |"
             )
-    errors = sorted({e for a in results["aggregate"] for e in a["errors"]})
-    if errors:
-        lines += ["", "Errors raised by learners:", ""] + [f"- {e}" for e in errors]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _errors_section(results["aggregate"], "Errors raised by learners:")) + "\n"
 
 
 def sensitivity_markdown(sensitivity: Mapping[str, Any]) -> str:
@@ -153,10 +156,8 @@ def sensitivity_markdown(sensitivity: Mapping[str, Any]) -> str:
             f"| {a['pattern']} | {a['n_failed']} | {_LABELS.get(a['method'], a['method'])} | {_fmt(a['rmse'])} | "
             f"{_fmt(a['violation'], True)} | {_fmt(a['max_excursion'])} | {_fmt1(a['inside_band_fraction'], True)} |"
         )
-    errors = sorted({e for a in sensitivity["aggregate"] for e in a["errors"]})
-    if errors:
-        lines += ["", "Errors raised by learners (cells marked 'raised'):", ""] + [f"- {e}" for e in errors]
-    return "\n".join(lines) + "\n"
+    heading = "Errors raised by learners (cells marked 'raised'):"
+    return "\n".join(lines + _errors_section(sensitivity["aggregate"], heading)) + "\n"
 
 
 def ablation_markdown(ablation: Mapping[str, Any]) -> str:
@@ -179,10 +180,7 @@ def ablation_markdown(ablation: Mapping[str, Any]) -> str:
             f"| {a['pattern']} | {a['variant']} | `{kw_text}` | {_fmt(a['rmse'])} | {_fmt(a['violation'], True)} | "
             f"{_fmt(a['max_excursion'])} | {_fmt1(a['inside_band_fraction'], True)} |"
         )
-    errors = sorted({e for a in ablation["aggregate"] for e in a["errors"]})
-    if errors:
-        lines += ["", "Errors raised by the learner:", ""] + [f"- {e}" for e in errors]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _errors_section(ablation["aggregate"], "Errors raised by the learner:")) + "\n"
 
 
 def _canvas(n_panels: int, height: float = 4.0, n_rows: int = 1):

@@ -190,6 +190,7 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     assert all(a["rmse"]["n"] == 0 and a["errors"] for a in six)
     sens_md = (tmp_path / "run" / "sensitivity.md").read_text()
     assert "raised" in sens_md
+    assert "Errors raised by learners (cells marked 'raised'):" in sens_md  # the footer lists them
     # one seed has no spread: the mean alone, never "± 0.000"
     assert "(n = 1)" in sens_md and "± 0.000 " not in sens_md
     assert all(a["rmse"]["std"] is None for a in sens["aggregate"] if a["rmse"]["n"] == 1)
