@@ -1,13 +1,23 @@
 """Exceptions raised by ringrail.
 
-Every error the package raises on purpose derives from :class:`RingRailError`, so a
-caller can catch them all at once; the ones caused by bad input also derive from
-``ValueError`` so that ordinary ``except ValueError`` code keeps working.
+Every error the package raises on purpose is defined here and derives from
+:class:`RingRailError`, so a caller can catch them all at once. Each also derives from
+the built-in exception that ordinary code would expect (``ValueError``, ``TypeError``,
+``OSError`` …), so ``except ValueError`` keeps working.
 """
 
 
 class RingRailError(Exception):
     """Base class of all errors raised on purpose by ringrail."""
+
+
+class InvalidParameterError(RingRailError, ValueError, TypeError):
+    """An argument or hyper-parameter has a wrong type or value.
+
+    The message names the parameter and quotes the value with ``!r``. Like
+    scikit-learn's ``InvalidParameterError`` it is both a ``ValueError`` and a
+    ``TypeError``, so callers catching either keep working.
+    """
 
 
 class NotFittedError(RingRailError, ValueError, AttributeError):
@@ -24,3 +34,10 @@ class DemoFileError(RingRailError, ValueError):
 
 class SceneError(RingRailError, ValueError):
     """A rail, ring or scene description cannot be built into a valid MuJoCo model."""
+
+
+class OutputPathError(RingRailError, OSError):
+    """An output path cannot be written (a directory where a file is wanted, read-only, disk full).
+
+    The message names the path.
+    """
