@@ -86,19 +86,21 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (same suffix); move it over ``path`` on success.
 
     For writers that want a file name (h5py, imageio, matplotlib). The writer must close
-    the file before the block ends; it is then fsynced and renamed. The parent directory
-    must exist.
+    the file before the block ends; it is then fsynced and renamed. Missing parent
+    directories are created.
 
     Raises:
-        OutputPathError: ``path`` is a directory, its parent is missing or not writable,
+        OutputPathError: ``path`` is a directory, its parent cannot be made or written,
             or the disk is full (the temporary is removed; the old file is untouched).
     """
     target = Path(path)
     if target.is_dir():
         raise OutputPathError(f"cannot write {str(target)!r}: is a directory")
     parent = target.parent
-    if not parent.is_dir():
-        raise OutputPathError(f"cannot write {str(target)!r}: directory {str(parent)!r} does not exist")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(_describe(exc, parent)) from exc
     remove_stale_temporaries(target)
     tmp = parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{target.suffix}"
     try:
