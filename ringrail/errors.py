@@ -41,3 +41,10 @@ class OutputPathError(RingRailError, OSError):
 
     The message names the path.
     """
+
+
+class TerminationRequested(KeyboardInterrupt):
+    """SIGTERM arrived; raised in the main thread so that the same clean-up runs as for Ctrl-C.
+
+    The ``ringrail`` command turns it into exit status 143 (Ctrl-C: 130).
+    """

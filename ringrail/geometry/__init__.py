@@ -6,5 +6,6 @@
 
 from ringrail.geometry.rail import Rail
 from ringrail.geometry.spec import RailSpec
+from ringrail.geometry.catalog import as_rail_spec
 
-__all__ = ["Rail", "RailSpec"]
+__all__ = ["Rail", "RailSpec", "as_rail_spec"]
