@@ -21,7 +21,7 @@ import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
-from ringrail.errors import OutputPathError
+from ringrail.errors import InvalidParameterError, OutputPathError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "remove_stale_temporaries"]
 
@@ -33,12 +33,16 @@ def _tmp_pattern(target: Path) -> re.Pattern[str]:
 def _pid_alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
+    if pid <= 0:  # os.kill(0, ...) would signal our own process group
+        return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # exists, owned by someone else
         return True
+    except OverflowError:  # beyond pid_t: no such process can exist
+        return False
     return True
 
 
@@ -48,7 +52,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     Returns:
         The removed paths.
     """
-    target = Path(path)
+    target = _as_path(path)
     pattern = _tmp_pattern(target)
     removed = []
     with contextlib.suppress(OSError):
@@ -69,16 +73,35 @@ def _fsync_path(path: Path) -> None:
         os.close(fd)
 
 
-def _describe(exc: OSError, target: Path) -> str:
-    reason = {
-        errno.ENOSPC: "no space left on the device",
-        errno.EDQUOT: "disk quota exceeded",
-        errno.EROFS: "read-only file system",
-        errno.EACCES: "permission denied",
-        errno.EISDIR: "is a directory",
-        errno.ENOTDIR: "a parent is not a directory",
-    }.get(exc.errno or -1, exc.strerror or str(exc))
-    return f"cannot write {str(target)!r}: {reason}"
+_REASONS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.EISDIR: "is a directory",
+    errno.ENOTDIR: "a parent is not a directory",
+    errno.EEXIST: "a parent is not a directory",  # mkdir over an existing file
+}
+
+
+def _output_error(exc: OSError, target: Path) -> OutputPathError:
+    """An :class:`OutputPathError` naming ``target``, keeping ``exc``'s errno."""
+    reason = _REASONS.get(exc.errno or -1, exc.strerror or str(exc))
+    err = OutputPathError(f"cannot write {str(target)!r}: {reason}")
+    # str(err) stays the one-line message; errno and filename let callers tell a full
+    # disk from a bad path (the CLI's exit status does).
+    err.errno, err.filename = exc.errno, str(target)
+    return err
+
+
+def _concerns(exc: OSError, tmp: Path) -> bool:
+    """Whether an OSError raised inside the block is about writing the temporary.
+
+    A writer's own errors name the temporary (or nothing, as h5py's and ENOSPC's often
+    do); an error naming another file (an input read inside the block) is left as is.
+    """
+    return exc.filename is None or os.fspath(exc.filename) == os.fspath(tmp)
 
 
 @contextlib.contextmanager
@@ -93,14 +116,14 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         OutputPathError: ``path`` is a directory, its parent cannot be made or written,
             or the disk is full (the temporary is removed; the old file is untouched).
     """
-    target = Path(path)
+    target = _as_path(path)
     if target.is_dir():
-        raise OutputPathError(f"cannot write {str(target)!r}: is a directory")
+        raise _output_error(OSError(errno.EISDIR, "is a directory"), target)
     parent = target.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputPathError(_describe(exc, parent)) from exc
+        raise _output_error(exc, target) from exc
     remove_stale_temporaries(target)
     tmp = parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{target.suffix}"
     try:
@@ -108,7 +131,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             # Create it (exclusive), with the mode an ordinary open() would give.
             os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
         except OSError as exc:
-            raise OutputPathError(_describe(exc, target)) from exc
+            raise _output_error(exc, target) from exc
         yield tmp
         try:
             _fsync_path(tmp)
@@ -116,17 +139,31 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             with contextlib.suppress(OSError):  # not every file system can fsync a directory
                 _fsync_path(parent)
         except OSError as exc:
-            raise OutputPathError(_describe(exc, target)) from exc
+            raise _output_error(exc, target) from exc
     except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        if isinstance(exc, OSError) and not isinstance(exc, OutputPathError):
-            raise OutputPathError(_describe(exc, target)) from exc
+        if isinstance(exc, OSError) and not isinstance(exc, OutputPathError) and _concerns(exc, tmp):
+            raise _output_error(exc, target) from exc
         raise
 
 
+def _as_path(path: object) -> Path:
+    if isinstance(path, (str, os.PathLike)) and os.fspath(path) != "":
+        return Path(path)
+    raise InvalidParameterError(f"path must be a non-empty str or os.PathLike, got {path!r}")
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path."""
+    """Write ``data`` to ``path`` atomically; returns the path.
+
+    Raises:
+        InvalidParameterError: ``data`` is not bytes-like (checked before anything is
+            written) or ``path`` is not a path.
+        OutputPathError: as :func:`atomic_path`.
+    """
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise InvalidParameterError(f"data must be bytes, got {type(data).__name__}")
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             fh.write(data)
@@ -134,5 +171,12 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write UTF-8 ``text`` to ``path`` atomically; returns the path."""
+    """Write UTF-8 ``text`` to ``path`` atomically; returns the path.
+
+    Raises:
+        InvalidParameterError: ``text`` is not a str.
+        OutputPathError: as :func:`atomic_path`.
+    """
+    if not isinstance(text, str):
+        raise InvalidParameterError(f"text must be a str, got {type(text).__name__}")
     return atomic_write_bytes(path, text.encode("utf-8"))

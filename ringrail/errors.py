@@ -37,10 +37,15 @@ class SceneError(RingRailError, ValueError):
 
 
 class OutputPathError(RingRailError, OSError):
-    """An output path cannot be written (a directory where a file is wanted, read-only, disk full).
+    """An output path cannot be written (a directory, read-only, disk full).
 
-    The message names the path.
+    The message names the path. ``errno`` and ``filename`` are those of the underlying
+    OS error when there was one (so callers can tell a full disk from a bad path).
     """
+
+    def __str__(self) -> str:
+        # OSError would print "[Errno N] None: path" once errno is set; keep the message.
+        return str(self.args[0]) if len(self.args) == 1 else super().__str__()
 
 
 class TerminationRequested(KeyboardInterrupt):
