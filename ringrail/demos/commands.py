@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ringrail._cli_types import nonnegative_int, output_file
 from ringrail.demos.teleop import OPERATOR_PRESETS
 
 __all__ = ["register", "format_summary"]
@@ -30,7 +31,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--max-steps", type=int, default=None,
                    help="time limit per demonstration in control steps "
                         "(default: 2x the operator's nominal traversal time + 1 s)")
-    p.add_argument("--rail-seed", type=int, default=None,
+    p.add_argument("--rail-seed", type=nonnegative_int, default=None,
                    help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail")
     p.add_argument("--disturbance-target", choices=("command", "instrument"), default=None,
                    help="override where disturbance pulses act (default: the preset's)")
@@ -40,7 +41,7 @@ def register(subparsers: Any) -> None:
                               description="Print a summary of an HDF5 demonstration file.")
     q.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
-    q.add_argument("--plot", metavar="PNG", default=None,
+    q.add_argument("--plot", metavar="PNG", default=None, type=output_file,
                    help="also draw the demonstrations over the wire and their clearance to PNG")
     q.set_defaults(func=_info)
 
