@@ -114,23 +114,34 @@ def main() -> None:
     }
     del out4, out3, out9
 
-    print(f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus, "
-          f"load {os.getloadavg()[0]:.2f}; numpy {np.__version__}, mujoco {mujoco.__version__}")
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus, "
+        f"load {os.getloadavg()[0]:.2f}; numpy {np.__version__}, mujoco {mujoco.__version__}"
+    )
     print(f"\none rotation, us per call (median of {args.repeat})")
     print(f"{'operation':<16}{'ringrail':>10}{'scipy':>10}{'mujoco':>10}{'scipy/rr':>10}")
     for op, paths in single.items():
-        t = {k: (_median_seconds(f, 2000, args.repeat) * 1e6 if f else None)
-             for k, f in paths.items()}
-        cells = "".join(f"{t[k]:>10.2f}" if t[k] is not None else f"{'-':>10}"
-                        for k in ("ringrail", "scipy", "mujoco"))
+        t = {
+            k: (_median_seconds(f, 2000, args.repeat) * 1e6 if f else None)
+            for k, f in paths.items()
+        }
+        cells = "".join(
+            f"{t[k]:>10.2f}" if t[k] is not None else f"{'-':>10}"
+            for k in ("ringrail", "scipy", "mujoco")
+        )
         print(f"{op:<16}{cells}{t['scipy'] / t['ringrail']:>10.1f}")
     print(f"\nstack of N={args.n}, ns per rotation (median of {args.repeat})")
     print(f"{'operation':<16}{'ringrail':>10}{'scipy':>10}{'scipy/rr':>10}")
     for op, paths in stacked.items():
-        t = {k: (_median_seconds(f, 5, args.repeat) * 1e9 / args.n if f else None)
-             for k, f in paths.items()}
-        sc = f"{t['scipy']:>10.1f}{t['scipy'] / t['ringrail']:>10.2f}" if t["scipy"] else (
-            f"{'-':>10}{'-':>10}")
+        t = {
+            k: (_median_seconds(f, 5, args.repeat) * 1e9 / args.n if f else None)
+            for k, f in paths.items()
+        }
+        sc = (
+            f"{t['scipy']:>10.1f}{t['scipy'] / t['ringrail']:>10.2f}"
+            if t["scipy"]
+            else (f"{'-':>10}{'-':>10}")
+        )
         print(f"{op:<16}{t['ringrail']:>10.1f}{sc}")
 
 

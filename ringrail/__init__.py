@@ -12,13 +12,17 @@ __version__ = "0.1.0"
 
 # Off-screen rendering on headless machines: MuJoCo picks its GL backend when it is
 # first imported, so this must run before any ``import mujoco`` in the package.
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
+if (
+    "MUJOCO_GL" not in os.environ
+    and not os.environ.get("DISPLAY")
+    and sys.platform.startswith("linux")
+):
     os.environ["MUJOCO_GL"] = "egl"
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
-from gymnasium.envs.registration import register as _register  # noqa: E402
+from gymnasium.envs.registration import register as _register
 
-from ringrail.errors import DemoFileError, NotFittedError, RingRailError, SceneError  # noqa: E402
+from ringrail.errors import DemoFileError, NotFittedError, RingRailError, SceneError
 
 _register(
     id="ringrail/RingRail-v0",

@@ -143,7 +143,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        if isinstance(exc, OSError) and not isinstance(exc, OutputPathError) and _concerns(exc, tmp):
+        if (
+            isinstance(exc, OSError)
+            and not isinstance(exc, OutputPathError)
+            and _concerns(exc, tmp)
+        ):
             raise _output_error(exc, target) from exc
         raise
 

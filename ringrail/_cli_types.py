@@ -68,9 +68,7 @@ def int_range(low: int, high: int) -> Callable[[str], int]:
     return parse
 
 
-def float_range(
-    low: float, high: float, *, low_inclusive: bool = True
-) -> Callable[[str], float]:
+def float_range(low: float, high: float, *, low_inclusive: bool = True) -> Callable[[str], float]:
     """An argparse type: a finite number in ``[low, high]`` (or ``(low, high]``).
 
     An upper bound is part of the point: ``--seconds 1e9`` must be refused at once, not

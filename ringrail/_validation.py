@@ -24,6 +24,7 @@ NaN never satisfies an interval; ±inf only where that side is unbounded and
 
 from __future__ import annotations
 
+import builtins
 import math
 import numbers
 from collections.abc import Iterable, Mapping
@@ -141,10 +142,10 @@ class Interval:
 class Options:
     """One of a fixed set of values of ``type`` (``bool`` only if ``type`` is ``bool``)."""
 
-    type: type
+    type: builtins.type
     options: frozenset = field(default_factory=frozenset)
 
-    def __init__(self, type: type, options: Iterable[Any]) -> None:  # noqa: A002
+    def __init__(self, type: builtins.type, options: Iterable[Any]) -> None:
         object.__setattr__(self, "type", type)
         object.__setattr__(self, "options", frozenset(options))
 
@@ -379,9 +380,7 @@ def check_array(
     if ndim is not None and arr.ndim != ndim:
         raise InvalidParameterError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
     if shape is not None:
-        fits = arr.ndim == len(shape) and all(
-            s is None or s == a for s, a in zip(shape, arr.shape)
-        )
+        fits = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
         if not fits:
             want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
             raise InvalidParameterError(f"{name} must have shape {want}, got {arr.shape}")

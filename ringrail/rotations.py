@@ -28,6 +28,7 @@ import math
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ringrail.errors import InvalidParameterError
 
@@ -64,7 +65,7 @@ def _last_axis(x: np.ndarray, size: int, name: str) -> None:
         )
 
 
-def as_quaternions(q: object, name: str = "q") -> np.ndarray:
+def as_quaternions(q: ArrayLike, name: str = "q") -> np.ndarray:
     """Validate and normalise quaternions.
 
     Args:
@@ -136,22 +137,27 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.ndim == 1 and b.ndim == 1 and a.size == 4 and b.size == 4:
         aw, ax, ay, az = a.tolist()
         bw, bx, by, bz = b.tolist()
-        return np.array([
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ])
+        return np.array(
+            [
+                aw * bw - ax * bx - ay * by - az * bz,
+                aw * bx + ax * bw + ay * bz - az * by,
+                aw * by - ax * bz + ay * bw + az * bx,
+                aw * bz + ax * by - ay * bx + az * bw,
+            ]
+        )
     _last_axis(a, 4, "a")
     _last_axis(b, 4, "b")
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], axis=-1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -197,11 +203,19 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     if q.ndim == 1:
         w, x, y, z = q.tolist()
         s = 2.0 / (w * w + x * x + y * y + z * z)  # normalises as it goes
-        return np.array([  # a flat list then a reshape: twice as fast as nested lists
-            1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y),
-            s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x),
-            s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y),
-        ]).reshape(3, 3)
+        return np.array(
+            [  # a flat list then a reshape: twice as fast as nested lists
+                1 - s * (y * y + z * z),
+                s * (x * y - w * z),
+                s * (x * z + w * y),
+                s * (x * y + w * z),
+                1 - s * (x * x + z * z),
+                s * (y * z - w * x),
+                s * (x * z - w * y),
+                s * (y * z + w * x),
+                1 - s * (x * x + y * y),
+            ]
+        ).reshape(3, 3)
     q = q.reshape(-1, 4)
     w, x, y, z = (q * np.sqrt(2.0 / np.einsum("ij,ij->i", q, q))[:, None]).T
     m = np.empty((q.shape[0], 3, 3))
@@ -297,14 +311,16 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
         s = math.sqrt(x * x + y * y + z * z)
         k = 2.0 / (w or 1.0) if s < _SMALL_ANGLE else 2.0 * math.atan2(s, w) / s
         return np.array([k * x, k * y, k * z])
-    q = normalize_quat(q)
-    w = q[..., :1]
-    xyz = q[..., 1:]
-    s = np.linalg.norm(xyz, axis=-1, keepdims=True)
-    small = s < _SMALL_ANGLE
-    angle = 2.0 * np.arctan2(s, w)
-    k = np.where(small, 2.0 / np.where(w == 0, 1.0, w), angle / np.where(small, 1.0, s))
-    return xyz * k
+    unit = normalize_quat(q)
+    ws = unit[..., :1]
+    xyz = unit[..., 1:]
+    sin_half = np.linalg.norm(xyz, axis=-1, keepdims=True)
+    small = sin_half < _SMALL_ANGLE
+    angle = 2.0 * np.arctan2(sin_half, ws)
+    scale = np.where(
+        small, 2.0 / np.where(ws == 0, 1.0, ws), angle / np.where(small, 1.0, sin_half)
+    )
+    return xyz * scale
 
 
 def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray | float:
@@ -354,15 +370,15 @@ def quat_slerp(q0: np.ndarray, q1: np.ndarray, frac: float | np.ndarray) -> np.n
         return (math.sin((1.0 - t) * theta) * q0 + math.sin(t * theta) * q1) / s
     _last_axis(q0, 4, "q0")
     _last_axis(q1, 4, "q1")
-    t = np.asarray(frac, dtype=float)[..., None]
-    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
-    q1 = np.where(dot < 0, -q1, q1)
-    dot = np.abs(dot)
-    theta = np.arccos(np.clip(dot, -1.0, 1.0))
-    linear = dot > _SLERP_LINEAR
-    s = np.where(linear, 1.0, np.sin(theta))
-    w0 = np.where(linear, 1.0 - t, np.sin((1.0 - t) * theta) / s)
-    w1 = np.where(linear, t, np.sin(t * theta) / s)
+    ts = np.asarray(frac, dtype=float)[..., None]
+    dots = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dots < 0, -q1, q1)
+    dots = np.abs(dots)
+    thetas = np.arccos(np.clip(dots, -1.0, 1.0))
+    linear = dots > _SLERP_LINEAR
+    sines = np.where(linear, 1.0, np.sin(thetas))
+    w0 = np.where(linear, 1.0 - ts, np.sin((1.0 - ts) * thetas) / sines)
+    w1 = np.where(linear, ts, np.sin(ts * thetas) / sines)
     q = w0 * q0 + w1 * q1
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 

@@ -38,7 +38,9 @@ HEAVY = ("scipy", "matplotlib", "trimesh", "mujoco", "sklearn", "h5py")
 def _imported_modules(code_or_args: list[str], expected: str) -> set[str]:
     res = subprocess.run(
         [sys.executable, "-X", "importtime", *code_or_args],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert res.returncode == 0, res.stderr[-2000:]
     names = set()
@@ -208,7 +210,8 @@ def test_sigterm_handler_is_installed_while_running_and_restored(boom):
 
 def test_real_sigterm_exits_143_with_one_line(tmp_path):
     script = tmp_path / "run.py"
-    script.write_text(textwrap.dedent("""
+    script.write_text(
+        textwrap.dedent("""
         import sys, time, types
         from ringrail import cli
 
@@ -225,9 +228,11 @@ def test_real_sigterm_exits_143_with_one_line(tmp_path):
         sys.modules["waitcmd"] = types.SimpleNamespace(register=register)
         cli.COMMAND_MODULES = ("waitcmd",)
         sys.exit(cli.main(["wait"]))
-    """))
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    """)
+    )
+    proc = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
         assert proc.stdout.readline() == "ready\n"
         proc.send_signal(signal.SIGTERM)

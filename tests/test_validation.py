@@ -109,8 +109,15 @@ def test_validate_params_every_constraint_kind():
         "fn": ["callable"],
         "kind": [dict],
     }
-    good = dict(n="bic", margin=None, flag=np.bool_(False), rs=np.random.SeedSequence(1),
-                x=np.zeros(3), fn=len, kind={})
+    good = dict(
+        n="bic",
+        margin=None,
+        flag=np.bool_(False),
+        rs=np.random.SeedSequence(1),
+        x=np.zeros(3),
+        fn=len,
+        kind={},
+    )
     validate_params(good, constraints)
     validate_params(dict(good, n=3, margin=0.0, flag=True, rs=None, x=[1, 2]), constraints)
     bad = {
@@ -178,7 +185,11 @@ def test_check_scalar_returns_python_numbers():
     "value,kwargs,match",
     [
         (True, {}, r"alpha must be a finite number, got True"),
-        (math.nan, {"min_val": 0}, r"alpha must be a finite number in the range \[0, inf\), got nan"),
+        (
+            math.nan,
+            {"min_val": 0},
+            r"alpha must be a finite number in the range \[0, inf\), got nan",
+        ),
         (math.inf, {"min_val": 0}, r"got inf"),
         ("0.5", {}, r"got '0.5'"),
         (0.0, {"min_val": 0, "closed": "neither"}, r"\(0, inf\), got 0.0"),
@@ -206,7 +217,8 @@ def test_check_random_state():
     assert np.array_equal(a, check_random_state(np.int16(7)).random(3))
     ss = np.random.SeedSequence(11)
     assert np.array_equal(
-        check_random_state(ss).random(2), np.random.default_rng(np.random.SeedSequence(11)).random(2)
+        check_random_state(ss).random(2),
+        np.random.default_rng(np.random.SeedSequence(11)).random(2),
     )
     assert isinstance(check_random_state(None), np.random.Generator)
     for bad in (True, False, np.bool_(True), -1, 1.0, "0", np.random.RandomState(0)):
