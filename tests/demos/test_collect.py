@@ -150,6 +150,7 @@ def test_study_protocol(env):
     assert 0 < n_failed < 5
 
 
+@pytest.mark.slow
 def test_collect_cli_end_to_end(tmp_path, capsys):
     from ringrail.cli import main
 

@@ -118,6 +118,7 @@ def _open_loop_actions(env, n, **params):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_tremor_in_the_commands_is_8_to_12_hz():
     # At RingRail-v0's control period (0.04 s, Nyquist 12.5 Hz); tremor is added after the
     # lag and, with feedback off, is the whole difference from a tremor-free operator with
@@ -135,6 +136,7 @@ def test_tremor_in_the_commands_is_8_to_12_hz():
     assert pxx[f < 6].sum() / pxx.sum() < 0.01
 
 
+@pytest.mark.slow
 def test_orientation_error_is_a_tilt_of_the_ring_with_the_documented_std():
     from ringrail.geometry.rotations import quat_conj, quat_mul, quat_to_rotvec
 

@@ -93,6 +93,7 @@ def test_human_render_opens_window():  # pragma: no cover - needs a display
     env.close()
 
 
+@pytest.mark.slow
 def test_render_command_writes_video(tmp_path):
     import imageio.v3 as iio
 
@@ -106,11 +107,10 @@ def test_render_command_writes_video(tmp_path):
     assert "contact steps" in res.stdout and "final progress" in res.stdout
     frames = iio.imread(out)
     assert frames.shape[1:] == (120, 160, 3) and frames.shape[0] == 11
-    bad = subprocess.run([sys.executable, "-m", "ringrail.cli", "render", "--out", str(tmp_path / "x.gif")],
-                         capture_output=True, text=True, timeout=300)
-    assert bad.returncode == 2 and "out" in bad.stderr
+    # A bad --out is checked in-process in tests/test_cli.py (no second subprocess).
 
 
+@pytest.mark.slow
 def test_clear_error_when_mujoco_was_imported_first_without_gl(tmp_path):
     """MuJoCo picks its GL backend at import: importing it before ringrail on a headless
     machine leaves no GL platform, which must surface as a clear, actionable error."""

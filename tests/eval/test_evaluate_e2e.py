@@ -38,6 +38,7 @@ def cli_run(short_rail, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_cli_writes_every_file(cli_run):
     expected = ["results.json", "results.csv", "report.md", "fig_paths.png", "fig_quaternion.png", "fig_rpy.png",
                 "fig_clearance.png", "fig_success_rate.png", "videos/gmm.mp4", "videos/tlfsd.mp4",
@@ -55,6 +56,7 @@ def test_cli_writes_every_file(cli_run):
     assert not list(cli_run.rglob(".*"))  # no temporary files left
 
 
+@pytest.mark.slow
 def test_videos_decode_with_expected_frames_and_size(cli_run):
     res = load_results(cli_run / "results.json")
     for learner in ("gmm", "tlfsd", "proposed"):
@@ -67,6 +69,7 @@ def test_videos_decode_with_expected_frames_and_size(cli_run):
     assert comp.shape[1:] == (H, 3 * W, 3)
 
 
+@pytest.mark.slow
 def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
     spec, _ = short_rail
     config = EvalConfig(rail=spec.to_dict())
@@ -84,6 +87,7 @@ def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
     assert alone["seeds"] == [1]
 
 
+@pytest.mark.slow
 def test_sweep_writes_one_table(short_rail, tmp_path):
     _, rail_json = short_rail
     code = main(["sweep", "--seeds", "1", "--out", str(tmp_path), "--rail", str(rail_json), "--mixes", "0", "1",
@@ -123,6 +127,7 @@ def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
     assert not out.exists()  # rejected before any seed ran or any file was written
 
 
+@pytest.mark.slow
 def test_demos_file_is_used_for_every_seed(short_rail, tmp_path):
     from ringrail.demos import ScriptedTeleoperator, save_demos
     from ringrail.eval import evaluate

@@ -213,6 +213,7 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     assert study2d.write_outputs is study2d_report.write_outputs
 
 
+@pytest.mark.slow
 def test_cli_runs_the_real_learners_end_to_end(tmp_path, capsys):
     from ringrail.cli import main
 
