@@ -6,7 +6,7 @@ A donut is the difference of two Gaussians with one mean and scaled covariances:
     r(eps) = (1 - eps) (r(0) - r(1)) + r(1)        for r_a and r_b, eps in [0, 1]
     grad D(x) = S^-1 (x - mu) [ (gamma - 1) r_b^2 N_b(x) - gamma r_a^2 N_a(x) ]
 
-(``DESIGN.md``: the study's eq. 9 has the signs and r^2 factors wrong.) With
+(The study's eq. 9 prints this gradient with wrong signs and r^2 factors.) With
 rho = r_b / r_a and Q the dimension, writing D as a function of the Mahalanobis
 distance m (w.r.t. S) gives closed-form **validity conditions** for one donut:
 

@@ -28,7 +28,7 @@ It must stay far below a component's time variance (~(1/K)^2 / 12, 5e-5 for K = 
 regularising S_tt shrinks every component's slope S_xt / S_tt, and 1e-4 flattened the
 ring reproductions by millimetres.
 
-GMR conditions the joint on time t (``DESIGN.md``, "Method notes")::
+GMR conditions the joint on time t, with the responsibilities h_k (not pi_k alone)::
 
     h_k(t)    = pi_k N(t | mu_t,k, S_tt,k) / sum_j pi_j N(t | mu_t,j, S_tt,j)   (in log space)
     mu_k(t)   = mu_x,k + S_xt,k S_tt,k^-1 (t - mu_t,k)
