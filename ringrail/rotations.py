@@ -65,6 +65,18 @@ def _last_axis(x: np.ndarray, size: int, name: str) -> None:
         )
 
 
+def _as_rows(x: ArrayLike, size: int, name: str) -> np.ndarray:
+    """``x`` as a float array of shape (N, size); shape (size,) becomes (1, size)."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != size:
+        raise InvalidParameterError(
+            f"{name} must have shape ({size},) or (N, {size}), got shape {np.shape(x)!r}"
+        )
+    return arr
+
+
 def as_quaternions(q: ArrayLike, name: str = "q") -> np.ndarray:
     """Validate and normalise quaternions.
 
@@ -78,13 +90,7 @@ def as_quaternions(q: ArrayLike, name: str = "q") -> np.ndarray:
     Raises:
         InvalidParameterError: wrong shape, non-finite values or a (near) zero norm.
     """
-    arr = np.asarray(q, dtype=float)
-    if arr.ndim == 1:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != 4:
-        raise InvalidParameterError(
-            f"{name} must have shape (4,) or (N, 4), got shape {np.shape(q)!r}"
-        )
+    arr = _as_rows(q, 4, name)
     finite = np.isfinite(arr).all(axis=1)
     if not finite.all():
         raise InvalidParameterError(
@@ -501,12 +507,6 @@ def quat_exp(rotvec: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
         shape (N, 4) unit quaternions (qw, qx, qy, qz), signs continuous along N with
         qw >= 0 for the first row.
     """
-    r = np.asarray(rotvec, dtype=float)
-    if r.ndim == 1:
-        r = r[None, :]
-    if r.ndim != 2 or r.shape[1] != 3:
-        raise InvalidParameterError(
-            f"rotvec must have shape (3,) or (N, 3), got shape {np.shape(rotvec)!r}"
-        )
+    r = _as_rows(rotvec, 3, "rotvec")
     ref = as_quaternions(q_ref, "q_ref")[0]
     return make_continuous(quat_mul(ref, rotvec_to_quat(r)))
