@@ -121,20 +121,40 @@
   </worldbody>
 
   <actuator>
-    <!-- Position servos; see the header for how kp and kv were chosen. forcerange is
-         left open: the gains are what bound the effort near the set point. -->
-    <position name="psm_yaw_servo" joint="psm_yaw" kp="3400" kv="45" ctrlrange="-1.588 1.588"/>
-    <position name="psm_pitch_servo" joint="psm_pitch" kp="2900" kv="39" ctrlrange="-0.925 0.925"/>
-    <position name="psm_insert_servo" joint="psm_insert" kp="58700" kv="783" ctrlrange="0 0.240"/>
-    <position name="psm_roll_servo" joint="psm_roll" kp="4.7" kv="0.063" ctrlrange="-4.538 4.538"/>
-    <position name="psm_wrist_pitch_servo" joint="psm_wrist_pitch" kp="4.5" kv="0.06" ctrlrange="-1.396 1.396"/>
-    <position name="psm_wrist_yaw_servo" joint="psm_wrist_yaw" kp="4.5" kv="0.06" ctrlrange="-1.396 1.396"/>
-    <position name="psm_jaw_left_servo" joint="psm_jaw_left" kp="1.1" kv="0.015" ctrlrange="-0.2 0.8"/>
-    <position name="psm_jaw_right_servo" joint="psm_jaw_right" kp="1.1" kv="0.015" ctrlrange="-0.2 0.8"/>
+    <!-- Position servos with velocity feed-forward: each arm joint has a position actuator
+         (stiffness kp, ctrl = the reference position) and a velocity actuator (damping kv,
+         ctrl = the reference velocity), i.e. force = kp (q_ref - q) + kv (v_ref - qdot), as
+         the dVRK's PID with feed-forward. The environment moves the references within the
+         speed limits below. See the header for how kp and kv were chosen. The control
+         range of every servo is the joint's range (inheritrange): the limits are written
+         once, on the joints. forcerange is left open. -->
+    <position name="psm_yaw_servo" joint="psm_yaw" kp="3400" inheritrange="1"/>
+    <position name="psm_pitch_servo" joint="psm_pitch" kp="2900" inheritrange="1"/>
+    <position name="psm_insert_servo" joint="psm_insert" kp="58700" inheritrange="1"/>
+    <position name="psm_roll_servo" joint="psm_roll" kp="4.7" inheritrange="1"/>
+    <position name="psm_wrist_pitch_servo" joint="psm_wrist_pitch" kp="4.5" inheritrange="1"/>
+    <position name="psm_wrist_yaw_servo" joint="psm_wrist_yaw" kp="4.5" inheritrange="1"/>
+    <position name="psm_jaw_left_servo" joint="psm_jaw_left" kp="1.1" kv="0.015" inheritrange="1"/>
+    <position name="psm_jaw_right_servo" joint="psm_jaw_right" kp="1.1" kv="0.015" inheritrange="1"/>
+    <velocity name="psm_yaw_damper" joint="psm_yaw" kv="45"/>
+    <velocity name="psm_pitch_damper" joint="psm_pitch" kv="39"/>
+    <velocity name="psm_insert_damper" joint="psm_insert" kv="783"/>
+    <velocity name="psm_roll_damper" joint="psm_roll" kv="0.063"/>
+    <velocity name="psm_wrist_pitch_damper" joint="psm_wrist_pitch" kv="0.06"/>
+    <velocity name="psm_wrist_yaw_damper" joint="psm_wrist_yaw" kv="0.06"/>
   </actuator>
+
+  <custom>
+    <!-- Joint speed limits of the dVRK PSM (yaw, pitch, insertion, roll, wrist pitch, wrist
+         yaw; rad/s or m/s, rad/s^2 or m/s^2): the joint-trajectory limits v_max / a_max of
+         sawIntuitiveResearchKit's mtsIntuitiveResearchKitPSM.cpp (90 deg/s, 0.2 m/s,
+         3 x 360 deg/s; 90 deg/s^2, 0.2 m/s^2, 2 x 360 deg/s^2). See README.md. -->
+    <numeric name="psm_velocity_limit" data="1.5707963 1.5707963 0.2 18.849556 18.849556 18.849556"/>
+    <numeric name="psm_acceleration_limit" data="1.5707963 1.5707963 0.2 12.566371 12.566371 12.566371"/>
+  </custom>
 
   <keyframe>
     <!-- Shaft vertical, wrist straight, 0.1 m inserted, jaws closed on a 1 mm tube. -->
-    <key name="home" qpos="0 0 0.1 0 0 0 0.12 0.12" ctrl="0 0 0.1 0 0 0 0.12 0.12"/>
+    <key name="home" qpos="0 0 0.1 0 0 0 0.12 0.12" ctrl="0 0 0.1 0 0 0 0.12 0.12 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

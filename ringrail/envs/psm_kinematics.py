@@ -4,7 +4,8 @@ Plain numpy apart from MuJoCo's 6x6 Cholesky helpers in the IK step.
 
 The numbers are those of the dVRK's public PSM kinematic files (see
 ``ringrail/assets/README.md``); ``ringrail/assets/psm.xml`` places its MuJoCo bodies on
-exactly these frames, and a test checks that both agree.
+exactly these frames, and a test checks that both agree. The joint limits are written
+only in ``psm.xml``: ``LOWER`` and ``UPPER`` are read from it when this module loads.
 
 Joint order: yaw, pitch, insertion, roll, wrist pitch, wrist yaw (the jaws do not move
 the held ring).
@@ -18,6 +19,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ringrail.assets import asset_path
+from ringrail.envs.limits import ARM_JOINTS, JointLimits
 from ringrail.geometry.rotations import quat_to_mat
 
 H = np.pi / 2
@@ -30,9 +33,10 @@ DH_ROWS = (
     (-H, 0.0, -H, 0.0, "R"),        # wrist pitch
     (-H, 0.0091, -H, 0.0, "R"),     # wrist yaw
 )
-JOINT_NAMES = ("psm_yaw", "psm_pitch", "psm_insert", "psm_roll", "psm_wrist_pitch", "psm_wrist_yaw")
-LOWER = np.array([-1.588, -0.925, 0.0, -4.538, -1.396, -1.396])
-UPPER = np.array([+1.588, +0.925, 0.240, +4.538, +1.396, +1.396])
+JOINT_NAMES = ARM_JOINTS
+# The arm's limits as psm.xml writes them (loading the arm alone takes a few ms).
+PSM_LIMITS = JointLimits.from_model(mujoco.MjModel.from_xml_path(asset_path("psm.xml")))
+LOWER, UPPER = PSM_LIMITS.lower, PSM_LIMITS.upper
 # Tool tip in the wrist-yaw frame: 10.2 mm along y6; tool z (approach) = y6.
 TOOL_TIP = np.array([[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0102], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 # Held ring in the tool-tip frame: jaws grip the top of the ring's tube, so the ring

@@ -1,23 +1,28 @@
-"""Assemble the MuJoCo model of a ring-and-rail scene from a RailSpec.
+"""Assemble the MuJoCo model of a ring-and-rail scene from a RailSpec, once per process.
 
 ``assets/scene.xml`` (which includes ``assets/psm.xml``) is loaded into an
-``mujoco.MjSpec``; the wire (capsule chain + trimesh tube) and the ring (capsules +
-torus mesh) are added to it, the PSM base is moved so that its RCM sits above the
-middle of the rail, and the spec is compiled.
+``mujoco.MjSpec``; the wire (capsule chain + tube mesh) and the ring (capsules + torus
+mesh) are added to it, the PSM base is moved so that its RCM sits above the middle of
+the rail, the sensors the rollouts read are added, and the spec is compiled.
+:func:`load_scene` keeps the compiled scenes of the last few rails, so that building a
+second environment on the same rail costs a model copy.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from importlib import resources
+import copy
+import json
+from collections import OrderedDict
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
+from ringrail.assets import asset_path
 from ringrail.envs.psm_kinematics import RING_IN_TIP_ROT, TOOL_TIP
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
-from ringrail.geometry.mesh import torus_mesh, tube_mesh
+from ringrail.geometry.mesh import torus_arrays, tube_arrays
 from ringrail.geometry.pieces import ring_capsules, wire_capsules
 from ringrail.geometry.rotations import mat_to_quat
 
@@ -25,6 +30,10 @@ from ringrail.geometry.rotations import mat_to_quat
 # task, leaving the insertion joint mid-range over the whole rail.
 DEFAULT_RCM_HEIGHT = 0.10
 RING_CAPSULES = 24
+# Sensors of the ring read by rollouts (and by steps): one entry per name, in this order.
+RING_SENSORS = ("ring_contacts", "ring_pos", "ring_quat", "ring_axis")
+# Compiled scenes kept per process (a scene of the default rail is ~1 MB).
+CACHE_SIZE = 8
 
 
 @dataclass
@@ -38,6 +47,8 @@ class Scene:
         xml: the assembled MJCF text (for inspection or saving).
         kinematic_model: the same arm and ring-centre site without the rail or any
             ring geometry; cheap forward kinematics for IK.
+        memo: results derived from the scene that its users share (the environment
+            keeps the IK solution of the start pose found by its reachability check).
     """
 
     model: mujoco.MjModel
@@ -45,11 +56,7 @@ class Scene:
     rail: Rail
     rcm: np.ndarray
     xml: str
-
-
-def asset_path(name: str) -> str:
-    """Absolute path of a file in ``ringrail/assets``."""
-    return str(resources.files("ringrail.assets").joinpath(name))
+    memo: dict = field(default_factory=dict)
 
 
 def ring_in_wrist_frame(core_radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -60,9 +67,46 @@ def ring_in_wrist_frame(core_radius: float) -> tuple[np.ndarray, np.ndarray]:
     return pos, mat_to_quat(rot)
 
 
+_CACHE: OrderedDict[tuple[str, float], Scene] = OrderedDict()
+
+
+def load_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640,
+               height: int = 480) -> Scene:
+    """The scene of a rail, compiled once per process and copied for each caller.
+
+    The compiled models are cached per (rail spec, RCM height); each call returns fresh
+    copies of them (environments recolour the LED and change rendering options in their
+    own model), sharing the immutable :class:`~ringrail.geometry.Rail`.
+
+    Args:
+        rail_spec: the rail.
+        rcm_height: RCM height above the wire's mean height, metres.
+        width, height: largest off-screen render size needed, pixels.
+
+    Returns:
+        :class:`Scene`.
+
+    Raises:
+        ringrail.errors.SceneError: MuJoCo rejects the assembled model.
+    """
+    key = (json.dumps(rail_spec.to_dict(), sort_keys=True), float(rcm_height))
+    scene = _CACHE.get(key)
+    if scene is None:
+        scene = build_scene(rail_spec, rcm_height)
+        _CACHE[key] = scene
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    _CACHE.move_to_end(key)
+    model = copy.deepcopy(scene.model)
+    model.vis.global_.offwidth = max(int(width), 64)
+    model.vis.global_.offheight = max(int(height), 64)
+    return Scene(model=model, kinematic_model=copy.deepcopy(scene.kinematic_model),
+                 rail=scene.rail, rcm=scene.rcm.copy(), xml=scene.xml, memo=scene.memo)
+
+
 def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640,
                 height: int = 480) -> Scene:
-    """Build and compile the scene for one rail.
+    """Build and compile the scene for one rail (uncached; see :func:`load_scene`).
 
     Args:
         rail_spec: the rail.
@@ -80,8 +124,11 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
     spec.visual.global_.offwidth = max(int(width), 64)
     spec.visual.global_.offheight = max(int(height), 64)
 
-    centre = 0.5 * (rail._x.min(axis=0) + rail._x.max(axis=0))
-    rcm = np.array([centre[0], centre[1], float(rail._x[:, 2].mean()) + rcm_height])
+    # The centreline every 0.2 mm (dense enough for the bounding box and the tube mesh).
+    n_samples = max(2, int(np.ceil(rail.length / 2e-4)) + 1)
+    x = rail.point(np.linspace(0.0, rail.length, n_samples))
+    centre = 0.5 * (x.min(axis=0) + x.max(axis=0))
+    rcm = np.array([centre[0], centre[1], float(x[:, 2].mean()) + rcm_height])
     base = spec.body("psm_base")
     base.pos = rcm
 
@@ -103,16 +150,13 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         g.size = [rail_spec.wire_radius, 0, 0]
     # Visual tube: a ring of 8 vertices every 2 mm is smooth at any sensible camera
     # distance and keeps the software (llvmpipe) rasteriser fast.
-    step = max(1, int(round(0.002 / (rail._s[1] - rail._s[0]))))
-    centreline = rail._x[::step]
-    if np.linalg.norm(centreline[-1] - rail._x[-1]) > 1e-9:
-        centreline = np.vstack([centreline, rail._x[-1]])
-    _add_mesh(spec, "wire_tube", tube_mesh(centreline, rail_spec.wire_radius, n_sides=8))
+    centreline = rail.point(np.linspace(0.0, rail.length, max(2, int(round(rail.length / 0.002)) + 1)))
+    _add_mesh(spec, "wire_tube", tube_arrays(centreline, rail_spec.wire_radius, n_sides=8))
     vis = spec.find_default("wire_visual")
     wire.add_geom(name="wire_tube_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="wire_tube")
     for k, end in enumerate(rail.post_points):
         post = np.array([[end[0], end[1], end[2]], [end[0], end[1], 0.0]])
-        _add_mesh(spec, f"wire_post_{k}", tube_mesh(post, rail_spec.wire_radius, n_sides=12))
+        _add_mesh(spec, f"wire_post_{k}", tube_arrays(post, rail_spec.wire_radius, n_sides=12))
         wire.add_geom(name=f"wire_post_{k}_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH,
                       meshname=f"wire_post_{k}")
 
@@ -122,9 +166,10 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
         g.fromto = np.concatenate([a, b])
         g.size = [rail_spec.ring_tube_radius, 0, 0]
-    _add_mesh(spec, "ring_torus", torus_mesh(rail_spec.ring_core_radius, rail_spec.ring_tube_radius))
+    _add_mesh(spec, "ring_torus", torus_arrays(rail_spec.ring_core_radius, rail_spec.ring_tube_radius))
     ring.add_geom(name="ring_torus_geom", default=spec.find_default("ring_visual"),
                   type=mujoco.mjtGeom.mjGEOM_MESH, meshname="ring_torus")
+    _add_ring_sensors(spec)
     try:
         model = spec.compile()
     except Exception as exc:  # MuJoCo raises ValueError with its compiler message
@@ -132,9 +177,27 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
     return Scene(model=model, kinematic_model=kinematic_model, rail=rail, rcm=rcm, xml=spec.to_xml())
 
 
-def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:
+def _add_ring_sensors(spec: mujoco.MjSpec) -> None:
+    """The sensors of :data:`RING_SENSORS`: what a rollout needs to label each substep.
+
+    ``ring_contacts`` counts the ring-wire contacts (MuJoCo's contact sensor, data
+    "found"); the frame sensors give the ring centre and its orientation exactly as
+    ``site_xpos`` / ``site_xmat`` do (the axis is the matrix's z column).
+    """
+    site, body = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY
+    found = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    spec.add_sensor(name="ring_contacts", type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=body,
+                    objname="ring", reftype=body, refname="rail", intprm=[found, 0, 1])
+    for name, kind in (("ring_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
+                       ("ring_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
+                       ("ring_axis", mujoco.mjtSensor.mjSENS_FRAMEZAXIS)):
+        spec.add_sensor(name=name, type=kind, objtype=site, objname="ring_center")
+
+
+def _add_mesh(spec: mujoco.MjSpec, name: str, mesh: tuple[np.ndarray, np.ndarray]) -> None:
+    vertices, faces = mesh
     m = spec.add_mesh(name=name)
-    m.uservert = np.asarray(mesh.vertices, dtype=np.float32).ravel()
-    m.userface = np.asarray(mesh.faces, dtype=np.int32).ravel()
+    m.uservert = np.asarray(vertices, dtype=np.float32).ravel()
+    m.userface = np.asarray(faces, dtype=np.int32).ravel()
     # Drawing only: a shell inertia avoids volume checks on these thin meshes.
     m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL

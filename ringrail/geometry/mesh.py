@@ -27,8 +27,11 @@ def _transport_frames(points: np.ndarray, closed: bool) -> tuple[np.ndarray, np.
     return n, b
 
 
-def tube_mesh(points: np.ndarray, radius: float, n_sides: int = 12, closed: bool = False):
-    """A watertight tube of constant radius around a polyline.
+def tube_arrays(points: np.ndarray, radius: float, n_sides: int = 12,
+                closed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and outward-facing triangles of a tube of constant radius around a polyline.
+
+    Faces are wound counter-clockwise seen from outside, so the mesh needs no repair.
 
     Args:
         points: centreline, shape (N, 3), N >= 2, consecutive points distinct.
@@ -38,10 +41,8 @@ def tube_mesh(points: np.ndarray, radius: float, n_sides: int = 12, closed: bool
             the two ends are capped flat.
 
     Returns:
-        ``trimesh.Trimesh`` with outward normals.
+        ``(vertices, faces)``: shape (V, 3) float and (F, 3) int.
     """
-    import trimesh
-
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
         raise ValueError(f"points must have shape (N, 3) with N >= 2, got {p.shape!r}")
@@ -52,24 +53,37 @@ def tube_mesh(points: np.ndarray, radius: float, n_sides: int = 12, closed: bool
     ring = np.cos(ang)[None, :, None] * n[:, None, :] + np.sin(ang)[None, :, None] * b[:, None, :]
     verts = (p[:, None, :] + radius * ring).reshape(-1, 3)
     m = len(p)
-    faces = []
-    last = m if closed else m - 1
-    for i in range(last):
-        i2 = (i + 1) % m
-        for j in range(n_sides):
-            j2 = (j + 1) % n_sides
-            a, bq, c, d = i * n_sides + j, i * n_sides + j2, i2 * n_sides + j, i2 * n_sides + j2
-            faces += [[a, c, bq], [bq, c, d]]
+    i = np.arange(m if closed else m - 1)[:, None]
+    j = np.arange(n_sides)[None, :]
+    a, c = i * n_sides + j, (i + 1) % m * n_sides + j
+    bq, d = i * n_sides + (j + 1) % n_sides, (i + 1) % m * n_sides + (j + 1) % n_sides
+    # The angle runs from n towards b = t x n, so (b-side) x (next ring) points outwards.
+    faces = np.stack([np.stack([a, bq, c], -1), np.stack([bq, d, c], -1)], axis=2).reshape(-1, 3)
     if not closed:
         c0, c1 = len(verts), len(verts) + 1
         verts = np.vstack([verts, p[0], p[-1]])
-        for j in range(n_sides):
-            j2 = (j + 1) % n_sides
-            faces.append([c0, j2, j])
-            faces.append([c1, (m - 1) * n_sides + j, (m - 1) * n_sides + j2])
-    mesh = trimesh.Trimesh(vertices=verts, faces=np.asarray(faces), process=True)
-    trimesh.repair.fix_normals(mesh)
-    return mesh
+        jj = np.arange(n_sides)
+        j2 = (jj + 1) % n_sides
+        start = np.column_stack([np.full(n_sides, c0), j2, jj])
+        end = np.column_stack([np.full(n_sides, c1), (m - 1) * n_sides + jj, (m - 1) * n_sides + j2])
+        faces = np.vstack([faces, np.stack([start, end], axis=1).reshape(-1, 3)])
+    return verts, faces
+
+
+def tube_mesh(points: np.ndarray, radius: float, n_sides: int = 12, closed: bool = False):
+    """:func:`tube_arrays` as a watertight ``trimesh.Trimesh`` with outward normals."""
+    import trimesh
+
+    verts, faces = tube_arrays(points, radius, n_sides, closed)
+    return trimesh.Trimesh(vertices=verts, faces=faces, process=False)
+
+
+def torus_arrays(core_radius: float, tube_radius: float, n_major: int = 48,
+                 n_minor: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) and outward faces (F, 3) of a ring (torus) about the local z axis."""
+    ang = np.linspace(0.0, 2.0 * np.pi, n_major, endpoint=False)
+    loop = np.column_stack([core_radius * np.cos(ang), core_radius * np.sin(ang), np.zeros_like(ang)])
+    return tube_arrays(loop, tube_radius, n_sides=n_minor, closed=True)
 
 
 def torus_mesh(core_radius: float, tube_radius: float, n_major: int = 48, n_minor: int = 12):
@@ -80,8 +94,9 @@ def torus_mesh(core_radius: float, tube_radius: float, n_major: int = 48, n_mino
         tube_radius: radius of the cross-section, metres.
 
     Returns:
-        ``trimesh.Trimesh``.
+        ``trimesh.Trimesh`` with outward normals.
     """
-    ang = np.linspace(0.0, 2.0 * np.pi, n_major, endpoint=False)
-    loop = np.column_stack([core_radius * np.cos(ang), core_radius * np.sin(ang), np.zeros_like(ang)])
-    return tube_mesh(loop, tube_radius, n_sides=n_minor, closed=True)
+    import trimesh
+
+    verts, faces = torus_arrays(core_radius, tube_radius, n_major, n_minor)
+    return trimesh.Trimesh(vertices=verts, faces=faces, process=False)

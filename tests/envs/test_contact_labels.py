@@ -17,11 +17,14 @@ def test_contact_iff_clearance_nonpositive_within_capsule_tolerance():
         env.reset(seed=0, options={"init_noise": 0.0})
         env.execute(rail.threaded_pose(np.linspace(rail.s_start, s0, 60)))
         for _ in range(6):
-            # Drift the ring off-centre, across and tilted, then step the physics by hand.
+            # Drift the ring off-centre, across and tilted, then step the physics by hand
+            # (the servos get the IK target at once: no speed limit, a hard push).
             pose = rail.threaded_pose(s0)
             frame = rail.frames(s0)
             pose[:3] += frame[:, :2] @ rng.uniform(-0.005, 0.005, 2)
-            env._apply_pose_target(pose)
+            env.arm.track(pose)
+            d.ctrl[:6] = env.arm.q_target  # the arm's six position servos come first
+            d.ctrl[8:14] = 0.0  # and their velocity feed-forward (dampers) last
             for _ in range(40):
                 mujoco.mj_step(m, d)
                 c = d.site_xpos[site].copy()

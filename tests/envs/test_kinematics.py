@@ -112,7 +112,7 @@ def test_numpy_ik_agrees(env):
 
 
 def test_jacobians_match_finite_differences(env):
-    """The IK's MuJoCo Jacobian (env._jac) and the numpy one agree with central
+    """The IK's MuJoCo Jacobian (env.arm.jacobian) and the numpy one agree with central
     differences of the numpy forward kinematics."""
     from ringrail.envs.psm_kinematics import _rot_error
 
@@ -129,7 +129,7 @@ def test_jacobians_match_finite_differences(env):
             fd[:3, i] = (tp[:3, 3] - tm[:3, 3]) / (2 * h)
             fd[3:, i] = _rot_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
         jac_np, _ = kin.jacobian(q)
-        jac_mj, pos, rot = env._jac(q)
+        jac_mj, pos, rot = env.arm.jacobian(q)
         np.testing.assert_allclose(jac_np, fd, atol=1e-6)
         np.testing.assert_allclose(jac_mj, fd, atol=1e-6)
         np.testing.assert_allclose(pos, kin.fk(q)[:3, 3], atol=1e-12)

@@ -123,7 +123,11 @@ def test_following_centreline_has_no_contact_and_terminates():
     assert set(rec) >= {"pose", "contact", "n_contacts", "clearance", "progress", "tracking_error", "qpos"}
     assert rec["pose"].shape == (n // 2, 7) and rec["qpos"].shape == (n // 2, 6)
     assert not rec["contact"].any()
-    assert rec["tracking_error"].max() < 2e-4
+    # Starting at once at 1.5 cm/s from rest, the ring lags under the joints' acceleration
+    # limits for a few tenths of a second; then it tracks with velocity feed-forward.
+    settled = int(0.5 / e.dt)
+    assert rec["tracking_error"].max() < 1e-3
+    assert rec["tracking_error"][settled:].max() < 1e-4
     assert rec["clearance"].min() > 0.001
     # The second half through step(): same targets, terminated at the end.
     terminated = False
@@ -155,7 +159,7 @@ def test_pushing_sideways_lights_contact_and_led(env):
     # Back off to the centre: contact clears and the LED goes dark again.
     for _ in range(hit + 1):
         obs, reward, term, trunc, info = env.step(-sideways)
-    for _ in range(3):
+    for _ in range(10):  # the servos brake within the joints' acceleration limits
         obs, reward, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
     assert not info["contact"]
     np.testing.assert_allclose(env.model.geom_rgba[led], off)
@@ -168,12 +172,16 @@ def test_delta_target_does_not_wind_up_against_the_wire(env):
         obs, reward, term, trunc, info = env.step(up)
     assert info["contact"]
     gap = np.linalg.norm(info["target_pose"][:3] - info["tip_pose"][:3])
-    assert gap <= MAX_TARGET_GAP + env.max_delta_pos + 1e-9
+    assert gap <= MAX_TARGET_GAP + env.max_delta_pos + 1e-5  # + the ring's motion in the step
     z_blocked = info["tip_pose"][2]
-    for _ in range(3):  # reversing takes effect at once, not after 80 steps
+    # Reversing takes effect at once, not after 80 steps: the target leaves the wire within
+    # two steps, and the servos then accelerate the ring away within their limits.
+    free = []
+    for _ in range(5):
         obs, reward, term, trunc, info = env.step(-up)
-    assert z_blocked - info["tip_pose"][2] > 2e-3
-    assert not info["contact"]
+        free.append(not info["contact"])
+    assert z_blocked - info["tip_pose"][2] > 1.5e-3
+    assert free[-1]
 
 
 def test_reward_is_progress_gain_minus_contact_penalty():
@@ -200,7 +208,7 @@ def test_ik_error_is_the_real_error_of_the_joint_targets():
     for s in np.arange(r.s_start, 0.11, 0.03 * e.dt):
         target = r.threaded_pose(s)
         info = e.step(target)[4]
-        q_target = e.data.ctrl[:6]  # the arm's six servos come first in psm.xml
+        q_target = e.arm.q_target
         errs.append((info["ik_error"], np.linalg.norm(kin.fk(q_target)[:3, 3] - target[:3])))
     errs = np.array(errs)
     np.testing.assert_allclose(errs[:, 0], errs[:, 1], rtol=1e-6, atol=1e-9)
@@ -290,7 +298,7 @@ def test_bad_pose_and_trajectory(env):
         ({"width": 0}, "width"),
         ({"frame_skip": 2.5}, "frame_skip"),
         ({"max_delta_pos": -1.0}, "max_delta_pos"),
-        ({"rail": "default"}, "rail"),
+        ({"rail": 42}, "rail"),
     ],
 )
 def test_bad_constructor_args_raise_value_error(kwargs, word):
@@ -323,7 +331,10 @@ def test_random_rails_are_reachable_and_followable(rail_seed):
     r = e.rail
     n = int((r.s_end - r.s_start) / (0.02 * e.dt))  # 2 cm/s
     rec = e.execute(r.threaded_pose(np.linspace(r.s_start, r.s_end, n)))
-    assert not rec["contact"].any()
+    assert not rec["contact"].any() and rec["threaded"].all()
     assert rec["progress"][-1] > 0.99
-    assert rec["tracking_error"].max() < 2e-4
+    # Lag at the start (from rest) and in the tightest bends, where the instrument's roll
+    # needs more than its acceleration limit at 2 cm/s; elsewhere it tracks closely.
+    assert rec["tracking_error"].max() < 2e-3
+    assert np.median(rec["tracking_error"]) < 2e-5
     e.close()

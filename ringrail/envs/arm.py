@@ -1,0 +1,323 @@
+"""The simulated PSM holding the ring: the physics half of RingRail (dm_control's Physics).
+
+:class:`PSMArm` owns the MuJoCo model and data, the joint addresses, the IK, the ring's
+pose and the stepping: a joint target becomes a speed-limited servo reference
+(:func:`ringrail.envs.limits.advance_reference`), interpolated across the physics
+substeps, and every substep's ring-wire contacts are counted. :meth:`PSMArm.rollout`
+runs a whole sequence of joint targets in one ``mujoco.rollout`` call and gives the same
+numbers, bit for bit, as stepping them one by one.
+
+It knows nothing of the rail, rewards or episodes (see :mod:`ringrail.envs.task`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from ringrail.envs.limits import ARM_JOINTS, JointLimits, advance_reference
+from ringrail.envs.psm_kinematics import IKResult, dls_ik
+from ringrail.envs.scene import Scene
+from ringrail.errors import InvalidParameterError, SceneError
+from ringrail.geometry.rotations import mat_to_quat
+
+# Jaw angle (rad, each jaw) that closes the jaws on the ring's tube; visual only.
+JAW_GRASP = 0.12
+# Largest external force (N) and torque (N m) accepted on the ring. The servos hold the
+# ring at ~9 N/mm; 50 N already pushes it several mm, far beyond any clinical knock, and
+# far larger wrenches make MuJoCo's solver diverge and reset the state.
+MAX_FORCE = 50.0
+MAX_TORQUE = 0.5
+
+
+def _quat2mat(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion (4,) to rotation matrix (3, 3) via MuJoCo (fast for one)."""
+    m = np.empty(9)
+    mujoco.mju_quat2Mat(m, q)
+    return m.reshape(3, 3)
+
+
+class PSMArm:
+    """The PSM, its servos and the ring it holds, in one MuJoCo model.
+
+    Args:
+        scene: the compiled scene (:func:`ringrail.envs.scene.load_scene`); the arm
+            takes ownership of its models.
+        frame_skip: physics substeps per control step.
+
+    Attributes:
+        model, data: the MuJoCo model and data of the whole scene.
+        limits: :class:`~ringrail.envs.limits.JointLimits` read from the model.
+        rcm: world position of the remote centre of motion, shape (3,).
+        qadr, dadr: qpos / qvel addresses of the six arm joints, shape (6,).
+        q_target: the current joint target (IK solution), shape (6,).
+        ik_error: position error of the last pose target's IK solution, metres.
+    """
+
+    def __init__(self, scene: Scene, frame_skip: int) -> None:
+        m = self.model = scene.model
+        self.data = mujoco.MjData(m)
+        # IK runs on a copy of the arm without the rail's ~150 geoms: 4x cheaper kinematics.
+        self._kin_model = scene.kinematic_model
+        self._kin_data = mujoco.MjData(self._kin_model)
+        self.rcm = scene.rcm
+        self.frame_skip = int(frame_skip)
+        self.limits = JointLimits.from_model(m)
+        self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ARM_JOINTS])
+        self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in ARM_JOINTS])
+        self._jaw_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ("psm_jaw_left", "psm_jaw_right")])
+        servo = [m.actuator(n + "_servo").id for n in ARM_JOINTS]
+        damper = [m.actuator(n + "_damper").id for n in ARM_JOINTS]
+        self._jaw_act = np.array([m.actuator(n + "_servo").id for n in ("psm_jaw_left", "psm_jaw_right")])
+        # Contiguous blocks let every substep write its six references with one slice copy.
+        if servo != list(range(servo[0], servo[0] + 6)) or damper != list(range(damper[0], damper[0] + 6)):
+            raise SceneError(f"the PSM's servos and dampers must be contiguous, got {servo} and {damper}")
+        self._servo = slice(servo[0], servo[0] + 6)
+        self._damper = slice(damper[0], damper[0] + 6)
+        self._ring_body = m.body("ring").id
+        adr = {n: int(m.sensor_adr[m.sensor(n).id]) for n in ("ring_contacts", "ring_pos", "ring_quat", "ring_axis")}
+        self._s_contacts = adr["ring_contacts"]
+        self._s_pos = slice(adr["ring_pos"], adr["ring_pos"] + 3)
+        self._s_quat = slice(adr["ring_quat"], adr["ring_quat"] + 4)
+        self._s_axis = slice(adr["ring_axis"], adr["ring_axis"] + 3)
+        km = self._kin_model
+        self._kin_qadr = np.array([km.jnt_qposadr[km.joint(n).id] for n in ARM_JOINTS])
+        kin_dadr = np.array([km.jnt_dofadr[km.joint(n).id] for n in ARM_JOINTS])
+        self._kin_site = km.site("ring_center").id
+        # One (6, nv) buffer: mj_jacSite fills its two (contiguous) row blocks in place.
+        self._jac_buf = np.zeros((6, km.nv))
+        self._jac_cols = slice(0, 6) if np.array_equal(kin_dadr, np.arange(6)) else kin_dadr
+        # Fractions of a control period at the end of each substep (reference interpolation).
+        self._frac = (np.arange(1, self.frame_skip + 1) / self.frame_skip)[:, None]
+        self.wrench = np.zeros(6)
+        self.q_target = np.zeros(6)
+        self.ik_error = 0.0
+        self._q_ref = np.zeros(6)
+        self._v_ref = np.zeros(6)
+        self._last_target = np.zeros(6)
+
+    @property
+    def dt(self) -> float:
+        """Control period, seconds (timestep x frame_skip)."""
+        return float(self.model.opt.timestep * self.frame_skip)
+
+    # ------------------------------------------------------------------ kinematics
+    def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ring-centre Jacobian (6, 6) (linear rows, then angular; world frame), position
+        (3,) and rotation matrix (3, 3) at joint positions q, shape (6,)."""
+        m, d = self._kin_model, self._kin_data
+        d.qpos[self._kin_qadr] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        buf = self._jac_buf
+        mujoco.mj_jacSite(m, d, buf[:3], buf[3:], self._kin_site)
+        # The Jacobian is a view of the buffer: valid until the next call, which is all
+        # the IK needs.
+        return buf[:, self._jac_cols], d.site_xpos[self._kin_site].copy(), \
+            d.site_xmat[self._kin_site].reshape(3, 3).copy()
+
+    def fk_pose(self, q: np.ndarray) -> np.ndarray:
+        """Ring-centre pose (7,) (x y z qw qx qy qz, w >= 0) at joint positions q (6,)."""
+        d = self._kin_data
+        d.qpos[self._kin_qadr] = q
+        mujoco.mj_kinematics(self._kin_model, d)
+        quat = mat_to_quat(d.site_xmat[self._kin_site].reshape(3, 3))
+        return np.concatenate([d.site_xpos[self._kin_site], quat])
+
+    def ik(self, pose: np.ndarray, q_seed: np.ndarray, **kwargs: Any) -> IKResult:
+        """Joint positions placing the ring at ``pose`` (7,, unit quaternion) from ``q_seed``
+        (6,); ``kwargs`` go to :func:`~ringrail.envs.psm_kinematics.dls_ik` (``max_iter``
+        100 unless given)."""
+        lim = self.limits
+        kwargs.setdefault("max_iter", 100)
+        return dls_ik(self.jacobian, pose[:3], _quat2mat(pose[3:]), q_seed, lim.lower, lim.upper, **kwargs)
+
+    def track(self, pose: np.ndarray, clamp: bool = False) -> np.ndarray:
+        """Make ``pose`` (7,) the new target: IK warm-started from the last target.
+
+        Args:
+            pose: ring-centre pose, unit quaternion.
+            clamp: if the pose is out of reach, make the pose IK reached the target
+                (delta mode: commands never wind up beyond the workspace).
+
+        Returns:
+            The target pose actually adopted, shape (7,).
+        """
+        # Warm-started from the last solution, a reachable target usually takes one
+        # iteration (lighter damping than a cold solve: the start is already close, and
+        # the Levenberg-Marquardt fallback re-damps if a step ever makes things worse);
+        # 5 bounds the cost of unreachable ones.
+        lim = self.limits
+        res = dls_ik(self.jacobian, pose[:3], _quat2mat(pose[3:]), self.q_target, lim.lower, lim.upper,
+                     max_iter=5, damping=3e-4, trust_linear=True)
+        if clamp and not res.success:
+            _, pos, rot = self.jacobian(res.q)
+            pose = np.concatenate([pos, mat_to_quat(rot)])
+            self.ik_error = res.pos_error  # how far short of the command the arm stops
+        elif res.success:
+            # trust_linear reports the linearised residual, which under-states the error
+            # in fast turns (1e-7 m predicted against 0.19 mm real at 3 cm/s in the tight
+            # bend); one forward-kinematics pass (~3 us) measures it.
+            d = self._kin_data
+            d.qpos[self._kin_qadr] = res.q
+            mujoco.mj_kinematics(self._kin_model, d)
+            err = d.site_xpos[self._kin_site] - pose[:3]
+            self.ik_error = math.sqrt(float(err @ err))
+        else:
+            self.ik_error = res.pos_error
+        self.q_target = res.q
+        return pose
+
+    def set_joint_target(self, q: np.ndarray) -> None:
+        """Make joint positions q (6,) the target (clipped to the limits)."""
+        self.q_target = np.minimum(np.maximum(q, self.limits.lower), self.limits.upper)
+        self.ik_error = 0.0
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q: np.ndarray) -> None:
+        """Arm at rest at joint positions q (6,), jaws closed, no wrench, servos on q."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q = np.asarray(q, dtype=float)
+        d.qpos[self.qadr] = q
+        d.qpos[self._jaw_qadr] = JAW_GRASP
+        d.ctrl[self._servo] = q
+        d.ctrl[self._jaw_act] = JAW_GRASP
+        self.wrench = np.zeros(6)
+        self.q_target = q.copy()
+        self._q_ref = q.copy()
+        self._v_ref = np.zeros(6)
+        self._last_target = q.copy()
+        self.ik_error = 0.0
+        mujoco.mj_forward(m, d)
+
+    def joint_positions(self) -> np.ndarray:
+        """Arm joint positions (yaw ... wrist yaw), shape (6,)."""
+        return self.data.qpos[self.qadr].copy()
+
+    def tip_pose(self) -> np.ndarray:
+        """Ring-centre pose, shape (7,): x y z qw qx qy qz (world frame, w >= 0).
+
+        Read from the frame sensors, i.e. at the start of the last physics substep, as
+        MuJoCo's ``site_xpos`` is after ``mj_step``.
+        """
+        sd = self.data.sensordata
+        quat = sd[self._s_quat]
+        if quat[0] < 0:  # one sign convention everywhere: w >= 0
+            quat = -quat
+        return np.concatenate([sd[self._s_pos], quat])
+
+    def ring_axis(self) -> np.ndarray:
+        """Ring axis (its local z) in the world, unit, shape (3,)."""
+        return self.data.sensordata[self._s_axis].copy()
+
+    def set_wrench(self, wrench: np.ndarray) -> None:
+        """Apply a force (N) and torque (N m), world frame, at the ring; shape (6,).
+
+        Raises:
+            InvalidParameterError: not a real, finite (6,) array, or a force above
+                ``MAX_FORCE`` / a torque above ``MAX_TORQUE``.
+        """
+        w = np.asarray(wrench)
+        if w.dtype.kind not in "biuf" or w.shape != (6,):
+            raise InvalidParameterError(f"wrench must be a real array of shape (6,), got {wrench!r}")
+        w = w.astype(float)
+        if not np.isfinite(w).all():
+            raise InvalidParameterError(f"wrench must be finite, got {wrench!r}")
+        force, torque = float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:]))
+        if force > MAX_FORCE or torque > MAX_TORQUE:
+            raise InvalidParameterError(
+                f"wrench must have |force| <= {MAX_FORCE} N and |torque| <= {MAX_TORQUE} N m, got "
+                f"{force:.4g} N and {torque:.4g} N m: {wrench!r}")
+        self.wrench = w
+        self.data.xfrc_applied[self._ring_body] = w
+
+    def mujoco_warnings(self) -> dict[str, int]:
+        """MuJoCo's warning counters that are non-zero (e.g. ``{"mjWARN_BADQACC": 1}``)."""
+        return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(self.data.warning) if w.number}
+
+    # ------------------------------------------------------------------ motion
+    def _references(self) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the servo reference one control period towards the target.
+
+        Returns:
+            ``(positions, velocity)``: the reference at the end of each substep, shape
+            (frame_skip, 6), and its velocity, shape (6,).
+        """
+        q0, dt = self._q_ref, self.dt
+        target = self.q_target
+        q1, v = advance_reference(q0, self._v_ref, target, (target - self._last_target) / dt, dt, self.limits)
+        self._q_ref, self._v_ref, self._last_target = q1, v, target
+        return q0 + self._frac * (q1 - q0), v
+
+    def step(self) -> tuple[bool, int]:
+        """One control period: ``frame_skip`` physics substeps towards the target.
+
+        Returns:
+            ``(contact, n_contacts)``: ring-wire contact in any substep, and the most
+            contacts in one substep.
+        """
+        m, d = self.model, self.data
+        refs, v = self._references()
+        d.ctrl[self._damper] = v
+        servo, adr = self._servo, self._s_contacts
+        sd = d.sensordata
+        most = 0
+        for ref in refs:
+            d.ctrl[servo] = ref
+            mujoco.mj_step(m, d)
+            n = sd[adr]  # only ring-wire pairs can collide (see assets/scene.xml)
+            if n > most:
+                most = n
+        return most > 0, int(most)
+
+    def rollout(self, q_targets: np.ndarray) -> dict[str, np.ndarray]:
+        """Step through joint targets, one per control period, in one ``mujoco.rollout``.
+
+        Equivalent to ``for q in q_targets: arm.q_target = q; arm.step()``, bit for bit,
+        and leaves the arm in the same state.
+
+        Args:
+            q_targets: shape (T, 6), within the limits.
+
+        Returns:
+            per control step: ``"contact"`` (T,) bool, ``"n_contacts"`` (T,) int,
+            ``"pose"`` (T, 7) ring pose, ``"axis"`` (T, 3) ring axis, ``"qpos"`` (T, 6).
+        """
+        m, d = self.model, self.data
+        n, k = len(q_targets), self.frame_skip
+        ctrl_spec = mujoco.mjtState.mjSTATE_CTRL
+        if self.wrench.any():  # rollouts clear what the control does not carry
+            ctrl_spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
+        one = np.empty(mujoco.mj_stateSize(m, ctrl_spec))
+        mujoco.mj_getState(m, d, one, ctrl_spec)
+        control = np.tile(one, (n * k, 1))
+        refs = control[:, self._servo].reshape(n, k, 6)
+        vel = np.empty((n, 6))
+        for i, q in enumerate(q_targets):
+            self.q_target = q
+            refs[i], vel[i] = self._references()
+        control[:, self._servo] = refs.reshape(n * k, 6)
+        control[:, self._damper] = np.repeat(vel, k, axis=0)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        # The rollout steps this very MjData, so it ends where stepping would.
+        states, sensors = mj_rollout.rollout(m, d, state, control, control_spec=int(ctrl_spec),
+                                             initial_warmstart=d.qacc_warmstart.copy())
+        counts = sensors[0, :, self._s_contacts].reshape(n, k).max(axis=1)
+        last = sensors[0, k - 1::k]
+        quat = last[:, self._s_quat].copy()
+        quat[quat[:, 0] < 0] *= -1.0
+        qpos0 = 1  # FULLPHYSICS state: time, then qpos
+        return {
+            "contact": counts > 0,
+            "n_contacts": counts.astype(int),
+            "pose": np.concatenate([last[:, self._s_pos], quat], axis=1),
+            "axis": last[:, self._s_axis].copy(),
+            "qpos": states[0, k - 1::k][:, qpos0 + self.qadr],
+        }
