@@ -92,13 +92,26 @@ def advance_reference(q_ref: np.ndarray, v_ref: np.ndarray, target: np.ndarray,
     # Where the reference would fall short of the target moving along with it.
     rel = target - q_ref - vt * dt
     dist = np.abs(rel)
-    # Discrete braking curve: closing at speed u for one period, then slowing by a*dt per
-    # period, covers u^2 / (2a) + u dt / 2; the largest u that still stops on the target.
-    half = 0.5 * a * dt
-    closing = np.minimum(np.sqrt(half * half + 2.0 * a * dist) - half, dist / dt)
+    # Land on the target this period if the next one can stop there (dist <= a dt^2),
+    # else close at the braking speed.
+    closing = np.where(dist <= a * dt * dt, dist / dt, np.minimum(_braking_speed(dist, a, dt), dist / dt))
     v = vt + np.copysign(closing, rel)
+    # Never so fast towards a joint limit that braking could not stop short of it.
+    v = np.minimum(np.maximum(v, -_braking_speed(q_ref - limits.lower, a, dt)),
+                   _braking_speed(limits.upper - q_ref, a, dt))
     step = a * dt
     v = np.minimum(np.maximum(v, v_ref - step), v_ref + step)
     v = np.minimum(np.maximum(v, -vmax), vmax)
     q_next = np.minimum(np.maximum(q_ref + v * dt, limits.lower), limits.upper)
     return q_next, (q_next - q_ref) / dt
+
+
+def _braking_speed(dist: np.ndarray, a: np.ndarray, dt: float) -> np.ndarray:
+    """The largest speed u from which the reference can still stop within ``dist``.
+
+    Moving at u for one period and then slowing by ``a * dt`` per period covers at most
+    ``u^2 / (2a) + u dt / 2 + a dt^2 / 8``, so u = sqrt(2 a dist) - a dt / 2; and the
+    bound is consistent from one period to the next: after a period at u it allows
+    exactly u - a dt, which the acceleration limit can reach.
+    """
+    return np.maximum(np.sqrt(2.0 * a * np.maximum(dist, 0.0)) - 0.5 * a * dt, 0.0)

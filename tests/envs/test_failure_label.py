@@ -1,0 +1,151 @@
+"""The failure label cannot be cheated: speed limits, no tunnelling, derail detection."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ringrail.envs.limits import JointLimits, advance_reference
+from ringrail.envs.psm_kinematics import LOWER, PSM_LIMITS, UPPER
+from ringrail.envs.ring_rail_v0 import RingRailEnv
+
+DEG = math.pi / 180.0
+
+
+def test_speed_limits_are_the_dvrk_figures_written_once_in_the_mjcf(env):
+    """sawIntuitiveResearchKit's PSM joint-trajectory limits: 90 deg/s and 90 deg/s^2 for
+    yaw and pitch, 0.2 m/s and 0.2 m/s^2 for insertion, 3 x 360 deg/s and 2 x 360 deg/s^2
+    for the instrument's roll and wrist."""
+    lim = env.arm.limits
+    np.testing.assert_allclose(lim.velocity, [90 * DEG, 90 * DEG, 0.2] + [1080 * DEG] * 3, rtol=1e-7)
+    np.testing.assert_allclose(lim.acceleration, [90 * DEG, 90 * DEG, 0.2] + [720 * DEG] * 3, rtol=1e-7)
+    np.testing.assert_array_equal(lim.lower, LOWER)
+    np.testing.assert_array_equal(lim.upper, UPPER)
+    m = env.model
+    servo = np.array([m.actuator(n + "_servo").ctrlrange for n in
+                      ("psm_yaw", "psm_pitch", "psm_insert", "psm_roll", "psm_wrist_pitch", "psm_wrist_yaw")])
+    np.testing.assert_array_equal(servo, np.column_stack([lim.lower, lim.upper]))  # inherited
+
+
+def _run_reference(targets, dt=0.04, limits=PSM_LIMITS):
+    q, v = targets[0].copy(), np.zeros(6)
+    last = targets[0].copy()
+    qs, vs = [q], [v]
+    for t in targets:
+        q, v = advance_reference(q, v, t, (t - last) / dt, dt, limits)
+        last = t
+        qs.append(q)
+        vs.append(v)
+    return np.array(qs), np.array(vs)
+
+
+def test_reference_respects_velocity_and_acceleration_limits():
+    rng = np.random.default_rng(0)
+    lim = PSM_LIMITS
+    # Bang-bang targets between random extremes: the hardest thing an agent can command.
+    targets = np.repeat(np.where(rng.random((15, 6)) < 0.5, LOWER, UPPER), 50, axis=0)
+    qs, vs = _run_reference(targets)
+    assert np.all(np.abs(vs) <= lim.velocity * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(vs, axis=0)) <= lim.acceleration * 0.04 * (1 + 1e-9) + 1e-12)
+    assert np.all((qs >= LOWER) & (qs <= UPPER))
+    # Some joints reach their speed limit (the limit binds, it is not just never reached).
+    assert np.any(np.abs(vs) > 0.99 * lim.velocity, axis=0)[[0, 1]].all()
+
+
+def test_reference_reaches_a_far_target_without_overshoot_and_tracks_a_moving_one():
+    lim = PSM_LIMITS
+    start, goal = np.array([0, 0, 0.1, 0, 0, 0.0]), np.array([0.5, -0.4, 0.15, 2.0, 1.0, -1.0])
+    qs, vs = _run_reference(np.vstack([start, np.tile(goal, (200, 1))]))
+    np.testing.assert_allclose(qs[-1], goal, atol=1e-12)
+    sign = np.sign(goal - start)
+    assert np.all((qs - start) * sign >= -1e-12) and np.all((goal - qs) * sign >= -1e-12)
+    # Time-optimal within the limits: yaw needs 0.5 rad at <= 1.57 rad/s^2: >= 1.13 s.
+    arrive = int(np.argmax(np.abs(qs[:, 0] - goal[0]) < 1e-9))
+    assert 1.13 <= arrive * 0.04 <= 1.6
+    # A target moving at a constant, feasible velocity is tracked exactly once caught up.
+    ramp = start + np.outer(np.arange(60) * 0.04, [0.1, -0.05, 0.01, 0.5, 0.2, -0.2])
+    qs, vs = _run_reference(ramp, limits=lim)
+    np.testing.assert_allclose(qs[-20:], ramp[-20:], atol=1e-12)
+
+
+def _check_free_moves(contacts, moves, wire_radius, settle=25):
+    """Moves of at most a fifth of the wire radius per substep, away from contact."""
+    c = np.convolve(np.asarray(contacts, dtype=float), np.ones(settle))[: len(contacts)] > 0
+    free = np.asarray(moves)[~c]
+    assert len(free) == 0 or free.max() < 0.2 * wire_radius
+
+
+@pytest.mark.parametrize("mode", ["joint", "pose"])
+def test_no_tunnelling_under_fastest_commands(mode):
+    """Commands that would fling the ring through the wire: the ring moves at most a
+    fifth of the wire radius per 2 ms substep in free motion, and it never leaves the
+    wire without a contact being reported first."""
+    e = RingRailEnv(action_mode=mode, frame_skip=1)  # one env step = one physics substep
+    rng = np.random.default_rng(1)
+    lo, hi = e.arm.limits.lower, e.arm.limits.upper
+    contacts, moves = [], []
+    e.reset(seed=0)
+    prev = e.tip_pose()[:3]
+    for step in range(2500):
+        if step % 60 == 0:  # a new extreme target every 0.12 s
+            q = np.where(rng.random(6) < 0.5, lo, hi)
+            target = q if mode == "joint" else np.concatenate([e.arm.fk_pose(q)[:3], e.tip_pose()[3:]])
+        info = e.step(target)[4]
+        contacts.append(info["contact"])
+        moves.append(np.linalg.norm(info["tip_pose"][:3] - prev))
+        prev = info["tip_pose"][:3]
+        if info["derailed"]:
+            assert any(contacts), "left the wire without any contact"
+            _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+            e.reset(seed=step)
+            prev = e.tip_pose()[:3]
+            contacts, moves = [], []
+    _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+    e.close()
+
+
+def test_derailed_ring_ends_the_episode_as_a_failure():
+    """A ring lifted off the wire (no contact on the way: teleported by IK) is derailed:
+    the episode terminates with the derail penalty and no progress reward."""
+    e = RingRailEnv(action_mode="pose")
+    obs, info = e.reset(seed=0, options={"init_noise": 0.0})
+    assert info["threaded"] and not info["derailed"]
+    r = e.rail
+    # Thread, then put the ring 12 mm above the wire at the task's end: a cheater's goal.
+    pose = r.threaded_pose(r.s_end)
+    pose[2] += 0.012
+    res = e.ik(pose)
+    assert res.success
+    e.arm.reset(res.q)
+    obs, reward, terminated, truncated, info = e.step(pose)
+    assert not info["contact"]
+    assert info["derailed"] and not info["threaded"] and terminated
+    assert reward == pytest.approx(-e.task.derail_penalty)
+    assert info["progress"] > 0.99  # the closest point says "finished" ...
+    assert not e.task.terminated(e._meas) or info["derailed"]  # ... but it is a derail
+
+
+def test_threading_is_topological():
+    e = RingRailEnv()
+    r, task = e.rail, e.task
+    s = np.linspace(0.0, r.length, 400)
+    poses = r.threaded_pose(s)
+    frames = r.frames(s)
+    axes = frames[:, :, 2]
+    assert all(task.threaded(p[:3], a, si) for p, a, si in zip(poses, axes, s))
+    # Off-centre by less than the core radius, tilted a little: still threaded.
+    core = r.ring_core_radius
+    side = frames[:, :, 1]
+    assert all(task.threaded(p[:3] + 0.8 * core * n, a, si) for p, a, n, si in zip(poses, axes, side, s))
+    # Beside the wire, the wire outside the disc: not threaded.
+    assert not any(task.threaded(p[:3] + 1.3 * core * n, a, si) for p, a, n, si in zip(poses, axes, side, s))
+
+
+def test_joint_limits_class_refuses_models_without_limits():
+    import mujoco
+
+    from ringrail.errors import SceneError
+
+    m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    with pytest.raises(SceneError, match="PSM"):
+        JointLimits.from_model(m)
