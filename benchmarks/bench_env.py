@@ -1,5 +1,5 @@
-"""Benchmark RingRail-v0: env steps/s, real-time factor, overhead over raw physics,
-Gymnasium Reacher-v5 for reference, and off-screen rendering fps at 640x480.
+"""Benchmark RingRail-v0: construction time, env steps/s, real-time factor, step and execute
+overhead over raw physics, Gymnasium Reacher-v5 for reference, and off-screen rendering fps.
 
 Run:  python benchmarks/bench_env.py [--steps 1000] [--trials 5]
 
@@ -119,6 +119,51 @@ def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
     }
 
 
+def bench_construct(n: int = 5) -> tuple[float, float]:
+    """Seconds to build the default-rail env: the first in this process (scene compiled,
+    reachability checked) and the median of the next ``n`` (scene from the cache)."""
+    from ringrail.envs.ring_rail_v0 import RingRailEnv
+
+    t0 = time.perf_counter()
+    RingRailEnv().close()
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        RingRailEnv().close()
+        times.append(time.perf_counter() - t0)
+    return first, statistics.median(times)
+
+
+def bench_execute(trials: int, speed: float = 0.015) -> dict:
+    """``execute`` of the whole default rail at ``speed`` m/s against the same number of raw
+    ``mj_step`` calls from the same start state (adjacent, so both see the same load)."""
+    import mujoco
+
+    from ringrail.envs.ring_rail_v0 import RingRailEnv
+
+    env = RingRailEnv(action_mode="pose")
+    r = env.rail
+    n = int((r.s_end - r.s_start) / (speed * env.dt))
+    traj = r.threaded_pose(np.linspace(r.s_start, r.s_end, n))
+    m, d = env.model, env.data
+    ex_t, phys_t = [], []
+    for _ in range(trials):
+        env.reset(seed=0, options={"init_noise": 0.0})
+        t0 = time.perf_counter()
+        env.execute(traj)
+        ex_t.append(time.perf_counter() - t0)
+        env.reset(seed=0, options={"init_noise": 0.0})
+        t0 = time.perf_counter()
+        for _ in range(n * env.frame_skip):
+            mujoco.mj_step(m, d)
+        phys_t.append(time.perf_counter() - t0)
+    env.close()
+    ratios = [a / b for a, b in zip(ex_t, phys_t)]
+    return {"steps": n, "execute_s": statistics.median(ex_t), "mj_step_s": statistics.median(phys_t),
+            "overhead": statistics.median(ratios), "overhead_min": min(ratios)}
+
+
 def bench_reacher(steps: int, trials: int) -> float:
     import gymnasium as gym
 
@@ -169,6 +214,11 @@ def main(argv=None) -> int:
 
     print(f"machine: {machine()}")
     print(f"pinned to one core: {not args.no_pin}")
+    with open("/proc/loadavg") as f:
+        print(f"load average at start: {' '.join(f.read().split()[:3])}")
+    first, cached = bench_construct()
+    print(f"construction, default rail: {first:.3f} s first in the process, {cached:.3f} s median after "
+          "(scene cached)")
     r = bench_env(args.steps, args.trials)
     print(f"RingRail-v0, delta actions following the rail at 1.5 cm/s with jitter ({r['total_steps']} steps, "
           f"{r['contact_steps']} with contact):")
@@ -181,6 +231,10 @@ def main(argv=None) -> int:
     q = r["overhead_quartiles"]
     print(f"  overhead = env step / (frame_skip x mj_step): {r['overhead']:.2f}x median of adjacent chunks "
           f"(quartiles {q[0]:.2f}-{q[2]:.2f})")
+    x = bench_execute(args.trials)
+    print(f"execute(whole default rail at 1.5 cm/s, {x['steps']} steps): {x['execute_s'] * 1e3:.0f} ms median; "
+          f"raw mj_step x {x['steps']} x frame_skip from the same state: {x['mj_step_s'] * 1e3:.0f} ms; "
+          f"overhead {x['overhead']:.2f}x median, {x['overhead_min']:.2f}x best trial")
     reacher = bench_reacher(args.steps, args.trials)
     print(f"Gymnasium Reacher-v5 (same run, same core): {reacher:.0f} steps/s")
     if not args.no_pin and hasattr(os, "sched_setaffinity"):

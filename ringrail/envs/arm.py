@@ -2,7 +2,7 @@
 
 :class:`PSMArm` owns the MuJoCo model and data, the joint addresses, the IK, the ring's
 pose and the stepping: a joint target becomes a speed-limited servo reference
-(:func:`ringrail.envs.limits.advance_reference`), interpolated across the physics
+(:class:`ringrail.envs.limits.ReferenceLimiter`), interpolated across the physics
 substeps, and every substep's ring-wire contacts are counted. :meth:`PSMArm.rollout`
 runs a whole sequence of joint targets in one ``mujoco.rollout`` call and gives the same
 numbers, bit for bit, as stepping them one by one.
@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from ringrail.envs.limits import ARM_JOINTS, JointLimits, advance_reference
+from ringrail.envs.limits import ARM_JOINTS, JointLimits, ReferenceLimiter
 from ringrail.envs.psm_kinematics import IKResult, dls_ik
 from ringrail.envs.scene import Scene
 from ringrail.errors import InvalidParameterError, SceneError
@@ -67,6 +67,7 @@ class PSMArm:
         self.rcm = scene.rcm
         self.frame_skip = int(frame_skip)
         self.limits = JointLimits.from_model(m)
+        self._limiter = ReferenceLimiter(self.limits, self.dt)
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ARM_JOINTS])
         self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in ARM_JOINTS])
         self._jaw_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ("psm_jaw_left", "psm_jaw_right")])
@@ -250,7 +251,7 @@ class PSMArm:
         """
         q0, dt = self._q_ref, self.dt
         target = self.q_target
-        q1, v = advance_reference(q0, self._v_ref, target, (target - self._last_target) / dt, dt, self.limits)
+        q1, v = self._limiter.advance(q0, self._v_ref, target, (target - self._last_target) / dt)
         self._q_ref, self._v_ref, self._last_target = q1, v, target
         return q0 + self._frac * (q1 - q0), v
 

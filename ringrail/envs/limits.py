@@ -5,13 +5,14 @@ joints (the servos inherit them as their control range) and the dVRK's joint vel
 and acceleration limits as the custom numerics ``psm_velocity_limit`` and
 ``psm_acceleration_limit``. Everything else reads them from a compiled model.
 
-:func:`advance_reference` moves the servos' reference towards a joint target within
+:class:`ReferenceLimiter` moves the servos' reference towards a joint target within
 those limits, so that no command, however far, can fling the ring through the wire
 between two physics substeps.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -58,60 +59,75 @@ class JointLimits:
         return cls(lower=rng[:, 0], upper=rng[:, 1], velocity=vel, acceleration=acc)
 
 
-def advance_reference(q_ref: np.ndarray, v_ref: np.ndarray, target: np.ndarray,
-                      target_velocity: np.ndarray, dt: float,
-                      limits: JointLimits) -> tuple[np.ndarray, np.ndarray]:
-    """One control period of a speed-limited approach to a (moving) joint target.
+class ReferenceLimiter:
+    """Moves the servos' joint reference towards a (moving) target within the limits.
 
-    The reference moves at a constant velocity ``v`` during the period (the servos'
+    Each control period the reference moves at a constant velocity ``v`` (the servos'
     position references are interpolated linearly across the physics substeps and ``v``
     is their velocity feed-forward). ``v`` is the velocity that lands on the target at
     the end of the period, unless that needs more than the limits allow: ``v`` differs
-    from the previous period's by at most ``acceleration * dt`` and never exceeds
-    ``velocity``, and relative to a target moving at ``target_velocity`` it is at most
-    the speed from which braking at the acceleration limit still stops on the target,
-    so a far target is approached time-optimally without overshoot and a moving one is
-    tracked without lag.
+    from the previous period's by at most ``acceleration * dt``, never exceeds
+    ``velocity``, is never so fast towards a joint limit that braking could not stop
+    short of it, and relative to a target moving at its own velocity it is at most the
+    speed from which braking still stops on the target — so a far target is approached
+    time-optimally without overshoot and a target moving within the limits is tracked
+    without lag.
+
+    Scalar Python per joint: for six joints it is ~5x faster than numpy's small-array
+    calls, and this runs every control step.
 
     Args:
-        q_ref: reference at the start of the period, shape (6,).
-        v_ref: reference velocity of the previous period, shape (6,).
-        target: joint target for the end of the period, shape (6,), within the position
-            limits.
-        target_velocity: the target's own velocity (e.g. its change since the last
-            period over dt), shape (6,).
-        dt: control period, seconds.
         limits: the joint limits.
-
-    Returns:
-        ``(q_next, v)``: the reference at the end of the period and its velocity during
-        it, shape (6,) each.
+        dt: control period, seconds.
     """
-    a, vmax = limits.acceleration, limits.velocity
-    vt = np.minimum(np.maximum(target_velocity, -vmax), vmax)
-    # Where the reference would fall short of the target moving along with it.
-    rel = target - q_ref - vt * dt
-    dist = np.abs(rel)
-    # Land on the target this period if the next one can stop there (dist <= a dt^2),
-    # else close at the braking speed.
-    closing = np.where(dist <= a * dt * dt, dist / dt, np.minimum(_braking_speed(dist, a, dt), dist / dt))
-    v = vt + np.copysign(closing, rel)
-    # Never so fast towards a joint limit that braking could not stop short of it.
-    v = np.minimum(np.maximum(v, -_braking_speed(q_ref - limits.lower, a, dt)),
-                   _braking_speed(limits.upper - q_ref, a, dt))
-    step = a * dt
-    v = np.minimum(np.maximum(v, v_ref - step), v_ref + step)
-    v = np.minimum(np.maximum(v, -vmax), vmax)
-    q_next = np.minimum(np.maximum(q_ref + v * dt, limits.lower), limits.upper)
-    return q_next, (q_next - q_ref) / dt
+
+    def __init__(self, limits: JointLimits, dt: float) -> None:
+        self.limits = limits
+        self.dt = float(dt)
+        a = limits.acceleration
+        self._rows = [tuple(float(x) for x in row) for row in zip(
+            limits.lower, limits.upper, limits.velocity, a * dt, a * dt * dt, 0.5 * a * dt, 2.0 * a)]
+
+    def advance(self, q_ref: np.ndarray, v_ref: np.ndarray, target: np.ndarray,
+                target_velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One control period.
+
+        Args:
+            q_ref: reference at the start of the period, shape (6,).
+            v_ref: reference velocity of the previous period, shape (6,).
+            target: joint target for the end of the period, shape (6,), within the
+                position limits.
+            target_velocity: the target's own velocity (e.g. its change since the last
+                period over dt), shape (6,).
+
+        Returns:
+            ``(q_next, v)``: the reference at the end of the period and its velocity
+            during it, shape (6,) each.
+        """
+        dt = self.dt
+        q_next, v_next = [0.0] * 6, [0.0] * 6
+        rows = zip(self._rows, q_ref.tolist(), v_ref.tolist(), target.tolist(), target_velocity.tolist())
+        for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a), q, vp, goal, vt) in enumerate(rows):
+            vt = min(max(vt, -vmax), vmax)
+            rel = goal - q - vt * dt  # how far short of the target moving along with it
+            dist = abs(rel)
+            # Land on the target this period if the next can stop there (dist <= a dt^2),
+            # else close at the braking speed.
+            closing = dist / dt
+            if dist > a_dt2:
+                closing = min(max(math.sqrt(two_a * dist) - half, 0.0), closing)
+            v = vt + closing if rel >= 0.0 else vt - closing
+            v = min(v, max(math.sqrt(two_a * max(hi - q, 0.0)) - half, 0.0))
+            v = max(v, -max(math.sqrt(two_a * max(q - lo, 0.0)) - half, 0.0))
+            v = min(max(v, vp - a_dt), vp + a_dt, vmax)
+            v = max(v, -vmax)
+            x = min(max(q + v * dt, lo), hi)
+            q_next[i], v_next[i] = x, (x - q) / dt
+        return np.array(q_next), np.array(v_next)
 
 
-def _braking_speed(dist: np.ndarray, a: np.ndarray, dt: float) -> np.ndarray:
-    """The largest speed u from which the reference can still stop within ``dist``.
-
-    Moving at u for one period and then slowing by ``a * dt`` per period covers at most
-    ``u^2 / (2a) + u dt / 2 + a dt^2 / 8``, so u = sqrt(2 a dist) - a dt / 2; and the
-    bound is consistent from one period to the next: after a period at u it allows
-    exactly u - a dt, which the acceleration limit can reach.
-    """
-    return np.maximum(np.sqrt(2.0 * a * np.maximum(dist, 0.0)) - 0.5 * a * dt, 0.0)
+# Braking speed used above: moving at u for one period and then slowing by a dt per
+# period covers at most u^2 / (2a) + u dt / 2 + a dt^2 / 8, so the largest u that stops
+# within d is sqrt(2 a d) - a dt / 2; the bound is consistent from one period to the
+# next (after a period at u it allows exactly u - a dt, which the acceleration limit can
+# reach), so the reference never overshoots a still target or a joint limit.

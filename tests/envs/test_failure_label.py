@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ringrail.envs.limits import JointLimits, advance_reference
+from ringrail.envs.limits import JointLimits, ReferenceLimiter
 from ringrail.envs.psm_kinematics import LOWER, PSM_LIMITS, UPPER
 from ringrail.envs.ring_rail_v0 import RingRailEnv
 
@@ -28,11 +28,12 @@ def test_speed_limits_are_the_dvrk_figures_written_once_in_the_mjcf(env):
 
 
 def _run_reference(targets, dt=0.04, limits=PSM_LIMITS):
+    limiter = ReferenceLimiter(limits, dt)
     q, v = targets[0].copy(), np.zeros(6)
     last = targets[0].copy()
     qs, vs = [q], [v]
     for t in targets:
-        q, v = advance_reference(q, v, t, (t - last) / dt, dt, limits)
+        q, v = limiter.advance(q, v, t, (t - last) / dt)
         last = t
         qs.append(q)
         vs.append(v)
