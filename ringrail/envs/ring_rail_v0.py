@@ -356,6 +356,7 @@ class RingRailEnv(gym.Env):
         self.arm.reset(res.q)
         self._target_pose = self.tip_pose()
         self._contact, self._n_contacts, self._physics_reset = False, 0, False
+        self._resets = self._reset_count()
         self.set_led(False)
         self._meas = None
         self._measure()
@@ -442,9 +443,9 @@ class RingRailEnv(gym.Env):
             pose = self._pose_from_action(a)
             if pose is not None:  # None: a zero delta holds the current target
                 self._target_pose = arm.track(pose, clamp=self.action_mode == "delta")
-        resets = self._reset_count()
         self._contact, self._n_contacts = arm.step()
-        self._physics_reset = self._reset_count() != resets
+        resets = self._reset_count()
+        self._physics_reset, self._resets = resets != self._resets, resets
         self.set_led(self._contact)
         self._measure()
         m = self._meas
@@ -457,8 +458,9 @@ class RingRailEnv(gym.Env):
         return obs, float(reward), bool(terminated), False, info
 
     def _reset_count(self) -> int:
+        """How often MuJoCo has reset the unstable simulation since the last reset()."""
         w = self.data.warning
-        return sum(w[i].number for i in _RESET_WARNINGS)
+        return w[_RESET_WARNINGS[0]].number + w[_RESET_WARNINGS[1]].number + w[_RESET_WARNINGS[2]].number
 
     def _measure(self) -> None:
         """Read the ring pose and its rail-relative quantities once per step."""
@@ -553,9 +555,9 @@ class RingRailEnv(gym.Env):
         for i in range(n):
             targets[i] = arm.track(self._check_pose(tr[i], f"traj[{i}]"))
             q_targets[i] = arm.q_target
-        resets = self._reset_count()
         rec = arm.rollout(q_targets)
-        self._physics_reset = self._reset_count() != resets
+        resets = self._reset_count()
+        self._physics_reset, self._resets = resets != self._resets, resets
         clearance, progress, threaded = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
         meas = self._meas
         for i in range(n):

@@ -65,6 +65,9 @@ class RingRailTask:
         self._span = rail.s_end - rail.s_start
         self._goal_s = rail.s_end - GOAL_TOLERANCE
         self._disc_radius = rail.ring_core_radius
+        # Crossings this far inside the disc need no second look (a chord of the wire vs
+        # the wire itself differs by < 0.02 mm on the tightest bends).
+        self._fast_radius2 = (0.9 * rail.ring_core_radius) ** 2
         self._wire, self._wire_start, self._wire_ds = _wire_polyline(rail)
         # A crossing of a threaded ring's disc is within 2 core radii of the closest
         # point in space, so within ~pi core radii along the wire on any bend the ring
@@ -93,7 +96,23 @@ class RingRailTask:
             s: arc length of the wire point closest to the centre, metres.
         """
         j = self._wire_start + int(round(s / self._wire_ds))
-        w = self._wire[max(j - self._window, 0): j + self._window + 1] - centre
+        # Fast path in scalar Python: the wire's 1 mm chord around the closest point
+        # crosses the ring's plane well inside the disc (nearly every step of a threaded
+        # ring). Otherwise the whole window decides.
+        wire = self._wire
+        if 0 < j < len(wire) - 1:
+            cx, cy, cz = centre.tolist()
+            nx, ny, nz = axis.tolist()
+            ax, ay, az = wire[j - 1].tolist()
+            bx, by, bz = wire[j + 1].tolist()
+            ha = (ax - cx) * nx + (ay - cy) * ny + (az - cz) * nz
+            hb = (bx - cx) * nx + (by - cy) * ny + (bz - cz) * nz
+            if (ha <= 0.0) != (hb <= 0.0):
+                f = ha / (ha - hb)
+                px, py, pz = ax - cx + f * (bx - ax), ay - cy + f * (by - ay), az - cz + f * (bz - az)
+                if px * px + py * py + pz * pz < self._fast_radius2:
+                    return True
+        w = wire[max(j - self._window, 0): j + self._window + 1] - centre
         h = w @ axis
         cross = np.flatnonzero((h[:-1] <= 0.0) != (h[1:] <= 0.0))  # sign changes
         if not len(cross):
