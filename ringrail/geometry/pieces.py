@@ -56,9 +56,10 @@ def wire_capsules(rail, sag: float = DEFAULT_SAG, max_length: float = 0.004) -> 
     # window so that a segment starting before a tight bend does not cut across it.
     allowed = np.minimum(max_length, np.sqrt(8.0 * sag / np.maximum(kappa, 1e-9)))
     w = max(1, int(max_length / (s_dense[1] - s_dense[0])))
-    from scipy.ndimage import minimum_filter1d
-
-    allowed = minimum_filter1d(allowed, size=2 * w + 1, mode="nearest")
+    # A running minimum over 2w + 1 samples, edges repeated (scipy.ndimage's
+    # minimum_filter1d with mode="nearest", without importing scipy.ndimage: 0.3 s).
+    window = np.lib.stride_tricks.sliding_window_view(np.pad(allowed, w, mode="edge"), 2 * w + 1)
+    allowed = window.min(axis=1)
     knots = [0.0]
     while knots[-1] < rail.length:
         step = float(np.interp(knots[-1], s_dense, allowed))

@@ -298,16 +298,14 @@ class Rail:
         self._reach_n = int(np.ceil(1.6 * near / ds))
         n = len(self._s)
         self._post_idx = np.arange(n, len(self._wire_samples))
-        crowded = np.zeros(n, dtype=bool)
         # measure_one may centre its slice up to reach_n // 5 samples off the closest one.
         covered = self._reach_n - self._reach_n // 5 - 1
-        for i, nb in enumerate(self._wire_tree.query_ball_point(self._x, near)):
-            nb = np.asarray(nb, dtype=int)
-            far = (nb < n) & (np.abs(nb - i) > covered)
-            # Post samples are covered by the end slices (see clearance_one).
-            post = nb >= n
-            far |= post & (i >= self._reach_n) & (i <= n - 1 - self._reach_n)
-            crowded[i] = bool(np.any(far))
+        pairs = cKDTree(self._x).sparse_distance_matrix(self._wire_tree, near, output_type="ndarray")
+        i, j = pairs["i"].astype(int), pairs["j"].astype(int)
+        far = (j < n) & (np.abs(j - i) > covered)
+        # Post samples are covered by the end slices (see clearance_one).
+        far |= (j >= n) & (i >= self._reach_n) & (i <= n - 1 - self._reach_n)
+        crowded = np.bincount(i[far], minlength=n) > 0
         self._crowded = crowded
 
     def progress(self, points):
