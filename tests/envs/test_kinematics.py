@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics
-from ringrail.envs.scene import asset_path
+from ringrail.assets import asset_path
 
 
 @pytest.mark.parametrize("name", ["psm.xml", "scene.xml"])
@@ -13,10 +13,13 @@ def test_asset_loads_alone_with_dvrk_limits_and_home_key(name):
     """Each MJCF file is usable on its own (menagerie style), in radians."""
     m = mujoco.MjModel.from_xml_path(asset_path(name))
     ranges = np.array([m.joint(n).range for n in JOINT_NAMES])
-    np.testing.assert_array_equal(ranges[:, 0], LOWER)
+    # The dVRK classic PSM's published ranges (written once, on the joints in psm.xml).
+    dvrk = [(-1.588, 1.588), (-0.925, 0.925), (0.0, 0.240), (-4.538, 4.538), (-1.396, 1.396), (-1.396, 1.396)]
+    np.testing.assert_array_equal(ranges, dvrk)
+    np.testing.assert_array_equal(ranges[:, 0], LOWER)  # read from the MJCF at import
     np.testing.assert_array_equal(ranges[:, 1], UPPER)
     ctrl = np.array([m.actuator(n + "_servo").ctrlrange for n in JOINT_NAMES])
-    np.testing.assert_array_equal(ctrl, ranges)
+    np.testing.assert_array_equal(ctrl, ranges)  # inherited by the servos
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
     np.testing.assert_allclose(d.qpos[:6], [0, 0, 0.1, 0, 0, 0])
