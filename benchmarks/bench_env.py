@@ -34,9 +34,11 @@ def machine() -> str:
     import gymnasium
     import mujoco
 
-    return (f"{cpu}; {os.cpu_count()} logical cores; {platform.system()} {platform.machine()}; "
-            f"Python {platform.python_version()}; mujoco {mujoco.__version__}; gymnasium {gymnasium.__version__}; "
-            f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}")
+    return (
+        f"{cpu}; {os.cpu_count()} logical cores; {platform.system()} {platform.machine()}; "
+        f"Python {platform.python_version()}; mujoco {mujoco.__version__}; gymnasium {gymnasium.__version__}; "
+        f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}"
+    )
 
 
 def teleop_actions(env, n: int, seed: int, speed: float = 0.015) -> np.ndarray:
@@ -56,7 +58,10 @@ def teleop_actions(env, n: int, seed: int, speed: float = 0.015) -> np.ndarray:
     # Jitter as the difference of bounded noise: the commanded pose wobbles by ~0.1 mm
     # and ~5 mrad about the path instead of drifting away from it.
     rng = np.random.default_rng(seed)
-    wobble = rng.normal(0.0, 1.0, (n + 1, 6)) * np.r_[[1e-4 / env.max_delta_pos] * 3, [5e-3 / env.max_delta_rot] * 3]
+    wobble = (
+        rng.normal(0.0, 1.0, (n + 1, 6))
+        * np.r_[[1e-4 / env.max_delta_pos] * 3, [5e-3 / env.max_delta_rot] * 3]
+    )
     a += np.diff(wobble, axis=0)
     return np.clip(a, -1, 1).astype(np.float32), wrap
 
@@ -81,7 +86,7 @@ def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
         k = 0
         while k < steps:
             elapsed, n = 0.0, 0
-            for a, w in zip(acts[k:k + chunk], wrap[k:k + chunk]):
+            for a, w in zip(acts[k : k + chunk], wrap[k : k + chunk]):
                 if w:
                     env.reset(seed=trial, options={"init_noise": 0.0})
                     continue
@@ -109,13 +114,17 @@ def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
         zero_t.append((time.perf_counter() - t0) / chunk)
     env.close()
     return {
-        "dt": env.dt, "frame_skip": env.frame_skip,
-        "step_s": statistics.median(env_t), "step_min_s": min(env_t),
+        "dt": env.dt,
+        "frame_skip": env.frame_skip,
+        "step_s": statistics.median(env_t),
+        "step_min_s": min(env_t),
         "zero_step_s": statistics.median(zero_t),
-        "mj_step_s": statistics.median(phys_t), "mj_step_min_s": min(phys_t),
+        "mj_step_s": statistics.median(phys_t),
+        "mj_step_min_s": min(phys_t),
         "overhead": statistics.median(ratios),
         "overhead_quartiles": statistics.quantiles(ratios, n=4),
-        "contact_steps": int(contacts), "total_steps": n_steps,
+        "contact_steps": int(contacts),
+        "total_steps": n_steps,
     }
 
 
@@ -160,8 +169,13 @@ def bench_execute(trials: int, speed: float = 0.015) -> dict:
         phys_t.append(time.perf_counter() - t0)
     env.close()
     ratios = [a / b for a, b in zip(ex_t, phys_t)]
-    return {"steps": n, "execute_s": statistics.median(ex_t), "mj_step_s": statistics.median(phys_t),
-            "overhead": statistics.median(ratios), "overhead_min": min(ratios)}
+    return {
+        "steps": n,
+        "execute_s": statistics.median(ex_t),
+        "mj_step_s": statistics.median(phys_t),
+        "overhead": statistics.median(ratios),
+        "overhead_min": min(ratios),
+    }
 
 
 def bench_reacher(steps: int, trials: int) -> float:
@@ -184,11 +198,15 @@ def bench_reacher(steps: int, trials: int) -> float:
     return statistics.median(rates)
 
 
-def bench_render(quality: str, frames: int, camera: str = "overhead", chunk: int = 20) -> tuple[float, float]:
+def bench_render(
+    quality: str, frames: int, camera: str = "overhead", chunk: int = 20
+) -> tuple[float, float]:
     """Frames per second at 640x480: (median over chunks, best chunk)."""
     from ringrail.envs.ring_rail_v0 import RingRailEnv
 
-    env = RingRailEnv(render_mode="rgb_array", width=640, height=480, render_quality=quality, camera=camera)
+    env = RingRailEnv(
+        render_mode="rgb_array", width=640, height=480, render_quality=quality, camera=camera
+    )
     env.reset(seed=0)
     env.render()  # GL context creation is not part of the frame rate
     rates = []
@@ -217,24 +235,42 @@ def main(argv=None) -> int:
     with open("/proc/loadavg") as f:
         print(f"load average at start: {' '.join(f.read().split()[:3])}")
     first, cached = bench_construct()
-    print(f"construction, default rail: {first:.3f} s first in the process, {cached:.3f} s median after "
-          "(scene cached)")
+    print(
+        f"construction, default rail: {first:.3f} s first in the process, {cached:.3f} s median after "
+        "(scene cached)"
+    )
     r = bench_env(args.steps, args.trials)
-    print(f"RingRail-v0, delta actions following the rail at 1.5 cm/s with jitter ({r['total_steps']} steps, "
-          f"{r['contact_steps']} with contact):")
-    print(f"  env: {1 / r['step_s']:.0f} steps/s median ({r['step_s'] * 1e6:.0f} us/step), "
-          f"{1 / r['step_min_s']:.0f} steps/s best chunk; holding still {r['zero_step_s'] * 1e6:.0f} us/step")
-    print(f"  real-time factor (dt = {r['dt']:.3f} s): {r['dt'] / r['step_s']:.0f}x median, "
-          f"{r['dt'] / r['step_min_s']:.0f}x best chunk")
-    print(f"  raw mj_step on the same model: {r['mj_step_s'] * 1e6:.1f} us median, {r['mj_step_min_s'] * 1e6:.1f} us best; "
-          f"frame_skip = {r['frame_skip']}")
+    print(
+        f"RingRail-v0, delta actions following the rail at 1.5 cm/s with jitter ({r['total_steps']} steps, "
+        f"{r['contact_steps']} with contact):"
+    )
+    print(
+        f"  env: {1 / r['step_s']:.0f} steps/s median ({r['step_s'] * 1e6:.0f} us/step), "
+        f"{1 / r['step_min_s']:.0f} steps/s best chunk; holding still {r['zero_step_s'] * 1e6:.0f} us/step"
+    )
+    print(
+        f"  real-time factor (dt = {r['dt']:.3f} s): {r['dt'] / r['step_s']:.0f}x median, "
+        f"{r['dt'] / r['step_min_s']:.0f}x best chunk"
+    )
+    print(
+        f"  raw mj_step on the same model: {r['mj_step_s'] * 1e6:.1f} us median, "
+        f"{r['mj_step_min_s'] * 1e6:.1f} us best; "
+        f"frame_skip = {r['frame_skip']}"
+    )
     q = r["overhead_quartiles"]
-    print(f"  overhead = env step / (frame_skip x mj_step): {r['overhead']:.2f}x median of adjacent chunks "
-          f"(quartiles {q[0]:.2f}-{q[2]:.2f})")
+    print(
+        f"  overhead = env step / (frame_skip x mj_step): {r['overhead']:.2f}x median of "
+        "adjacent chunks "
+        f"(quartiles {q[0]:.2f}-{q[2]:.2f})"
+    )
     x = bench_execute(args.trials)
-    print(f"execute(whole default rail at 1.5 cm/s, {x['steps']} steps): {x['execute_s'] * 1e3:.0f} ms median; "
-          f"raw mj_step x {x['steps']} x frame_skip from the same state: {x['mj_step_s'] * 1e3:.0f} ms; "
-          f"overhead {x['overhead']:.2f}x median, {x['overhead_min']:.2f}x best trial")
+    print(
+        f"execute(whole default rail at 1.5 cm/s, {x['steps']} steps): "
+        f"{x['execute_s'] * 1e3:.0f} ms median; "
+        f"raw mj_step x {x['steps']} x frame_skip from the same state: "
+        f"{x['mj_step_s'] * 1e3:.0f} ms; "
+        f"overhead {x['overhead']:.2f}x median, {x['overhead_min']:.2f}x best trial"
+    )
     reacher = bench_reacher(args.steps, args.trials)
     print(f"Gymnasium Reacher-v5 (same run, same core): {reacher:.0f} steps/s")
     if not args.no_pin and hasattr(os, "sched_setaffinity"):
@@ -242,8 +278,13 @@ def main(argv=None) -> int:
         os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
         print(f"rendering unpinned ({os.cpu_count()} cores available to Mesa llvmpipe)")
     for quality in ("fast", "high"):
-        med, best = bench_render(quality, args.frames if quality == "fast" else max(20, args.frames // 5))
-        print(f"render 640x480, overhead camera, quality={quality}: {med:.1f} fps median, {best:.1f} fps best chunk")
+        med, best = bench_render(
+            quality, args.frames if quality == "fast" else max(20, args.frames // 5)
+        )
+        print(
+            f"render 640x480, overhead camera, quality={quality}: {med:.1f} fps median, "
+            f"{best:.1f} fps best chunk"
+        )
     return 0
 
 

@@ -70,17 +70,28 @@ class PSMArm:
         self._limiter = ReferenceLimiter(self.limits, self.dt)
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ARM_JOINTS])
         self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in ARM_JOINTS])
-        self._jaw_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ("psm_jaw_left", "psm_jaw_right")])
+        self._jaw_qadr = np.array(
+            [m.jnt_qposadr[m.joint(n).id] for n in ("psm_jaw_left", "psm_jaw_right")]
+        )
         servo = [m.actuator(n + "_servo").id for n in ARM_JOINTS]
         damper = [m.actuator(n + "_damper").id for n in ARM_JOINTS]
-        self._jaw_act = np.array([m.actuator(n + "_servo").id for n in ("psm_jaw_left", "psm_jaw_right")])
+        self._jaw_act = np.array(
+            [m.actuator(n + "_servo").id for n in ("psm_jaw_left", "psm_jaw_right")]
+        )
         # Contiguous blocks let every substep write its six references with one slice copy.
-        if servo != list(range(servo[0], servo[0] + 6)) or damper != list(range(damper[0], damper[0] + 6)):
-            raise SceneError(f"the PSM's servos and dampers must be contiguous, got {servo} and {damper}")
+        if servo != list(range(servo[0], servo[0] + 6)) or damper != list(
+            range(damper[0], damper[0] + 6)
+        ):
+            raise SceneError(
+                f"the PSM's servos and dampers must be contiguous, got {servo} and {damper}"
+            )
         self._servo = slice(servo[0], servo[0] + 6)
         self._damper = slice(damper[0], damper[0] + 6)
         self._ring_body = m.body("ring").id
-        adr = {n: int(m.sensor_adr[m.sensor(n).id]) for n in ("ring_contacts", "ring_pos", "ring_quat", "ring_axis")}
+        adr = {
+            n: int(m.sensor_adr[m.sensor(n).id])
+            for n in ("ring_contacts", "ring_pos", "ring_quat", "ring_axis")
+        }
         self._s_contacts = adr["ring_contacts"]
         self._s_pos = slice(adr["ring_pos"], adr["ring_pos"] + 3)
         self._s_quat = slice(adr["ring_quat"], adr["ring_quat"] + 4)
@@ -118,8 +129,11 @@ class PSMArm:
         mujoco.mj_jacSite(m, d, buf[:3], buf[3:], self._kin_site)
         # The Jacobian is a view of the buffer: valid until the next call, which is all
         # the IK needs.
-        return buf[:, self._jac_cols], d.site_xpos[self._kin_site].copy(), \
-            d.site_xmat[self._kin_site].reshape(3, 3).copy()
+        return (
+            buf[:, self._jac_cols],
+            d.site_xpos[self._kin_site].copy(),
+            d.site_xmat[self._kin_site].reshape(3, 3).copy(),
+        )
 
     def fk_pose(self, q: np.ndarray) -> np.ndarray:
         """Ring-centre pose (7,) (x y z qw qx qy qz, w >= 0) at joint positions q (6,)."""
@@ -135,7 +149,9 @@ class PSMArm:
         100 unless given)."""
         lim = self.limits
         kwargs.setdefault("max_iter", 100)
-        return dls_ik(self.jacobian, pose[:3], _quat2mat(pose[3:]), q_seed, lim.lower, lim.upper, **kwargs)
+        return dls_ik(
+            self.jacobian, pose[:3], _quat2mat(pose[3:]), q_seed, lim.lower, lim.upper, **kwargs
+        )
 
     def track(self, pose: np.ndarray, clamp: bool = False) -> np.ndarray:
         """Make ``pose`` (7,) the new target: IK warm-started from the last target.
@@ -153,8 +169,17 @@ class PSMArm:
         # the Levenberg-Marquardt fallback re-damps if a step ever makes things worse);
         # 5 bounds the cost of unreachable ones.
         lim = self.limits
-        res = dls_ik(self.jacobian, pose[:3], _quat2mat(pose[3:]), self.q_target, lim.lower, lim.upper,
-                     max_iter=5, damping=3e-4, trust_linear=True)
+        res = dls_ik(
+            self.jacobian,
+            pose[:3],
+            _quat2mat(pose[3:]),
+            self.q_target,
+            lim.lower,
+            lim.upper,
+            max_iter=5,
+            damping=3e-4,
+            trust_linear=True,
+        )
         if clamp and not res.success:
             _, pos, rot = self.jacobian(res.q)
             pose = np.concatenate([pos, mat_to_quat(rot)])
@@ -225,7 +250,9 @@ class PSMArm:
         """
         w = np.asarray(wrench)
         if w.dtype.kind not in "biuf" or w.shape != (6,):
-            raise InvalidParameterError(f"wrench must be a real array of shape (6,), got {wrench!r}")
+            raise InvalidParameterError(
+                f"wrench must be a real array of shape (6,), got {wrench!r}"
+            )
         w = w.astype(float)
         if not np.isfinite(w).all():
             raise InvalidParameterError(f"wrench must be finite, got {wrench!r}")
@@ -233,13 +260,18 @@ class PSMArm:
         if force > MAX_FORCE or torque > MAX_TORQUE:
             raise InvalidParameterError(
                 f"wrench must have |force| <= {MAX_FORCE} N and |torque| <= {MAX_TORQUE} N m, got "
-                f"{force:.4g} N and {torque:.4g} N m: {wrench!r}")
+                f"{force:.4g} N and {torque:.4g} N m: {wrench!r}"
+            )
         self.wrench = w
         self.data.xfrc_applied[self._ring_body] = w
 
     def mujoco_warnings(self) -> dict[str, int]:
         """MuJoCo's warning counters that are non-zero (e.g. ``{"mjWARN_BADQACC": 1}``)."""
-        return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(self.data.warning) if w.number}
+        return {
+            mujoco.mjtWarning(i).name: int(w.number)
+            for i, w in enumerate(self.data.warning)
+            if w.number
+        }
 
     # ------------------------------------------------------------------ motion
     def _references(self) -> tuple[np.ndarray, np.ndarray]:
@@ -308,10 +340,16 @@ class PSMArm:
         state = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, d, state, spec)
         # The rollout steps this very MjData, so it ends where stepping would.
-        states, sensors = mj_rollout.rollout(m, d, state, control, control_spec=int(ctrl_spec),
-                                             initial_warmstart=d.qacc_warmstart.copy())
+        states, sensors = mj_rollout.rollout(
+            m,
+            d,
+            state,
+            control,
+            control_spec=int(ctrl_spec),
+            initial_warmstart=d.qacc_warmstart.copy(),
+        )
         counts = sensors[0, :, self._s_contacts].reshape(n, k).max(axis=1)
-        last = sensors[0, k - 1::k]
+        last = sensors[0, k - 1 :: k]
         quat = last[:, self._s_quat].copy()
         quat[quat[:, 0] < 0] *= -1.0
         qpos0 = 1  # FULLPHYSICS state: time, then qpos
@@ -320,5 +358,5 @@ class PSMArm:
             "n_contacts": counts.astype(int),
             "pose": np.concatenate([last[:, self._s_pos], quat], axis=1),
             "axis": last[:, self._s_axis].copy(),
-            "qpos": states[0, k - 1::k][:, qpos0 + self.qadr],
+            "qpos": states[0, k - 1 :: k][:, qpos0 + self.qadr],
         }

@@ -11,7 +11,7 @@ def register(subparsers) -> None:
         "render",
         help="render an off-screen video of the PSM guiding the ring along the rail centreline",
         description="Render the PSM carrying the ring along the rail's centreline (threaded poses from the "
-                    "geometry, tracked through IK) to an MP4 file, headless.",
+        "geometry, tracked through IK) to an MP4 file, headless.",
     )
     p.add_argument("--out", required=True, help="output video file (.mp4)")
     p.add_argument("--camera", default="overhead", choices=["overhead", "oblique"])
@@ -19,8 +19,12 @@ def register(subparsers) -> None:
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--seconds", type=float, default=12.0, help="duration of the traversal (s)")
     p.add_argument("--seed", type=int, default=0, help="reset seed (start noise)")
-    p.add_argument("--rail-seed", type=int, default=None,
-                   help="use RailSpec.random(rail_seed) instead of the default rail")
+    p.add_argument(
+        "--rail-seed",
+        type=int,
+        default=None,
+        help="use RailSpec.random(rail_seed) instead of the default rail",
+    )
     p.add_argument("--quality", default="fast", choices=["fast", "high"])
     p.set_defaults(func=_render)
 
@@ -29,10 +33,18 @@ def _render(args: argparse.Namespace) -> int:
     from ringrail.envs.render_video import render_centreline_video
 
     summary = render_centreline_video(
-        args.out, camera=args.camera, width=args.width, height=args.height, seconds=args.seconds,
-        seed=args.seed, rail_seed=args.rail_seed, render_quality=args.quality,
+        args.out,
+        camera=args.camera,
+        width=args.width,
+        height=args.height,
+        seconds=args.seconds,
+        seed=args.seed,
+        rail_seed=args.rail_seed,
+        render_quality=args.quality,
     )
-    print(f"wrote {summary['out']}: {summary['frames']} frames at {summary['fps']} fps, "
-          f"{summary['contact_steps']} contact steps, min clearance {summary['min_clearance'] * 1e3:.2f} mm, "
-          f"final progress {summary['progress']:.3f}")
+    print(
+        f"wrote {summary['out']}: {summary['frames']} frames at {summary['fps']} fps, "
+        f"{summary['contact_steps']} contact steps, min clearance {summary['min_clearance'] * 1e3:.2f} mm, "
+        f"final progress {summary['progress']:.3f}"
+    )
     return 0

@@ -52,7 +52,9 @@ class JointLimits:
         except KeyError as exc:
             raise SceneError(f"the model lacks a PSM joint or speed limit: {exc}") from None
         if vel.shape != (6,) or acc.shape != (6,) or (vel <= 0).any() or (acc <= 0).any():
-            raise SceneError(f"PSM speed limits must be 6 positive numbers, got {vel!r} and {acc!r}")
+            raise SceneError(
+                f"PSM speed limits must be 6 positive numbers, got {vel!r} and {acc!r}"
+            )
         rng = np.array(model.jnt_range[ids], dtype=float)
         for arr in (rng, vel, acc):
             arr.flags.writeable = False
@@ -85,11 +87,22 @@ class ReferenceLimiter:
         self.limits = limits
         self.dt = float(dt)
         a = limits.acceleration
-        self._rows = [tuple(float(x) for x in row) for row in zip(
-            limits.lower, limits.upper, limits.velocity, a * dt, a * dt * dt, 0.5 * a * dt, 2.0 * a)]
+        self._rows = [
+            tuple(float(x) for x in row)
+            for row in zip(
+                limits.lower,
+                limits.upper,
+                limits.velocity,
+                a * dt,
+                a * dt * dt,
+                0.5 * a * dt,
+                2.0 * a,
+            )
+        ]
 
-    def advance(self, q_ref: np.ndarray, v_ref: np.ndarray, target: np.ndarray,
-                target_velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def advance(
+        self, q_ref: np.ndarray, v_ref: np.ndarray, target: np.ndarray, target_velocity: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """One control period.
 
         Args:
@@ -106,7 +119,9 @@ class ReferenceLimiter:
         """
         dt = self.dt
         q_next, v_next = [0.0] * 6, [0.0] * 6
-        rows = zip(self._rows, q_ref.tolist(), v_ref.tolist(), target.tolist(), target_velocity.tolist())
+        rows = zip(
+            self._rows, q_ref.tolist(), v_ref.tolist(), target.tolist(), target_velocity.tolist()
+        )
         for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a), q, vp, goal, vt) in enumerate(rows):
             vt = min(max(vt, -vmax), vmax)
             rel = goal - q - vt * dt  # how far short of the target moving along with it

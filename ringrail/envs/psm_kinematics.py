@@ -26,19 +26,21 @@ from ringrail.geometry.rotations import quat_to_mat
 H = np.pi / 2
 # (alpha, a, offset, d, type) of each modified-DH row: T_i = Rx(alpha) Tx(a) Rz(theta) Tz(d).
 DH_ROWS = (
-    (+H, 0.0, +H, 0.0, "R"),        # outer yaw
-    (-H, 0.0, -H, 0.0, "R"),        # outer pitch
-    (+H, 0.0, -0.4318, 0.0, "P"),   # insertion: d = q - 0.4318
-    (0.0, 0.0, 0.0, 0.4162, "R"),   # instrument roll
-    (-H, 0.0, -H, 0.0, "R"),        # wrist pitch
-    (-H, 0.0091, -H, 0.0, "R"),     # wrist yaw
+    (+H, 0.0, +H, 0.0, "R"),  # outer yaw
+    (-H, 0.0, -H, 0.0, "R"),  # outer pitch
+    (+H, 0.0, -0.4318, 0.0, "P"),  # insertion: d = q - 0.4318
+    (0.0, 0.0, 0.0, 0.4162, "R"),  # instrument roll
+    (-H, 0.0, -H, 0.0, "R"),  # wrist pitch
+    (-H, 0.0091, -H, 0.0, "R"),  # wrist yaw
 )
 JOINT_NAMES = ARM_JOINTS
 # The arm's limits as psm.xml writes them (loading the arm alone takes a few ms).
 PSM_LIMITS = JointLimits.from_model(mujoco.MjModel.from_xml_path(asset_path("psm.xml")))
 LOWER, UPPER = PSM_LIMITS.lower, PSM_LIMITS.upper
 # Tool tip in the wrist-yaw frame: 10.2 mm along y6; tool z (approach) = y6.
-TOOL_TIP = np.array([[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0102], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+TOOL_TIP = np.array(
+    [[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0102], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
 # Held ring in the tool-tip frame: jaws grip the top of the ring's tube, so the ring
 # centre is one core radius further along tool z; ring x = -tool z (up to the jaws),
 # ring y = tool x, ring z (axis) = -tool y.
@@ -182,9 +184,20 @@ class PSMKinematics:
         return dls_ik(jac, target_pos, target_rot, q0, self.lower, self.upper, **kwargs)
 
 
-def dls_ik(jac_fn, target_pos, target_rot, q0, lower, upper, tol_pos: float = 1e-5, tol_rot: float = 1e-4,
-           max_iter: int = 50, damping: float = 1e-3, rot_weight: float = 0.02,
-           trust_linear: bool = False) -> IKResult:
+def dls_ik(
+    jac_fn,
+    target_pos,
+    target_rot,
+    q0,
+    lower,
+    upper,
+    tol_pos: float = 1e-5,
+    tol_rot: float = 1e-4,
+    max_iter: int = 50,
+    damping: float = 1e-3,
+    rot_weight: float = 0.02,
+    trust_linear: bool = False,
+) -> IKResult:
     """Damped-least-squares IK with joint limits; the RCM holds by construction.
 
     Joints at a limit that a step would push further out are held for that step (an

@@ -9,14 +9,27 @@ import numpy as np
 
 
 def _check_positive(name: str, value, integer: bool = False) -> None:
-    ok = isinstance(value, (int, np.integer)) if integer else isinstance(value, (int, float, np.integer, np.floating))
+    ok = (
+        isinstance(value, (int, np.integer))
+        if integer
+        else isinstance(value, (int, float, np.integer, np.floating))
+    )
     if isinstance(value, bool) or not ok or not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive {'integer' if integer else 'number'}, got {value!r}")
+        raise ValueError(
+            f"{name} must be a positive {'integer' if integer else 'number'}, got {value!r}"
+        )
 
 
-def render_centreline_video(out: str, camera: str = "overhead", width: int = 640, height: int = 480,
-                            seconds: float = 12.0, seed: int = 0, rail_seed: int | None = None,
-                            render_quality: str = "fast") -> dict:
+def render_centreline_video(
+    out: str,
+    camera: str = "overhead",
+    width: int = 640,
+    height: int = 480,
+    seconds: float = 12.0,
+    seed: int = 0,
+    rail_seed: int | None = None,
+    render_quality: str = "fast",
+) -> dict:
     """Drive the ring along the rail centreline (threaded poses) and write an MP4.
 
     One frame per control step (25 fps at the default 0.04 s step); the file is written
@@ -48,10 +61,18 @@ def render_centreline_video(out: str, camera: str = "overhead", width: int = 640
     _check_positive("width", width, integer=True)
     _check_positive("height", height, integer=True)
     if width % 2 or height % 2:
-        raise ValueError(f"width and height must be even for H.264 video, got {width!r} x {height!r}")
+        raise ValueError(
+            f"width and height must be even for H.264 video, got {width!r} x {height!r}"
+        )
     rail = RailSpec.default() if rail_seed is None else RailSpec.random(rail_seed)
-    env = RingRailEnv(rail=rail, render_mode="rgb_array", width=width, height=height, camera=camera,
-                      render_quality=render_quality)
+    env = RingRailEnv(
+        rail=rail,
+        render_mode="rgb_array",
+        width=width,
+        height=height,
+        camera=camera,
+        render_quality=render_quality,
+    )
     try:
         env.reset(seed=seed)
         r = env.rail
@@ -64,7 +85,9 @@ def render_centreline_video(out: str, camera: str = "overhead", width: int = 640
         os.close(fd)
         contact_steps, min_clear = 0, np.inf
         try:
-            with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=1) as writer:
+            with imageio.get_writer(
+                tmp, fps=fps, codec="libx264", quality=7, macro_block_size=1
+            ) as writer:
                 writer.append_data(env.render())
                 for pose in traj:
                     rec = env.execute(pose[None, :])
@@ -77,7 +100,13 @@ def render_centreline_video(out: str, camera: str = "overhead", width: int = 640
             if os.path.exists(tmp):
                 os.remove(tmp)
             raise
-        return {"out": str(out), "frames": n + 1, "fps": fps, "contact_steps": contact_steps,
-                "min_clearance": min_clear, "progress": float(rec["progress"][0])}
+        return {
+            "out": str(out),
+            "frames": n + 1,
+            "fps": fps,
+            "contact_steps": contact_steps,
+            "min_clearance": min_clear,
+            "progress": float(rec["progress"][0]),
+        }
     finally:
         env.close()

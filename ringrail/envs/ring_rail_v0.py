@@ -43,8 +43,14 @@ MAX_TARGET_GAP = 3e-3
 # such numbers is a bug upstream, not a rotation).
 MAX_QUAT_ENTRY = 1e6
 # MuJoCo resets the state when the simulation becomes unstable and counts it here.
-_RESET_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                          mujoco.mjtWarning.mjWARN_BADQACC))
+_RESET_WARNINGS = tuple(
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    )
+)
 _OBS_VEL = np.array([10, 10, 1, 10, 10, 10.0])
 
 _PARAMETER_CONSTRAINTS = {
@@ -118,7 +124,7 @@ class RingRailEnv(gym.Env):
     |-------|------------------------------------------------|----------------------------|
     | 0-2   | ring-centre position x, y, z (m, world)        | RCM +- 0.3 m               |
     | 3-6   | ring orientation qw, qx, qy, qz                | [-1, 1]                    |
-    | 7-12  | joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw) | limits +- 0.05 |
+    | 7-12  | joint positions (yaw, pitch, insertion, roll, wrist p., wrist y.) | limits +- 0.05 |
     | 13-18 | joint velocities (rad/s, m/s for insertion)    | +-10 (rad/s), +-1 (m/s)    |
     | 19    | progress along the rail's task segment         | [0, 1]                     |
 
@@ -194,24 +200,51 @@ class RingRailEnv(gym.Env):
     # render_fps is reset per instance to 1 / dt (25 at the default frame_skip).
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
 
-    def __init__(self, rail: Any = None, action_mode: str = "delta",
-                 render_mode: str | None = None, width: int = 640, height: int = 480,
-                 camera: str = "overhead", render_quality: str = "fast", frame_skip: int = 20,
-                 max_delta_pos: float = 0.002, max_delta_rot: float = 0.1,
-                 progress_scale: float = 100.0, contact_penalty: float = 1.0,
-                 derail_penalty: float = 100.0, init_noise: float = 1.0,
-                 rcm_height: float = DEFAULT_RCM_HEIGHT) -> None:
+    def __init__(
+        self,
+        rail: Any = None,
+        action_mode: str = "delta",
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "overhead",
+        render_quality: str = "fast",
+        frame_skip: int = 20,
+        max_delta_pos: float = 0.002,
+        max_delta_rot: float = 0.1,
+        progress_scale: float = 100.0,
+        contact_penalty: float = 1.0,
+        derail_penalty: float = 100.0,
+        init_noise: float = 1.0,
+        rcm_height: float = DEFAULT_RCM_HEIGHT,
+    ) -> None:
         spec = as_rail_spec(rail)
-        params = dict(action_mode=action_mode, render_mode=render_mode, width=width, height=height,
-                      camera=camera, render_quality=render_quality, frame_skip=frame_skip,
-                      max_delta_pos=max_delta_pos, max_delta_rot=max_delta_rot,
-                      progress_scale=progress_scale, contact_penalty=contact_penalty,
-                      derail_penalty=derail_penalty, init_noise=init_noise, rcm_height=rcm_height)
+        params = dict(
+            action_mode=action_mode,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera=camera,
+            render_quality=render_quality,
+            frame_skip=frame_skip,
+            max_delta_pos=max_delta_pos,
+            max_delta_rot=max_delta_rot,
+            progress_scale=progress_scale,
+            contact_penalty=contact_penalty,
+            derail_penalty=derail_penalty,
+            init_noise=init_noise,
+            rcm_height=rcm_height,
+        )
         validate_params(params, _PARAMETER_CONSTRAINTS, caller="RingRailEnv")
-        if render_mode == "human" and sys.platform.startswith("linux") and not (
-                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise InvalidParameterError("render_mode='human' needs a display (DISPLAY is not set); "
-                                        "use render_mode='rgb_array' on a headless machine")
+        if (
+            render_mode == "human"
+            and sys.platform.startswith("linux")
+            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        ):
+            raise InvalidParameterError(
+                "render_mode='human' needs a display (DISPLAY is not set); "
+                "use render_mode='rgb_array' on a headless machine"
+            )
         self.rail_spec = spec
         self.action_mode = action_mode
         self.render_mode = render_mode
@@ -242,8 +275,11 @@ class RingRailEnv(gym.Env):
         if action_mode == "delta":
             self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
         elif action_mode == "pose":
-            self.action_space = spaces.Box(np.concatenate([lo[:3], -np.ones(4)]),
-                                           np.concatenate([hi[:3], np.ones(4)]), dtype=np.float64)
+            self.action_space = spaces.Box(
+                np.concatenate([lo[:3], -np.ones(4)]),
+                np.concatenate([hi[:3], np.ones(4)]),
+                dtype=np.float64,
+            )
         else:
             self.action_space = spaces.Box(lim.lower.copy(), lim.upper.copy(), dtype=np.float64)
         self._action_shape = self.action_space.shape
@@ -320,8 +356,9 @@ class RingRailEnv(gym.Env):
             res = self.arm.ik(pose, q)
             if res.pos_error > REACH_TOL or res.rot_error > 0.01:
                 raise SceneError(
-                    f"rail {self.rail_spec.name!r} is not reachable by the PSM with the ring threaded at "
-                    f"s = {s:.4f} m (IK error {res.pos_error * 1e3:.2f} mm, {res.rot_error:.3f} rad)"
+                    f"rail {self.rail_spec.name!r} is not reachable by the PSM with the ring "
+                    f"threaded at s = {s:.4f} m (IK error {res.pos_error * 1e3:.2f} mm, "
+                    f"{res.rot_error:.3f} rad)"
                 )
             q = res.q
             if q_first is None:
@@ -335,7 +372,7 @@ class RingRailEnv(gym.Env):
 
     # ------------------------------------------------------------------ state
     def joint_positions(self) -> np.ndarray:
-        """Current arm joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw), shape (6,)."""
+        """Arm joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw), shape (6,)."""
         return self.arm.joint_positions()
 
     def tip_pose(self) -> np.ndarray:
@@ -343,7 +380,7 @@ class RingRailEnv(gym.Env):
         return self.arm.tip_pose()
 
     def set_external_wrench(self, wrench) -> None:
-        """Apply a force (N, world) and torque (N m, world) at the ring's body, held until changed or reset.
+        """Apply a force (N) and torque (N m), world frame, at the ring; held until changed or reset.
 
         Args:
             wrench: shape (6,): fx fy fz tx ty tz; |force| <= 50 N, |torque| <= 0.5 N m
@@ -370,13 +407,19 @@ class RingRailEnv(gym.Env):
                 raise InvalidParameterError(f"options must be None or a dict, got {options!r}")
             unknown = set(options) - {"init_noise"}
             if unknown:
-                raise InvalidParameterError(f"options may contain only 'init_noise', got {sorted(unknown)!r}")
+                raise InvalidParameterError(
+                    f"options may contain only 'init_noise', got {sorted(unknown)!r}"
+                )
             if "init_noise" in options:
-                scale = check_scalar(options["init_noise"], "options['init_noise']", min_val=0.0, max_val=10.0)
+                scale = check_scalar(
+                    options["init_noise"], "options['init_noise']", min_val=0.0, max_val=10.0
+                )
         pose = self.rail.threaded_pose(self.rail.s_start)
         dp = np.clip(self.np_random.normal(0.0, 1.0, 3), -3, 3) * INIT_POS_STD * scale
         dr = np.clip(self.np_random.normal(0.0, 1.0, 3), -3, 3) * INIT_ROT_STD * scale
-        pose = np.concatenate([pose[:3] + dp, normalize_quat(quat_mul(rotvec_to_quat(dr), pose[3:]))])
+        pose = np.concatenate(
+            [pose[:3] + dp, normalize_quat(quat_mul(rotvec_to_quat(dr), pose[3:]))]
+        )
         self._reset_internal(pose)
         if self.render_mode == "human":
             self.render()
@@ -387,12 +430,15 @@ class RingRailEnv(gym.Env):
         a = np.asarray(action)
         if a.dtype.kind not in "biuf":
             raise InvalidParameterError(
-                f"action must be a real numeric array of shape {self._action_shape}, got {action!r}")
+                f"action must be a real numeric array of shape {self._action_shape}, got {action!r}"
+            )
         a = a.astype(float, copy=False)
         if a.shape != self._action_shape:
             raise InvalidParameterError(
-                f"action must have shape {self._action_shape} for action_mode={self.action_mode!r}, "
-                f"got shape {a.shape!r}: {action!r}")
+                f"action must have shape {self._action_shape} for "
+                f"action_mode={self.action_mode!r}, "
+                f"got shape {a.shape!r}: {action!r}"
+            )
         if not np.isfinite(a).all():  # no reduction: a sum of huge finite entries overflows
             raise InvalidParameterError(f"action must be finite, got {action!r}")
         return a
@@ -408,7 +454,9 @@ class RingRailEnv(gym.Env):
             g = math.sqrt(float(gap @ gap))
             if g > MAX_TARGET_GAP:  # blocked (by the wire): do not wind the target up
                 base = meas + gap * (MAX_TARGET_GAP / g)
-            pos = np.minimum(np.maximum(base + a[:3] * self.max_delta_pos, self._obs_lo[:3]), self._obs_hi[:3])
+            pos = np.minimum(
+                np.maximum(base + a[:3] * self.max_delta_pos, self._obs_lo[:3]), self._obs_hi[:3]
+            )
             quat = self._target_pose[3:].copy()
             rv = a[3:] * self.max_delta_rot
             angle = math.sqrt(float(rv @ rv))
@@ -430,7 +478,9 @@ class RingRailEnv(gym.Env):
             q = q / big  # scaled first: the norm of huge finite entries would overflow
         n = math.sqrt(float(q @ q))
         if n < 1e-6 or big < 1e-12:
-            raise InvalidParameterError(f"{name} quaternion (elements 3-6) must be non-zero, got {p!r}")
+            raise InvalidParameterError(
+                f"{name} quaternion (elements 3-6) must be non-zero, got {p!r}"
+            )
         return np.concatenate([p[:3], q / n])
 
     def step(self, action):
@@ -460,7 +510,11 @@ class RingRailEnv(gym.Env):
     def _reset_count(self) -> int:
         """How often MuJoCo has reset the unstable simulation since the last reset()."""
         w = self.data.warning
-        return w[_RESET_WARNINGS[0]].number + w[_RESET_WARNINGS[1]].number + w[_RESET_WARNINGS[2]].number
+        return (
+            w[_RESET_WARNINGS[0]].number
+            + w[_RESET_WARNINGS[1]].number
+            + w[_RESET_WARNINGS[2]].number
+        )
 
     def _measure(self) -> None:
         """Read the ring pose and its rail-relative quantities once per step."""
@@ -536,18 +590,23 @@ class RingRailEnv(gym.Env):
         if outside.any():
             i = int(np.argmax(outside))
             raise InvalidParameterError(
-                f"traj[{i}] position must lie within the workspace box {self._obs_lo[:3].tolist()!r} .. "
-                f"{self._obs_hi[:3].tolist()!r}, got {tr[i]!r}")
+                f"traj[{i}] position must lie within the workspace box "
+                f"{self._obs_lo[:3].tolist()!r} .. "
+                f"{self._obs_hi[:3].tolist()!r}, got {tr[i]!r}"
+            )
         quat = np.abs(tr[:, 3:])
         huge = quat.max(axis=1) > MAX_QUAT_ENTRY
         if huge.any():
             i = int(np.argmax(huge))
-            raise InvalidParameterError(f"traj[{i}] quaternion entries must be within +-{MAX_QUAT_ENTRY:g}, "
-                                        f"got {tr[i]!r}")
+            raise InvalidParameterError(
+                f"traj[{i}] quaternion entries must be within +-{MAX_QUAT_ENTRY:g}, got {tr[i]!r}"
+            )
         norms = np.linalg.norm(tr[:, 3:], axis=1)
         if norms.min() < 1e-6:
             i = int(np.argmin(norms))
-            raise InvalidParameterError(f"traj[{i}] quaternion (elements 3-6) must be non-zero, got {tr[i]!r}")
+            raise InvalidParameterError(
+                f"traj[{i}] quaternion (elements 3-6) must be non-zero, got {tr[i]!r}"
+            )
         n = len(tr)
         arm = self.arm
         targets = np.empty((n, 7))
@@ -570,11 +629,16 @@ class RingRailEnv(gym.Env):
         self._progress = meas.progress
         self.set_led(self._contact)
         return {
-            "pose": pose, "contact": rec["contact"], "n_contacts": rec["n_contacts"],
-            "clearance": clearance, "progress": progress, "threaded": threaded,
+            "pose": pose,
+            "contact": rec["contact"],
+            "n_contacts": rec["n_contacts"],
+            "clearance": clearance,
+            "progress": progress,
+            "threaded": threaded,
             "derailed": np.logical_or.accumulate(~threaded),
             "tracking_error": np.linalg.norm(pose[:, :3] - targets[:, :3], axis=1),
-            "qpos": rec["qpos"], "target": targets,
+            "qpos": rec["qpos"],
+            "target": targets,
         }
 
     # ------------------------------------------------------------------ rendering
@@ -584,22 +648,30 @@ class RingRailEnv(gym.Env):
 
     def render(self):
         if self.render_mode is None:
-            gym.logger.warn("render() called with render_mode=None; pass render_mode to the constructor")
+            gym.logger.warn(
+                "render() called with render_mode=None; pass render_mode to the constructor"
+            )
             return None
         if self.render_mode == "human":
             if self._human is None:
                 from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
-                self._human = MujocoRenderer(self.model, self.data, width=self.width, height=self.height,
-                                             camera_name=self.camera)
+                self._human = MujocoRenderer(
+                    self.model,
+                    self.data,
+                    width=self.width,
+                    height=self.height,
+                    camera_name=self.camera,
+                )
             return self._human.render("human")
         if self._renderer is None:
             try:
                 self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
             except Exception as exc:  # mujoco.FatalError: no usable GL platform
                 raise RingRailError(
-                    f"off-screen rendering failed ({exc}); on a headless machine import ringrail before "
-                    "mujoco, or set MUJOCO_GL=egl (or osmesa) before starting Python"
+                    f"off-screen rendering failed ({exc}); on a headless machine import "
+                    "ringrail before mujoco, or set MUJOCO_GL=egl (or osmesa) before starting "
+                    "Python"
                 ) from exc
             if self.render_mode == "depth_array":
                 self._renderer.enable_depth_rendering()

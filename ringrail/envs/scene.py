@@ -70,8 +70,9 @@ def ring_in_wrist_frame(core_radius: float) -> tuple[np.ndarray, np.ndarray]:
 _CACHE: OrderedDict[tuple[str, float], Scene] = OrderedDict()
 
 
-def load_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640,
-               height: int = 480) -> Scene:
+def load_scene(
+    rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640, height: int = 480
+) -> Scene:
     """The scene of a rail, compiled once per process and copied for each caller.
 
     The compiled models are cached per (rail spec, RCM height); each call returns fresh
@@ -100,12 +101,19 @@ def load_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, widt
     model = copy.deepcopy(scene.model)
     model.vis.global_.offwidth = max(int(width), 64)
     model.vis.global_.offheight = max(int(height), 64)
-    return Scene(model=model, kinematic_model=copy.deepcopy(scene.kinematic_model),
-                 rail=scene.rail, rcm=scene.rcm.copy(), xml=scene.xml, memo=scene.memo)
+    return Scene(
+        model=model,
+        kinematic_model=copy.deepcopy(scene.kinematic_model),
+        rail=scene.rail,
+        rcm=scene.rcm.copy(),
+        xml=scene.xml,
+        memo=scene.memo,
+    )
 
 
-def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640,
-                height: int = 480) -> Scene:
+def build_scene(
+    rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, width: int = 640, height: int = 480
+) -> Scene:
     """Build and compile the scene for one rail (uncached; see :func:`load_scene`).
 
     Args:
@@ -139,7 +147,9 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
     try:
         kinematic_model = spec.copy().compile()
     except Exception as exc:
-        raise SceneError(f"MuJoCo could not compile the arm for rail {rail_spec.name!r}: {exc}") from exc
+        raise SceneError(
+            f"MuJoCo could not compile the arm for rail {rail_spec.name!r}: {exc}"
+        ) from exc
     # ---- wire: static body, capsule chain for contact, tube mesh for the eye
     wire = spec.worldbody.add_body(name="rail")
     wire_cls = spec.find_default("wire_collision")
@@ -150,15 +160,23 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         g.size = [rail_spec.wire_radius, 0, 0]
     # Visual tube: a ring of 8 vertices every 2 mm is smooth at any sensible camera
     # distance and keeps the software (llvmpipe) rasteriser fast.
-    centreline = rail.point(np.linspace(0.0, rail.length, max(2, int(round(rail.length / 0.002)) + 1)))
+    centreline = rail.point(
+        np.linspace(0.0, rail.length, max(2, int(round(rail.length / 0.002)) + 1))
+    )
     _add_mesh(spec, "wire_tube", tube_arrays(centreline, rail_spec.wire_radius, n_sides=8))
     vis = spec.find_default("wire_visual")
-    wire.add_geom(name="wire_tube_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="wire_tube")
+    wire.add_geom(
+        name="wire_tube_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="wire_tube"
+    )
     for k, end in enumerate(rail.post_points):
         post = np.array([[end[0], end[1], end[2]], [end[0], end[1], 0.0]])
         _add_mesh(spec, f"wire_post_{k}", tube_arrays(post, rail_spec.wire_radius, n_sides=12))
-        wire.add_geom(name=f"wire_post_{k}_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH,
-                      meshname=f"wire_post_{k}")
+        wire.add_geom(
+            name=f"wire_post_{k}_geom",
+            default=vis,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=f"wire_post_{k}",
+        )
 
     ring_cls = spec.find_default("ring_collision")
     for k, (a, b) in enumerate(ring_capsules(rail_spec.ring_core_radius, RING_CAPSULES)):
@@ -166,15 +184,25 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
         g.fromto = np.concatenate([a, b])
         g.size = [rail_spec.ring_tube_radius, 0, 0]
-    _add_mesh(spec, "ring_torus", torus_arrays(rail_spec.ring_core_radius, rail_spec.ring_tube_radius))
-    ring.add_geom(name="ring_torus_geom", default=spec.find_default("ring_visual"),
-                  type=mujoco.mjtGeom.mjGEOM_MESH, meshname="ring_torus")
+    _add_mesh(
+        spec, "ring_torus", torus_arrays(rail_spec.ring_core_radius, rail_spec.ring_tube_radius)
+    )
+    ring.add_geom(
+        name="ring_torus_geom",
+        default=spec.find_default("ring_visual"),
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="ring_torus",
+    )
     _add_ring_sensors(spec)
     try:
         model = spec.compile()
     except Exception as exc:  # MuJoCo raises ValueError with its compiler message
-        raise SceneError(f"MuJoCo could not compile the scene for rail {rail_spec.name!r}: {exc}") from exc
-    return Scene(model=model, kinematic_model=kinematic_model, rail=rail, rcm=rcm, xml=spec.to_xml())
+        raise SceneError(
+            f"MuJoCo could not compile the scene for rail {rail_spec.name!r}: {exc}"
+        ) from exc
+    return Scene(
+        model=model, kinematic_model=kinematic_model, rail=rail, rcm=rcm, xml=spec.to_xml()
+    )
 
 
 def _add_ring_sensors(spec: mujoco.MjSpec) -> None:
@@ -186,11 +214,20 @@ def _add_ring_sensors(spec: mujoco.MjSpec) -> None:
     """
     site, body = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY
     found = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
-    spec.add_sensor(name="ring_contacts", type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=body,
-                    objname="ring", reftype=body, refname="rail", intprm=[found, 0, 1])
-    for name, kind in (("ring_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
-                       ("ring_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
-                       ("ring_axis", mujoco.mjtSensor.mjSENS_FRAMEZAXIS)):
+    spec.add_sensor(
+        name="ring_contacts",
+        type=mujoco.mjtSensor.mjSENS_CONTACT,
+        objtype=body,
+        objname="ring",
+        reftype=body,
+        refname="rail",
+        intprm=[found, 0, 1],
+    )
+    for name, kind in (
+        ("ring_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
+        ("ring_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
+        ("ring_axis", mujoco.mjtSensor.mjSENS_FRAMEZAXIS),
+    ):
         spec.add_sensor(name=name, type=kind, objtype=site, objname="ring_center")
 
 

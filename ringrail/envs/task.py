@@ -56,8 +56,13 @@ class RingRailTask:
         derail_penalty: reward subtracted on the step the ring leaves the wire.
     """
 
-    def __init__(self, rail: Rail, progress_scale: float = 100.0, contact_penalty: float = 1.0,
-                 derail_penalty: float = 100.0) -> None:
+    def __init__(
+        self,
+        rail: Rail,
+        progress_scale: float = 100.0,
+        contact_penalty: float = 1.0,
+        derail_penalty: float = 100.0,
+    ) -> None:
         self.rail = rail
         self.progress_scale = float(progress_scale)
         self.contact_penalty = float(contact_penalty)
@@ -109,17 +114,21 @@ class RingRailTask:
             hb = (bx - cx) * nx + (by - cy) * ny + (bz - cz) * nz
             if (ha <= 0.0) != (hb <= 0.0):
                 f = ha / (ha - hb)
-                px, py, pz = ax - cx + f * (bx - ax), ay - cy + f * (by - ay), az - cz + f * (bz - az)
+                px, py, pz = (
+                    ax - cx + f * (bx - ax),
+                    ay - cy + f * (by - ay),
+                    az - cz + f * (bz - az),
+                )
                 if px * px + py * py + pz * pz < self._fast_radius2:
                     return True
-        w = wire[max(j - self._window, 0): j + self._window + 1] - centre
+        w = wire[max(j - self._window, 0) : j + self._window + 1] - centre
         h = w @ axis
         cross = np.flatnonzero((h[:-1] <= 0.0) != (h[1:] <= 0.0))  # sign changes
         if not len(cross):
             return False
         h0, h1 = h[cross], h[cross + 1]
         p = w[cross] + (h0 / (h0 - h1))[:, None] * (w[cross + 1] - w[cross])  # on the plane
-        return bool((np.einsum("ij,ij->i", p, p) < self._disc_radius ** 2).any())
+        return bool((np.einsum("ij,ij->i", p, p) < self._disc_radius**2).any())
 
     def reward(self, progress_before: float, m: Measurement, contact: bool) -> float:
         """Progress gain times ``progress_scale``, minus the contact and derail penalties.

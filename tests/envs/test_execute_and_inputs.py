@@ -8,8 +8,16 @@ import pytest
 from ringrail.envs.ring_rail_v0 import RingRailEnv
 from ringrail.errors import InvalidParameterError
 
-KEYS = {"pose": "tip_pose", "contact": "contact", "n_contacts": "n_contacts", "clearance": "clearance",
-        "progress": "progress", "threaded": "threaded", "qpos": "qpos", "target": "target_pose"}
+KEYS = {
+    "pose": "tip_pose",
+    "contact": "contact",
+    "n_contacts": "n_contacts",
+    "clearance": "clearance",
+    "progress": "progress",
+    "threaded": "threaded",
+    "qpos": "qpos",
+    "target": "target_pose",
+}
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +36,9 @@ def _trajectory(env, sideways: float):
     return traj
 
 
-@pytest.mark.parametrize("sideways, wrench", [(0.0, None), (0.006, None), (0.0, [0.0, 4.0, 1.0, 0.0, 0.0, 0.01])])
+@pytest.mark.parametrize(
+    "sideways, wrench", [(0.0, None), (0.006, None), (0.0, [0.0, 4.0, 1.0, 0.0, 0.0, 0.01])]
+)
 def test_rollout_execute_is_bit_identical_to_stepping(pose_env, sideways, wrench):
     e = pose_env
     e.reset(seed=3)
@@ -83,8 +93,10 @@ def test_huge_finite_actions_are_not_called_infinite(env, pose_env):
         env.step(np.array([np.inf, 0, 0, 0, 0, 0]))
 
 
-@pytest.mark.parametrize("row, value, word", [(0, 1e300, "position"), (3, 1e200, "quaternion entries"),
-                                              (4, np.nan, "finite")])
+@pytest.mark.parametrize(
+    "row, value, word",
+    [(0, 1e300, "position"), (3, 1e200, "quaternion entries"), (4, np.nan, "finite")],
+)
 def test_execute_refuses_absurd_rows_before_any_step(pose_env, row, value, word):
     e = pose_env
     e.reset(seed=0)
@@ -98,7 +110,9 @@ def test_execute_refuses_absurd_rows_before_any_step(pose_env, row, value, word)
     assert e.data.time == t0
 
 
-@pytest.mark.parametrize("wrench", [[1e9, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 5.0], [0, 0, 1j, 0, 0, 0]])
+@pytest.mark.parametrize(
+    "wrench", [[1e9, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 5.0], [0, 0, 1j, 0, 0, 0]]
+)
 def test_absurd_wrenches_are_refused(env, wrench):
     env.reset(seed=0)
     with pytest.raises(InvalidParameterError, match="wrench"):
@@ -106,7 +120,8 @@ def test_absurd_wrenches_are_refused(env, wrench):
     np.testing.assert_array_equal(env.data.xfrc_applied, 0.0)
 
 
-def test_a_mujoco_state_reset_is_reported(env):
+def test_a_mujoco_state_reset_is_reported(env, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
     env.reset(seed=0)
     info = env.step(np.zeros(6, dtype=np.float32))[4]
     assert info["physics_reset"] is False

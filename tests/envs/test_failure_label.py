@@ -17,13 +17,28 @@ def test_speed_limits_are_the_dvrk_figures_written_once_in_the_mjcf(env):
     yaw and pitch, 0.2 m/s and 0.2 m/s^2 for insertion, 3 x 360 deg/s and 2 x 360 deg/s^2
     for the instrument's roll and wrist."""
     lim = env.arm.limits
-    np.testing.assert_allclose(lim.velocity, [90 * DEG, 90 * DEG, 0.2] + [1080 * DEG] * 3, rtol=1e-7)
-    np.testing.assert_allclose(lim.acceleration, [90 * DEG, 90 * DEG, 0.2] + [720 * DEG] * 3, rtol=1e-7)
+    np.testing.assert_allclose(
+        lim.velocity, [90 * DEG, 90 * DEG, 0.2] + [1080 * DEG] * 3, rtol=1e-7
+    )
+    np.testing.assert_allclose(
+        lim.acceleration, [90 * DEG, 90 * DEG, 0.2] + [720 * DEG] * 3, rtol=1e-7
+    )
     np.testing.assert_array_equal(lim.lower, LOWER)
     np.testing.assert_array_equal(lim.upper, UPPER)
     m = env.model
-    servo = np.array([m.actuator(n + "_servo").ctrlrange for n in
-                      ("psm_yaw", "psm_pitch", "psm_insert", "psm_roll", "psm_wrist_pitch", "psm_wrist_yaw")])
+    servo = np.array(
+        [
+            m.actuator(n + "_servo").ctrlrange
+            for n in (
+                "psm_yaw",
+                "psm_pitch",
+                "psm_insert",
+                "psm_roll",
+                "psm_wrist_pitch",
+                "psm_wrist_yaw",
+            )
+        ]
+    )
     np.testing.assert_array_equal(servo, np.column_stack([lim.lower, lim.upper]))  # inherited
 
 
@@ -90,7 +105,9 @@ def test_no_tunnelling_under_fastest_commands(mode):
     for step in range(2500):
         if step % 60 == 0:  # a new extreme target every 0.12 s
             q = np.where(rng.random(6) < 0.5, lo, hi)
-            target = q if mode == "joint" else np.concatenate([e.arm.fk_pose(q)[:3], e.tip_pose()[3:]])
+            target = (
+                q if mode == "joint" else np.concatenate([e.arm.fk_pose(q)[:3], e.tip_pose()[3:]])
+            )
         info = e.step(target)[4]
         contacts.append(info["contact"])
         moves.append(np.linalg.norm(info["tip_pose"][:3] - prev))
@@ -137,9 +154,13 @@ def test_threading_is_topological():
     # Off-centre by less than the core radius, tilted a little: still threaded.
     core = r.ring_core_radius
     side = frames[:, :, 1]
-    assert all(task.threaded(p[:3] + 0.8 * core * n, a, si) for p, a, n, si in zip(poses, axes, side, s))
+    assert all(
+        task.threaded(p[:3] + 0.8 * core * n, a, si) for p, a, n, si in zip(poses, axes, side, s)
+    )
     # Beside the wire, the wire outside the disc: not threaded.
-    assert not any(task.threaded(p[:3] + 1.3 * core * n, a, si) for p, a, n, si in zip(poses, axes, side, s))
+    assert not any(
+        task.threaded(p[:3] + 1.3 * core * n, a, si) for p, a, n, si in zip(poses, axes, side, s)
+    )
 
 
 def test_joint_limits_class_refuses_models_without_limits():

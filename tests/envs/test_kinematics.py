@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics
 from ringrail.assets import asset_path
+from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics
 
 
 @pytest.mark.parametrize("name", ["psm.xml", "scene.xml"])
@@ -14,7 +14,14 @@ def test_asset_loads_alone_with_dvrk_limits_and_home_key(name):
     m = mujoco.MjModel.from_xml_path(asset_path(name))
     ranges = np.array([m.joint(n).range for n in JOINT_NAMES])
     # The dVRK classic PSM's published ranges (written once, on the joints in psm.xml).
-    dvrk = [(-1.588, 1.588), (-0.925, 0.925), (0.0, 0.240), (-4.538, 4.538), (-1.396, 1.396), (-1.396, 1.396)]
+    dvrk = [
+        (-1.588, 1.588),
+        (-0.925, 0.925),
+        (0.0, 0.240),
+        (-4.538, 4.538),
+        (-1.396, 1.396),
+        (-1.396, 1.396),
+    ]
     np.testing.assert_array_equal(ranges, dvrk)
     np.testing.assert_array_equal(ranges[:, 0], LOWER)  # read from the MJCF at import
     np.testing.assert_array_equal(ranges[:, 1], UPPER)
@@ -37,11 +44,15 @@ def test_tool_tip_on_shaft_at_dvrk_distance(env):
         q = rng.uniform(LOWER, UPPER)
         q[4:] = 0.0
         tip = kin.tip_fk(q)[:3, 3]
-        assert np.linalg.norm(tip - env.rcm) == pytest.approx(q[2] - 0.4318 + 0.4162 + 0.0091 + 0.0102, abs=1e-12)
+        assert np.linalg.norm(tip - env.rcm) == pytest.approx(
+            q[2] - 0.4318 + 0.4162 + 0.0091 + 0.0102, abs=1e-12
+        )
         shaft = kin.frames(q)[3][:3, 2]
         np.testing.assert_allclose(np.cross(tip - env.rcm, shaft), 0.0, atol=1e-12)
     q = np.array([0.0, 0.0, 0.12, 0.7, 0.0, 0.0])
-    np.testing.assert_allclose(kin.tip_fk(q)[:3, 3], env.rcm - [0.0, 0.0, 0.12 + 0.0037], atol=1e-12)
+    np.testing.assert_allclose(
+        kin.tip_fk(q)[:3, 3], env.rcm - [0.0, 0.0, 0.12 + 0.0037], atol=1e-12
+    )
 
 
 def test_mjcf_matches_dvrk_modified_dh(env):

@@ -12,7 +12,6 @@ from ringrail.envs.ring_rail_v0 import RingRailEnv
 
 def led_pixels(env):
     """Pixel box around the LED's projection in the current camera."""
-    import mujoco
 
     m, d = env.model, env.data
     cam = m.camera(env.camera).id
@@ -55,6 +54,7 @@ def test_led_follows_contact_in_frames():
     assert info["contact"]
     lit = env.render()
     rows, cols = led_pixels(env)
+
     def redness(img):  # red over green: the lit LED is red, the unlit one grey
         patch = img[rows, cols].astype(int)
         return int((patch[..., 0] - patch[..., 1]).max())
@@ -97,8 +97,22 @@ def test_render_command_writes_video(tmp_path):
     import imageio.v3 as iio
 
     out = tmp_path / "clip.mp4"
-    cmd = [sys.executable, "-m", "ringrail.cli", "render", "--out", str(out), "--seconds", "0.4",
-           "--width", "160", "--height", "120", "--camera", "oblique"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ringrail.cli",
+        "render",
+        "--out",
+        str(out),
+        "--seconds",
+        "0.4",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--camera",
+        "oblique",
+    ]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     # 0.4 s for the whole rail is ~80 cm/s, far faster than the servos follow: the
@@ -106,15 +120,23 @@ def test_render_command_writes_video(tmp_path):
     assert "contact steps" in res.stdout and "final progress" in res.stdout
     frames = iio.imread(out)
     assert frames.shape[1:] == (120, 160, 3) and frames.shape[0] == 11
-    bad = subprocess.run([sys.executable, "-m", "ringrail.cli", "render", "--out", str(tmp_path / "x.gif")],
-                         capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(
+        [sys.executable, "-m", "ringrail.cli", "render", "--out", str(tmp_path / "x.gif")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 2 and "out" in bad.stderr
 
 
 def test_clear_error_when_mujoco_was_imported_first_without_gl(tmp_path):
     """MuJoCo picks its GL backend at import: importing it before ringrail on a headless
     machine leaves no GL platform, which must surface as a clear, actionable error."""
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")
+    }
     code = (
         "import mujoco, ringrail\n"
         "from ringrail.envs.ring_rail_v0 import RingRailEnv\n"
@@ -122,7 +144,9 @@ def test_clear_error_when_mujoco_was_imported_first_without_gl(tmp_path):
         "e = RingRailEnv(render_mode='rgb_array', width=64, height=48); e.reset(seed=0)\n"
         "try:\n    e.render()\nexcept RingRailError as exc:\n    print('ERR', exc)\nelse:\n    print('OK')\n"
     )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    res = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300
+    )
     assert res.returncode == 0, res.stderr
     out = res.stdout.strip()
     # Either the platform still found a GL backend (then rendering simply works) or the

@@ -15,7 +15,9 @@ INFO_KEYS = {"contact", "n_contacts", "clearance", "progress", "tip_pose", "join
 
 
 def warnings_of(data):
-    return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number}
+    return {
+        mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number
+    }
 
 
 def test_check_env_passes_on_unwrapped(env):
@@ -120,7 +122,15 @@ def test_following_centreline_has_no_contact_and_terminates():
     n = int((r.s_end - r.s_start) / (0.015 * e.dt))  # 1.5 cm/s
     traj = r.threaded_pose(np.linspace(r.s_start, r.s_end, n))
     rec = e.execute(traj[: n // 2])
-    assert set(rec) >= {"pose", "contact", "n_contacts", "clearance", "progress", "tracking_error", "qpos"}
+    assert set(rec) >= {
+        "pose",
+        "contact",
+        "n_contacts",
+        "clearance",
+        "progress",
+        "tracking_error",
+        "qpos",
+    }
     assert rec["pose"].shape == (n // 2, 7) and rec["qpos"].shape == (n // 2, 6)
     assert not rec["contact"].any()
     # Starting at once at 1.5 cm/s from rest, the ring lags under the joints' acceleration
@@ -131,7 +141,7 @@ def test_following_centreline_has_no_contact_and_terminates():
     assert rec["clearance"].min() > 0.001
     # The second half through step(): same targets, terminated at the end.
     terminated = False
-    for pose in traj[n // 2:]:
+    for pose in traj[n // 2 :]:
         obs, reward, terminated, trunc, info = e.step(pose)
         assert not info["contact"]
     assert terminated and info["progress"] > 0.99
@@ -142,7 +152,9 @@ def test_following_centreline_has_no_contact_and_terminates():
 def test_pushing_sideways_lights_contact_and_led(env):
     env.reset(seed=0, options={"init_noise": 0.0})
     frame = env.rail.frames(env.rail.s_start)
-    sideways = np.concatenate([frame[:, 1], np.zeros(3)]).astype(np.float32)  # ring y: horizontal, across the wire
+    sideways = np.concatenate([frame[:, 1], np.zeros(3)]).astype(
+        np.float32
+    )  # ring y: horizontal, across the wire
     led = env.model.geom("led").id
     off = env.model.geom_rgba[led].copy()
     hit = None
@@ -255,9 +267,15 @@ def test_only_ring_wire_pairs_can_collide(env):
     names = [m.geom(i).name for i in range(m.ngeom)]
     ct, ca = m.geom_contype, m.geom_conaffinity
     live = np.nonzero(ct | ca)[0]
-    pairs = {(names[i].rsplit("_", 1)[0], names[j].rsplit("_", 1)[0])
-             for i in live for j in live if i < j and (ct[i] & ca[j] or ct[j] & ca[i])}
-    assert pairs == {("wire_capsule", "ring_capsule")} or pairs == {("ring_capsule", "wire_capsule")}
+    pairs = {
+        (names[i].rsplit("_", 1)[0], names[j].rsplit("_", 1)[0])
+        for i in live
+        for j in live
+        if i < j and (ct[i] & ca[j] or ct[j] & ca[i])
+    }
+    assert pairs == {("wire_capsule", "ring_capsule")} or pairs == {
+        ("ring_capsule", "wire_capsule")
+    }
     assert m.npair == 0  # no explicit contact pairs either
 
 
