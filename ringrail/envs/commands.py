@@ -13,7 +13,7 @@ def register(subparsers) -> None:
         "render",
         help="render an off-screen video of the PSM guiding the ring along the rail centreline",
         description="Render the PSM carrying the ring along the rail's centreline (threaded poses from the "
-                    "geometry, tracked through IK) to an MP4 file, headless.",
+        "geometry, tracked through IK) to an MP4 file, headless.",
     )
     p.add_argument("--out", required=True, type=output_file_with_suffix(".mp4"),
                    help="output video file (.mp4)")
@@ -33,10 +33,18 @@ def _render(args: argparse.Namespace) -> int:
     from ringrail.envs.render_video import render_centreline_video
 
     summary = render_centreline_video(
-        args.out, camera=args.camera, width=args.width, height=args.height, seconds=args.seconds,
-        seed=args.seed, rail_seed=args.rail_seed, render_quality=args.quality,
+        args.out,
+        camera=args.camera,
+        width=args.width,
+        height=args.height,
+        seconds=args.seconds,
+        seed=args.seed,
+        rail_seed=args.rail_seed,
+        render_quality=args.quality,
     )
-    print(f"wrote {summary['out']}: {summary['frames']} frames at {summary['fps']} fps, "
-          f"{summary['contact_steps']} contact steps, min clearance {summary['min_clearance'] * 1e3:.2f} mm, "
-          f"final progress {summary['progress']:.3f}")
+    print(
+        f"wrote {summary['out']}: {summary['frames']} frames at {summary['fps']} fps, "
+        f"{summary['contact_steps']} contact steps, min clearance {summary['min_clearance'] * 1e3:.2f} mm, "
+        f"final progress {summary['progress']:.3f}"
+    )
     return 0
