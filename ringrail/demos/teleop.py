@@ -49,6 +49,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ringrail.demos import noise
+from ringrail._validation import check_random_state
+from ringrail.errors import InvalidParameterError
 from ringrail.demos._quat import quat_conj, quat_from_rotvec, quat_mul, quat_to_rotvec
 
 __all__ = ["TeleopParams", "OPERATOR_PRESETS", "ScriptedTeleoperator"]
@@ -60,20 +62,9 @@ _TABLE_STEP = 2.5e-4
 # comes back close to itself is never confused with its other branch.
 _SEARCH_BEHIND = 0.03
 _SEARCH_AHEAD = 0.01
-
-
-def _as_generator(random_state: Any, name: str = "random_state") -> np.random.Generator:
-    if isinstance(random_state, (bool, np.bool_)):  # an int subclass, but surely a mistake
-        raise ValueError(f"{name} must be None, an int or a numpy Generator, got {random_state!r}")
-    if random_state is None or isinstance(random_state, (int, np.integer)):
-        if random_state is not None and random_state < 0:
-            raise ValueError(f"{name} must be a non-negative int, got {random_state!r}")
-        return np.random.default_rng(random_state)
-    if isinstance(random_state, np.random.Generator):
-        return random_state
-    if isinstance(random_state, np.random.SeedSequence):
-        return np.random.default_rng(random_state)
-    raise ValueError(f"{name} must be None, an int or a numpy Generator, got {random_state!r}")
+# The operator's noise streams, each with its own generator spawned in this order (append
+# new streams at the end: existing ones then keep their draws).
+_STREAMS = ("tremor_pos", "tremor_rot", "drift", "tilt", "tilt_bias", "speed", "pulses")
 
 
 @dataclass(frozen=True)
@@ -257,7 +248,7 @@ class ScriptedTeleoperator:
             params = dataclasses.replace(params, **overrides)
         self.params = params
         self.name = str(name)
-        self.rng = _as_generator(random_state)
+        self.rng = check_random_state(random_state)
         self._env = None
 
     @classmethod
@@ -306,16 +297,18 @@ class ScriptedTeleoperator:
         return {} if self.params.init_noise is None else {"init_noise": float(self.params.init_noise)}
 
     # -- episode set-up -----------------------------------------------------------------
-    def reset(self, env: Any, n_steps: int, random_state: Any = None) -> None:
+    def reset(self, env: Any, n_steps: int | None = None, random_state: Any = None) -> None:
         """Prepare an episode of at most ``n_steps`` steps on ``env`` (already reset).
 
-        Draws the whole episode's noise (tremor, drift, orientation error, speed
-        modulation, disturbance pulses) from the generator up front, in a fixed order.
+        Spawns one generator per noise stream (tremor, drift, orientation error, speed
+        modulation, disturbance pulses) from the episode's generator; each stream then
+        draws lazily in fixed chunks, so the episode's commands do not depend on
+        ``n_steps``: a shorter budget gives a prefix of the same episode.
 
         Args:
             env: The Gymnasium env (wrapped or not) of id ``ringrail/RingRail-v0`` in
                 ``action_mode="pose"`` or ``"delta"``.
-            n_steps: Step budget of the episode (the time limit).
+            n_steps: Step budget of the episode (the time limit); None for no limit.
             random_state: If given, the generator (or seed) for this episode; otherwise
                 the operator's own generator is used.
 
@@ -332,15 +325,15 @@ class ScriptedTeleoperator:
         if mode == "delta":
             self._max_dpos = float(u.max_delta_pos)
             self._max_drot = float(u.max_delta_rot)
-        if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
-            raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
-        rng = self.rng if random_state is None else _as_generator(random_state)
+        if n_steps is not None and (not isinstance(n_steps, (int, np.integer))
+                                    or isinstance(n_steps, bool) or n_steps < 1):
+            raise InvalidParameterError(f"n_steps must be a positive integer or None, got {n_steps!r}")
+        rng = self.rng if random_state is None else check_random_state(random_state)
         p = self.params
         self._env = u
         self.rail = u.rail
         self.dt = dt = float(u.dt)
-        n = int(n_steps)
-        self._n = n
+        self._n = None if n_steps is None else int(n_steps)
 
         # Centreline table for fast local nearest-point search and curvature look-up.
         length = float(self.rail.length)
@@ -362,26 +355,20 @@ class ScriptedTeleoperator:
         self.s_end = float(getattr(self.rail, "s_end", length))
         self._s_goal = min(length, self.s_end + p.end_overshoot)
 
-        # Noise, drawn in a fixed order so an episode is a function of the generator state.
-        self._tremor_pos = noise.band_limited_noise(n, dt, rng, p.tremor_pos, p.tremor_band)
-        self._tremor_rot = noise.band_limited_noise(n, dt, rng, p.tremor_rot, p.tremor_band)
-        self._drift = noise.ornstein_uhlenbeck(n, dt, rng, p.drift_sigma, p.drift_tau, start="zero")
-        self._tilt = noise.ornstein_uhlenbeck(n, dt, rng, p.tilt_sigma, p.tilt_tau, start="stationary")
-        self._tilt = self._tilt + rng.normal(0.0, 1.0, 3) * p.tilt_bias
-        log_m = noise.ornstein_uhlenbeck(n, dt, rng, 1.0, p.speed_variation_tau, dim=1, start="stationary")[:, 0]
-        # Mean-one log-normal modulation of the speed.
-        self._speed_mod = np.exp(p.speed_variation * log_m - 0.5 * p.speed_variation ** 2)
-        force, pulses = noise.disturbance_pulses(
-            n, dt, rng, p.disturbance_rate, p.disturbance_force, p.disturbance_duration,
-            start_after=p.disturbance_start)
-        self.pulses = pulses
-        if p.disturbance_target == "command":
-            self._disp = p.motion_scale * noise.hand_response(force, dt, p.hand_mass, p.hand_damping,
-                                                              p.hand_stiffness)
-            self._wrench = None
-        else:
-            self._disp = np.zeros((n, 3))
-            self._wrench = np.concatenate([force, np.zeros((n, 3))], axis=1)
+        # One generator per noise stream, each drawn lazily in fixed chunks: step k of every
+        # stream is a function of the episode's generator alone, not of the step budget.
+        seeds = np.random.SeedSequence(rng.integers(0, 2**63, size=4).tolist()).spawn(len(_STREAMS))
+        g = {name: np.random.default_rng(seq) for name, seq in zip(_STREAMS, seeds)}
+        self._tremor_pos = noise.TremorStream(dt, g["tremor_pos"], p.tremor_pos, p.tremor_band)
+        self._tremor_rot = noise.TremorStream(dt, g["tremor_rot"], p.tremor_rot, p.tremor_band)
+        self._drift = noise.OUStream(dt, g["drift"], p.drift_sigma, p.drift_tau, start="zero")
+        self._tilt = noise.OUStream(dt, g["tilt"], p.tilt_sigma, p.tilt_tau, start="stationary")
+        self._tilt_bias = g["tilt_bias"].normal(0.0, 1.0, 3) * p.tilt_bias
+        self._log_speed = noise.OUStream(dt, g["speed"], 1.0, p.speed_variation_tau, dim=1,
+                                         start="stationary")
+        self._pulse_train = noise.PulseTrain(dt, g["pulses"], p.disturbance_rate, p.disturbance_force,
+                                             p.disturbance_duration, start_after=p.disturbance_start)
+        self._hand = noise.HandResponse(dt, p.hand_mass, p.hand_damping, p.hand_stiffness)
 
         # Loop state: the hand starts where the ring is.
         start = np.asarray(u.tip_pose(), dtype=float)
@@ -394,6 +381,13 @@ class ScriptedTeleoperator:
         self._seen = [start[:3].copy()] * (delay + 1)  # FIFO of past ring positions
         self.k = 0
         self.applied_wrench = np.zeros(6)
+
+    @property
+    def pulses(self) -> list[tuple[int, int]]:
+        """Disturbance pulses of this episode so far, as half-open step ranges
+        ``(start, stop)``; a pulse still running is cut at the current step."""
+        train = getattr(self, "_pulse_train", None)
+        return [] if train is None else train.pulses_until(self.k)
 
     # -- closed loop --------------------------------------------------------------------
     def _nearest(self, point: np.ndarray) -> int:
@@ -432,7 +426,7 @@ class ScriptedTeleoperator:
         if self._env is None:
             raise RuntimeError("call reset(env, n_steps) before act()")
         k = self.k
-        if k >= self._n:
+        if self._n is not None and k >= self._n:
             raise RuntimeError(f"step budget of {self._n} steps exhausted; call reset() again")
         p = self.params
         dt = self.dt
@@ -450,21 +444,27 @@ class ScriptedTeleoperator:
 
         # Intended progress, slowed in bends and modulated in speed.
         j_plan = min(int(np.searchsorted(self._s_tab, self.s_plan)), len(self._s_tab) - 1)
-        v = p.speed * self._speed_mod[k] / (1.0 + p.curvature_slowdown * self._kappa_tab[j_plan])
+        # Mean-one log-normal modulation of the speed.
+        speed_mod = math.exp(p.speed_variation * self._log_speed[k][0] - 0.5 * p.speed_variation ** 2)
+        v = p.speed * speed_mod / (1.0 + p.curvature_slowdown * self._kappa_tab[j_plan])
         self.s_plan = min(self.s_plan + v * dt, self._s_goal)
         desired = self._aim(self.s_plan + v * p.lookahead)
         desired[:3] += self._fb + self._drift[k]
-        desired[3:] = quat_mul(desired[3:], quat_from_rotvec(self._tilt[k]))
+        desired[3:] = quat_mul(desired[3:], quat_from_rotvec(self._tilt[k] + self._tilt_bias))
 
+        force = self._pulse_train.force(k)
+        if p.disturbance_target == "command":
+            disp = p.motion_scale * self._hand(force)
+        else:
+            disp = 0.0
+            self.applied_wrench = np.concatenate([force, np.zeros(3)])
+            self._env.set_external_wrench(self.applied_wrench)
         hand = self._lag(desired)
         action = hand
-        action[:3] += self._tremor_pos[k] + self._disp[k]
+        action[:3] += self._tremor_pos[k] + disp
         action[3:] = quat_mul(action[3:], quat_from_rotvec(self._tremor_rot[k]))
         action[3:] /= np.linalg.norm(action[3:])
 
-        if self._wrench is not None:
-            self.applied_wrench = self._wrench[k].copy()
-            self._env.set_external_wrench(self.applied_wrench)
         self.k = k + 1
         self.command = action
         if self._mode == "delta":
