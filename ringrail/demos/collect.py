@@ -38,7 +38,22 @@ def env_metadata(env: Any) -> dict[str, Any]:
         "dt": float(u.dt),
         "action_mode": getattr(u, "action_mode", None),
     }
+    meta.update(_joint_metadata(u))
     return meta
+
+
+def _joint_metadata(u: Any) -> dict[str, Any]:
+    """Names and units of the recorded joint positions (``qpos`` columns), from the model."""
+    try:
+        import mujoco
+
+        from ringrail.envs.psm_kinematics import JOINT_NAMES
+
+        slide = mujoco.mjtJoint.mjJNT_SLIDE
+        units = ["m" if u.model.joint(n).type == slide else "rad" for n in JOINT_NAMES]
+    except (ImportError, AttributeError, KeyError):  # a stand-in env without a MuJoCo model
+        return {}
+    return {"joint_names": list(JOINT_NAMES), "joint_units": units}
 
 
 # Joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw) sit at these

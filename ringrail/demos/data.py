@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 __all__ = ["Demonstration", "DemoSet", "normalise_meta"]
 
 # Unit-quaternion tolerance: poses come from MuJoCo (float64, renormalised every step),
@@ -45,20 +47,20 @@ def normalise_meta(meta: Mapping[str, Any] | None, name: str = "meta") -> dict[s
         name: Argument name used in error messages.
 
     Raises:
-        ValueError: if ``meta`` is not a mapping, has non-string keys, or holds values that
+        InvalidParameterError: if ``meta`` is not a mapping, has non-string keys, or holds values that
             cannot be written as JSON (including NaN and infinity).
     """
     if meta is None:
         return {}
     if not isinstance(meta, Mapping):
-        raise ValueError(f"{name} must be a mapping (dict), got {meta!r}")
+        raise InvalidParameterError(f"{name} must be a mapping (dict), got {meta!r}")
     for key in meta:
         if not isinstance(key, str):
-            raise ValueError(f"{name} keys must be strings, got key {key!r}")
+            raise InvalidParameterError(f"{name} keys must be strings, got key {key!r}")
     try:
         text = json.dumps(dict(meta), default=_json_default, allow_nan=False, sort_keys=True)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be JSON-serialisable (no NaN/inf): {exc}") from None
+        raise InvalidParameterError(f"{name} must be JSON-serialisable (no NaN/inf): {exc}") from None
     return json.loads(text)
 
 
@@ -66,13 +68,25 @@ def _float_array(value: Any, name: str, ndim: int, width: int | None = None) -> 
     try:
         arr = np.array(value, dtype=np.float64, copy=True)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a numeric array, got {value!r}") from None
+        raise InvalidParameterError(f"{name} must be a numeric array, got {value!r}") from None
     if arr.ndim != ndim or (width is not None and arr.shape[1] != width):
         want = "(T,)" if ndim == 1 else f"(T, {width if width is not None else 'k'})"
-        raise ValueError(f"{name} must have shape {want}, got shape {arr.shape!r}")
+        raise InvalidParameterError(f"{name} must have shape {want}, got shape {arr.shape!r}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"{name} must be finite; first bad entry at index {tuple(bad)!r}")
+        raise InvalidParameterError(f"{name} must be finite; first bad entry at index {tuple(bad)!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _bool_array(value: Any, name: str) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype != np.bool_:
+        if arr.dtype.kind not in "iub" or not np.isin(arr, (0, 1)).all():
+            raise InvalidParameterError(f"{name} must be boolean (or 0/1), got {value!r}")
+    arr = np.array(arr, dtype=bool, copy=True)
+    if arr.ndim != 1:
+        raise InvalidParameterError(f"{name} must have shape (T,), got shape {arr.shape!r}")
     arr.setflags(write=False)
     return arr
 
@@ -98,6 +112,10 @@ class Demonstration:
             or None if not recorded.
         external_wrench: Wrench applied to the instrument (force N, torque N·m) during the
             step, shape (T, 6), or None if not recorded.
+        observed_contact: The failure label as an imperfect observer (the rig's overhead
+            camera watching the LED, see :mod:`ringrail.demos.labels`) reported it, shape
+            (T,), bool, or None if only the physics label was recorded. ``contact`` is
+            always the physics label.
         meta: JSON-able dict (e.g. ``env_seed``, ``reset_options``, ``outcome``).
 
     Raises:
@@ -107,11 +125,11 @@ class Demonstration:
 
     __slots__ = (
         "t", "pose", "qpos", "action", "contact", "clearance", "progress",
-        "n_contacts", "external_wrench", "meta",
+        "n_contacts", "external_wrench", "observed_contact", "meta",
     )
 
     ARRAY_FIELDS = ("t", "pose", "qpos", "action", "contact", "clearance", "progress")
-    OPTIONAL_FIELDS = ("n_contacts", "external_wrench")
+    OPTIONAL_FIELDS = ("n_contacts", "external_wrench", "observed_contact")
 
     def __init__(
         self,
@@ -125,49 +143,47 @@ class Demonstration:
         *,
         n_contacts: Any = None,
         external_wrench: Any = None,
+        observed_contact: Any = None,
         meta: Mapping[str, Any] | None = None,
     ) -> None:
         t = _float_array(t, "t", 1)
         n = t.shape[0]
         if n < 1:
-            raise ValueError(f"a demonstration needs at least one step, got t of shape {t.shape!r}")
+            raise InvalidParameterError(f"a demonstration needs at least one step, got t of shape {t.shape!r}")
         if n > 1 and not np.all(np.diff(t) > 0):
             k = int(np.argmin(np.diff(t) > 0))
-            raise ValueError(f"t must be strictly increasing; t[{k}]={t[k]!r} >= t[{k + 1}]={t[k + 1]!r}")
+            raise InvalidParameterError(f"t must be strictly increasing; t[{k}]={t[k]!r} >= t[{k + 1}]={t[k + 1]!r}")
         pose = _float_array(pose, "pose", 2, 7)
         qpos = _float_array(qpos, "qpos", 2)
         action = _float_array(action, "action", 2)
         clearance = _float_array(clearance, "clearance", 1)
         progress = _float_array(progress, "progress", 1)
-        contact_arr = np.asarray(contact)
-        if contact_arr.dtype != np.bool_:
-            if contact_arr.dtype.kind not in "iub" or not np.isin(contact_arr, (0, 1)).all():
-                raise ValueError(f"contact must be boolean (or 0/1), got {contact!r}")
-        contact_arr = np.array(contact_arr, dtype=bool, copy=True)
-        if contact_arr.ndim != 1:
-            raise ValueError(f"contact must have shape (T,), got shape {contact_arr.shape!r}")
-        contact_arr.setflags(write=False)
+        contact_arr = _bool_array(contact, "contact")
         for name, arr in (("pose", pose), ("qpos", qpos), ("action", action),
                           ("contact", contact_arr), ("clearance", clearance), ("progress", progress)):
             if arr.shape[0] != n:
-                raise ValueError(f"{name} has {arr.shape[0]} rows but t has {n}; all arrays need T rows")
+                raise InvalidParameterError(f"{name} has {arr.shape[0]} rows but t has {n}; all arrays need T rows")
         norms = np.linalg.norm(pose[:, 3:], axis=1)
         if np.any(np.abs(norms - 1.0) > _QUAT_NORM_TOL):
             k = int(np.argmax(np.abs(norms - 1.0)))
-            raise ValueError(f"pose quaternions must be unit; row {k} has norm {norms[k]!r}")
+            raise InvalidParameterError(f"pose quaternions must be unit; row {k} has norm {norms[k]!r}")
         if np.any(progress < -_PROGRESS_TOL) or np.any(progress > 1.0 + _PROGRESS_TOL):
             k = int(np.argmax(np.maximum(-progress, progress - 1.0)))
-            raise ValueError(f"progress must lie in [0, 1]; row {k} is {progress[k]!r}")
+            raise InvalidParameterError(f"progress must lie in [0, 1]; row {k} is {progress[k]!r}")
         if n_contacts is not None:
             nc = np.asarray(n_contacts)
             if nc.dtype.kind not in "iu" or nc.shape != (n,) or np.any(nc < 0):
-                raise ValueError(f"n_contacts must be non-negative integers of shape ({n},), got {n_contacts!r}")
+                raise InvalidParameterError(f"n_contacts must be non-negative integers of shape ({n},), got {n_contacts!r}")
             n_contacts = np.array(nc, dtype=np.int64, copy=True)
             n_contacts.setflags(write=False)
         if external_wrench is not None:
             external_wrench = _float_array(external_wrench, "external_wrench", 2, 6)
             if external_wrench.shape[0] != n:
-                raise ValueError(f"external_wrench has {external_wrench.shape[0]} rows but t has {n}")
+                raise InvalidParameterError(f"external_wrench has {external_wrench.shape[0]} rows but t has {n}")
+        if observed_contact is not None:
+            observed_contact = _bool_array(observed_contact, "observed_contact")
+            if observed_contact.shape[0] != n:
+                raise InvalidParameterError(f"observed_contact has {observed_contact.shape[0]} rows but t has {n}")
         self.t = t
         self.pose = pose
         self.qpos = qpos
@@ -177,6 +193,7 @@ class Demonstration:
         self.progress = progress
         self.n_contacts = n_contacts
         self.external_wrench = external_wrench
+        self.observed_contact = observed_contact
         self.meta = normalise_meta(meta)
 
     # -- derived quantities -------------------------------------------------------------
@@ -261,7 +278,7 @@ class DemoSet(Sequence):
         demos = list(demos)
         for i, d in enumerate(demos):
             if not isinstance(d, Demonstration):
-                raise ValueError(f"demos[{i}] must be a Demonstration, got {d!r}")
+                raise InvalidParameterError(f"demos[{i}] must be a Demonstration, got {d!r}")
         self._demos = demos
         self.meta = normalise_meta(meta)
 
@@ -293,6 +310,24 @@ class DemoSet(Sequence):
     def failures(self) -> list[Demonstration]:
         """Demonstrations with at least one contact step."""
         return [d for d in self._demos if d.failed]
+
+    def with_observed_labels(self) -> "DemoSet":
+        """The set as a learner on the rig sees it: each ``contact`` replaced by its
+        ``observed_contact`` (the physics label is dropped, ``observed_contact`` is None).
+
+        ``meta["labels"]`` records the swap. Use it to fit learners on imperfect labels.
+
+        Raises:
+            ValueError: if a demonstration has no observed label.
+        """
+        out = []
+        for i, d in enumerate(self._demos):
+            if d.observed_contact is None:
+                raise InvalidParameterError(f"demos[{i}] has no observed_contact; collect with labels='camera'")
+            arrays = d.arrays()
+            arrays["contact"] = arrays.pop("observed_contact")
+            out.append(Demonstration(**arrays, meta=d.meta))
+        return DemoSet(out, meta={**self.meta, "labels": "observed (physics labels dropped)"})
 
     def summary(self) -> dict[str, Any]:
         """Counts and extremes used by ``ringrail info``.

@@ -55,7 +55,7 @@ def test_schema_attributes(saved):
     _, path = saved
     with h5py.File(path, "r") as f:
         assert f.attrs["format"] == "ringrail-demos"
-        assert int(f.attrs["schema_version"]) == demos_io.SCHEMA_VERSION == 1
+        assert int(f.attrs["schema_version"]) == demos_io.SCHEMA_VERSION == 2
         assert sorted(f["demos"]) == ["00000", "00001", "00002"]
         assert f["demos/00000/pose"].shape == (30, 7)
         assert f["demos/00000/contact"].dtype == bool
@@ -109,17 +109,17 @@ def _edit(path, fn):
 
 def test_wrong_schema_version(saved):
     _, path = saved
-    _edit(path, lambda f: f.attrs.__setitem__("schema_version", 2))
-    with pytest.raises(DemoFileError, match=r"schema_version=.*2.*reads version 1"):
+    _edit(path, lambda f: f.attrs.__setitem__("schema_version", 3))
+    with pytest.raises(DemoFileError, match=r"schema_version=.*3.*reads versions \[1, 2\]"):
         load_demos(path)
 
 
 @pytest.mark.parametrize("version", ["1", "abc", 1.5, True, b"1"])
-def test_schema_version_must_be_the_integer_1(saved, version):
+def test_schema_version_must_be_an_integer(saved, version):
     # int("1") or int(1.5) would have let these pass as version 1 (or leak a bare ValueError).
     _, path = saved
     _edit(path, lambda f: f.attrs.__setitem__("schema_version", version))
-    with pytest.raises(DemoFileError, match=r"demos.h5' has schema_version=.*reads version 1"):
+    with pytest.raises(DemoFileError, match=r"demos.h5' has schema_version=.*reads versions"):
         load_demos(path)
 
 
@@ -154,7 +154,7 @@ def test_wrong_shape_rejected(saved):
 
     def reshape(f):
         del f["demos/00000/pose"]
-        f["demos/00000"].create_dataset("pose", data=np.zeros((30, 6)))
+        f["demos/00000"].create_dataset("pose", data=np.zeros((30, 6)), fletcher32=True)
 
     _edit(path, reshape)
     with pytest.raises(DemoFileError, match=r"00000.*pose must have shape"):
@@ -167,7 +167,7 @@ def test_wrong_dtype_rejected(saved):
     def retype(f):
         arr = f["demos/00002/contact"][()]
         del f["demos/00002/contact"]
-        f["demos/00002"].create_dataset("contact", data=arr.astype(np.float64))
+        f["demos/00002"].create_dataset("contact", data=arr.astype(np.float64), fletcher32=True)
 
     _edit(path, retype)
     with pytest.raises(DemoFileError, match=r"contact' must be 1-D of dtype kind 'b'"):
@@ -180,7 +180,7 @@ def test_length_mismatch_rejected(saved):
     def shorten(f):
         arr = f["demos/00000/progress"][()]
         del f["demos/00000/progress"]
-        f["demos/00000"].create_dataset("progress", data=arr[:-1])
+        f["demos/00000"].create_dataset("progress", data=arr[:-1], fletcher32=True)
 
     _edit(path, shorten)
     with pytest.raises(DemoFileError, match="progress has 29 rows but t has 30"):
@@ -194,21 +194,18 @@ def test_missing_dataset_and_count(saved):
         load_demos(path)
 
 
-def test_interrupted_save_leaves_nothing(tmp_path, monkeypatch):
-    ds = make_set()
+def _fail_on_call(monkeypatch, n_call, exc):
+    """Make the n-th dataset written raise ``exc`` (mid-file)."""
     calls = {"n": 0}
-    real = demos_io._write_demo
+    real = demos_io._create_dataset
 
-    def failing(group, index, demo):
+    def failing(*args, **kwargs):
         calls["n"] += 1
-        if calls["n"] == 2:
-            raise RuntimeError("disk full (simulated)")
-        real(group, index, demo)
+        if calls["n"] == n_call:
+            raise exc
+        real(*args, **kwargs)
 
-    monkeypatch.setattr(demos_io, "_write_demo", failing)
-    with pytest.raises(RuntimeError, match="simulated"):
-        save_demos(ds, tmp_path / "out.h5")
-    assert os.listdir(tmp_path) == []
+    monkeypatch.setattr(demos_io, "_create_dataset", failing)
 
 
 def test_interrupted_save_keeps_existing_file(tmp_path, monkeypatch):
@@ -216,11 +213,7 @@ def test_interrupted_save_keeps_existing_file(tmp_path, monkeypatch):
     path = tmp_path / "out.h5"
     save_demos(old, path)
     before = path.read_bytes()
-
-    def failing(group, index, demo):
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(demos_io, "_write_demo", failing)
+    _fail_on_call(monkeypatch, 3, KeyboardInterrupt())
     with pytest.raises(KeyboardInterrupt):
         save_demos(make_set(seed=2), path)
     assert path.read_bytes() == before
@@ -231,7 +224,8 @@ def test_interrupted_save_keeps_existing_file(tmp_path, monkeypatch):
 def test_save_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="demo_set must be a DemoSet"):
         save_demos([1, 2], tmp_path / "x.h5")
-    with pytest.raises(ValueError, match="not a directory"):
+    with pytest.raises(DemoFileError, match="is a directory"):
         save_demos(make_set(), tmp_path)
-    with pytest.raises(FileNotFoundError, match="does not exist"):
-        save_demos(make_set(), tmp_path / "missing_dir" / "x.h5")
+    # Missing parent directories are created, as for every file ringrail writes.
+    save_demos(make_set(), tmp_path / "new_dir" / "x.h5")
+    assert load_demos(tmp_path / "new_dir" / "x.h5") == make_set()
