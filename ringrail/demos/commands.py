@@ -1,4 +1,4 @@
-"""``ringrail collect`` and ``ringrail info`` subcommands.
+"""``ringrail collect``, ``info``, ``export`` and ``import`` subcommands.
 
 Heavy imports (Gymnasium env, MuJoCo) happen inside the handlers only.
 """
@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ringrail.demos.teleop import OPERATOR_PRESETS
+from ringrail.demos.presets import OPERATOR_PRESETS
 
 __all__ = ["register", "format_summary"]
 
@@ -43,6 +43,27 @@ def register(subparsers: Any) -> None:
     q.add_argument("--plot", metavar="PNG", default=None,
                    help="also draw the demonstrations over the wire and their clearance to PNG")
     q.set_defaults(func=_info)
+
+    e = subparsers.add_parser(
+        "export", help="convert a demonstration file to another format (Minari)",
+        description="Replay every demonstration of an HDF5 file through the env that recorded "
+                    "it and write a local Minari dataset (under MINARI_DATASETS_PATH) with "
+                    "observations, actions, rewards, terminations, truncations and the "
+                    "per-step contact label in infos. Needs: pip install 'ringrail[minari]'.")
+    e.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
+    e.add_argument("--format", choices=("minari",), default="minari", help="target format")
+    e.add_argument("--dataset-id", required=True, help="Minari id, e.g. ringrail/study-v0")
+    e.add_argument("--author", default=None, help="author stored in the dataset")
+    e.set_defaults(func=_export)
+
+    m = subparsers.add_parser(
+        "import", help="convert a dataset exported by 'ringrail export' back to HDF5",
+        description="Read a local Minari dataset written by 'ringrail export' (nothing is "
+                    "downloaded) and save it as a ringrail HDF5 demonstration file.")
+    m.add_argument("dataset_id", help="local Minari dataset id, e.g. ringrail/study-v0")
+    m.add_argument("--format", choices=("minari",), default="minari", help="source format")
+    m.add_argument("--out", required=True, help="output .h5 file")
+    m.set_defaults(func=_import)
 
 
 def _positive(value: int | None, name: str) -> None:
@@ -146,4 +167,25 @@ def _info(args: argparse.Namespace) -> int:
         plot_demos(demo_set, out=args.plot)
         if not args.json:
             print(f"wrote {args.plot}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from ringrail.demos.io import load_demos
+    from ringrail.demos.minari_io import export_minari
+
+    dataset = export_minari(load_demos(args.file), args.dataset_id, author=args.author)
+    print(f"wrote Minari dataset {args.dataset_id!r}: {dataset.total_episodes} episodes, "
+          f"{dataset.total_steps} steps")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from ringrail.demos.io import save_demos
+    from ringrail.demos.minari_io import import_minari
+
+    demo_set = import_minari(args.dataset_id)
+    path = save_demos(demo_set, args.out)
+    print(f"wrote {path}")
+    print(format_summary(demo_set.summary(), demo_set.meta))
     return 0

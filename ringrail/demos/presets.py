@@ -1,0 +1,164 @@
+"""Parameters of the scripted teleoperator (:class:`TeleopParams`) and its presets.
+
+Plain data (no NumPy, SciPy or MuJoCo), so that the command line can list the presets
+without importing the model that runs them (:mod:`ringrail.demos.teleop`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+__all__ = ["TeleopParams", "OPERATOR_PRESETS"]
+
+
+@dataclass(frozen=True)
+class TeleopParams:
+    """Parameters of :class:`ScriptedTeleoperator`; lengths in metres, times in seconds.
+
+    Attributes:
+        speed: Nominal speed of the ring along the wire, m/s.
+        speed_variation: Standard deviation of the log of the slow speed modulation.
+        speed_variation_tau: Correlation time of the speed modulation, s.
+        curvature_slowdown: Slowing in bends, m: speed is divided by
+            ``1 + curvature_slowdown * kappa`` (kappa in 1/m). 0 = no slowing.
+        lookahead: Anticipation, s: the operator aims at the centreline point
+            ``speed * lookahead`` ahead of the intended progress.
+        reaction_delay: Delay of the visual feedback, s (a human reaction time).
+        feedback_gain: Gain of the integral correction of the seen cross-track error, 1/s.
+        lag_tau: Time constant of the hand's first-order lag, s.
+        tremor_pos: RMS physiological tremor of the commanded position per axis, m.
+        tremor_rot: RMS tremor of the commanded orientation per axis, rad.
+        tremor_band: Tremor frequency band (low, high), Hz.
+        drift_sigma: Stationary std of the slow positional drift per axis, m.
+        drift_tau: Correlation time of the drift, s.
+        tilt_sigma: Stationary std of the ring's orientation error per axis (ring frame), rad.
+        tilt_tau: Correlation time of the orientation error, s.
+        tilt_bias: Std of a constant per-demonstration orientation error per axis, rad.
+        disturbance_rate: Poisson rate of pulse onsets, per second, counted while no pulse is
+            running (pulses never overlap; see :func:`noise.disturbance_pulses`).
+        disturbance_force: Peak force of a pulse, N (on the master, or on the instrument).
+        disturbance_duration: Duration of a pulse, s (half-sine profile).
+        disturbance_start: No pulse before this time, s.
+        disturbance_target: "command" (force on the master hand, reaches the PSM as a
+            displaced command) or "instrument" (external force on the PSM's instrument).
+        motion_scale: Master-to-PSM motion scaling applied to the hand's displacement.
+        hand_mass: Effective mass of the operator's hand-arm on the master, kg.
+        hand_damping: Damping of the hand-arm, N·s/m.
+        hand_stiffness: Stiffness of the hand-arm, N/m.
+        end_overshoot: How far past the task's end (``rail.s_end``) the operator aims, m,
+            so the ring actually reaches the end despite the lag (less than the rail's
+            ``lead_length`` minus the ring's tube and wire radii, or it hits the end post).
+        init_noise: Initial-pose noise passed to ``env.reset(options={"init_noise": ...})``;
+            None leaves the environment's default, 0.0 gives the same initial pose every time.
+    """
+
+    speed: float = 0.01
+    speed_variation: float = 0.1
+    speed_variation_tau: float = 2.0
+    curvature_slowdown: float = 0.0
+    lookahead: float = 0.2
+    reaction_delay: float = 0.15
+    feedback_gain: float = 1.0
+    lag_tau: float = 0.2
+    tremor_pos: float = 1e-4
+    tremor_rot: float = 5e-3
+    tremor_band: tuple[float, float] = (8.0, 12.0)
+    drift_sigma: float = 2e-4
+    drift_tau: float = 3.0
+    tilt_sigma: float = 0.02
+    tilt_tau: float = 2.0
+    tilt_bias: float = 0.0
+    disturbance_rate: float = 0.0
+    disturbance_force: float = 0.0
+    disturbance_duration: float = 0.3
+    disturbance_start: float = 1.0
+    disturbance_target: str = "command"
+    motion_scale: float = 0.3
+    hand_mass: float = 1.0
+    hand_damping: float = 25.0
+    hand_stiffness: float = 400.0
+    end_overshoot: float = 0.003
+    init_noise: float | None = None
+
+    _POSITIVE = ("speed", "speed_variation_tau", "drift_tau", "tilt_tau", "disturbance_duration",
+                 "motion_scale", "hand_mass", "hand_damping", "hand_stiffness")
+    _NON_NEGATIVE = ("speed_variation", "curvature_slowdown", "lookahead", "reaction_delay",
+                     "feedback_gain", "lag_tau", "tremor_pos", "tremor_rot", "drift_sigma",
+                     "tilt_sigma", "tilt_bias", "disturbance_rate", "disturbance_force",
+                     "disturbance_start", "end_overshoot")
+
+    def __post_init__(self) -> None:
+        for name in self._POSITIVE + self._NON_NEGATIVE:
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not ok or value < 0 or (name in self._POSITIVE and value == 0):
+                kind = "positive" if name in self._POSITIVE else "non-negative"
+                raise ValueError(f"{name} must be a {kind} finite number, got {value!r}")
+        band = tuple(self.tremor_band)
+        if len(band) != 2 or not all(isinstance(b, (int, float)) for b in band) or not 0 < band[0] < band[1]:
+            raise ValueError(f"tremor_band must be (low, high) Hz with 0 < low < high, got {self.tremor_band!r}")
+        object.__setattr__(self, "tremor_band", (float(band[0]), float(band[1])))
+        if self.disturbance_target not in ("command", "instrument"):
+            raise ValueError(
+                f"disturbance_target must be 'command' or 'instrument', got {self.disturbance_target!r}")
+        if self.init_noise is not None and not (
+                isinstance(self.init_noise, (int, float)) and math.isfinite(self.init_noise)
+                and self.init_noise >= 0):
+            raise ValueError(f"init_noise must be None or a non-negative number, got {self.init_noise!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict of every parameter (tuples as lists)."""
+        d = dataclasses.asdict(self)
+        d["tremor_band"] = list(self.tremor_band)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "TeleopParams":
+        """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(names)!r}")
+        d = dict(d)
+        if "tremor_band" in d:
+            d["tremor_band"] = tuple(d["tremor_band"])
+        return cls(**d)
+
+
+# Presets: values chosen to span the study's spectrum (see docs/demos.md for the measured
+# outcome mix). Positions in metres at the PSM; a dVRK ring-and-rail task has a few
+# millimetres of clearance, so sub-millimetre noise is a skilled hand.
+OPERATOR_PRESETS: dict[str, TeleopParams] = {
+    # Anticipating, slows down in bends, quick corrections, steady hand: no contact.
+    "expert": TeleopParams(
+        speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
+        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
+        drift_sigma=8e-5, tilt_sigma=0.01),
+    # Faster, less anticipation and slowing, more lag and noise: near misses in bends.
+    "intermediate": TeleopParams(
+        speed=0.025, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
+        reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.3, tremor_pos=1e-4, tremor_rot=4e-3,
+        drift_sigma=2.5e-4, tilt_sigma=0.03),
+    # Fast, no anticipation, no slowing, slow and delayed corrections: contacts in bends.
+    "novice": TeleopParams(
+        speed=0.028, speed_variation=0.2, curvature_slowdown=0.0, lookahead=0.05,
+        reaction_delay=0.3, feedback_gain=1.0, lag_tau=0.4, tremor_pos=2e-4, tremor_rot=8e-3,
+        drift_sigma=4e-4, tilt_sigma=0.06, tilt_bias=0.03),
+    # A skilled operator whose hand is knocked on the master now and then.
+    "perturbed": TeleopParams(
+        speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
+        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
+        drift_sigma=8e-5, tilt_sigma=0.01,
+        disturbance_rate=0.2, disturbance_force=5.0, disturbance_duration=0.3),
+    # The study's protocol: same initial pose every time, occasional disturbances on the
+    # master, an operator at the edge of their skill in the tight bends: a mix of
+    # successful and failed demonstrations.
+    "study": TeleopParams(
+        speed=0.026, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
+        reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.32, tremor_pos=1e-4, tremor_rot=4e-3,
+        drift_sigma=2.5e-4, tilt_sigma=0.03,
+        disturbance_rate=0.15, disturbance_force=3.0, disturbance_duration=0.3, init_noise=0.0),
+}
