@@ -6,11 +6,13 @@ of MuJoCo at import time.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, Mapping
 
 import numpy as np
 
 from ringrail.demos.data import Demonstration, DemoSet
+from ringrail.demos.labels import LabelModel, label_seed
 from ringrail.demos.teleop import ScriptedTeleoperator
 
 __all__ = ["collect_demos", "replay_demo", "env_metadata", "make_env_from_meta"]
@@ -111,11 +113,20 @@ def _step_budget(env: Any, max_steps: int | None) -> int:
 
 
 def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed: int,
-                 options: dict[str, Any], rng: np.random.Generator) -> tuple[dict[str, np.ndarray], str]:
+                 options: dict[str, Any], rng: np.random.Generator, labels: LabelModel,
+                 label_rng: np.random.Generator) -> tuple[dict[str, np.ndarray], str]:
     u = env.unwrapped
     _, info = env.reset(seed=env_seed, options=options or None)
     operator.reset(env, budget, random_state=rng)
     dt = float(u.dt)
+    frames: list[bool] = []
+    if labels.pixels:
+        from ringrail.demos.labels import LedDetector, frame_step
+
+        detector = LedDetector(env)
+        # The frame phase is the label generator's first draw (as in camera_frames).
+        period = 1.0 / labels.fps
+        next_frame = float(copy.deepcopy(label_rng).uniform(0.0, period))
     rec: dict[str, list] = {k: [] for k in ("pose", "qpos", "action", "contact", "n_contacts",
                                             "clearance", "progress", "external_wrench")}
     outcome = "truncated"
@@ -131,6 +142,11 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
         rec["clearance"].append(float(info["clearance"]))
         rec["progress"].append(float(info["progress"]))
         rec["external_wrench"].append(wrench)
+        if labels.pixels:
+            k = len(rec["pose"]) - 1
+            while frame_step(next_frame, dt) <= k:  # frames within this step see its LED
+                frames.append(detector.lit())
+                next_frame += period
         if terminated or truncated:
             outcome = "terminated" if terminated else "truncated"
             break
@@ -139,11 +155,15 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
     arrays["t"] = dt * np.arange(1, len(rec["pose"]) + 1)
     # Progress is a fraction; clip round-off outside [0, 1] from the env's projection.
     arrays["progress"] = np.clip(arrays["progress"], 0.0, 1.0)
+    if not labels.is_physics:
+        arrays["observed_contact"] = labels.observe(arrays["contact"], dt, label_rng,
+                                                    frame_lit=frames if labels.pixels else None)
     return arrays, outcome
 
 
 def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | None = None, *,
-                  max_steps: int | None = None, progress: bool = False) -> DemoSet:
+                  max_steps: int | None = None, progress: bool = False,
+                  labels: str | Mapping[str, Any] | LabelModel = "physics") -> DemoSet:
     """Run ``operator`` closed loop in ``env`` ``n`` times and record every step.
 
     Each demonstration starts with ``env.reset(seed=..., options=operator.reset_options)``
@@ -152,10 +172,12 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     ``(k + 1) * dt``), the action of step k, and its contact label (any substep).
 
     The seed fixes everything: per demonstration it spawns (``numpy.random.SeedSequence``)
-    one env reset seed and one generator for the operator, so the same ``seed``, env
-    configuration and operator parameters give an identical DemoSet, whatever the
-    operator's own generator has drawn before. With ``seed=None`` a seed is drawn from the
-    operator's generator and recorded.
+    one env reset seed, one generator for the operator and one for the label model, so the
+    same ``seed``, env configuration and operator parameters give an identical DemoSet,
+    whatever the operator's own generator has drawn before, whatever the time limit (a
+    shorter one gives a prefix of the same demonstration), whatever the number of
+    demonstrations requested after it and whatever the label model. With ``seed=None`` a
+    seed is drawn from the operator's generator and recorded.
 
     Args:
         env: A ``ringrail/RingRail-v0`` env (from ``gym.make``) in ``action_mode="pose"``
@@ -165,11 +187,15 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         seed: Non-negative int, or None.
         max_steps: Step budget per demonstration; default the env's ``max_episode_steps``.
         progress: Show a tqdm progress bar.
+        labels: Label model (:class:`~ringrail.demos.labels.LabelModel`, or "physics",
+            "camera", or a dict of its fields). Other than "physics", each demonstration
+            also gets ``observed_contact``; ``contact`` stays the physics label. A pixel
+            model needs an env with ``render_mode="rgb_array"``.
 
     Returns:
         DemoSet whose ``meta`` holds ``env_id``, ``env_kwargs``, ``rail_spec``, ``dt``,
         ``operator`` (name and parameters), ``seed``, ``ringrail_version`` and
-        ``max_steps``; each demo's ``meta`` holds ``index``, ``env_seed``,
+        ``max_steps`` and ``labels``; each demo's ``meta`` holds ``index``, ``env_seed``,
         ``reset_options``, ``outcome`` ("terminated" or "truncated") and ``pulses``
         (disturbance pulses as step ranges).
 
@@ -192,6 +218,7 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     if mode not in ("pose", "delta"):
         raise ValueError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
     options = dict(operator.reset_options)
+    label_model = LabelModel.from_spec(labels)
 
     children = np.random.SeedSequence(seed).spawn(int(n))
     iterator = range(int(n))
@@ -203,7 +230,9 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     for i in iterator:
         env_seed = int(children[i].generate_state(1)[0])
         rng = np.random.default_rng(children[i].spawn(1)[0])
-        arrays, outcome = _run_episode(env, operator, budget, env_seed, options, rng)
+        label_rng = np.random.default_rng(label_seed(seed, i))
+        arrays, outcome = _run_episode(env, operator, budget, env_seed, options, rng, label_model,
+                                       label_rng)
         demos.append(Demonstration(**arrays, meta={
             "index": i, "env_seed": env_seed, "reset_options": options, "outcome": outcome,
             "pulses": [list(p) for p in operator.pulses],
@@ -214,6 +243,7 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         "seed": seed,
         "n_demos": int(n),
         "max_steps": budget,
+        "labels": label_model.to_dict(),
         "ringrail_version": __version__,
     })
     return DemoSet(demos, meta=meta)
