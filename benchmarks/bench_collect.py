@@ -8,6 +8,10 @@ Outcome mix over seeds (failed demos per set, clearance, where contacts happen):
 
     python benchmarks/bench_collect.py --mix --operator study --n 5 --seeds 20
 
+The effect of a failure mode added to a preset::
+
+    python benchmarks/bench_collect.py --mix --operator expert --failure-modes drift_into_wire
+
 Target (issue 3): the 5-demo study set in under 10 s on one core.
 """
 
@@ -23,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import ringrail
-from ringrail.demos import OPERATOR_PRESETS, ScriptedTeleoperator, collect_demos
+from ringrail.demos import FAILURE_MODES, OPERATOR_PRESETS, ScriptedTeleoperator, collect_demos
 from ringrail.demos.analysis import contact_localisation
 
 
@@ -66,7 +70,7 @@ def timing(args: argparse.Namespace) -> None:
 
 
 def mix(args: argparse.Namespace) -> None:
-    op = ScriptedTeleoperator.from_preset(args.operator)
+    op = ScriptedTeleoperator.from_preset(args.operator, failure_modes=tuple(args.failure_modes))
     env = _make_env(op)
     rail = env.unwrapped.rail
     per_set, all_demos = [], []
@@ -86,7 +90,7 @@ def mix(args: argparse.Namespace) -> None:
     n_sets = len(per_set)
     mixed = sum(1 for f in per_set if 0 < f < args.n)
     print(_machine())
-    print(f"operator {args.operator!r}: {n_sets} seeds ({args.seed}..{args.seed + n_sets - 1}) x {args.n} "
+    print(f"operator {op.name!r}: {n_sets} seeds ({args.seed}..{args.seed + n_sets - 1}) x {args.n} "
           f"demonstrations, {wall:.1f} s wall")
     print(f"failed per set       : {per_set}")
     print(f"sets by failed count : " + ", ".join(f"{k} failed: {hist.get(k, 0)}" for k in range(args.n + 1)))
@@ -115,6 +119,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--mix", action="store_true", help="report the outcome mix instead of timing")
     parser.add_argument("--seeds", type=int, default=20, help="mix: number of seeds (sets)")
+    parser.add_argument("--failure-modes", nargs="*", default=[], choices=sorted(FAILURE_MODES),
+                        help="mix: failure modes added to the preset")
     args = parser.parse_args()
     (mix if args.mix else timing)(args)
 

@@ -197,7 +197,7 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         ``operator`` (name and parameters), ``seed``, ``ringrail_version`` and
         ``max_steps`` and ``labels``; each demo's ``meta`` holds ``index``, ``env_seed``,
         ``reset_options``, ``outcome`` ("terminated" or "truncated") and ``pulses``
-        (disturbance pulses as step ranges).
+        (disturbance pulses as step ranges) and ``lapses`` (attention lapses, likewise).
 
     Raises:
         ValueError: on bad ``n``, ``seed``, ``max_steps``, operator or env action mode.
@@ -236,6 +236,7 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         demos.append(Demonstration(**arrays, meta={
             "index": i, "env_seed": env_seed, "reset_options": options, "outcome": outcome,
             "pulses": [list(p) for p in operator.pulses],
+            "lapses": [list(p) for p in operator.lapses],
         }))
     meta = env_metadata(env)
     meta.update({

@@ -11,7 +11,24 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-__all__ = ["TeleopParams", "OPERATOR_PRESETS"]
+__all__ = ["TeleopParams", "OPERATOR_PRESETS", "FAILURE_MODES"]
+
+# The operators' failure modes, each a named set of parameters. A scenario mixes them:
+# ``TeleopParams(...).with_failure_modes("drift_into_wire", "transient_push")`` or
+# ``ScriptedTeleoperator.from_preset("expert", failure_modes=(...))``. Modes set disjoint
+# fields, so any mix is well defined; docs/demos.md gives the measured effect of each.
+FAILURE_MODES: dict[str, dict[str, Any]] = {
+    # Brief knocks on the master hand: half-sine 5 N pulses, 0.2 /s (the `perturbed` preset).
+    "transient_push": {"disturbance_rate": 0.2, "disturbance_force": 5.0, "disturbance_duration": 0.3},
+    # Attention lapses: the hand drifts across the wire (peak 8 mm/s, 0.8 s, ~4 mm) without
+    # visual correction; once the lapse ends the operator sees the error and corrects it.
+    "drift_into_wire": {"lapse_rate": 0.08, "lapse_speed": 0.008, "lapse_duration": 0.8},
+    # Fast, no anticipation, no slowing in bends, a slow hand: the lag cuts every bend by
+    # about kappa (v tau)^2 / 2 (the `novice` preset's motion).
+    "corner_cutting": {"speed": 0.028, "curvature_slowdown": 0.0, "lookahead": 0.05, "lag_tau": 0.4},
+    # Errors are seen late and corrected slowly (the `novice` preset's feedback).
+    "late_correction": {"reaction_delay": 0.3, "feedback_gain": 1.0},
+}
 
 
 @dataclass(frozen=True)
@@ -53,6 +70,13 @@ class TeleopParams:
             ``lead_length`` minus the ring's tube and wire radii, or it hits the end post).
         init_noise: Initial-pose noise passed to ``env.reset(options={"init_noise": ...})``;
             None leaves the environment's default, 0.0 gives the same initial pose every time.
+        lapse_rate: Poisson rate of attention lapses, per second while none runs (0 = none).
+        lapse_speed: Peak speed of the hand's drift across the wire during a lapse, m/s
+            (half-sine profile in a random direction across the wire; no visual correction
+            while it lasts).
+        lapse_duration: Duration of a lapse, s.
+        failure_modes: Names of the :data:`FAILURE_MODES` applied to these parameters (set
+            by :meth:`with_failure_modes`; recorded so that a dataset says how it fails).
     """
 
     speed: float = 0.01
@@ -82,13 +106,17 @@ class TeleopParams:
     hand_stiffness: float = 400.0
     end_overshoot: float = 0.003
     init_noise: float | None = None
+    lapse_rate: float = 0.0
+    lapse_speed: float = 0.0
+    lapse_duration: float = 0.8
+    failure_modes: tuple[str, ...] = ()
 
     _POSITIVE = ("speed", "speed_variation_tau", "drift_tau", "tilt_tau", "disturbance_duration",
-                 "motion_scale", "hand_mass", "hand_damping", "hand_stiffness")
+                 "motion_scale", "hand_mass", "hand_damping", "hand_stiffness", "lapse_duration")
     _NON_NEGATIVE = ("speed_variation", "curvature_slowdown", "lookahead", "reaction_delay",
                      "feedback_gain", "lag_tau", "tremor_pos", "tremor_rot", "drift_sigma",
                      "tilt_sigma", "tilt_bias", "disturbance_rate", "disturbance_force",
-                     "disturbance_start", "end_overshoot")
+                     "disturbance_start", "end_overshoot", "lapse_rate", "lapse_speed")
 
     def __post_init__(self) -> None:
         for name in self._POSITIVE + self._NON_NEGATIVE:
@@ -108,11 +136,30 @@ class TeleopParams:
                 isinstance(self.init_noise, (int, float)) and math.isfinite(self.init_noise)
                 and self.init_noise >= 0):
             raise ValueError(f"init_noise must be None or a non-negative number, got {self.init_noise!r}")
+        modes = self.failure_modes
+        if isinstance(modes, str) or not all(m in FAILURE_MODES for m in modes):
+            raise ValueError(f"failure_modes must be a sequence of {sorted(FAILURE_MODES)!r}, got {modes!r}")
+        object.__setattr__(self, "failure_modes", tuple(modes))
+
+    def with_failure_modes(self, *modes: str) -> "TeleopParams":
+        """These parameters with the named :data:`FAILURE_MODES` applied (and recorded).
+
+        Raises:
+            ValueError: on an unknown mode name.
+        """
+        changes: dict[str, Any] = {}
+        for mode in modes:
+            if mode not in FAILURE_MODES:
+                raise ValueError(f"unknown failure mode {mode!r}; available: {sorted(FAILURE_MODES)!r}")
+            changes.update(FAILURE_MODES[mode])
+        recorded = self.failure_modes + tuple(m for m in modes if m not in self.failure_modes)
+        return dataclasses.replace(self, **changes, failure_modes=recorded)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict of every parameter (tuples as lists)."""
         d = dataclasses.asdict(self)
         d["tremor_band"] = list(self.tremor_band)
+        d["failure_modes"] = list(self.failure_modes)
         return d
 
     @classmethod
@@ -125,18 +172,22 @@ class TeleopParams:
         d = dict(d)
         if "tremor_band" in d:
             d["tremor_band"] = tuple(d["tremor_band"])
+        if "failure_modes" in d:
+            d["failure_modes"] = tuple(d["failure_modes"])
         return cls(**d)
 
 
 # Presets: values chosen to span the study's spectrum (see docs/demos.md for the measured
 # outcome mix). Positions in metres at the PSM; a dVRK ring-and-rail task has a few
 # millimetres of clearance, so sub-millimetre noise is a skilled hand.
+_EXPERT = TeleopParams(
+    speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
+    reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
+    drift_sigma=8e-5, tilt_sigma=0.01)
+
 OPERATOR_PRESETS: dict[str, TeleopParams] = {
     # Anticipating, slows down in bends, quick corrections, steady hand: no contact.
-    "expert": TeleopParams(
-        speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
-        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
-        drift_sigma=8e-5, tilt_sigma=0.01),
+    "expert": _EXPERT,
     # Faster, less anticipation and slowing, more lag and noise: near misses in bends.
     "intermediate": TeleopParams(
         speed=0.025, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
@@ -144,18 +195,13 @@ OPERATOR_PRESETS: dict[str, TeleopParams] = {
         drift_sigma=2.5e-4, tilt_sigma=0.03),
     # Fast, no anticipation, no slowing, slow and delayed corrections: contacts in bends.
     "novice": TeleopParams(
-        speed=0.028, speed_variation=0.2, curvature_slowdown=0.0, lookahead=0.05,
-        reaction_delay=0.3, feedback_gain=1.0, lag_tau=0.4, tremor_pos=2e-4, tremor_rot=8e-3,
-        drift_sigma=4e-4, tilt_sigma=0.06, tilt_bias=0.03),
+        speed_variation=0.2, tremor_pos=2e-4, tremor_rot=8e-3, drift_sigma=4e-4, tilt_sigma=0.06,
+        tilt_bias=0.03).with_failure_modes("corner_cutting", "late_correction"),
     # A skilled operator whose hand is knocked on the master now and then.
-    "perturbed": TeleopParams(
-        speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
-        reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
-        drift_sigma=8e-5, tilt_sigma=0.01,
-        disturbance_rate=0.2, disturbance_force=5.0, disturbance_duration=0.3),
+    "perturbed": _EXPERT.with_failure_modes("transient_push"),
     # The study's protocol: same initial pose every time, occasional disturbances on the
     # master, an operator at the edge of their skill in the tight bends: a mix of
-    # successful and failed demonstrations.
+    # successful and failed demonstrations (its own, milder, pushes and corner cutting).
     "study": TeleopParams(
         speed=0.026, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
         reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.32, tremor_pos=1e-4, tremor_rot=4e-3,

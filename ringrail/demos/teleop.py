@@ -64,7 +64,7 @@ _SEARCH_BEHIND = 0.03
 _SEARCH_AHEAD = 0.01
 # The operator's noise streams, each with its own generator spawned in this order (append
 # new streams at the end: existing ones then keep their draws).
-_STREAMS = ("tremor_pos", "tremor_rot", "drift", "tilt", "tilt_bias", "speed", "pulses")
+_STREAMS = ("tremor_pos", "tremor_rot", "drift", "tilt", "tilt_bias", "speed", "pulses", "lapses")
 
 
 class ScriptedTeleoperator:
@@ -102,15 +102,21 @@ class ScriptedTeleoperator:
         self._env = None
 
     @classmethod
-    def from_preset(cls, name: str, random_state: Any = None, **overrides: Any) -> "ScriptedTeleoperator":
+    def from_preset(cls, name: str, random_state: Any = None, *, failure_modes: tuple[str, ...] = (),
+                    **overrides: Any) -> "ScriptedTeleoperator":
         """A teleoperator with the parameters of preset ``name`` (see :data:`OPERATOR_PRESETS`).
+
+        ``failure_modes`` (names of :data:`~ringrail.demos.presets.FAILURE_MODES`) are
+        applied on top of the preset, then ``overrides``.
 
         Raises:
             ValueError: if ``name`` is not a preset (the message lists them).
         """
         if name not in OPERATOR_PRESETS:
             raise ValueError(f"unknown operator preset {name!r}; available: {sorted(OPERATOR_PRESETS)!r}")
-        return cls(OPERATOR_PRESETS[name], random_state=random_state, name=name, **overrides)
+        params = OPERATOR_PRESETS[name].with_failure_modes(*failure_modes)
+        label = name if not failure_modes else f"{name}+{'+'.join(failure_modes)}"
+        return cls(params, random_state=random_state, name=label, **overrides)
 
     def to_dict(self) -> dict[str, Any]:
         """Name and parameters, for dataset metadata."""
@@ -219,6 +225,10 @@ class ScriptedTeleoperator:
         self._pulse_train = noise.PulseTrain(dt, g["pulses"], p.disturbance_rate, p.disturbance_force,
                                              p.disturbance_duration, start_after=p.disturbance_start)
         self._hand = noise.HandResponse(dt, p.hand_mass, p.hand_damping, p.hand_stiffness)
+        # Attention lapses: a half-sine drift velocity (m/s) in a random direction.
+        self._lapse_train = noise.PulseTrain(dt, g["lapses"], p.lapse_rate, p.lapse_speed,
+                                             p.lapse_duration, start_after=p.disturbance_start)
+        self._lapse_offset = np.zeros(3)
 
         # Loop state: the hand starts where the ring is.
         start = np.asarray(u.tip_pose(), dtype=float)
@@ -237,6 +247,12 @@ class ScriptedTeleoperator:
         """Disturbance pulses of this episode so far, as half-open step ranges
         ``(start, stop)``; a pulse still running is cut at the current step."""
         train = getattr(self, "_pulse_train", None)
+        return [] if train is None else train.pulses_until(self.k)
+
+    @property
+    def lapses(self) -> list[tuple[int, int]]:
+        """Attention lapses of this episode so far, as half-open step ranges (as :attr:`pulses`)."""
+        train = getattr(self, "_lapse_train", None)
         return [] if train is None else train.pulses_until(self.k)
 
     # -- closed loop --------------------------------------------------------------------
@@ -285,21 +301,29 @@ class ScriptedTeleoperator:
         self._seen.append(tip[:3].copy())
         seen = self._seen.pop(0)
 
+        # An attention lapse: the hand drifts across the wire, and nothing is corrected.
+        j_plan = min(int(np.searchsorted(self._s_tab, self.s_plan)), len(self._s_tab) - 1)
+        lapse = self._lapse_train.force(k)
+        lapsing = bool(lapse.any())
+        if lapsing:
+            tan_plan = self._t_tab[j_plan]
+            self._lapse_offset += dt * (lapse - np.dot(lapse, tan_plan) * tan_plan)
+
         # Visual feedback: integrate the cross-track error of the delayed view.
-        j = self._nearest(seen)
-        err = self._p_tab[j] - seen
-        tan = self._t_tab[j]
-        err -= np.dot(err, tan) * tan
-        self._fb += p.feedback_gain * dt * err
+        if not lapsing:
+            j = self._nearest(seen)
+            err = self._p_tab[j] - seen
+            tan = self._t_tab[j]
+            err -= np.dot(err, tan) * tan
+            self._fb += p.feedback_gain * dt * err
 
         # Intended progress, slowed in bends and modulated in speed.
-        j_plan = min(int(np.searchsorted(self._s_tab, self.s_plan)), len(self._s_tab) - 1)
         # Mean-one log-normal modulation of the speed.
         speed_mod = math.exp(p.speed_variation * self._log_speed[k][0] - 0.5 * p.speed_variation ** 2)
         v = p.speed * speed_mod / (1.0 + p.curvature_slowdown * self._kappa_tab[j_plan])
         self.s_plan = min(self.s_plan + v * dt, self._s_goal)
         desired = self._aim(self.s_plan + v * p.lookahead)
-        desired[:3] += self._fb + self._drift[k]
+        desired[:3] += self._fb + self._drift[k] + self._lapse_offset
         desired[3:] = quat_mul(desired[3:], quat_from_rotvec(self._tilt[k] + self._tilt_bias))
 
         force = self._pulse_train.force(k)
