@@ -48,3 +48,7 @@ class TerminationRequested(KeyboardInterrupt):
 
     The ``ringrail`` command turns it into exit status 143 (Ctrl-C: 130).
     """
+
+
+class OperatorStateError(RingRailError, RuntimeError):
+    """A scripted teleoperator was asked to act before ``reset`` or past its step budget."""

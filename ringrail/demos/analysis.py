@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ringrail.demos.data import DemoSet
+from ringrail.errors import InvalidParameterError
 
 __all__ = ["hard_mask", "contact_localisation"]
 
@@ -37,9 +38,9 @@ def hard_mask(rail: Any, curvature: float = 60.0, clearance_fraction: float = 0.
         ``(s, hard)``: arc lengths (N,) in metres and a bool mask (N,).
     """
     if not (np.isfinite(curvature) and curvature > 0):
-        raise ValueError(f"curvature must be a positive number (1/m), got {curvature!r}")
+        raise InvalidParameterError(f"curvature must be a positive number (1/m), got {curvature!r}")
     if not (0 < clearance_fraction <= 1):
-        raise ValueError(f"clearance_fraction must be in (0, 1], got {clearance_fraction!r}")
+        raise InvalidParameterError(f"clearance_fraction must be in (0, 1], got {clearance_fraction!r}")
     s = np.arange(rail.s_start, rail.s_end, _STEP)
     nominal = rail.spec.ring_inner_radius - rail.spec.wire_radius
     centred = np.asarray(rail.clearance(rail.threaded_pose(s)))
@@ -69,7 +70,7 @@ def contact_localisation(demo_set: DemoSet, rail: Any, **thresholds: float) -> d
     """
     s_grid, hard = hard_mask(rail, **thresholds)
     if len(demo_set) == 0:
-        raise ValueError("demo_set must hold at least one demonstration")
+        raise InvalidParameterError("demo_set must hold at least one demonstration")
     pos = np.concatenate([d.pose[:, :3] for d in demo_set])
     contact = np.concatenate([d.contact for d in demo_set])
     s, _ = rail.closest(pos)

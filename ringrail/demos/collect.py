@@ -14,6 +14,7 @@ import numpy as np
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.demos.labels import LabelModel, label_seed
 from ringrail.demos.teleop import ScriptedTeleoperator
+from ringrail.errors import InvalidParameterError
 
 __all__ = ["collect_demos", "replay_demo", "env_metadata", "make_env_from_meta"]
 
@@ -83,7 +84,7 @@ def make_env_from_meta(meta: Mapping[str, Any], **overrides: Any) -> Any:
 
     env_id = meta.get("env_id")
     if not env_id:
-        raise ValueError(f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}")
+        raise InvalidParameterError(f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}")
     kwargs = dict(meta.get("env_kwargs") or {})
     if meta.get("max_episode_steps") is not None:
         kwargs.setdefault("max_episode_steps", int(meta["max_episode_steps"]))
@@ -103,12 +104,12 @@ def _joint_positions(u: Any, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
 def _step_budget(env: Any, max_steps: int | None) -> int:
     if max_steps is not None:
         if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
+            raise InvalidParameterError(f"max_steps must be a positive integer or None, got {max_steps!r}")
         return int(max_steps)
     spec = getattr(env, "spec", None)
     limit = getattr(spec, "max_episode_steps", None)
     if limit is None:
-        raise ValueError("max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps=")
+        raise InvalidParameterError("max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps=")
     return int(limit)
 
 
@@ -205,18 +206,18 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     from ringrail import __version__
 
     if not isinstance(operator, ScriptedTeleoperator):
-        raise ValueError(f"operator must be a ScriptedTeleoperator, got {operator!r}")
+        raise InvalidParameterError(f"operator must be a ScriptedTeleoperator, got {operator!r}")
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
+        raise InvalidParameterError(f"n must be a positive integer, got {n!r}")
     if seed is None:
         seed = int(operator.rng.integers(2**63 - 1))
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        raise InvalidParameterError(f"seed must be a non-negative integer or None, got {seed!r}")
     seed = int(seed)
     budget = _step_budget(env, max_steps)
     mode = getattr(env.unwrapped, "action_mode", "pose")
     if mode not in ("pose", "delta"):
-        raise ValueError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
+        raise InvalidParameterError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
     options = dict(operator.reset_options)
     label_model = LabelModel.from_spec(labels)
 
@@ -269,7 +270,7 @@ def replay_demo(env: Any, demo: Demonstration) -> dict[str, np.ndarray]:
         ValueError: if the demo lacks the ``env_seed`` needed to rebuild its start.
     """
     if "env_seed" not in demo.meta:
-        raise ValueError(f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}")
+        raise InvalidParameterError(f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}")
     u = env.unwrapped
     env.reset(seed=int(demo.meta["env_seed"]), options=demo.meta.get("reset_options") or None)
     out: dict[str, list] = {k: [] for k in ("pose", "contact", "clearance", "progress", "n_contacts")}

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ringrail.demos.presets import OPERATOR_PRESETS
+from ringrail.errors import InvalidParameterError
 
 __all__ = ["register", "format_summary"]
 
@@ -68,14 +69,14 @@ def register(subparsers: Any) -> None:
 
 def _positive(value: int | None, name: str) -> None:
     if value is not None and value < 1:
-        raise ValueError(f"{name} must be >= 1, got {value!r}")
+        raise InvalidParameterError(f"{name} must be >= 1, got {value!r}")
 
 
 def _check_out(out: str) -> None:
     """Refuse an unusable ``--out`` before minutes of collection, not after."""
     path = Path(out)
     if path.is_dir():
-        raise ValueError(f"--out must be a file, not a directory: {out!r}")
+        raise InvalidParameterError(f"--out must be a file, not a directory: {out!r}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"--out {out!r}: directory {str(path.parent)!r} does not exist")
 
@@ -84,7 +85,7 @@ def _collect(args: argparse.Namespace) -> int:
     _positive(args.n, "--n")
     _positive(args.max_steps, "--max-steps")
     if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed!r}")
+        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed!r}")
     _check_out(args.out)
 
     import gymnasium as gym

@@ -17,11 +17,14 @@ Filtering is done with :mod:`scipy.signal`.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 from scipy import signal
 
+from ringrail._validation import check_scalar
 from ringrail.demos._quat import quat_slerp
+from ringrail.errors import InvalidParameterError
 
 __all__ = [
     "band_limited_noise",
@@ -45,15 +48,15 @@ _WARMUP = 2.0
 
 
 def _check_positive(value: float, name: str) -> float:
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)
+    return check_scalar(value, name, min_val=0.0, closed="neither")
+
+
+def _check_non_negative(value: float, name: str) -> float:
+    return check_scalar(value, name, min_val=0.0)
 
 
 def _check_steps(n: int) -> int:
-    if not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    return int(n)
+    return check_scalar(n, "n", numbers.Integral, min_val=1)
 
 
 def band_limited_noise(n: int, dt: float, rng: np.random.Generator, rms: float,
@@ -79,15 +82,14 @@ def band_limited_noise(n: int, dt: float, rng: np.random.Generator, rms: float,
     """
     n = _check_steps(n)
     dt = _check_positive(dt, "dt")
-    if not (math.isfinite(rms) and rms >= 0):
-        raise ValueError(f"rms must be a non-negative finite number, got {rms!r}")
+    rms = _check_non_negative(rms, "rms")
     low, high = (float(b) for b in band)
     if not 0 < low < high:
-        raise ValueError(f"band must satisfy 0 < low < high (Hz), got {band!r}")
+        raise InvalidParameterError(f"band must satisfy 0 < low < high (Hz), got {band!r}")
     sub = max(1, math.ceil(_MIN_SYNTHESIS_RATE * dt))
     fs = sub / dt
     if high >= 0.45 * fs:
-        raise ValueError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
+        raise InvalidParameterError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
     warm = int(round(_WARMUP * fs))
     # Drawn even for rms = 0, so that switching tremor off leaves every later draw (drift,
     # tilt, speed, pulses) unchanged: an ablation then compares the same realisation.
@@ -127,10 +129,9 @@ def ornstein_uhlenbeck(n: int, dt: float, rng: np.random.Generator, sigma: float
     n = _check_steps(n)
     dt = _check_positive(dt, "dt")
     tau = _check_positive(tau, "tau")
-    if not (math.isfinite(sigma) and sigma >= 0):
-        raise ValueError(f"sigma must be a non-negative finite number, got {sigma!r}")
+    sigma = _check_non_negative(sigma, "sigma")
     if start not in ("zero", "stationary"):
-        raise ValueError(f"start must be 'zero' or 'stationary', got {start!r}")
+        raise InvalidParameterError(f"start must be 'zero' or 'stationary', got {start!r}")
     xi = rng.standard_normal((n, dim))
     if sigma == 0:
         return np.zeros((n, dim))
@@ -169,10 +170,8 @@ def disturbance_pulses(n: int, dt: float, rng: np.random.Generator, rate: float,
     n = _check_steps(n)
     dt = _check_positive(dt, "dt")
     duration = _check_positive(duration, "duration")
-    if not (math.isfinite(rate) and rate >= 0):
-        raise ValueError(f"rate must be a non-negative finite number, got {rate!r}")
-    if not (math.isfinite(peak) and peak >= 0):
-        raise ValueError(f"peak must be a non-negative finite number, got {peak!r}")
+    rate = _check_non_negative(rate, "rate")
+    peak = _check_non_negative(peak, "peak")
     force = np.zeros((n, dim))
     pulses: list[tuple[int, int]] = []
     if rate == 0 or peak == 0:
@@ -216,7 +215,7 @@ def hand_response(force: np.ndarray, dt: float, mass: float, damping: float, sti
     """
     force = np.asarray(force, dtype=float)
     if force.ndim != 2:
-        raise ValueError(f"force must have shape (n, dim), got shape {force.shape!r}")
+        raise InvalidParameterError(f"force must have shape (n, dim), got shape {force.shape!r}")
     dt = _check_positive(dt, "dt")
     mass = _check_positive(mass, "mass")
     damping = _check_positive(damping, "damping")
@@ -246,8 +245,7 @@ class FirstOrderLag:
     """
 
     def __init__(self, tau: float, dt: float) -> None:
-        if not (math.isfinite(tau) and tau >= 0):
-            raise ValueError(f"tau must be a non-negative finite number, got {tau!r}")
+        tau = _check_non_negative(tau, "tau")
         dt = _check_positive(dt, "dt")
         self.alpha = 1.0 if tau == 0 else 1.0 - math.exp(-dt / tau)
         self.state: np.ndarray | None = None
@@ -313,15 +311,14 @@ class TremorStream(_ChunkedStream):
                  band: tuple[float, float] = (8.0, 12.0), dim: int = 3, order: int = 4) -> None:
         super().__init__(dim)
         dt = _check_positive(dt, "dt")
-        if not (math.isfinite(rms) and rms >= 0):
-            raise ValueError(f"rms must be a non-negative finite number, got {rms!r}")
+        rms = _check_non_negative(rms, "rms")
         low, high = (float(b) for b in band)
         if not 0 < low < high:
-            raise ValueError(f"band must satisfy 0 < low < high (Hz), got {band!r}")
+            raise InvalidParameterError(f"band must satisfy 0 < low < high (Hz), got {band!r}")
         self._sub = max(1, math.ceil(_MIN_SYNTHESIS_RATE * dt))
         fs = self._sub / dt
         if high >= 0.45 * fs:
-            raise ValueError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
+            raise InvalidParameterError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
         self._rng = rng
         self._rms = float(rms)
         if self._rms == 0:
@@ -360,10 +357,9 @@ class OUStream(_ChunkedStream):
         super().__init__(dim)
         dt = _check_positive(dt, "dt")
         tau = _check_positive(tau, "tau")
-        if not (math.isfinite(sigma) and sigma >= 0):
-            raise ValueError(f"sigma must be a non-negative finite number, got {sigma!r}")
+        sigma = _check_non_negative(sigma, "sigma")
         if start not in ("zero", "stationary"):
-            raise ValueError(f"start must be 'zero' or 'stationary', got {start!r}")
+            raise InvalidParameterError(f"start must be 'zero' or 'stationary', got {start!r}")
         self._rng = rng
         self._sigma = float(sigma)
         self._a = math.exp(-dt / tau)
@@ -407,10 +403,8 @@ class PulseTrain:
                  duration: float, start_after: float = 0.0, dim: int = 3) -> None:
         self.dt = _check_positive(dt, "dt")
         duration = _check_positive(duration, "duration")
-        if not (math.isfinite(rate) and rate >= 0):
-            raise ValueError(f"rate must be a non-negative finite number, got {rate!r}")
-        if not (math.isfinite(peak) and peak >= 0):
-            raise ValueError(f"peak must be a non-negative finite number, got {peak!r}")
+        rate = _check_non_negative(rate, "rate")
+        peak = _check_non_negative(peak, "peak")
         self._rng = rng
         self._rate = float(rate)
         self._peak = float(peak)

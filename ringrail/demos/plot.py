@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ringrail.demos.data import DemoSet
+from ringrail.errors import InvalidParameterError
 
 __all__ = ["rail_plane", "plot_demos"]
 
@@ -30,7 +31,7 @@ def rail_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     points = np.asarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3 or len(points) < 3:
-        raise ValueError(f"points must have shape (N >= 3, 3), got shape {points.shape!r}")
+        raise InvalidParameterError(f"points must have shape (N >= 3, 3), got shape {points.shape!r}")
     origin = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - origin, full_matrices=False)
     basis = vt[:2].copy()
@@ -71,11 +72,11 @@ def plot_demos(demo_set: DemoSet, rail: Any = None, *, out: str | os.PathLike | 
     import matplotlib.pyplot as plt
 
     if not isinstance(demo_set, DemoSet) or len(demo_set) == 0:
-        raise ValueError(f"demo_set must be a non-empty DemoSet, got {demo_set!r}")
+        raise InvalidParameterError(f"demo_set must be a non-empty DemoSet, got {demo_set!r}")
     if rail is None:
         spec = demo_set.meta.get("rail_spec")
         if spec is None:
-            raise ValueError("pass rail=..., demo_set.meta has no 'rail_spec' to rebuild it from")
+            raise InvalidParameterError("pass rail=..., demo_set.meta has no 'rail_spec' to rebuild it from")
         from ringrail.geometry import Rail, RailSpec
 
         rail = Rail(RailSpec.from_dict(spec))

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from ringrail.errors import InvalidParameterError
+
 __all__ = ["TeleopParams", "OPERATOR_PRESETS", "FAILURE_MODES"]
 
 # The operators' failure modes, each a named set of parameters. A scenario mixes them:
@@ -124,21 +126,21 @@ class TeleopParams:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
             if not ok or value < 0 or (name in self._POSITIVE and value == 0):
                 kind = "positive" if name in self._POSITIVE else "non-negative"
-                raise ValueError(f"{name} must be a {kind} finite number, got {value!r}")
+                raise InvalidParameterError(f"{name} must be a {kind} finite number, got {value!r}")
         band = tuple(self.tremor_band)
         if len(band) != 2 or not all(isinstance(b, (int, float)) for b in band) or not 0 < band[0] < band[1]:
-            raise ValueError(f"tremor_band must be (low, high) Hz with 0 < low < high, got {self.tremor_band!r}")
+            raise InvalidParameterError(f"tremor_band must be (low, high) Hz with 0 < low < high, got {self.tremor_band!r}")
         object.__setattr__(self, "tremor_band", (float(band[0]), float(band[1])))
         if self.disturbance_target not in ("command", "instrument"):
-            raise ValueError(
+            raise InvalidParameterError(
                 f"disturbance_target must be 'command' or 'instrument', got {self.disturbance_target!r}")
         if self.init_noise is not None and not (
                 isinstance(self.init_noise, (int, float)) and math.isfinite(self.init_noise)
                 and self.init_noise >= 0):
-            raise ValueError(f"init_noise must be None or a non-negative number, got {self.init_noise!r}")
+            raise InvalidParameterError(f"init_noise must be None or a non-negative number, got {self.init_noise!r}")
         modes = self.failure_modes
         if isinstance(modes, str) or not all(m in FAILURE_MODES for m in modes):
-            raise ValueError(f"failure_modes must be a sequence of {sorted(FAILURE_MODES)!r}, got {modes!r}")
+            raise InvalidParameterError(f"failure_modes must be a sequence of {sorted(FAILURE_MODES)!r}, got {modes!r}")
         object.__setattr__(self, "failure_modes", tuple(modes))
 
     def with_failure_modes(self, *modes: str) -> "TeleopParams":
@@ -150,7 +152,7 @@ class TeleopParams:
         changes: dict[str, Any] = {}
         for mode in modes:
             if mode not in FAILURE_MODES:
-                raise ValueError(f"unknown failure mode {mode!r}; available: {sorted(FAILURE_MODES)!r}")
+                raise InvalidParameterError(f"unknown failure mode {mode!r}; available: {sorted(FAILURE_MODES)!r}")
             changes.update(FAILURE_MODES[mode])
         recorded = self.failure_modes + tuple(m for m in modes if m not in self.failure_modes)
         return dataclasses.replace(self, **changes, failure_modes=recorded)
@@ -164,11 +166,11 @@ class TeleopParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "TeleopParams":
-        """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
+        """Inverse of :meth:`to_dict`; unknown keys raise InvalidParameterError."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(names)!r}")
+            raise InvalidParameterError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(names)!r}")
         d = dict(d)
         if "tremor_band" in d:
             d["tremor_band"] = tuple(d["tremor_band"])

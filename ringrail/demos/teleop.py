@@ -51,7 +51,7 @@ from ringrail._validation import check_random_state
 from ringrail.demos import noise
 from ringrail.demos._quat import quat_conj, quat_from_rotvec, quat_mul, quat_to_rotvec
 from ringrail.demos.presets import OPERATOR_PRESETS, TeleopParams
-from ringrail.errors import InvalidParameterError
+from ringrail.errors import InvalidParameterError, OperatorStateError
 
 __all__ = ["TeleopParams", "OPERATOR_PRESETS", "ScriptedTeleoperator"]
 
@@ -89,12 +89,12 @@ class ScriptedTeleoperator:
         if params is None:
             params = TeleopParams()
         if not isinstance(params, TeleopParams):
-            raise ValueError(f"params must be a TeleopParams, got {params!r}")
+            raise InvalidParameterError(f"params must be a TeleopParams, got {params!r}")
         if overrides:
             known = {f.name for f in dataclasses.fields(TeleopParams)}
             unknown = sorted(set(overrides) - known)
             if unknown:
-                raise ValueError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(known)!r}")
+                raise InvalidParameterError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(known)!r}")
             params = dataclasses.replace(params, **overrides)
         self.params = params
         self.name = str(name)
@@ -113,7 +113,7 @@ class ScriptedTeleoperator:
             ValueError: if ``name`` is not a preset (the message lists them).
         """
         if name not in OPERATOR_PRESETS:
-            raise ValueError(f"unknown operator preset {name!r}; available: {sorted(OPERATOR_PRESETS)!r}")
+            raise InvalidParameterError(f"unknown operator preset {name!r}; available: {sorted(OPERATOR_PRESETS)!r}")
         params = OPERATOR_PRESETS[name].with_failure_modes(*failure_modes)
         label = name if not failure_modes else f"{name}+{'+'.join(failure_modes)}"
         return cls(params, random_state=random_state, name=label, **overrides)
@@ -139,7 +139,7 @@ class ScriptedTeleoperator:
         """
         for name, value in (("dt", dt), ("factor", factor)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+                raise InvalidParameterError(f"{name} must be a positive number, got {value!r}")
         s0 = float(getattr(rail, "s_start", 0.0))
         s1 = float(getattr(rail, "s_end", rail.length))
         s = np.linspace(s0, s1, max(2, int((s1 - s0) / _TABLE_STEP)))
@@ -175,7 +175,7 @@ class ScriptedTeleoperator:
         u = getattr(env, "unwrapped", env)
         mode = getattr(u, "action_mode", "pose")
         if mode not in ("pose", "delta"):
-            raise ValueError(
+            raise InvalidParameterError(
                 f"ScriptedTeleoperator drives the env through action_mode='pose' or 'delta', got action_mode={mode!r}")
         self._mode = mode
         if mode == "delta":
@@ -287,13 +287,14 @@ class ScriptedTeleoperator:
                 change applies to.
 
         Raises:
-            RuntimeError: if called before :meth:`reset` or beyond the step budget.
+            OperatorStateError: (a RuntimeError) if called before :meth:`reset` or beyond
+                the step budget.
         """
         if self._env is None:
-            raise RuntimeError("call reset(env, n_steps) before act()")
+            raise OperatorStateError("call reset(env, n_steps) before act()")
         k = self.k
         if self._n is not None and k >= self._n:
-            raise RuntimeError(f"step budget of {self._n} steps exhausted; call reset() again")
+            raise OperatorStateError(f"step budget of {self._n} steps exhausted; call reset() again")
         p = self.params
         dt = self.dt
         tip = info.get("tip_pose") if info is not None else None
@@ -349,7 +350,7 @@ class ScriptedTeleoperator:
         """Express the pose ``command`` (7,) as a delta action (6,) on the env's target."""
         target = None if info is None else info.get("target_pose")
         if target is None:
-            raise ValueError("delta mode needs info['target_pose'] (the env's current target pose)")
+            raise InvalidParameterError("delta mode needs info['target_pose'] (the env's current target pose)")
         target = np.asarray(target, dtype=float)
         dpos = (command[:3] - target[:3]) / self._max_dpos
         # The env applies the rotation on the left: q_new = exp(r) * q_target.
