@@ -6,12 +6,15 @@ of MuJoCo at import time.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, Mapping
 
 import numpy as np
 
 from ringrail.demos.data import Demonstration, DemoSet
+from ringrail.demos.labels import LabelModel, label_seed
 from ringrail.demos.teleop import ScriptedTeleoperator
+from ringrail.errors import InvalidParameterError
 
 __all__ = ["collect_demos", "replay_demo", "env_metadata", "make_env_from_meta"]
 
@@ -38,7 +41,22 @@ def env_metadata(env: Any) -> dict[str, Any]:
         "dt": float(u.dt),
         "action_mode": getattr(u, "action_mode", None),
     }
+    meta.update(_joint_metadata(u))
     return meta
+
+
+def _joint_metadata(u: Any) -> dict[str, Any]:
+    """Names and units of the recorded joint positions (``qpos`` columns), from the model."""
+    try:
+        import mujoco
+
+        from ringrail.envs.psm_kinematics import JOINT_NAMES
+
+        slide = mujoco.mjtJoint.mjJNT_SLIDE
+        units = ["m" if u.model.joint(n).type == slide else "rad" for n in JOINT_NAMES]
+    except (ImportError, AttributeError, KeyError):  # a stand-in env without a MuJoCo model
+        return {}
+    return {"joint_names": list(JOINT_NAMES), "joint_units": units}
 
 
 # Joint positions (yaw, pitch, insertion, roll, wrist pitch, wrist yaw) sit at these
@@ -66,7 +84,7 @@ def make_env_from_meta(meta: Mapping[str, Any], **overrides: Any) -> Any:
 
     env_id = meta.get("env_id")
     if not env_id:
-        raise ValueError(f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}")
+        raise InvalidParameterError(f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}")
     kwargs = dict(meta.get("env_kwargs") or {})
     if meta.get("max_episode_steps") is not None:
         kwargs.setdefault("max_episode_steps", int(meta["max_episode_steps"]))
@@ -86,21 +104,30 @@ def _joint_positions(u: Any, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
 def _step_budget(env: Any, max_steps: int | None) -> int:
     if max_steps is not None:
         if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
+            raise InvalidParameterError(f"max_steps must be a positive integer or None, got {max_steps!r}")
         return int(max_steps)
     spec = getattr(env, "spec", None)
     limit = getattr(spec, "max_episode_steps", None)
     if limit is None:
-        raise ValueError("max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps=")
+        raise InvalidParameterError("max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps=")
     return int(limit)
 
 
 def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed: int,
-                 options: dict[str, Any], rng: np.random.Generator) -> tuple[dict[str, np.ndarray], str]:
+                 options: dict[str, Any], rng: np.random.Generator, labels: LabelModel,
+                 label_rng: np.random.Generator) -> tuple[dict[str, np.ndarray], str]:
     u = env.unwrapped
     _, info = env.reset(seed=env_seed, options=options or None)
     operator.reset(env, budget, random_state=rng)
     dt = float(u.dt)
+    frames: list[bool] = []
+    if labels.pixels:
+        from ringrail.demos.labels import LedDetector, frame_step
+
+        detector = LedDetector(env)
+        # The frame phase is the label generator's first draw (as in camera_frames).
+        period = 1.0 / labels.fps
+        next_frame = float(copy.deepcopy(label_rng).uniform(0.0, period))
     rec: dict[str, list] = {k: [] for k in ("pose", "qpos", "action", "contact", "n_contacts",
                                             "clearance", "progress", "external_wrench")}
     outcome = "truncated"
@@ -116,6 +143,11 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
         rec["clearance"].append(float(info["clearance"]))
         rec["progress"].append(float(info["progress"]))
         rec["external_wrench"].append(wrench)
+        if labels.pixels:
+            k = len(rec["pose"]) - 1
+            while frame_step(next_frame, dt) <= k:  # frames within this step see its LED
+                frames.append(detector.lit())
+                next_frame += period
         if terminated or truncated:
             outcome = "terminated" if terminated else "truncated"
             break
@@ -124,11 +156,15 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
     arrays["t"] = dt * np.arange(1, len(rec["pose"]) + 1)
     # Progress is a fraction; clip round-off outside [0, 1] from the env's projection.
     arrays["progress"] = np.clip(arrays["progress"], 0.0, 1.0)
+    if not labels.is_physics:
+        arrays["observed_contact"] = labels.observe(arrays["contact"], dt, label_rng,
+                                                    frame_lit=frames if labels.pixels else None)
     return arrays, outcome
 
 
 def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | None = None, *,
-                  max_steps: int | None = None, progress: bool = False) -> DemoSet:
+                  max_steps: int | None = None, progress: bool = False,
+                  labels: str | Mapping[str, Any] | LabelModel = "physics") -> DemoSet:
     """Run ``operator`` closed loop in ``env`` ``n`` times and record every step.
 
     Each demonstration starts with ``env.reset(seed=..., options=operator.reset_options)``
@@ -137,10 +173,12 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     ``(k + 1) * dt``), the action of step k, and its contact label (any substep).
 
     The seed fixes everything: per demonstration it spawns (``numpy.random.SeedSequence``)
-    one env reset seed and one generator for the operator, so the same ``seed``, env
-    configuration and operator parameters give an identical DemoSet, whatever the
-    operator's own generator has drawn before. With ``seed=None`` a seed is drawn from the
-    operator's generator and recorded.
+    one env reset seed, one generator for the operator and one for the label model, so the
+    same ``seed``, env configuration and operator parameters give an identical DemoSet,
+    whatever the operator's own generator has drawn before, whatever the time limit (a
+    shorter one gives a prefix of the same demonstration), whatever the number of
+    demonstrations requested after it and whatever the label model. With ``seed=None`` a
+    seed is drawn from the operator's generator and recorded.
 
     Args:
         env: A ``ringrail/RingRail-v0`` env (from ``gym.make``) in ``action_mode="pose"``
@@ -150,13 +188,17 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         seed: Non-negative int, or None.
         max_steps: Step budget per demonstration; default the env's ``max_episode_steps``.
         progress: Show a tqdm progress bar.
+        labels: Label model (:class:`~ringrail.demos.labels.LabelModel`, or "physics",
+            "camera", or a dict of its fields). Other than "physics", each demonstration
+            also gets ``observed_contact``; ``contact`` stays the physics label. A pixel
+            model needs an env with ``render_mode="rgb_array"``.
 
     Returns:
         DemoSet whose ``meta`` holds ``env_id``, ``env_kwargs``, ``rail_spec``, ``dt``,
         ``operator`` (name and parameters), ``seed``, ``ringrail_version`` and
-        ``max_steps``; each demo's ``meta`` holds ``index``, ``env_seed``,
+        ``max_steps`` and ``labels``; each demo's ``meta`` holds ``index``, ``env_seed``,
         ``reset_options``, ``outcome`` ("terminated" or "truncated") and ``pulses``
-        (disturbance pulses as step ranges).
+        (disturbance pulses as step ranges) and ``lapses`` (attention lapses, likewise).
 
     Raises:
         ValueError: on bad ``n``, ``seed``, ``max_steps``, operator or env action mode.
@@ -164,19 +206,20 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     from ringrail import __version__
 
     if not isinstance(operator, ScriptedTeleoperator):
-        raise ValueError(f"operator must be a ScriptedTeleoperator, got {operator!r}")
+        raise InvalidParameterError(f"operator must be a ScriptedTeleoperator, got {operator!r}")
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
+        raise InvalidParameterError(f"n must be a positive integer, got {n!r}")
     if seed is None:
         seed = int(operator.rng.integers(2**63 - 1))
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        raise InvalidParameterError(f"seed must be a non-negative integer or None, got {seed!r}")
     seed = int(seed)
     budget = _step_budget(env, max_steps)
     mode = getattr(env.unwrapped, "action_mode", "pose")
     if mode not in ("pose", "delta"):
-        raise ValueError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
+        raise InvalidParameterError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
     options = dict(operator.reset_options)
+    label_model = LabelModel.from_spec(labels)
 
     children = np.random.SeedSequence(seed).spawn(int(n))
     iterator = range(int(n))
@@ -188,10 +231,13 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     for i in iterator:
         env_seed = int(children[i].generate_state(1)[0])
         rng = np.random.default_rng(children[i].spawn(1)[0])
-        arrays, outcome = _run_episode(env, operator, budget, env_seed, options, rng)
+        label_rng = np.random.default_rng(label_seed(seed, i))
+        arrays, outcome = _run_episode(env, operator, budget, env_seed, options, rng, label_model,
+                                       label_rng)
         demos.append(Demonstration(**arrays, meta={
             "index": i, "env_seed": env_seed, "reset_options": options, "outcome": outcome,
             "pulses": [list(p) for p in operator.pulses],
+            "lapses": [list(p) for p in operator.lapses],
         }))
     meta = env_metadata(env)
     meta.update({
@@ -199,6 +245,7 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         "seed": seed,
         "n_demos": int(n),
         "max_steps": budget,
+        "labels": label_model.to_dict(),
         "ringrail_version": __version__,
     })
     return DemoSet(demos, meta=meta)
@@ -223,7 +270,7 @@ def replay_demo(env: Any, demo: Demonstration) -> dict[str, np.ndarray]:
         ValueError: if the demo lacks the ``env_seed`` needed to rebuild its start.
     """
     if "env_seed" not in demo.meta:
-        raise ValueError(f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}")
+        raise InvalidParameterError(f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}")
     u = env.unwrapped
     env.reset(seed=int(demo.meta["env_seed"]), options=demo.meta.get("reset_options") or None)
     out: dict[str, list] = {k: [] for k in ("pose", "contact", "clearance", "progress", "n_contacts")}
