@@ -15,7 +15,7 @@ from gymnasium import spaces
 from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, IKResult, dls_ik
 from ringrail.envs.scene import DEFAULT_RCM_HEIGHT, build_scene
 from ringrail.errors import RingRailError, SceneError
-from ringrail.geometry import Rail, RailSpec
+from ringrail.geometry import Rail, RailSpec, as_rail_spec
 from ringrail.geometry.rotations import mat_to_quat, normalize_quat, quat_mul, rotvec_to_quat
 
 ACTION_MODES = ("delta", "pose", "joint")
@@ -178,12 +178,7 @@ class RingRailEnv(gym.Env):
                  max_delta_pos: float = 0.002, max_delta_rot: float = 0.1,
                  progress_scale: float = 100.0, contact_penalty: float = 1.0,
                  init_noise: float = 1.0, rcm_height: float = DEFAULT_RCM_HEIGHT) -> None:
-        if rail is None:
-            rail = RailSpec.default()
-        elif isinstance(rail, dict):
-            rail = RailSpec.from_dict(rail)
-        elif not isinstance(rail, RailSpec):
-            raise ValueError(f"rail must be None, a RailSpec or a RailSpec dict, got {rail!r}")
+        rail = as_rail_spec(rail, "rail")
         _check_choice("action_mode", action_mode, ACTION_MODES)
         if render_mode is not None:
             _check_choice("render_mode", render_mode, RENDER_MODES)

@@ -15,15 +15,13 @@ import mujoco
 import numpy as np
 
 from ringrail.envs.psm_kinematics import RING_IN_TIP_ROT, TOOL_TIP
+from ringrail.envs.reach import DEFAULT_RCM_HEIGHT, rcm_position
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
 from ringrail.geometry.mesh import torus_mesh, tube_mesh
 from ringrail.geometry.pieces import ring_capsules, wire_capsules
 from ringrail.geometry.rotations import mat_to_quat
 
-# Height of the RCM above the wire's mean height, metres: like a port ~10 cm above the
-# task, leaving the insertion joint mid-range over the whole rail.
-DEFAULT_RCM_HEIGHT = 0.10
 RING_CAPSULES = 24
 
 
@@ -80,8 +78,7 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
     spec.visual.global_.offwidth = max(int(width), 64)
     spec.visual.global_.offheight = max(int(height), 64)
 
-    centre = 0.5 * (rail._x.min(axis=0) + rail._x.max(axis=0))
-    rcm = np.array([centre[0], centre[1], float(rail._x[:, 2].mean()) + rcm_height])
+    rcm = rcm_position(rail, rcm_height)
     base = spec.body("psm_base")
     base.pos = rcm
 
@@ -103,10 +100,11 @@ def build_scene(rail_spec: RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT, wid
         g.size = [rail_spec.wire_radius, 0, 0]
     # Visual tube: a ring of 8 vertices every 2 mm is smooth at any sensible camera
     # distance and keeps the software (llvmpipe) rasteriser fast.
-    step = max(1, int(round(0.002 / (rail._s[1] - rail._s[0]))))
-    centreline = rail._x[::step]
-    if np.linalg.norm(centreline[-1] - rail._x[-1]) > 1e-9:
-        centreline = np.vstack([centreline, rail._x[-1]])
+    dense = rail.dense_points
+    step = max(1, int(round(0.002 / (rail.dense_s[1] - rail.dense_s[0]))))
+    centreline = dense[::step]
+    if np.linalg.norm(centreline[-1] - dense[-1]) > 1e-9:
+        centreline = np.vstack([centreline, dense[-1]])
     _add_mesh(spec, "wire_tube", tube_mesh(centreline, rail_spec.wire_radius, n_sides=8))
     vis = spec.find_default("wire_visual")
     wire.add_geom(name="wire_tube_geom", default=vis, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="wire_tube")

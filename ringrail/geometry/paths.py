@@ -79,3 +79,34 @@ def omega_neck_for_gap(foot_radius: float, bulb_radius: float, gap: float) -> fl
     if f(lo) < 0 or f(hi) > 0:
         raise ValueError(f"gap {gap!r} m is not reachable with foot_radius={foot_radius!r}, bulb_radius={bulb_radius!r}")
     return float(brentq(f, lo, hi))
+
+
+def lift(xy: np.ndarray, height: float, bump: float = 0.0, n_bumps: float = 1.0,
+         phase: float = 0.0, level_ends: float = 0.0) -> np.ndarray:
+    """Centre a planar path on the origin and lift it with a sinusoidal height profile.
+
+    Args:
+        xy: planar path, shape (N, 2), metres.
+        height: mean height above the base plate, metres.
+        bump: amplitude of the height profile, metres.
+        n_bumps: periods of the profile over the path's length.
+        phase: phase of the profile, radians.
+        level_ends: arc length (m) over which the profile fades to level at each end,
+            so the wire meets its vertical end posts at a right angle.
+
+    Returns:
+        shape (N, 3).
+    """
+    xy = xy - 0.5 * (xy.min(axis=0) + xy.max(axis=0))
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    wave = np.sin(2.0 * np.pi * n_bumps * s / s[-1] + phase)
+    if level_ends > 0:
+        # Smoothstep of the distance to the nearer end: value and slope fade to zero.
+        e = np.clip(np.minimum(s, s[-1] - s) / level_ends, 0.0, 1.0)
+        # Level at the ends' own height, so the fade does not pull the wire down.
+        w = e * e * (3.0 - 2.0 * e)
+        z0 = np.where(s < 0.5 * s[-1], wave[0], wave[-1])
+        wave = z0 + w * (wave - z0)
+    z = height + bump * wave
+    return np.column_stack([xy, z])

@@ -50,7 +50,7 @@ def wire_capsules(rail, sag: float = DEFAULT_SAG, max_length: float = 0.004) -> 
     Returns:
         shape (K, 2, 3) capsule end points, world frame.
     """
-    s_dense = rail._s
+    s_dense = rail.dense_s
     kappa = rail.curvature(s_dense)
     # Local allowed length from the sag bound, smoothed by taking the minimum over a
     # window so that a segment starting before a tight bend does not cut across it.

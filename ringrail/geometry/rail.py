@@ -1,12 +1,22 @@
-"""Rail: arc-length parametrised wire centreline with closest-point and clearance queries."""
+"""Rail: the wire of a RailSpec built, measured and checked for feasibility.
+
+``Rail(spec)`` interpolates the control points, samples the centreline densely, answers
+closest-point and clearance queries, and refuses an infeasible rail with
+:class:`ringrail.errors.SceneError`: too short, too steep, a bend tighter than the ring,
+the wire coming back close to itself, or a centred ring with too little clearance
+anywhere on the task segment. Its measurements are in :attr:`Rail.summary`.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.optimize import minimize_scalar
 from scipy.spatial import cKDTree
 
+from ringrail.errors import InvalidParameterError, SceneError
 from ringrail.geometry.rotations import mat_to_quat, quat_to_mat
+from ringrail.geometry.spec import RailSpec
 
 # Spacing of the dense centreline samples used for arc length, closest points and
 # clearance, metres. 0.2 mm keeps the clearance's sampling error below 1 um for rings
@@ -15,6 +25,14 @@ SAMPLE_SPACING = 2e-4
 # World "up": the threaded ring's local x axis is up projected off the tangent (towards
 # the PSM's jaws, which hold the ring at the top of its rim).
 UP = np.array([0.0, 0.0, 1.0])
+# Steepest allowed wire slope |t_z| (sin of the climb angle, 0.7 ~ 44 deg): the up vector
+# must stay well defined off the tangent and the wrist (+-80 deg) must absorb the tilt.
+MAX_SLOPE = 0.7
+# A perfectly centred ring must keep at least this fraction of its nominal clearance
+# (ring_inner_radius - wire_radius), and at least MIN_THREADED_CLEARANCE, everywhere on
+# the task segment; otherwise the rail is impossible.
+MIN_THREADED_CLEARANCE_FRACTION = 0.25
+MIN_THREADED_CLEARANCE = 5e-4
 
 
 class Rail:
@@ -24,27 +42,38 @@ class Rail:
     last. The task segment is ``[s_start, s_end]`` (``lead_length`` in from each end
     post); :meth:`progress` measures the fraction of it passed.
 
+    Feasibility is checked exactly, not on a coarse grid: the smallest bend radius is
+    the refined maximum of the spline's curvature, the wire's self-distance is the
+    closest approach of non-neighbouring stretches (segment to segment on the 0.2 mm
+    polyline, error < 1 um), and the centred ring's clearance is evaluated every 0.2 mm
+    and refined at its minimum.
+
     Args:
         spec: the rail description.
+
+    Raises:
+        ringrail.errors.InvalidParameterError: ``spec`` is not a RailSpec.
+        ringrail.errors.SceneError: the rail is infeasible (the message says why and where).
     """
 
-    def __init__(self, spec) -> None:
-        from ringrail.geometry.spec import RailSpec
-
+    def __init__(self, spec: RailSpec) -> None:
         if not isinstance(spec, RailSpec):
-            raise ValueError(f"spec must be a RailSpec, got {type(spec).__name__}: {spec!r}")
+            raise InvalidParameterError(f"spec must be a RailSpec, got {type(spec).__name__}: {spec!r}")
         self.spec = spec
         pts = np.asarray(spec.control_points, dtype=float)
         chord = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         u = np.concatenate([[0.0], np.cumsum(chord)])
+        self._knots = u
         self._spline = CubicSpline(u, pts, bc_type="natural")
         self._dspline = self._spline.derivative(1)
         self._ddspline = self._spline.derivative(2)
+        self._dddspline = self._spline.derivative(3)
         n = max(200, int(np.ceil(u[-1] / (0.5 * SAMPLE_SPACING))))
-        ud = np.linspace(0.0, u[-1], n)
+        ud = np.union1d(np.linspace(0.0, u[-1], n), u)
         xd = self._spline(ud)
         seg = np.linalg.norm(np.diff(xd, axis=0), axis=1)
         sd = np.concatenate([[0.0], np.cumsum(seg)])
+        self._ud, self._sd = ud, sd
         # Resample at uniform arc length so that sample index * spacing ~ s.
         self.length = float(sd[-1])
         m = max(200, int(np.ceil(self.length / SAMPLE_SPACING)) + 1)
@@ -69,6 +98,212 @@ class Rail:
         self.ring_tube_radius = spec.ring_tube_radius
         self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
         self._crowded = None  # per-step search tables, built on first use (~50 ms)
+        self.summary = self._check_feasible()
+
+    # ----------------------------------------------------------------- dense samples
+    @property
+    def dense_s(self) -> np.ndarray:
+        """Arc lengths of the dense centreline samples, shape (M,), uniform ~0.2 mm (read-only)."""
+        return _read_only(self._s)
+
+    @property
+    def dense_points(self) -> np.ndarray:
+        """Dense centreline samples at :attr:`dense_s`, shape (M, 3), world frame (read-only)."""
+        return _read_only(self._x)
+
+    @property
+    def dense_tangents(self) -> np.ndarray:
+        """Unit tangents at :attr:`dense_s`, shape (M, 3) (read-only)."""
+        return _read_only(self._dense_tangent)
+
+    # ----------------------------------------------------------------- feasibility
+    def _check_feasible(self) -> dict:
+        """Measure the rail and raise SceneError if it cannot be done; returns the summary."""
+        spec = self.spec
+        lead = spec.lead_length
+        if self.length < 2 * lead + 0.02:
+            raise SceneError(f"rail {spec.name!r}: the wire is {self.length:.4f} m long, shorter than "
+                             f"2 * lead_length + 20 mm ({2 * lead + 0.02:.4f} m)")
+        slope = float(np.max(np.abs(self._dense_tangent[:, 2])))
+        if slope > MAX_SLOPE:
+            i = int(np.argmax(np.abs(self._dense_tangent[:, 2])))
+            raise SceneError(f"rail {spec.name!r}: wire slope |t_z| = {slope:.3f} > {MAX_SLOPE} at "
+                             f"s = {self._s[i]:.4f} m (too steep)")
+        r_min, s_r = self.min_bend_radius()
+        if r_min < spec.ring_core_radius:
+            raise SceneError(
+                f"rail {spec.name!r}: a bend of radius {r_min * 1e3:.3f} mm at s = {s_r:.4f} m is "
+                f"tighter than the ring's core radius ({spec.ring_core_radius * 1e3:.3f} mm)")
+        gap, s_a, s_b = self.self_distance()
+        need_gap = 2 * spec.wire_radius + 2 * spec.ring_tube_radius + 2 * MIN_THREADED_CLEARANCE
+        if gap < need_gap:
+            raise SceneError(
+                f"rail {spec.name!r}: the wire comes back within {gap * 1e3:.3f} mm of itself "
+                f"(s = {s_a:.4f} m and s = {s_b:.4f} m; centreline gap must be >= "
+                f"{need_gap * 1e3:.3f} mm for the ring's tube to pass between)")
+        clear, s_c = self.min_threaded_clearance()
+        need = max(MIN_THREADED_CLEARANCE_FRACTION * spec.nominal_clearance, MIN_THREADED_CLEARANCE)
+        if clear < need:
+            raise SceneError(
+                f"rail {spec.name!r} is impossible: a centred ring at s = {s_c:.4f} m has only "
+                f"{clear * 1e3:.3f} mm clearance (< {need * 1e3:.3f} mm); another part of the wire "
+                "or an end post is in the way")
+        return {
+            "length": self.length,
+            "min_bend_radius": r_min,
+            "min_bend_radius_s": s_r,
+            "narrowest_gap": gap,
+            "narrowest_gap_s": (s_a, s_b),
+            "min_threaded_clearance": clear,
+            "min_threaded_clearance_s": s_c,
+            "max_slope": slope,
+            "max_tilt_deg": float(np.degrees(np.arcsin(min(slope, 1.0)))),
+            "total_twist_deg": self.total_twist(),
+            "height_range": float(np.ptp(self._x[:, 2])),
+        }
+
+    def min_bend_radius(self) -> tuple[float, float]:
+        """Smallest radius of curvature of the whole wire and where it is.
+
+        The curvature is evaluated at every dense spline sample and knot, then the largest
+        few local maxima are refined by a bounded 1-D search, so a hairpin narrower than
+        the sampling is still found.
+
+        Returns:
+            ``(radius, s)``: metres and the arc length at which it occurs.
+        """
+        ud = self._ud
+        k = self._curvature_u(ud)
+        peaks = np.flatnonzero((k >= np.roll(k, 1)) & (k >= np.roll(k, -1)))
+        peaks = peaks[np.argsort(k[peaks])[::-1][:5]] if len(peaks) else np.array([int(np.argmax(k))])
+        best_k, best_u = float(k.max()), float(ud[int(np.argmax(k))])
+        for i in peaks:
+            lo, hi = ud[max(i - 1, 0)], ud[min(i + 1, len(ud) - 1)]
+            if hi <= lo:
+                continue
+            res = minimize_scalar(lambda v: -self._curvature_u(np.array([v]))[0], bounds=(lo, hi),
+                                  method="bounded", options={"xatol": 1e-9})
+            if -res.fun > best_k:
+                best_k, best_u = float(-res.fun), float(res.x)
+        s = float(np.interp(best_u, ud, self._sd))
+        return 1.0 / max(best_k, 1e-12), s
+
+    def self_distance(self) -> tuple[float, float, float]:
+        """Closest approach of two non-neighbouring stretches of the wire (posts included).
+
+        Two points count as neighbours when the arc between them is shorter than
+        ``pi / 2`` times their distance: for a wire whose bends are no tighter than half
+        that distance, Schur's comparison theorem says a shorter arc cannot come back
+        closer, so every pair beyond it is the wire returning (a narrow passage, a
+        crossing, a hairpin). Pairs on both sides of a post's top within the lead (a
+        kink, outside the task) are not counted. Distances are segment to segment on the
+        0.2 mm polyline.
+
+        Returns:
+            ``(gap, s_a, s_b)``: the centreline distance (m; ``inf`` if no stretch comes
+            within 12 mm) and the two arc lengths (m; posts have s < 0 or s > length).
+        """
+        pts, s = self._wire_polyline()
+        reach = 0.012
+        pairs = cKDTree(pts).query_pairs(reach + SAMPLE_SPACING, output_type="ndarray")
+        if len(pairs) == 0:
+            return float("inf"), float("nan"), float("nan")
+        i, j = pairs[:, 0], pairs[:, 1]
+        d = np.linalg.norm(pts[i] - pts[j], axis=1)
+        far = np.abs(s[i] - s[j]) > 0.5 * np.pi * d + 2 * SAMPLE_SPACING
+        # The corner where the wire meets a post is a kink, where the comparison does not
+        # hold; pairs on either side of it within the lead are not a return of the wire
+        # (the ring's clearance to the post is checked on the task segment).
+        far &= ~(((s[i] <= self.s_start) & (s[j] <= self.s_start))
+                 | ((s[i] >= self.s_end) & (s[j] >= self.s_end)))
+        if not far.any():
+            return float("inf"), float("nan"), float("nan")
+        i, j = i[far], j[far]
+        n = len(pts)
+        best = (float("inf"), 0.0, 0.0)
+        for a0 in (np.maximum(i - 1, 0), np.minimum(i, n - 2)):
+            for b0 in (np.maximum(j - 1, 0), np.minimum(j, n - 2)):
+                ok = (np.abs(s[a0 + 1] - s[a0]) < 2 * SAMPLE_SPACING) & (np.abs(s[b0 + 1] - s[b0]) < 2 * SAMPLE_SPACING)
+                dd, ta, tb = _segment_distances(pts[a0], pts[a0 + 1], pts[b0], pts[b0 + 1])
+                dd = np.where(ok, dd, np.inf)
+                k = int(np.argmin(dd))
+                if dd[k] < best[0]:
+                    sa = s[a0[k]] + ta[k] * (s[a0[k] + 1] - s[a0[k]])
+                    sb = s[b0[k]] + tb[k] * (s[b0[k] + 1] - s[b0[k]])
+                    best = (float(dd[k]), float(min(sa, sb)), float(max(sa, sb)))
+        return best
+
+    def _wire_polyline(self) -> tuple[np.ndarray, np.ndarray]:
+        """The centreline with its posts as one polyline, shape (K, 3), and arc coordinates (K,).
+
+        The first post's samples get negative arc length (depth below its top), the last
+        post's ``length + depth``, so the coordinate runs continuously along the wire.
+        """
+        x = self._x
+        z0, z1 = x[0, 2], x[-1, 2]
+        d0 = np.arange(z0, 0.0, -SAMPLE_SPACING)[1:][::-1]
+        d1 = np.arange(z1, 0.0, -SAMPLE_SPACING)[1:]
+        p0 = np.column_stack([np.full_like(d0, x[0, 0]), np.full_like(d0, x[0, 1]), d0])
+        p1 = np.column_stack([np.full_like(d1, x[-1, 0]), np.full_like(d1, x[-1, 1]), d1])
+        pts = np.concatenate([p0, x, p1])
+        s = np.concatenate([d0 - z0, self._s, self.length + (z1 - d1)])
+        return pts, s
+
+    def min_threaded_clearance(self) -> tuple[float, float]:
+        """Smallest clearance of a centred, aligned ring over the task segment.
+
+        Evaluated every 0.2 mm of arc length and refined around the smallest values.
+
+        Returns:
+            ``(clearance, s)``: metres and the arc length where it occurs.
+        """
+        s = np.arange(self.s_start, self.s_end, SAMPLE_SPACING)
+        s = np.append(s, self.s_end)
+        c = self.threaded_clearance(s)
+        best_c, best_s = float(c.min()), float(s[int(np.argmin(c))])
+        for i in np.argsort(c)[:3]:
+            lo, hi = s[max(i - 1, 0)], s[min(i + 1, len(s) - 1)]
+            if hi <= lo:
+                continue
+            res = minimize_scalar(lambda v: float(self.threaded_clearance(v)), bounds=(lo, hi),
+                                  method="bounded", options={"xatol": 1e-6})
+            if res.fun < best_c:
+                best_c, best_s = float(res.fun), float(res.x)
+        return best_c, best_s
+
+    def total_twist(self) -> float:
+        """How far the threaded ring turns about the wire along the task segment, degrees.
+
+        The threaded frame keeps its x axis up (towards the jaws); relative to a
+        rotation-minimising (parallel-transported) frame it turns about the tangent as
+        the wire climbs through bends (the wire's torsion and tilt). This integrates the
+        absolute rate of that turn: 0 for a planar wire.
+        """
+        s = np.arange(self.s_start, self.s_end, 0.001)
+        if len(s) < 3:
+            return 0.0
+        f = self.frames(s)
+        x, t = f[:, :, 0], f[:, :, 2]
+        # Parallel transport of x_i to s_{i+1}: remove the component along t_{i+1}.
+        xp = x[:-1] - np.einsum("ij,ij->i", x[:-1], t[1:])[:, None] * t[1:]
+        xp /= np.linalg.norm(xp, axis=1, keepdims=True)
+        sin = np.einsum("ij,ij->i", np.cross(xp, x[1:]), t[1:])
+        cos = np.einsum("ij,ij->i", xp, x[1:])
+        return float(np.degrees(np.sum(np.abs(np.arctan2(sin, cos)))))
+
+    def torsion(self, s):
+        """Torsion of the centreline (1/m) at s; float or shape (N,). 0 where it is straight."""
+        s, scalar = self._as_s(s)
+        u = self._u_of_s(np.atleast_1d(s))
+        d1, d2, d3 = self._dspline(u), self._ddspline(u), self._dddspline(u)
+        c = np.cross(d1, d2)
+        cc = np.einsum("ij,ij->i", c, c)
+        tau = np.where(cc > 1e-18, np.einsum("ij,ij->i", c, d3) / np.maximum(cc, 1e-18), 0.0)
+        return float(tau[0]) if scalar else tau
+
+    def _curvature_u(self, u: np.ndarray) -> np.ndarray:
+        d1, d2 = self._dspline(u), self._ddspline(u)
+        return np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3
 
     # ----------------------------------------------------------------- curve queries
     def _as_s(self, s) -> tuple[np.ndarray, bool]:
@@ -100,9 +335,7 @@ class Rail:
     def curvature(self, s):
         """Curvature (1/m) at s; float or shape (N,)."""
         s, scalar = self._as_s(s)
-        u = self._u_of_s(np.atleast_1d(s))
-        d1, d2 = self._dspline(u), self._ddspline(u)
-        k = np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3
+        k = self._curvature_u(self._u_of_s(np.atleast_1d(s)))
         return float(k[0]) if scalar else k
 
     def frames(self, s):
@@ -403,3 +636,33 @@ class Rail:
 
     def __repr__(self) -> str:
         return f"Rail(name={self.spec.name!r}, length={self.length:.4f} m)"
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+def _segment_distances(p0, p1, q0, q1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest distance between segments [p0, p1] and [q0, q1], each row a pair.
+
+    Args:
+        p0, p1, q0, q1: shape (N, 3).
+
+    Returns:
+        ``(distance, t, u)``: shape (N,) each; t and u in [0, 1] locate the closest points.
+    """
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    den = a * e - b * b
+    t = np.where(den > 1e-30, np.clip((b * f - c * e) / np.maximum(den, 1e-30), 0.0, 1.0), 0.0)
+    u = (b * t + f) / e
+    t = np.where(u < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(u > 1.0, np.clip((b - c) / a, 0.0, 1.0), t))
+    u = np.clip(u, 0.0, 1.0)
+    diff = (p0 + t[:, None] * d1) - (q0 + u[:, None] * d2)
+    return np.linalg.norm(diff, axis=1), t, u

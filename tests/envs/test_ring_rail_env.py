@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 import ringrail  # noqa: F401  (registers the id)
 from ringrail.envs.ring_rail_v0 import MAX_TARGET_GAP, RingRailEnv
 from ringrail.errors import SceneError
-from ringrail.geometry import RailSpec
+from ringrail.geometry import Rail, RailSpec
 
 INFO_KEYS = {"contact", "n_contacts", "clearance", "progress", "tip_pose", "joint_limits"}
 
@@ -290,7 +290,7 @@ def test_bad_pose_and_trajectory(env):
         ({"width": 0}, "width"),
         ({"frame_skip": 2.5}, "frame_skip"),
         ({"max_delta_pos": -1.0}, "max_delta_pos"),
-        ({"rail": "default"}, "rail"),
+        ({"rail": "nonsense"}, "rail"),
     ],
 )
 def test_bad_constructor_args_raise_value_error(kwargs, word):
@@ -311,7 +311,7 @@ def test_rail_from_dict_kwarg():
     spec = RailSpec.random(3)
     e = RingRailEnv(rail=spec.to_dict())
     assert e.rail_spec == spec
-    assert e.rail.length == pytest.approx(spec.summary["length"])
+    assert e.rail.length == pytest.approx(Rail(spec).length)
     e.close()
 
 

@@ -126,9 +126,9 @@ def test_progress_over_task_segment(straight):
 
 def test_default_rail_has_tight_bend_and_narrow_passage(default_rail):
     spec = default_rail.spec
-    summary = spec.summary
+    summary = default_rail.summary
     # Tight bend: radius of curvature within 2.5 ring core radii.
-    assert summary["min_radius_of_curvature"] < 2.5 * spec.ring_core_radius
+    assert summary["min_bend_radius"] < 2.5 * spec.ring_core_radius
     passages = default_rail.narrow_passages()
     assert len(passages) >= 1
     s_mid = 0.5 * (passages[0][0] + passages[0][1])
@@ -151,12 +151,13 @@ def test_random_is_seeded_and_valid():
     a, b, c = RailSpec.random(5), RailSpec.random(5), RailSpec.random(6)
     assert a == b
     assert a != c
+    assert a.name == "planar:medium:5"
     for spec in (a, c, RailSpec.random(np.random.default_rng(7))):
         rail = Rail(spec)
         assert 0.12 < rail.length < 0.45
         s = np.arange(rail.s_start, rail.s_end, 1e-4)
         assert rail.threaded_clearance(s).min() > 0.0  # a centred ring never touches
-        assert spec.summary["min_radius_of_curvature"] < 0.0135
+        assert rail.summary["min_bend_radius"] >= spec.ring_core_radius
 
 
 @pytest.mark.parametrize(
@@ -176,7 +177,7 @@ def test_bad_fields_raise_value_error(kwargs, word):
 
 
 def test_bad_control_points():
-    with pytest.raises(ValueError, match=r"control_points\[2\] = \[nan"):
+    with pytest.raises(ValueError, match=r"control_points must be finite.*index \(2, 0\)"):
         RailSpec(control_points=((0, 0, Z), (0.01, 0, Z), (np.nan, 0, Z), (0.03, 0, Z)))
     with pytest.raises(ValueError, match="control_points"):
         RailSpec(control_points=((0, 0, Z), (0.01, 0, Z)))
@@ -187,20 +188,22 @@ def test_bad_control_points():
 
 
 def test_impossible_rails_raise_scene_error():
-    # A hairpin tighter than the ring: the two legs 4 mm apart.
+    # A hairpin tighter than the ring: the two legs 4 mm apart. The spec is a valid value;
+    # building it into a Rail refuses it.
     a = np.deg2rad(np.linspace(-90, 90, 19))
     hair = np.column_stack([0.002 * np.cos(a), 0.002 * np.sin(a), np.full_like(a, Z)])
     legs_in = np.column_stack([np.linspace(-0.06, -0.005, 6), np.full(6, -0.002), np.full(6, Z)])
     legs_out = legs_in[::-1] * [1, -1, 1]
     pts = np.vstack([legs_in, hair[1:-1], legs_out])
-    with pytest.raises(SceneError, match="control_points"):
-        RailSpec(control_points=tuple(map(tuple, pts)))
+    spec = RailSpec(control_points=tuple(map(tuple, pts)))
+    with pytest.raises(SceneError, match="tighter than the ring's core radius"):
+        Rail(spec)
     # Too steep.
     x = np.linspace(0, 0.1, 6)
-    steep = np.column_stack([x, np.zeros(6), 0.02 + 0.9 * x])
+    steep = np.column_stack([x, np.zeros(6), 0.02 + 1.5 * x])
     with pytest.raises(SceneError, match="slope"):
-        RailSpec(control_points=tuple(map(tuple, steep)))
-    # Too low over the base plate.
+        Rail(RailSpec(control_points=tuple(map(tuple, steep))))
+    # Too low over the base plate: a field check, raised by the spec itself.
     with pytest.raises(SceneError, match="base plate"):
         RailSpec(control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)]))))
     assert issubclass(SceneError, ValueError)
