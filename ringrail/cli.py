@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "ringrail.demos.commands",  # collect, info
     "ringrail.eval.commands",  # evaluate, sweep
     "ringrail.eval.study2d_commands",  # study2d
+    "ringrail.geometry.commands",  # rails
 )
 
 

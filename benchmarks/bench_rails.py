@@ -1,0 +1,112 @@
+"""Rail families: are sampled rails always usable, and what does sampling cost?
+
+For each seed, a family and level are chosen in turn (seed % 4 picks the family,
+(seed // 4) % 3 the level, so 1,000 seeds give ~83 rails of each of the 12 kinds). The
+rail is drawn with the arm's reach check (as ``as_rail_spec("family:level:seed")`` does)
+and then checked independently of that check: the environment is built (its own IK
+check over the whole threaded wire, on the compiled MuJoCo arm) and the ring is carried
+along the centreline at 2 cm/s in ``pose`` mode. A rail is *unusable* if sampling fails,
+the environment refuses it, or the carried ring touches the wire or does not reach the end.
+
+Prints the unusable count, the redraws the reach check asked for, and sampling times
+(median, 90th percentile), per family and level. Run on test seeds (>= 1000: the
+families were designed on seeds 0-999)::
+
+    nice -n 5 python benchmarks/bench_rails.py --seeds 1000 --first-seed 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=100, help="number of seeds (rails)")
+    p.add_argument("--first-seed", type=int, default=1000)
+    p.add_argument("--no-env", action="store_true", help="skip the independent environment check")
+    p.add_argument("--json", default=None, help="also write the per-rail records here")
+    args = p.parse_args()
+
+    import ringrail  # noqa: F401
+    from ringrail.envs.reach import check_reach, unusable_reason
+    from ringrail.envs.ring_rail_v0 import RingRailEnv
+    from ringrail.geometry import Rail, families
+
+    levels = list(families.LEVELS)
+    records = []
+    t_all = time.perf_counter()
+    for k, seed in enumerate(range(args.first_seed, args.first_seed + args.seeds)):
+        fam = families.FAMILIES[seed % 4]
+        lvl = levels[(seed // 4) % 3]
+        calls = []
+
+        def counting(spec, calls=calls):
+            reason = unusable_reason(spec)
+            calls.append(reason)
+            return reason
+
+        rec = {"seed": seed, "family": fam, "level": lvl, "problem": None}
+        t0 = time.perf_counter()
+        try:
+            spec = families.sample(fam, lvl, seed, usable=counting)
+        except Exception as exc:  # noqa: BLE001 - a benchmark records every failure
+            rec.update(problem=f"sampling: {exc}", sample_s=time.perf_counter() - t0)
+            records.append(rec)
+            continue
+        rec["sample_s"] = time.perf_counter() - t0
+        rec["reach_refusals"] = sum(r is not None for r in calls)
+        rail = Rail(spec)
+        rec["margin"] = check_reach(rail).margin
+        rec.update({key: rail.summary[key] for key in ("length", "min_bend_radius", "min_threaded_clearance",
+                                                       "max_slope", "total_twist_deg")})
+        if not args.no_env:
+            try:
+                env = RingRailEnv(rail=spec, action_mode="pose")
+                env.reset(seed=0, options={"init_noise": 0.0})
+                r = env.rail
+                n = int((r.s_end - r.s_start) / (0.02 * env.dt))
+                out = env.execute(r.threaded_pose(np.linspace(r.s_start, r.s_end, n)))
+                env.close()
+                if out["contact"].any():
+                    rec["problem"] = "the ring carried along the centreline touched the wire"
+                elif out["progress"][-1] < 0.99:
+                    rec["problem"] = f"the carried ring stopped at progress {out['progress'][-1]:.3f}"
+            except Exception as exc:  # noqa: BLE001
+                rec["problem"] = f"environment: {exc}"
+        records.append(rec)
+        if (k + 1) % 50 == 0:
+            bad = sum(r["problem"] is not None for r in records)
+            print(f"  {k + 1} rails, {bad} unusable, {time.perf_counter() - t_all:.0f} s", flush=True)
+
+    print(f"\nseeds {args.first_seed}..{args.first_seed + args.seeds - 1}, load {os.getloadavg()[0]:.1f} "
+          f"(1-min, {os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s")
+    print(f"{'family':8s} {'level':6s} {'rails':>5s} {'unusable':>8s} {'redraws':>7s} "
+          f"{'sample med s':>12s} {'p90 s':>6s} {'margin min':>10s}")
+    for fam in families.FAMILIES:
+        for lvl in levels:
+            rs = [r for r in records if r["family"] == fam and r["level"] == lvl]
+            if not rs:
+                continue
+            ok = [r for r in rs if "reach_refusals" in r]
+            t = np.array([r["sample_s"] for r in rs])
+            print(f"{fam:8s} {lvl:6s} {len(rs):5d} {sum(r['problem'] is not None for r in rs):8d} "
+                  f"{sum(r['reach_refusals'] for r in ok):7d} {np.median(t):12.2f} {np.percentile(t, 90):6.2f} "
+                  f"{min((r['margin'] for r in ok), default=float('nan')):10.2f}")
+    bad = [r for r in records if r["problem"] is not None]
+    print(f"total: {len(records)} rails, {len(bad)} unusable")
+    for r in bad[:20]:
+        print(f"  seed {r['seed']} {r['family']}:{r['level']}: {r['problem']}")
+    if args.json:
+        from ringrail._atomic import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(records, indent=1))
+
+
+if __name__ == "__main__":
+    main()
