@@ -85,7 +85,7 @@ class RailSpec:
         if np.any(gaps < 1e-4):
             i = int(np.argmin(gaps))
             raise InvalidParameterError(
-                f"control_points {i} and {i + 1} coincide (gap {gaps[i]!r} m < 0.1 mm)")
+                f"control_points {i} and {i + 1} coincide (gap {float(gaps[i])!r} m < 0.1 mm)")
         object.__setattr__(self, "control_points", tuple(tuple(float(c) for c in p) for p in pts))
         limits = {"wire_radius": (1e-4, 0.005), "ring_inner_radius": (1e-4, 0.03),
                   "ring_tube_radius": (1e-4, 0.005), "lead_length": (1e-4, 0.05)}
