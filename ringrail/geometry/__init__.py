@@ -3,11 +3,28 @@
 >>> from ringrail.geometry import RailSpec, Rail, as_rail_spec
 >>> rail = Rail(RailSpec.default())
 >>> spec = as_rail_spec("spatial:hard:7")   # a usable rail of a family, by name
+
+The names are imported on first use, so that the command line can import
+``ringrail.geometry.commands`` without loading scipy.
 """
 
-from ringrail.geometry.spec import RailSpec
-from ringrail.geometry.rail import Rail
-from ringrail.geometry.catalog import as_rail_spec, sample_rail
-from ringrail.geometry.families import FAMILIES, LEVELS
+from __future__ import annotations
 
-__all__ = ["FAMILIES", "LEVELS", "Rail", "RailSpec", "as_rail_spec", "sample_rail"]
+import importlib
+
+_EXPORTS = {
+    "RailSpec": "ringrail.geometry.spec",
+    "Rail": "ringrail.geometry.rail",
+    "as_rail_spec": "ringrail.geometry.catalog",
+    "sample_rail": "ringrail.geometry.catalog",
+    "FAMILIES": "ringrail.geometry.families",
+    "LEVELS": "ringrail.geometry.families",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'ringrail.geometry' has no attribute {name!r}")

@@ -4,18 +4,23 @@ Four families, each a recipe of arcs (bent as a wire bender would) lifted into 3
 
 ``planar``
     General bends on a gently undulating wire. Difficulty tightens the bends (smallest
-    nominal radius 30 -> 9 mm), widens the turns and lengthens the wire.
+    nominal radius 30 -> 8 mm), widens the turns (up to 60 -> 130 deg) and lengthens
+    the wire (0.15-0.20 -> 0.22-0.30 m).
 ``omega``
     Gentle bends with Omega loops whose two legs pass close together at the neck.
-    Difficulty narrows the neck (leg-to-leg centreline gap 9.6-10 -> 8.2-8.6 mm, so a
-    centred ring keeps ~2.8 -> ~1.4 mm to the other leg, against 3 mm on a lone wire) and adds a second loop from difficulty 0.5.
+    Difficulty narrows the neck (leg-to-leg centreline gap 10.0-10.4 -> 8.2-8.6 mm: a
+    centred ring keeps 3 mm on a lone wire, ~1.3 mm to the other leg at the hardest),
+    tightens the loops' feet (radius 12-14 -> 8-9 mm) and adds a second loop from
+    difficulty 0.5.
 ``tight``
-    Runs of tight S-bends. Difficulty tightens them (nominal radius 16 -> 7.5 mm, the
-    ring's core radius is 5 mm) and adds more (3 -> 6), each turning further (60-90 -> 100-150 deg).
+    Runs of tight bends, mostly S-bends. Difficulty tightens them (nominal radius
+    15 -> 6.5 mm; the ring's core radius is 5 mm), adds more (3 -> 6), turns each further
+    (60-90 -> 100-150 deg) and shortens the straights between them (6-10 -> 2-4 mm).
 ``spatial``
     A 3-D wire that climbs, dips and bends while it does, so the ring must tilt and
-    turn about the wire. Difficulty steepens the climbs (largest slope 0.15 -> 0.55,
-    i.e. 9 -> 33 deg), raises the height range and tightens the bends.
+    turn about the wire. Difficulty steepens the climbs (largest slope ~0.15 -> ~0.55,
+    i.e. 9 -> 33 deg), shortens them (1-1.5 -> 4-5.5 climbs and dips per wire, so crests
+    and troughs bend sharply) and tightens the bends in plan (30 -> 10 mm).
 
 Difficulty is a number in [0, 1] or a level name (:data:`LEVELS`: easy 0, medium 0.5,
 hard 1). A candidate is built into a :class:`~ringrail.geometry.Rail` (which refuses an
@@ -87,9 +92,9 @@ def _length(pieces: list) -> float:
 def _planar(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
     target = rng.uniform(_lerp(0.15, 0.22, d), _lerp(0.20, 0.30, d))
-    r_lo = _lerp(0.030, 0.009, d)
+    r_lo = _lerp(0.030, 0.008, d)
     while _length(pieces) < target - 0.015:
-        heading = _turns(rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 120, d)))
+        heading = _turns(rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 130, d)))
     return pieces, {"bump": rng.uniform(0.0, 0.003), "n_bumps": rng.uniform(0.5, 2.0)}
 
 
@@ -97,13 +102,14 @@ def _omega(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
     n_loops = 1 + int(d >= 0.5)
     target = rng.uniform(0.06, 0.10) + 0.11 * n_loops
-    gap_hi = _lerp(0.0100, 0.0086, d)
+    gap_hi = _lerp(0.0104, 0.0086, d)
     loops_at = set(range(2, 2 + 2 * n_loops, 2))
     k = 0
     while _length(pieces) < target - 0.015 or k < max(loops_at):
         k += 1
         if k in loops_at:
-            foot, bulb = rng.uniform(0.008, 0.010), rng.uniform(0.013, 0.017)
+            foot = rng.uniform(_lerp(0.012, 0.008, d), _lerp(0.014, 0.009, d))
+            bulb = rng.uniform(_lerp(0.016, 0.013, d), _lerp(0.019, 0.015, d))
             gap = rng.uniform(gap_hi - 0.0004, gap_hi)
             pieces += paths.omega_loop(foot, bulb, paths.omega_neck_for_gap(foot, bulb, gap))
             pieces.append(paths.straight(rng.uniform(0.006, 0.012)))
@@ -115,7 +121,7 @@ def _omega(rng: np.random.Generator, d: float) -> tuple[list, dict]:
 def _tight(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
     n_tight = 3 + int(round(3 * d))
-    r_tight = _lerp(0.016, 0.0075, d)
+    r_tight = _lerp(0.015, 0.0065, d)
     for k in range(n_tight):
         if k % 2 == 0:
             heading = _turns(rng, pieces, heading, (0.02, 0.04), (30, 90), straight_p=0.3)
@@ -128,7 +134,7 @@ def _tight(rng: np.random.Generator, d: float) -> tuple[list, dict]:
         if abs(heading + sign * deg) > MAX_HEADING:
             sign = -sign
         pieces.append(paths.arc(rng.uniform(r_tight, 1.2 * r_tight), sign * deg))
-        pieces.append(paths.straight(rng.uniform(0.004, 0.008)))
+        pieces.append(paths.straight(rng.uniform(_lerp(0.006, 0.002, d), _lerp(0.010, 0.004, d))))
         heading += sign * deg
     return pieces, {"bump": rng.uniform(0.0, 0.003), "n_bumps": rng.uniform(0.5, 2.0)}
 
@@ -136,10 +142,11 @@ def _tight(rng: np.random.Generator, d: float) -> tuple[list, dict]:
 def _spatial(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
     target = rng.uniform(_lerp(0.16, 0.20, d), _lerp(0.20, 0.26, d))
-    r_lo = _lerp(0.030, 0.012, d)
+    r_lo = _lerp(0.030, 0.010, d)
     while _length(pieces) < target - 0.015:
-        heading = _turns(rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 110, d)))
-    n_bumps = rng.uniform(_lerp(1.0, 2.0, d), _lerp(1.5, 3.0, d))
+        heading = _turns(rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 120, d)))
+    # Shorter climbs at the same slope crest and dip more sharply (vertical bends).
+    n_bumps = rng.uniform(_lerp(1.0, 4.0, d), _lerp(1.5, 5.5, d))
     slope = rng.uniform(0.8, 1.0) * _lerp(0.15, 0.55, d)
     # A sinusoid of amplitude A over n periods of length L climbs at most 2 pi n A / L.
     bump = slope * _length(pieces) / (2.0 * np.pi * n_bumps)
