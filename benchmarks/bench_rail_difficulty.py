@@ -28,9 +28,13 @@ def main() -> None:
     p.add_argument("--families", nargs="*", default=None)
     p.add_argument("--levels", nargs="*", default=["easy", "medium", "hard"])
     p.add_argument("--rails", type=int, default=3, help="rails per family and level")
-    p.add_argument("--first-seed", type=int, default=1000, help="rail seeds are first..first+rails-1")
+    p.add_argument(
+        "--first-seed", type=int, default=1000, help="rail seeds are first..first+rails-1"
+    )
     p.add_argument("--demos", type=int, default=10, help="study demonstrations per rail")
-    p.add_argument("--learners", action="store_true", help="also run the evaluation protocol per rail")
+    p.add_argument(
+        "--learners", action="store_true", help="also run the evaluation protocol per rail"
+    )
     p.add_argument("--json", default=None, help="also write the records here")
     args = p.parse_args()
 
@@ -45,14 +49,35 @@ def main() -> None:
     t_all = time.perf_counter()
     for fam in fams:
         for lvl in args.levels:
-            row = {"family": fam, "level": lvl, "demos": 0, "failed": 0, "contact_steps": 0, "steps": 0,
-                   "learners": {}, "rails": []}
+            row = {
+                "family": fam,
+                "level": lvl,
+                "demos": 0,
+                "failed": 0,
+                "contact_steps": 0,
+                "steps": 0,
+                "learners": {},
+                "rails": [],
+            }
             for seed in range(args.first_seed, args.first_seed + args.rails):
                 name = f"{fam}:{lvl}:{seed}"
                 spec = as_rail_spec(name)
                 summary = Rail(spec).summary
-                row["rails"].append({"name": name, **{k: summary[k] for k in (
-                    "length", "min_bend_radius", "min_threaded_clearance", "max_slope", "total_twist_deg")}})
+                row["rails"].append(
+                    {
+                        "name": name,
+                        **{
+                            k: summary[k]
+                            for k in (
+                                "length",
+                                "min_bend_radius",
+                                "min_threaded_clearance",
+                                "max_slope",
+                                "total_twist_deg",
+                            )
+                        },
+                    }
+                )
                 env = gym.make("ringrail/RingRail-v0", rail=spec, action_mode="pose")
                 op = ScriptedTeleoperator.from_preset("study", random_state=seed)
                 ds = collect_demos(env, op, args.demos, seed=seed)
@@ -73,11 +98,17 @@ def main() -> None:
                         stat[1] += 1
             rows.append(row)
             lrn = "  ".join(f"{k} {v[0]}/{v[1]}" for k, v in row["learners"].items())
-            print(f"{fam:8s} {lvl:6s} demos failed {row['failed']:3d}/{row['demos']:3d} "
-                  f"({100 * row['failed'] / max(row['demos'], 1):5.1f} %), contact steps "
-                  f"{100 * row['contact_steps'] / max(row['steps'], 1):5.2f} %  {lrn}", flush=True)
-    print(f"rail seeds {args.first_seed}..{args.first_seed + args.rails - 1}, {args.demos} study demos per rail, "
-          f"load {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s")
+            print(
+                f"{fam:8s} {lvl:6s} demos failed {row['failed']:3d}/{row['demos']:3d} "
+                f"({100 * row['failed'] / max(row['demos'], 1):5.1f} %), contact steps "
+                f"{100 * row['contact_steps'] / max(row['steps'], 1):5.2f} %  {lrn}",
+                flush=True,
+            )
+    print(
+        f"rail seeds {args.first_seed}..{args.first_seed + args.rails - 1}, "
+        f"{args.demos} study demos per rail, load {os.getloadavg()[0]:.1f} "
+        f"({os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s"
+    )
     if args.json:
         from ringrail._atomic import atomic_write_text
 

@@ -63,8 +63,18 @@ def main() -> None:
         rec["reach_refusals"] = sum(r is not None for r in calls)
         rail = Rail(spec)
         rec["margin"] = check_reach(rail).margin
-        rec.update({key: rail.summary[key] for key in ("length", "min_bend_radius", "min_threaded_clearance",
-                                                       "max_slope", "total_twist_deg")})
+        rec.update(
+            {
+                key: rail.summary[key]
+                for key in (
+                    "length",
+                    "min_bend_radius",
+                    "min_threaded_clearance",
+                    "max_slope",
+                    "total_twist_deg",
+                )
+            }
+        )
         if not args.no_env:
             try:
                 env = RingRailEnv(rail=spec, action_mode="pose")
@@ -76,18 +86,27 @@ def main() -> None:
                 if out["contact"].any():
                     rec["problem"] = "the ring carried along the centreline touched the wire"
                 elif out["progress"][-1] < 0.99:
-                    rec["problem"] = f"the carried ring stopped at progress {out['progress'][-1]:.3f}"
+                    rec["problem"] = (
+                        f"the carried ring stopped at progress {out['progress'][-1]:.3f}"
+                    )
             except Exception as exc:  # noqa: BLE001
                 rec["problem"] = f"environment: {exc}"
         records.append(rec)
         if (k + 1) % 50 == 0:
             bad = sum(r["problem"] is not None for r in records)
-            print(f"  {k + 1} rails, {bad} unusable, {time.perf_counter() - t_all:.0f} s", flush=True)
+            print(
+                f"  {k + 1} rails, {bad} unusable, {time.perf_counter() - t_all:.0f} s", flush=True
+            )
 
-    print(f"\nseeds {args.first_seed}..{args.first_seed + args.seeds - 1}, load {os.getloadavg()[0]:.1f} "
-          f"(1-min, {os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s")
-    print(f"{'family':8s} {'level':6s} {'rails':>5s} {'unusable':>8s} {'redraws':>7s} "
-          f"{'sample med s':>12s} {'p90 s':>6s} {'margin min':>10s}")
+    print(
+        f"\nseeds {args.first_seed}..{args.first_seed + args.seeds - 1}, "
+        f"load {os.getloadavg()[0]:.1f} "
+        f"(1-min, {os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s"
+    )
+    print(
+        f"{'family':8s} {'level':6s} {'rails':>5s} {'unusable':>8s} {'redraws':>7s} "
+        f"{'sample med s':>12s} {'p90 s':>6s} {'margin min':>10s}"
+    )
     for fam in families.FAMILIES:
         for lvl in levels:
             rs = [r for r in records if r["family"] == fam and r["level"] == lvl]
@@ -95,9 +114,12 @@ def main() -> None:
                 continue
             ok = [r for r in rs if "reach_refusals" in r]
             t = np.array([r["sample_s"] for r in rs])
-            print(f"{fam:8s} {lvl:6s} {len(rs):5d} {sum(r['problem'] is not None for r in rs):8d} "
-                  f"{sum(r['reach_refusals'] for r in ok):7d} {np.median(t):12.2f} {np.percentile(t, 90):6.2f} "
-                  f"{min((r['margin'] for r in ok), default=float('nan')):10.2f}")
+            print(
+                f"{fam:8s} {lvl:6s} {len(rs):5d} {sum(r['problem'] is not None for r in rs):8d} "
+                f"{sum(r['reach_refusals'] for r in ok):7d} {np.median(t):12.2f} "
+                f"{np.percentile(t, 90):6.2f} "
+                f"{min((r['margin'] for r in ok), default=float('nan')):10.2f}"
+            )
     bad = [r for r in records if r["problem"] is not None]
     print(f"total: {len(records)} rails, {len(bad)} unusable")
     for r in bad[:20]:

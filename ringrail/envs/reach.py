@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics, dls_ik
+from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
 
@@ -104,8 +104,10 @@ def check_reach(rail: Rail | RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT) -
         res = kin.ik(pose[:3], rot, q, max_iter=100)
         max_err = max(max_err, res.pos_error)
         if res.pos_error > POS_TOL or res.rot_error > ROT_TOL:
-            problem = (f"IK cannot place the threaded ring at s = {s:.4f} m (error "
-                       f"{res.pos_error * 1e3:.2f} mm, {res.rot_error:.3f} rad)")
+            problem = (
+                f"IK cannot place the threaded ring at s = {s:.4f} m (error "
+                f"{res.pos_error * 1e3:.2f} mm, {res.rot_error:.3f} rad)"
+            )
             break
         q = res.q
         room = np.minimum(q - LOWER, UPPER - q) / JOINT_MARGIN
@@ -116,13 +118,23 @@ def check_reach(rail: Rail | RailSpec, rcm_height: float = DEFAULT_RCM_HEIGHT) -
         depth = min(depth, float(rcm[2] - tip[2]))
     margin, j, s_lim = worst
     if problem is None and margin < 1.0:
-        problem = (f"joint {JOINT_NAMES[j]} comes within {margin * JOINT_MARGIN[j]:.4f} of its limit "
-                   f"at s = {s_lim:.4f} m (margin {JOINT_MARGIN[j]})")
+        problem = (
+            f"joint {JOINT_NAMES[j]} comes within {margin * JOINT_MARGIN[j]:.4f} of its limit "
+            f"at s = {s_lim:.4f} m (margin {JOINT_MARGIN[j]})"
+        )
     if problem is None and depth < MIN_RCM_DEPTH:
-        problem = f"the jaws come within {depth * 1e3:.1f} mm of the RCM (< {MIN_RCM_DEPTH * 1e3:.0f} mm)"
-    return Reach(usable=problem is None, problem=problem, margin=float(margin),
-                 limiting_joint=JOINT_NAMES[j], limiting_s=s_lim, min_rcm_depth=float(depth),
-                 max_ik_error=float(max_err))
+        problem = (
+            f"the jaws come within {depth * 1e3:.1f} mm of the RCM (< {MIN_RCM_DEPTH * 1e3:.0f} mm)"
+        )
+    return Reach(
+        usable=problem is None,
+        problem=problem,
+        margin=float(margin),
+        limiting_joint=JOINT_NAMES[j],
+        limiting_s=s_lim,
+        min_rcm_depth=float(depth),
+        max_ik_error=float(max_err),
+    )
 
 
 def unusable_reason(spec: RailSpec) -> str | None:

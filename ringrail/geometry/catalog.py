@@ -34,8 +34,10 @@ from ringrail.geometry.spec import RailSpec
 __all__ = ["as_rail_spec", "parse_rail_name", "sample_rail"]
 
 _NAME = re.compile(r"^(?P<family>[a-z]+):(?P<difficulty>[a-z]+|[0-9]*\.?[0-9]+):(?P<seed>[0-9]+)$")
-_FORMS = ("None, 'default', 'family:difficulty:seed' (e.g. 'spatial:hard:7'), the path of a rail "
-          "JSON file, a RailSpec or a RailSpec dict")
+_FORMS = (
+    "None, 'default', 'family:difficulty:seed' (e.g. 'spatial:hard:7'), the path of a rail "
+    "JSON file, a RailSpec or a RailSpec dict"
+)
 
 
 def _arm_check(spec: RailSpec) -> str | None:
@@ -44,8 +46,12 @@ def _arm_check(spec: RailSpec) -> str | None:
     return unusable_reason(spec)
 
 
-def sample_rail(family: str, difficulty: str | float = "medium",
-                random_state: None | int | np.random.Generator = None, **overrides: Any) -> RailSpec:
+def sample_rail(
+    family: str,
+    difficulty: str | float = "medium",
+    random_state: None | int | np.random.Generator = None,
+    **overrides: Any,
+) -> RailSpec:
     """A rail of a family at a difficulty that the PSM can follow with the ring threaded.
 
     :func:`ringrail.geometry.families.sample` with the arm's reach check as its
@@ -80,7 +86,8 @@ def parse_rail_name(text: str, name: str = "rail") -> tuple[str, str | float, in
     family, level = m["family"], m["difficulty"]
     if family not in families.FAMILIES:
         raise InvalidParameterError(
-            f"{name} {text!r}: unknown family {family!r}; families: {list(families.FAMILIES)!r}")
+            f"{name} {text!r}: unknown family {family!r}; families: {list(families.FAMILIES)!r}"
+        )
     difficulty: str | float = level if level.isalpha() else float(level)
     families.difficulty_value(difficulty, f"{name} {text!r}: difficulty")
     return family, difficulty, int(m["seed"])
@@ -122,7 +129,9 @@ def _from_json(path: Path, name: str) -> RailSpec:
     except FileNotFoundError:
         raise InvalidParameterError(f"{name} {str(path)!r}: no such file") from None
     except OSError as exc:
-        raise InvalidParameterError(f"{name} {str(path)!r}: cannot be read ({exc.strerror})") from None
+        raise InvalidParameterError(
+            f"{name} {str(path)!r}: cannot be read ({exc.strerror})"
+        ) from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -18,9 +18,11 @@ Four families, each a recipe of arcs (bent as a wire bender would) lifted into 3
     (60-90 -> 100-150 deg) and shortens the straights between them (6-10 -> 2-4 mm).
 ``spatial``
     A 3-D wire that climbs, dips and bends while it does, so the ring must tilt and
-    turn about the wire. Difficulty steepens the climbs (largest slope ~0.15 -> ~0.55,
-    i.e. 9 -> 33 deg), shortens them (1-1.5 -> 4-5.5 climbs and dips per wire, so crests
-    and troughs bend sharply) and tightens the bends in plan (30 -> 10 mm).
+    turn about the wire. Its height profile is a long climb and descent (0.8-1.5
+    periods) with shorter dips on it. Difficulty steepens both (largest slope
+    ~0.15 -> ~0.55, i.e. 9 -> 33 deg) and makes the dips shorter (2-3 -> 4-6 per wire, so
+    crests and troughs bend sharply); in plan it is bent like ``tight`` at the same
+    difficulty.
 
 Difficulty is a number in [0, 1] or a level name (:data:`LEVELS`: easy 0, medium 0.5,
 hard 1). A candidate is built into a :class:`~ringrail.geometry.Rail` (which refuses an
@@ -63,7 +65,9 @@ def difficulty_value(difficulty: Any, name: str = "difficulty") -> float:
     if isinstance(difficulty, str):
         if difficulty not in LEVELS:
             raise InvalidParameterError(
-                f"{name} must be one of {sorted(LEVELS)!r} or a number in [0, 1], got {difficulty!r}")
+                f"{name} must be one of {sorted(LEVELS)!r} or a number in [0, 1], "
+                f"got {difficulty!r}"
+            )
         return LEVELS[difficulty]
     return check_scalar(difficulty, name, numbers.Real, min_val=0.0, max_val=1.0)
 
@@ -72,8 +76,14 @@ def _lerp(a: float, b: float, d: float) -> float:
     return a + (b - a) * d
 
 
-def _turns(rng: np.random.Generator, pieces: list, heading: float, radius: tuple[float, float],
-           turn: tuple[float, float], straight_p: float = 0.3) -> float:
+def _turns(
+    rng: np.random.Generator,
+    pieces: list,
+    heading: float,
+    radius: tuple[float, float],
+    turn: tuple[float, float],
+    straight_p: float = 0.3,
+) -> float:
     """Append one arc (and maybe a straight run) keeping the heading bounded; returns heading."""
     r = rng.uniform(*radius)
     deg = rng.uniform(*turn) * rng.choice([-1.0, 1.0])
@@ -94,7 +104,9 @@ def _planar(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     target = rng.uniform(_lerp(0.15, 0.22, d), _lerp(0.20, 0.30, d))
     r_lo = _lerp(0.030, 0.008, d)
     while _length(pieces) < target - 0.015:
-        heading = _turns(rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 130, d)))
+        heading = _turns(
+            rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 130, d))
+        )
     return pieces, {"bump": rng.uniform(0.0, 0.003), "n_bumps": rng.uniform(0.5, 2.0)}
 
 
@@ -140,26 +152,30 @@ def _tight(rng: np.random.Generator, d: float) -> tuple[list, dict]:
 
 
 def _spatial(rng: np.random.Generator, d: float) -> tuple[list, dict]:
-    pieces, heading = [paths.straight(0.015)], 0.0
-    target = rng.uniform(_lerp(0.16, 0.20, d), _lerp(0.20, 0.26, d))
-    r_lo = _lerp(0.030, 0.010, d)
-    while _length(pieces) < target - 0.015:
-        heading = _turns(rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 120, d)))
-    # Shorter climbs at the same slope crest and dip more sharply (vertical bends).
-    n_bumps = rng.uniform(_lerp(1.0, 4.0, d), _lerp(1.5, 5.5, d))
+    # In plan, the tight family's bends at the same difficulty: the climbs alone do not
+    # make a wire harder to follow (a bend on a slope is gentler in 3-D), bends do.
+    pieces, _ = _tight(rng, d)
+    # A long climb and descent plus shorter dips on it: the short ones crest and dip more
+    # sharply (vertical bends) at the same slope. Each takes half the slope budget.
     slope = rng.uniform(0.8, 1.0) * _lerp(0.15, 0.55, d)
+    n_long = rng.uniform(0.8, 1.5)
+    n_short = rng.uniform(_lerp(2.0, 4.0, d), _lerp(3.0, 6.0, d))
     # A sinusoid of amplitude A over n periods of length L climbs at most 2 pi n A / L.
-    bump = slope * _length(pieces) / (2.0 * np.pi * n_bumps)
-    return pieces, {"bump": min(bump, 0.025), "n_bumps": n_bumps, "max_slope": slope}
+    amp = [0.5 * slope * _length(pieces) / (2.0 * np.pi * n) for n in (n_long, n_short)]
+    return pieces, {"bump": amp, "n_bumps": [n_long, n_short], "max_slope": slope}
 
 
 _RECIPES: dict[str, Callable[[np.random.Generator, float], tuple[list, dict]]] = {
-    "planar": _planar, "omega": _omega, "tight": _tight, "spatial": _spatial,
+    "planar": _planar,
+    "omega": _omega,
+    "tight": _tight,
+    "spatial": _spatial,
 }
 
 
-def _candidate(family: str, d: float, rng: np.random.Generator, name: str,
-               overrides: dict[str, Any]) -> RailSpec:
+def _candidate(
+    family: str, d: float, rng: np.random.Generator, name: str, overrides: dict[str, Any]
+) -> RailSpec:
     pieces, lift = _RECIPES[family](rng, d)
     pieces.append(paths.straight(0.015))
     xy = paths.turtle_path(pieces)
@@ -167,9 +183,16 @@ def _candidate(family: str, d: float, rng: np.random.Generator, name: str,
     if radius > MAX_RADIUS:
         raise SceneError(f"the wire reaches {radius:.3f} m from its centre (> {MAX_RADIUS} m)")
     # Keep the lowest point >= 15 mm over the plate whatever the profile's amplitude.
-    height = max(DEFAULT_WIRE_HEIGHT, 0.015 + lift["bump"]) + rng.uniform(-0.003, 0.006)
-    pts = paths.lift(xy, height, bump=lift["bump"], n_bumps=lift["n_bumps"],
-                     phase=rng.uniform(0.0, 2.0 * np.pi), level_ends=LEVEL_ENDS)
+    amp = np.atleast_1d(lift["bump"])
+    height = max(DEFAULT_WIRE_HEIGHT, 0.015 + float(amp.sum())) + rng.uniform(-0.003, 0.006)
+    pts = paths.lift(
+        xy,
+        height,
+        bump=amp,
+        n_bumps=lift["n_bumps"],
+        phase=rng.uniform(0.0, 2.0 * np.pi, len(amp)),
+        level_ends=LEVEL_ENDS,
+    )
     if "max_slope" in lift:
         # Levelling the ends steepens the profile between: scale it back to the target.
         slope = np.abs(np.diff(pts[:, 2])) / np.linalg.norm(np.diff(pts, axis=0), axis=1)
@@ -179,17 +202,22 @@ def _candidate(family: str, d: float, rng: np.random.Generator, name: str,
     return RailSpec(**kwargs)
 
 
-def sample(family: str, difficulty: str | float = "medium",
-           random_state: None | int | np.random.Generator = None,
-           usable: Callable[[RailSpec], str | None] | None = None, max_tries: int = 100,
-           **overrides: Any) -> RailSpec:
+def sample(
+    family: str,
+    difficulty: str | float = "medium",
+    random_state: None | int | np.random.Generator = None,
+    usable: Callable[[RailSpec], str | None] | None = None,
+    max_tries: int = 100,
+    **overrides: Any,
+) -> RailSpec:
     """Draw a feasible rail of a family at a difficulty.
 
     Args:
         family: one of :data:`FAMILIES`.
         difficulty: a level of :data:`LEVELS` or a number in [0, 1].
         random_state: None, an int seed or a ``numpy.random.Generator``; the only source
-            of randomness (an int names the rail ``"family:difficulty:seed"``).
+            of randomness. An int names the rail ``"family:difficulty:seed"`` and seeds a
+            stream of its own per family.
         usable: ``spec -> None`` if the rail is usable, else a reason; candidates it
             refuses are redrawn. None checks the geometry only.
         max_tries: candidates drawn before giving up.
@@ -210,10 +238,13 @@ def sample(family: str, difficulty: str | float = "medium",
         raise InvalidParameterError(f"usable must be None or a callable, got {usable!r}")
     level = difficulty if isinstance(difficulty, str) else f"{d:g}"
     if isinstance(random_state, numbers.Integral) and not isinstance(random_state, bool):
-        name = f"{family}:{level}:{int(random_state)}"
+        seed = check_scalar(random_state, "random_state", numbers.Integral, min_val=0)
+        name = f"{family}:{level}:{seed}"
+        # One stream per family, so that one seed names unrelated rails in each family.
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(FAMILIES.index(family),)))
     else:
         name = f"{family}:{level}"
-    rng = check_random_state(random_state)
+        rng = check_random_state(random_state)
     last = "none drawn"
     for _ in range(max_tries):
         try:
@@ -226,5 +257,7 @@ def sample(family: str, difficulty: str | float = "medium",
         if reason is None:
             return spec
         last = reason
-    raise SceneError(f"no usable {family!r} rail at difficulty {difficulty!r} in max_tries={max_tries} "
-                     f"draws; last problem: {last}")
+    raise SceneError(
+        f"no usable {family!r} rail at difficulty {difficulty!r} in max_tries={max_tries} "
+        f"draws; last problem: {last}"
+    )

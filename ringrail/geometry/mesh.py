@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 
 def _transport_frames(points: np.ndarray, closed: bool) -> tuple[np.ndarray, np.ndarray]:
     """Normals/binormals along a polyline by parallel transport (no twisting flips)."""
@@ -44,9 +46,9 @@ def tube_mesh(points: np.ndarray, radius: float, n_sides: int = 12, closed: bool
 
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
-        raise ValueError(f"points must have shape (N, 3) with N >= 2, got {p.shape!r}")
+        raise InvalidParameterError(f"points must have shape (N, 3) with N >= 2, got {p.shape!r}")
     if not (np.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius must be positive, got {radius!r}")
+        raise InvalidParameterError(f"radius must be positive, got {radius!r}")
     n, b = _transport_frames(p, closed)
     ang = np.linspace(0.0, 2.0 * np.pi, n_sides, endpoint=False)
     ring = np.cos(ang)[None, :, None] * n[:, None, :] + np.sin(ang)[None, :, None] * b[:, None, :]
@@ -83,5 +85,7 @@ def torus_mesh(core_radius: float, tube_radius: float, n_major: int = 48, n_mino
         ``trimesh.Trimesh``.
     """
     ang = np.linspace(0.0, 2.0 * np.pi, n_major, endpoint=False)
-    loop = np.column_stack([core_radius * np.cos(ang), core_radius * np.sin(ang), np.zeros_like(ang)])
+    loop = np.column_stack(
+        [core_radius * np.cos(ang), core_radius * np.sin(ang), np.zeros_like(ang)]
+    )
     return tube_mesh(loop, tube_radius, n_sides=n_minor, closed=True)

@@ -11,6 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 
 def turtle_path(pieces: Sequence[tuple[float, float]], step: float = 0.003) -> np.ndarray:
     """Sample a planar path made of arcs and straight runs.
@@ -52,7 +54,9 @@ def straight(length: float) -> tuple[float, float]:
     return (length, 0.0)
 
 
-def omega_loop(foot_radius: float, bulb_radius: float, neck_deg: float) -> list[tuple[float, float]]:
+def omega_loop(
+    foot_radius: float, bulb_radius: float, neck_deg: float
+) -> list[tuple[float, float]]:
     """An Omega-shaped loop whose two legs pass close together at its neck.
 
     The path turns left by ``90 + neck`` degrees on the foot radius, right by
@@ -60,8 +64,11 @@ def omega_loop(foot_radius: float, bulb_radius: float, neck_deg: float) -> list[
     with the heading it arrived with. The centreline gap between the legs at the
     narrowest point is ``2 (R_b cos(neck) - r_f (1 - cos(neck)))``.
     """
-    return [arc(foot_radius, 90 + neck_deg), arc(bulb_radius, -(180 + 2 * neck_deg)),
-            arc(foot_radius, 90 + neck_deg)]
+    return [
+        arc(foot_radius, 90 + neck_deg),
+        arc(bulb_radius, -(180 + 2 * neck_deg)),
+        arc(foot_radius, 90 + neck_deg),
+    ]
 
 
 def omega_neck_gap(foot_radius: float, bulb_radius: float, neck_deg: float) -> float:
@@ -77,18 +84,23 @@ def omega_neck_for_gap(foot_radius: float, bulb_radius: float, gap: float) -> fl
     f = lambda deg: omega_neck_gap(foot_radius, bulb_radius, deg) - gap  # noqa: E731
     lo, hi = 0.0, 89.0
     if f(lo) < 0 or f(hi) > 0:
-        raise ValueError(f"gap {gap!r} m is not reachable with foot_radius={foot_radius!r}, bulb_radius={bulb_radius!r}")
+        raise InvalidParameterError(
+            f"gap {gap!r} m is not reachable with foot_radius={foot_radius!r}, "
+            f"bulb_radius={bulb_radius!r}"
+        )
     return float(brentq(f, lo, hi))
 
 
-def lift(xy: np.ndarray, height: float, bump: float = 0.0, n_bumps: float = 1.0,
-         phase: float = 0.0, level_ends: float = 0.0) -> np.ndarray:
+def lift(
+    xy: np.ndarray, height: float, bump=0.0, n_bumps=1.0, phase=0.0, level_ends: float = 0.0
+) -> np.ndarray:
     """Centre a planar path on the origin and lift it with a sinusoidal height profile.
 
     Args:
         xy: planar path, shape (N, 2), metres.
         height: mean height above the base plate, metres.
-        bump: amplitude of the height profile, metres.
+        bump: amplitude of the height profile, metres; a sequence sums several
+            sinusoids (``n_bumps`` and ``phase`` then give one value per sinusoid).
         n_bumps: periods of the profile over the path's length.
         phase: phase of the profile, radians.
         level_ends: arc length (m) over which the profile fades to level at each end,
@@ -100,7 +112,10 @@ def lift(xy: np.ndarray, height: float, bump: float = 0.0, n_bumps: float = 1.0,
     xy = xy - 0.5 * (xy.min(axis=0) + xy.max(axis=0))
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    wave = np.sin(2.0 * np.pi * n_bumps * s / s[-1] + phase)
+    amp, periods, phases = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (bump, n_bumps, phase))
+    )
+    wave = np.sin(2.0 * np.pi * periods[None, :] * s[:, None] / s[-1] + phases[None, :]) @ amp
     if level_ends > 0:
         # Smoothstep of the distance to the nearer end: value and slope fade to zero.
         e = np.clip(np.minimum(s, s[-1] - s) / level_ends, 0.0, 1.0)
@@ -108,5 +123,5 @@ def lift(xy: np.ndarray, height: float, bump: float = 0.0, n_bumps: float = 1.0,
         w = e * e * (3.0 - 2.0 * e)
         z0 = np.where(s < 0.5 * s[-1], wave[0], wave[-1])
         wave = z0 + w * (wave - z0)
-    z = height + bump * wave
+    z = height + wave
     return np.column_stack([xy, z])

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 # Largest chord sag allowed between a capsule chain and the true curve, metres: the
 # collision wire deviates from the analytic one (used for clearance) by at most this.
 DEFAULT_SAG = 5e-5
@@ -29,7 +31,7 @@ def ring_capsules(core_radius: float, n: int = 24) -> np.ndarray:
         shape (n, 2, 3): start and end of each capsule in the ring frame (z = axis).
     """
     if n < 8:
-        raise ValueError(f"n must be >= 8 capsules for a round ring, got {n!r}")
+        raise InvalidParameterError(f"n must be >= 8 capsules for a round ring, got {n!r}")
     r = core_radius / np.cos(np.pi / n)
     ang = np.linspace(0.0, 2.0 * np.pi, n + 1)
     v = np.column_stack([r * np.cos(ang), r * np.sin(ang), np.zeros(n + 1)])

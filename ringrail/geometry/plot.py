@@ -103,6 +103,9 @@ def contact_sheet(rails: Sequence[Rail], captions: Sequence[str] | None = None, 
         cb = fig.colorbar(lc, ax=ax, shrink=0.7, pad=0.01)
         cb.ax.tick_params(labelsize=6)
         cb.set_label("z (mm)", fontsize=7)
-    fig.suptitle("plan coloured by height (red: narrow passage, circle: tightest bend) "
-                 "over the height profile z(s)", fontsize=9)
+    fig.suptitle(
+        "plan coloured by height (red: narrow passage, circle: tightest bend) "
+        "over the height profile z(s)",
+        fontsize=9,
+    )
     return fig

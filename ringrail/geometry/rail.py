@@ -58,7 +58,9 @@ class Rail:
 
     def __init__(self, spec: RailSpec) -> None:
         if not isinstance(spec, RailSpec):
-            raise InvalidParameterError(f"spec must be a RailSpec, got {type(spec).__name__}: {spec!r}")
+            raise InvalidParameterError(
+                f"spec must be a RailSpec, got {type(spec).__name__}: {spec!r}"
+            )
         self.spec = spec
         pts = np.asarray(spec.control_points, dtype=float)
         chord = np.linalg.norm(np.diff(pts, axis=0), axis=1)
@@ -122,32 +124,39 @@ class Rail:
         spec = self.spec
         lead = spec.lead_length
         if self.length < 2 * lead + 0.02:
-            raise SceneError(f"rail {spec.name!r}: the wire is {self.length:.4f} m long, shorter than "
-                             f"2 * lead_length + 20 mm ({2 * lead + 0.02:.4f} m)")
+            raise SceneError(
+                f"rail {spec.name!r}: the wire is {self.length:.4f} m long, shorter than "
+                f"2 * lead_length + 20 mm ({2 * lead + 0.02:.4f} m)"
+            )
         slope = float(np.max(np.abs(self._dense_tangent[:, 2])))
         if slope > MAX_SLOPE:
             i = int(np.argmax(np.abs(self._dense_tangent[:, 2])))
-            raise SceneError(f"rail {spec.name!r}: wire slope |t_z| = {slope:.3f} > {MAX_SLOPE} at "
-                             f"s = {self._s[i]:.4f} m (too steep)")
+            raise SceneError(
+                f"rail {spec.name!r}: wire slope |t_z| = {slope:.3f} > {MAX_SLOPE} at "
+                f"s = {self._s[i]:.4f} m (too steep)"
+            )
         r_min, s_r = self.min_bend_radius()
         if r_min < spec.ring_core_radius:
             raise SceneError(
                 f"rail {spec.name!r}: a bend of radius {r_min * 1e3:.3f} mm at s = {s_r:.4f} m is "
-                f"tighter than the ring's core radius ({spec.ring_core_radius * 1e3:.3f} mm)")
+                f"tighter than the ring's core radius ({spec.ring_core_radius * 1e3:.3f} mm)"
+            )
         gap, s_a, s_b = self.self_distance()
         need_gap = 2 * spec.wire_radius + 2 * spec.ring_tube_radius + 2 * MIN_THREADED_CLEARANCE
         if gap < need_gap:
             raise SceneError(
                 f"rail {spec.name!r}: the wire comes back within {gap * 1e3:.3f} mm of itself "
                 f"(s = {s_a:.4f} m and s = {s_b:.4f} m; centreline gap must be >= "
-                f"{need_gap * 1e3:.3f} mm for the ring's tube to pass between)")
+                f"{need_gap * 1e3:.3f} mm for the ring's tube to pass between)"
+            )
         clear, s_c = self.min_threaded_clearance()
         need = max(MIN_THREADED_CLEARANCE_FRACTION * spec.nominal_clearance, MIN_THREADED_CLEARANCE)
         if clear < need:
             raise SceneError(
                 f"rail {spec.name!r} is impossible: a centred ring at s = {s_c:.4f} m has only "
                 f"{clear * 1e3:.3f} mm clearance (< {need * 1e3:.3f} mm); another part of the wire "
-                "or an end post is in the way")
+                "or an end post is in the way"
+            )
         return {
             "length": self.length,
             "min_bend_radius": r_min,
@@ -175,14 +184,20 @@ class Rail:
         ud = self._ud
         k = self._curvature_u(ud)
         peaks = np.flatnonzero((k >= np.roll(k, 1)) & (k >= np.roll(k, -1)))
-        peaks = peaks[np.argsort(k[peaks])[::-1][:5]] if len(peaks) else np.array([int(np.argmax(k))])
+        peaks = (
+            peaks[np.argsort(k[peaks])[::-1][:5]] if len(peaks) else np.array([int(np.argmax(k))])
+        )
         best_k, best_u = float(k.max()), float(ud[int(np.argmax(k))])
         for i in peaks:
             lo, hi = ud[max(i - 1, 0)], ud[min(i + 1, len(ud) - 1)]
             if hi <= lo:
                 continue
-            res = minimize_scalar(lambda v: -self._curvature_u(np.array([v]))[0], bounds=(lo, hi),
-                                  method="bounded", options={"xatol": 1e-9})
+            res = minimize_scalar(
+                lambda v: -self._curvature_u(np.array([v]))[0],
+                bounds=(lo, hi),
+                method="bounded",
+                options={"xatol": 1e-9},
+            )
             if -res.fun > best_k:
                 best_k, best_u = float(-res.fun), float(res.x)
         s = float(np.interp(best_u, ud, self._sd))
@@ -214,8 +229,10 @@ class Rail:
         # The corner where the wire meets a post is a kink, where the comparison does not
         # hold; pairs on either side of it within the lead are not a return of the wire
         # (the ring's clearance to the post is checked on the task segment).
-        far &= ~(((s[i] <= self.s_start) & (s[j] <= self.s_start))
-                 | ((s[i] >= self.s_end) & (s[j] >= self.s_end)))
+        far &= ~(
+            ((s[i] <= self.s_start) & (s[j] <= self.s_start))
+            | ((s[i] >= self.s_end) & (s[j] >= self.s_end))
+        )
         if not far.any():
             return float("inf"), float("nan"), float("nan")
         i, j = i[far], j[far]
@@ -223,7 +240,9 @@ class Rail:
         best = (float("inf"), 0.0, 0.0)
         for a0 in (np.maximum(i - 1, 0), np.minimum(i, n - 2)):
             for b0 in (np.maximum(j - 1, 0), np.minimum(j, n - 2)):
-                ok = (np.abs(s[a0 + 1] - s[a0]) < 2 * SAMPLE_SPACING) & (np.abs(s[b0 + 1] - s[b0]) < 2 * SAMPLE_SPACING)
+                ok = (np.abs(s[a0 + 1] - s[a0]) < 2 * SAMPLE_SPACING) & (
+                    np.abs(s[b0 + 1] - s[b0]) < 2 * SAMPLE_SPACING
+                )
                 dd, ta, tb = _segment_distances(pts[a0], pts[a0 + 1], pts[b0], pts[b0 + 1])
                 dd = np.where(ok, dd, np.inf)
                 k = int(np.argmin(dd))
@@ -265,8 +284,12 @@ class Rail:
             lo, hi = s[max(i - 1, 0)], s[min(i + 1, len(s) - 1)]
             if hi <= lo:
                 continue
-            res = minimize_scalar(lambda v: float(self.threaded_clearance(v)), bounds=(lo, hi),
-                                  method="bounded", options={"xatol": 1e-6})
+            res = minimize_scalar(
+                lambda v: float(self.threaded_clearance(v)),
+                bounds=(lo, hi),
+                method="bounded",
+                options={"xatol": 1e-6},
+            )
             if res.fun < best_c:
                 best_c, best_s = float(res.fun), float(res.x)
         return best_c, best_s
@@ -309,7 +332,7 @@ class Rail:
     def _as_s(self, s) -> tuple[np.ndarray, bool]:
         arr = np.asarray(s, dtype=float)
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"s must be finite arc lengths in metres, got {s!r}")
+            raise InvalidParameterError(f"s must be finite arc lengths in metres, got {s!r}")
         return np.clip(arr, 0.0, self.length), arr.ndim == 0
 
     def point(self, s):
@@ -386,7 +409,9 @@ class Rail:
         scalar = p.ndim == 1
         p = np.atleast_2d(p)
         if p.shape[1] != 3 or not np.all(np.isfinite(p)):
-            raise ValueError(f"points must be finite with shape (N, 3), got shape {np.shape(points)!r}")
+            raise InvalidParameterError(
+                f"points must be finite with shape (N, 3), got shape {np.shape(points)!r}"
+            )
         _, i = self._tree.query(p)
         best_s = self._s[i].copy()
         best_d = np.linalg.norm(p - self._x[i], axis=1)
@@ -461,7 +486,11 @@ class Rail:
         if self._crowded is None:
             self._prepare_local_search()
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
-        if index is not None and not self._crowded[index] and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5:
+        if (
+            index is not None
+            and not self._crowded[index]
+            and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5
+        ):
             lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
             w = self._x[lo:hi] - centre
             if hi - lo < 2 * self._reach_n + 1:  # near an end: include the post
@@ -494,13 +523,18 @@ class Rail:
         n, rn = len(self._s), self._reach_n
         if hint is not None and rn <= hint < n - rn:
             lo = hint - rn
-            w = self._x[lo:hint + rn + 1] - centre
+            w = self._x[lo : hint + rn + 1] - centre
             ww = np.einsum("ij,ij->i", w, w)
             k = int(ww.argmin())
             i = lo + k
             # The slice around the hint must also be the clearance slice around i: i may
             # move by a fifth of it (the crowded flags were computed with that margin).
-            if abs(i - hint) <= rn // 5 and rn <= i < n - rn and ww[k] < 1.6e-5 and not self._crowded[i]:
+            if (
+                abs(i - hint) <= rn // 5
+                and rn <= i < n - rn
+                and ww[k] < 1.6e-5
+                and not self._crowded[i]
+            ):
                 t = self._dense_tangent[i]
                 rt = -float(w[k] @ t)
                 ds = self._s[1] - self._s[0]
@@ -510,7 +544,11 @@ class Rail:
                 R = self.ring_core_radius
                 h = w @ axis
                 c2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
-                clear = float(np.sqrt(max(float(c2.min()) + R * R, 0.0))) - self.ring_tube_radius - self.wire_radius
+                clear = (
+                    float(np.sqrt(max(float(c2.min()) + R * R, 0.0)))
+                    - self.ring_tube_radius
+                    - self.wire_radius
+                )
                 return s, float(np.sqrt(d2)), i, clear
         s, d, i = self.closest_one(centre, hint)
         return s, d, i, self.clearance_one(centre, axis, i)
@@ -575,7 +613,9 @@ class Rail:
         scalar = p.ndim == 1
         p = np.atleast_2d(p)
         if p.shape[1] != 7 or not np.all(np.isfinite(p)):
-            raise ValueError(f"poses must be finite with shape (N, 7), got shape {np.shape(poses)!r}")
+            raise InvalidParameterError(
+                f"poses must be finite with shape (N, 7), got shape {np.shape(poses)!r}"
+            )
         c = p[:, :3]
         axis = quat_to_mat(p[:, 3:])[:, :, 2]
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
@@ -662,7 +702,9 @@ def _segment_distances(p0, p1, q0, q1) -> tuple[np.ndarray, np.ndarray, np.ndarr
     den = a * e - b * b
     t = np.where(den > 1e-30, np.clip((b * f - c * e) / np.maximum(den, 1e-30), 0.0, 1.0), 0.0)
     u = (b * t + f) / e
-    t = np.where(u < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(u > 1.0, np.clip((b - c) / a, 0.0, 1.0), t))
+    t = np.where(
+        u < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(u > 1.0, np.clip((b - c) / a, 0.0, 1.0), t)
+    )
     u = np.clip(u, 0.0, 1.0)
     diff = (p0 + t[:, None] * d1) - (q0 + u[:, None] * d2)
     return np.linalg.norm(diff, axis=1), t, u

@@ -22,8 +22,14 @@ from ringrail.geometry import paths
 # Height of the wire above the trainer's base plate (z = 0), metres. The wire's two
 # ends bend down into the plate as vertical posts.
 DEFAULT_WIRE_HEIGHT = 0.03
-FIELDS = ("name", "control_points", "wire_radius", "ring_inner_radius", "ring_tube_radius",
-          "lead_length")
+FIELDS = (
+    "name",
+    "control_points",
+    "wire_radius",
+    "ring_inner_radius",
+    "ring_tube_radius",
+    "lead_length",
+)
 
 
 def _default_pieces() -> list[tuple[float, float]]:
@@ -31,9 +37,9 @@ def _default_pieces() -> list[tuple[float, float]]:
     a, s = paths.arc, paths.straight
     return [
         s(0.015),
-        a(0.040, 40),      # gentle left bend, R 40 mm
-        a(0.025, -80),     # moderate right bend, R 25 mm
-        a(0.010, 100),     # tight left bend, R 10 mm (2x the ring's core radius)
+        a(0.040, 40),  # gentle left bend, R 40 mm
+        a(0.025, -80),  # moderate right bend, R 25 mm
+        a(0.010, 100),  # tight left bend, R 10 mm (2x the ring's core radius)
         s(0.010),
         a(0.030, -60),
         *paths.omega_loop(0.008, 0.014, 57),  # narrow passage: legs ~8.6 mm apart at the neck
@@ -79,32 +85,47 @@ class RailSpec:
             raise InvalidParameterError(f"name must be a non-empty string, got {self.name!r}")
         if isinstance(self.control_points, (str, bytes)):
             raise InvalidParameterError(
-                f"control_points must be an (M, 3) array of numbers, got {self.control_points!r}")
+                f"control_points must be an (M, 3) array of numbers, got {self.control_points!r}"
+            )
         pts = check_array(self.control_points, "control_points", shape=(None, 3), min_rows=4)
         gaps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         if np.any(gaps < 1e-4):
             i = int(np.argmin(gaps))
             raise InvalidParameterError(
-                f"control_points {i} and {i + 1} coincide (gap {float(gaps[i])!r} m < 0.1 mm)")
+                f"control_points {i} and {i + 1} coincide (gap {float(gaps[i])!r} m < 0.1 mm)"
+            )
         object.__setattr__(self, "control_points", tuple(tuple(float(c) for c in p) for p in pts))
-        limits = {"wire_radius": (1e-4, 0.005), "ring_inner_radius": (1e-4, 0.03),
-                  "ring_tube_radius": (1e-4, 0.005), "lead_length": (1e-4, 0.05)}
+        limits = {
+            "wire_radius": (1e-4, 0.005),
+            "ring_inner_radius": (1e-4, 0.03),
+            "ring_tube_radius": (1e-4, 0.005),
+            "lead_length": (1e-4, 0.05),
+        }
         for name, (lo, hi) in limits.items():
             value = check_scalar(getattr(self, name), name, numbers.Real, min_val=lo, max_val=hi)
             object.__setattr__(self, name, value)
-        wr, ri, rt, lead = self.wire_radius, self.ring_inner_radius, self.ring_tube_radius, self.lead_length
+        wr, ri, rt, lead = (
+            self.wire_radius,
+            self.ring_inner_radius,
+            self.ring_tube_radius,
+            self.lead_length,
+        )
         if ri <= wr:
-            raise SceneError(f"ring_inner_radius ({ri!r} m) must exceed wire_radius ({wr!r} m): "
-                             "the ring cannot thread the wire")
+            raise SceneError(
+                f"ring_inner_radius ({ri!r} m) must exceed wire_radius ({wr!r} m): "
+                "the ring cannot thread the wire"
+            )
         if lead < rt + wr + 0.0005:
             raise SceneError(
-                f"lead_length ({lead!r} m) must be at least ring_tube_radius + wire_radius + 0.5 mm "
-                f"({rt + wr + 0.0005!r} m) so the starting ring clears the end post")
+                f"lead_length ({lead!r} m) must be at least ring_tube_radius + wire_radius "
+                f"+ 0.5 mm ({rt + wr + 0.0005!r} m) so the starting ring clears the end post"
+            )
         low = float(pts[:, 2].min())
         if low < ri + 2 * rt + 0.005:
             raise SceneError(
                 "control_points must keep the wire at least ring outer radius + 5 mm above the "
-                f"base plate (z >= {ri + 2 * rt + 0.005!r} m), lowest z is {low!r}")
+                f"base plate (z >= {ri + 2 * rt + 0.005!r} m), lowest z is {low!r}"
+            )
 
     # ----------------------------------------------------------------- derived sizes
     @property
@@ -141,8 +162,13 @@ class RailSpec:
         return cls(**kwargs)
 
     @classmethod
-    def sample(cls, family: str, difficulty: str | float = "medium",
-               random_state: None | int | np.random.Generator = None, **overrides: Any) -> "RailSpec":
+    def sample(
+        cls,
+        family: str,
+        difficulty: str | float = "medium",
+        random_state: None | int | np.random.Generator = None,
+        **overrides: Any,
+    ) -> "RailSpec":
         """A usable rail of a named family; see :func:`ringrail.geometry.sample_rail`.
 
         The factory lives with the families (``ringrail.geometry.families``), which
@@ -154,13 +180,15 @@ class RailSpec:
         return sample_rail(family, difficulty, random_state, **overrides)
 
     @classmethod
-    def random(cls, random_state: None | int | np.random.Generator = None, **overrides: Any) -> "RailSpec":
+    def random(
+        cls, random_state: None | int | np.random.Generator = None, **overrides: Any
+    ) -> "RailSpec":
         """A usable ``planar`` rail of medium difficulty: ``sample("planar", "medium", ...)``."""
         return cls.sample("planar", "medium", random_state, **overrides)
 
     # ----------------------------------------------------------------- serialisation
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able dict (lists and floats) that :meth:`from_dict` turns back into an equal spec."""
+        """JSON-able dict (lists and floats); :meth:`from_dict` turns it back into an equal spec."""
         return {
             "name": self.name,
             "control_points": [list(p) for p in self.control_points],
@@ -178,7 +206,10 @@ class RailSpec:
         unknown = set(d) - set(FIELDS)
         if unknown:
             raise InvalidParameterError(
-                f"unknown RailSpec keys {sorted(unknown)!r}; allowed: {sorted(FIELDS)!r}")
+                f"unknown RailSpec keys {sorted(unknown)!r}; allowed: {sorted(FIELDS)!r}"
+            )
         if "control_points" not in d:
             raise InvalidParameterError("d must contain 'control_points'")
-        return cls(**{k: (tuple(map(tuple, v)) if k == "control_points" else v) for k, v in d.items()})
+        return cls(
+            **{k: (tuple(map(tuple, v)) if k == "control_points" else v) for k, v in d.items()}
+        )

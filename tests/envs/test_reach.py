@@ -28,7 +28,9 @@ def test_rail_beyond_the_arm_is_unusable_with_a_reason():
     assert reason is not None and ("IK cannot place" in reason or "limit" in reason)
     # A spec that Rail refuses is unusable too, with Rail's reason.
     x = np.linspace(0, 0.1, 6)
-    steep = RailSpec(control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), 0.02 + 1.5 * x]))))
+    steep = RailSpec(
+        control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), 0.02 + 1.5 * x])))
+    )
     assert "slope" in unusable_reason(steep)
 
 

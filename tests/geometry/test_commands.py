@@ -12,8 +12,24 @@ from ringrail.geometry import Rail, RailSpec, as_rail_spec
 
 def test_rails_command_writes_sheet_and_json(tmp_path, capsys):
     out = tmp_path / "new" / "sheet"
-    assert main(["rails", "--family", "spatial", "--difficulty", "hard", "--n", "2", "--first-seed", "3",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "rails",
+                "--family",
+                "spatial",
+                "--difficulty",
+                "hard",
+                "--n",
+                "2",
+                "--first-seed",
+                "3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     png = (out / "rails.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     doc = json.loads((out / "rails.json").read_text())
@@ -30,11 +46,14 @@ def test_rails_command_writes_sheet_and_json(tmp_path, capsys):
     assert not list(out.glob("*.tmp*"))  # atomic writes leave nothing behind
 
 
-@pytest.mark.parametrize("argv, word", [
-    (["--family", "planar", "--difficulty", "brutal"], "--difficulty"),
-    (["--family", "planar", "--difficulty", "1.5"], "--difficulty"),
-    (["--family", "planar", "--n", "0"], "--n"),
-])
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        (["--family", "planar", "--difficulty", "brutal"], "--difficulty"),
+        (["--family", "planar", "--difficulty", "1.5"], "--difficulty"),
+        (["--family", "planar", "--n", "0"], "--n"),
+    ],
+)
 def test_rails_command_argument_errors(tmp_path, capsys, argv, word):
     assert main(["rails", *argv, "--out", str(tmp_path / "o")]) == 2
     assert word in capsys.readouterr().err
@@ -49,7 +68,10 @@ def test_rails_command_refuses_a_file_as_out(tmp_path, capsys):
 
 
 def test_rails_command_module_is_light():
-    code = ("import sys, ringrail.geometry.commands; heavy = {'mujoco', 'matplotlib', 'scipy', 'trimesh', "
-            "'sklearn', 'h5py'} & set(sys.modules); print(sorted(heavy))")
+    code = (
+        "import sys, ringrail.geometry.commands; "
+        "heavy = {'mujoco', 'matplotlib', 'scipy', 'trimesh', 'sklearn', 'h5py'}; "
+        "print(sorted(heavy & set(sys.modules)))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

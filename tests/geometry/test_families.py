@@ -34,11 +34,20 @@ def _mean(family, level, key, seeds=range(4)):
 
 def test_difficulty_grades_what_each_family_says():
     # Bends tighten (planar, tight), the Omega's neck narrows, the spatial wire climbs.
-    assert _mean("planar", "hard", "min_bend_radius") < 0.6 * _mean("planar", "easy", "min_bend_radius")
-    assert _mean("tight", "hard", "min_bend_radius") < 0.7 * _mean("tight", "easy", "min_bend_radius")
-    assert _mean("omega", "hard", "min_threaded_clearance") < _mean("omega", "easy", "min_threaded_clearance") - 1e-3
+    assert _mean("planar", "hard", "min_bend_radius") < 0.6 * _mean(
+        "planar", "easy", "min_bend_radius"
+    )
+    assert _mean("tight", "hard", "min_bend_radius") < 0.7 * _mean(
+        "tight", "easy", "min_bend_radius"
+    )
+    assert (
+        _mean("omega", "hard", "min_threaded_clearance")
+        < _mean("omega", "easy", "min_threaded_clearance") - 1e-3
+    )
     assert _mean("spatial", "hard", "max_slope") > 0.4 > 0.2 > _mean("spatial", "easy", "max_slope")
-    assert _mean("spatial", "hard", "total_twist_deg") > 2 * _mean("planar", "hard", "total_twist_deg")
+    assert _mean("spatial", "hard", "total_twist_deg") > 2 * _mean(
+        "planar", "hard", "total_twist_deg"
+    )
 
 
 def test_names_and_their_errors():
@@ -61,7 +70,9 @@ def test_names_and_their_errors():
 
 def test_json_path_form(tmp_path):
     path = tmp_path / "r.json"
-    path.write_text('{"control_points": [[0, 0, 0.03], [0.03, 0, 0.03], [0.06, 0, 0.03], [0.09, 0, 0.03]]}')
+    path.write_text(
+        '{"control_points": [[0, 0, 0.03], [0.03, 0, 0.03], [0.06, 0, 0.03], [0.09, 0, 0.03]]}'
+    )
     assert as_rail_spec(str(path)).control_points[1] == (0.03, 0.0, 0.03)
     with pytest.raises(InvalidParameterError, match="no such file"):
         as_rail_spec(str(tmp_path / "missing.json"), "--rail")
@@ -103,16 +114,32 @@ def test_hairpin_doubling_back_within_two_mm_is_refused(gap):
 
 def test_min_bend_radius_is_found_between_samples():
     # A 45 deg kink of the control polygon across 0.7 mm: the spline turns sharply there.
-    pts = [(0.0, 0.0, Z), (0.02, 0.0, Z), (0.04, 0.0, Z), (0.0405, 0.0005, Z), (0.06, 0.02, Z), (0.08, 0.04, Z)]
+    pts = [
+        (0.0, 0.0, Z),
+        (0.02, 0.0, Z),
+        (0.04, 0.0, Z),
+        (0.0405, 0.0005, Z),
+        (0.06, 0.02, Z),
+        (0.08, 0.04, Z),
+    ]
     rail = Rail(RailSpec(control_points=pts))
     r, s = rail.min_bend_radius()
     brute = 1.0 / rail.curvature(np.linspace(0.0, rail.length, 2_000_001)).max()
     assert brute * (1 - 1e-3) <= r <= brute * (1 + 1e-9)
     assert rail.curvature(s) == pytest.approx(1.0 / r, rel=1e-6)
     # A hairpin 0.4 mm wide: its bend (~0.3 mm) is far tighter than the ring.
-    hair = [(0.0, 0.0, Z), (0.02, 0.0, Z), (0.04, 0.0, Z), (0.04005, 0.0002, Z), (0.04, 0.0004, Z),
-            (0.02, 0.0004, Z), (0.0, 0.0004, Z)]
-    with pytest.raises(SceneError, match=r"a bend of radius 0\.\d+ mm .* tighter than the ring's core"):
+    hair = [
+        (0.0, 0.0, Z),
+        (0.02, 0.0, Z),
+        (0.04, 0.0, Z),
+        (0.04005, 0.0002, Z),
+        (0.04, 0.0004, Z),
+        (0.02, 0.0004, Z),
+        (0.0, 0.0004, Z),
+    ]
+    with pytest.raises(
+        SceneError, match=r"a bend of radius 0\.\d+ mm .* tighter than the ring's core"
+    ):
         Rail(RailSpec(control_points=hair))
 
 
@@ -121,7 +148,9 @@ def test_wire_crossing_over_itself_is_refused():
     # yet the wire comes back within 3 mm of itself.
     t = np.linspace(0.0, 1.0, 40)
     ang = 2.2 * np.pi * t
-    pts = np.column_stack([0.025 * np.sin(ang) + 0.05 * t, 0.025 * (1 - np.cos(ang)), Z + 0.003 * t])
+    pts = np.column_stack(
+        [0.025 * np.sin(ang) + 0.05 * t, 0.025 * (1 - np.cos(ang)), Z + 0.003 * t]
+    )
     rail_spec = RailSpec(control_points=tuple(map(tuple, pts)))
     with pytest.raises(SceneError, match="comes back within"):
         Rail(rail_spec)
@@ -172,8 +201,9 @@ def test_spatial_frames_follow_the_wire():
     s = np.linspace(rail.s_start, rail.s_end, 200)
     f = rail.frames(s)
     np.testing.assert_allclose(f[:, :, 2], rail.tangent(s), atol=1e-12)  # ring axis = tangent
-    np.testing.assert_allclose(np.einsum("nij,nik->njk", f, f), np.broadcast_to(np.eye(3), (200, 3, 3)),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.einsum("nij,nik->njk", f, f), np.broadcast_to(np.eye(3), (200, 3, 3)), atol=1e-12
+    )
     assert np.all(f[:, 2, 0] > 0.7)  # jaws side (x) stays upward while the axis tilts
     assert np.max(np.abs(f[:, 2, 2])) > 0.4  # the ring does tilt: the wire climbs steeply
     assert rail.summary["total_twist_deg"] > 60.0

@@ -40,7 +40,9 @@ def default_rail():
 def test_straight_length_point_tangent(straight):
     assert straight.length == pytest.approx(0.12, abs=1e-9)
     s = np.array([0.0, 0.03, 0.12])
-    np.testing.assert_allclose(straight.point(s), [[-0.06, 0, Z], [-0.03, 0, Z], [0.06, 0, Z]], atol=1e-9)
+    np.testing.assert_allclose(
+        straight.point(s), [[-0.06, 0, Z], [-0.03, 0, Z], [0.06, 0, Z]], atol=1e-9
+    )
     np.testing.assert_allclose(straight.tangent(0.05), [1.0, 0.0, 0.0], atol=1e-9)
     assert straight.point(0.03).shape == (3,)
 
@@ -79,11 +81,15 @@ def test_closest_on_arc_is_radial():
 def test_clearance_of_centred_ring_is_inner_minus_wire(straight):
     spec = straight.spec
     pose = straight.threaded_pose(0.06)
-    assert straight.clearance(pose) == pytest.approx(spec.ring_inner_radius - spec.wire_radius, abs=1e-9)
+    assert straight.clearance(pose) == pytest.approx(
+        spec.ring_inner_radius - spec.wire_radius, abs=1e-9
+    )
     # Shift the ring by d inside its own plane: the wire nears its inner rim by d.
     shifted = pose.copy()
     shifted[1] += 0.0012
-    assert straight.clearance(shifted) == pytest.approx(spec.ring_inner_radius - spec.wire_radius - 0.0012, abs=1e-9)
+    assert straight.clearance(shifted) == pytest.approx(
+        spec.ring_inner_radius - spec.wire_radius - 0.0012, abs=1e-9
+    )
     shifted[1] += 0.005  # wire now cuts through the tube: negative clearance
     assert straight.clearance(shifted) < 0
 
@@ -205,11 +211,17 @@ def test_impossible_rails_raise_scene_error():
         Rail(RailSpec(control_points=tuple(map(tuple, steep))))
     # Too low over the base plate: a field check, raised by the spec itself.
     with pytest.raises(SceneError, match="base plate"):
-        RailSpec(control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)]))))
+        RailSpec(
+            control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)])))
+        )
     assert issubclass(SceneError, ValueError)
 
 
 def test_geometry_does_not_import_mujoco():
-    code = "import sys, ringrail.geometry as g; g.Rail(g.RailSpec.default()); print('mujoco' in sys.modules)"
+    code = (
+        "import sys, ringrail.geometry as g, ringrail.geometry.families as f; "
+        "g.Rail(g.RailSpec.default()); f.sample('spatial', 'hard', 3); "
+        "print('mujoco' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

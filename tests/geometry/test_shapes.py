@@ -8,8 +8,14 @@ from hypothesis import strategies as st
 from ringrail.geometry import Rail, RailSpec
 from ringrail.geometry.mesh import torus_mesh, tube_mesh
 from ringrail.geometry.pieces import DEFAULT_SAG, ring_capsules, wire_capsules
-from ringrail.geometry.rotations import (mat_to_quat, quat_angle, quat_mul, quat_to_mat, quat_to_rotvec,
-                                         rotvec_to_quat)
+from ringrail.geometry.rotations import (
+    mat_to_quat,
+    quat_angle,
+    quat_mul,
+    quat_to_mat,
+    quat_to_rotvec,
+    rotvec_to_quat,
+)
 
 
 def test_torus_mesh_volume_and_watertight():
@@ -43,9 +49,11 @@ def test_wire_capsules_follow_centreline_within_sag():
     np.testing.assert_allclose(chain[1:, 0], chain[:-1, 1])
     # Every dense centreline sample is within the sag bound of some capsule axis.
     a, b = chain[:, 0], chain[:, 1]
-    p = rail._x[::7]
+    p = rail.dense_points[::7]
     ab = b - a
-    t = np.clip(np.einsum("pkj,kj->pk", p[:, None, :] - a[None], ab) / np.einsum("kj,kj->k", ab, ab), 0, 1)
+    t = np.clip(
+        np.einsum("pkj,kj->pk", p[:, None, :] - a[None], ab) / np.einsum("kj,kj->k", ab, ab), 0, 1
+    )
     q = a[None] + t[..., None] * ab[None]
     dist = np.linalg.norm(p[:, None, :] - q, axis=2).min(axis=1)
     assert dist.max() < 1.2 * DEFAULT_SAG
@@ -73,4 +81,6 @@ def test_rotvec_quat_matrix_round_trips(v):
 def test_quat_mul_composes_like_matrices():
     rng = np.random.default_rng(0)
     a, b = rotvec_to_quat(rng.normal(size=3)), rotvec_to_quat(rng.normal(size=3))
-    np.testing.assert_allclose(quat_to_mat(quat_mul(a, b)), quat_to_mat(a) @ quat_to_mat(b), atol=1e-12)
+    np.testing.assert_allclose(
+        quat_to_mat(quat_mul(a, b)), quat_to_mat(a) @ quat_to_mat(b), atol=1e-12
+    )
