@@ -138,8 +138,9 @@ class RingRailEnv(gym.Env):
     length of the closest centreline point), ``"qpos"`` ((6,) arm joint positions).
 
     ## Arguments
-    - ``rail``: a :class:`ringrail.geometry.RailSpec` (default ``RailSpec.default()``), or
-      its ``to_dict()`` form.
+    - ``rail``: a :class:`ringrail.geometry.RailSpec` (default ``RailSpec.default()``), its
+      ``to_dict()`` form, or a name such as ``"spatial:hard:7"`` (family:difficulty:seed;
+      any form :func:`ringrail.geometry.as_rail_spec` accepts).
     - ``action_mode``: ``"delta"`` | ``"pose"`` | ``"joint"``.
     - ``render_mode``: None | ``"rgb_array"`` | ``"depth_array"`` | ``"human"``.
     - ``width``, ``height``: render size in pixels (640 x 480).
