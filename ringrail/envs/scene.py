@@ -20,15 +20,13 @@ import numpy as np
 
 from ringrail.assets import asset_path
 from ringrail.envs.psm_kinematics import RING_IN_TIP_ROT, TOOL_TIP
+from ringrail.envs.reach import DEFAULT_RCM_HEIGHT, rcm_position
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
 from ringrail.geometry.mesh import torus_arrays, tube_arrays
 from ringrail.geometry.pieces import ring_capsules, wire_capsules
 from ringrail.geometry.rotations import mat_to_quat
 
-# Height of the RCM above the wire's mean height, metres: like a port ~10 cm above the
-# task, leaving the insertion joint mid-range over the whole rail.
-DEFAULT_RCM_HEIGHT = 0.10
 RING_CAPSULES = 24
 # Sensors of the ring read by rollouts (and by steps): one entry per name, in this order.
 RING_SENSORS = ("ring_contacts", "ring_pos", "ring_quat", "ring_axis")
@@ -132,11 +130,7 @@ def build_scene(
     spec.visual.global_.offwidth = max(int(width), 64)
     spec.visual.global_.offheight = max(int(height), 64)
 
-    # The centreline every 0.2 mm (dense enough for the bounding box and the tube mesh).
-    n_samples = max(2, int(np.ceil(rail.length / 2e-4)) + 1)
-    x = rail.point(np.linspace(0.0, rail.length, n_samples))
-    centre = 0.5 * (x.min(axis=0) + x.max(axis=0))
-    rcm = np.array([centre[0], centre[1], float(x[:, 2].mean()) + rcm_height])
+    rcm = rcm_position(rail, rcm_height)
     base = spec.body("psm_base")
     base.pos = rcm
 
