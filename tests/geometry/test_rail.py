@@ -40,7 +40,9 @@ def default_rail():
 def test_straight_length_point_tangent(straight):
     assert straight.length == pytest.approx(0.12, abs=1e-9)
     s = np.array([0.0, 0.03, 0.12])
-    np.testing.assert_allclose(straight.point(s), [[-0.06, 0, Z], [-0.03, 0, Z], [0.06, 0, Z]], atol=1e-9)
+    np.testing.assert_allclose(
+        straight.point(s), [[-0.06, 0, Z], [-0.03, 0, Z], [0.06, 0, Z]], atol=1e-9
+    )
     np.testing.assert_allclose(straight.tangent(0.05), [1.0, 0.0, 0.0], atol=1e-9)
     assert straight.point(0.03).shape == (3,)
 
@@ -79,11 +81,15 @@ def test_closest_on_arc_is_radial():
 def test_clearance_of_centred_ring_is_inner_minus_wire(straight):
     spec = straight.spec
     pose = straight.threaded_pose(0.06)
-    assert straight.clearance(pose) == pytest.approx(spec.ring_inner_radius - spec.wire_radius, abs=1e-9)
+    assert straight.clearance(pose) == pytest.approx(
+        spec.ring_inner_radius - spec.wire_radius, abs=1e-9
+    )
     # Shift the ring by d inside its own plane: the wire nears its inner rim by d.
     shifted = pose.copy()
     shifted[1] += 0.0012
-    assert straight.clearance(shifted) == pytest.approx(spec.ring_inner_radius - spec.wire_radius - 0.0012, abs=1e-9)
+    assert straight.clearance(shifted) == pytest.approx(
+        spec.ring_inner_radius - spec.wire_radius - 0.0012, abs=1e-9
+    )
     shifted[1] += 0.005  # wire now cuts through the tube: negative clearance
     assert straight.clearance(shifted) < 0
 
@@ -126,9 +132,9 @@ def test_progress_over_task_segment(straight):
 
 def test_default_rail_has_tight_bend_and_narrow_passage(default_rail):
     spec = default_rail.spec
-    summary = spec.summary
+    summary = default_rail.summary
     # Tight bend: radius of curvature within 2.5 ring core radii.
-    assert summary["min_radius_of_curvature"] < 2.5 * spec.ring_core_radius
+    assert summary["min_bend_radius"] < 2.5 * spec.ring_core_radius
     passages = default_rail.narrow_passages()
     assert len(passages) >= 1
     s_mid = 0.5 * (passages[0][0] + passages[0][1])
@@ -151,12 +157,13 @@ def test_random_is_seeded_and_valid():
     a, b, c = RailSpec.random(5), RailSpec.random(5), RailSpec.random(6)
     assert a == b
     assert a != c
+    assert a.name == "planar:medium:5"
     for spec in (a, c, RailSpec.random(np.random.default_rng(7))):
         rail = Rail(spec)
         assert 0.12 < rail.length < 0.45
         s = np.arange(rail.s_start, rail.s_end, 1e-4)
         assert rail.threaded_clearance(s).min() > 0.0  # a centred ring never touches
-        assert spec.summary["min_radius_of_curvature"] < 0.0135
+        assert rail.summary["min_bend_radius"] >= spec.ring_core_radius
 
 
 @pytest.mark.parametrize(
@@ -176,7 +183,7 @@ def test_bad_fields_raise_value_error(kwargs, word):
 
 
 def test_bad_control_points():
-    with pytest.raises(ValueError, match=r"control_points\[2\] = \[nan"):
+    with pytest.raises(ValueError, match=r"control_points must be finite.*index \(2, 0\)"):
         RailSpec(control_points=((0, 0, Z), (0.01, 0, Z), (np.nan, 0, Z), (0.03, 0, Z)))
     with pytest.raises(ValueError, match="control_points"):
         RailSpec(control_points=((0, 0, Z), (0.01, 0, Z)))
@@ -187,26 +194,34 @@ def test_bad_control_points():
 
 
 def test_impossible_rails_raise_scene_error():
-    # A hairpin tighter than the ring: the two legs 4 mm apart.
+    # A hairpin tighter than the ring: the two legs 4 mm apart. The spec is a valid value;
+    # building it into a Rail refuses it.
     a = np.deg2rad(np.linspace(-90, 90, 19))
     hair = np.column_stack([0.002 * np.cos(a), 0.002 * np.sin(a), np.full_like(a, Z)])
     legs_in = np.column_stack([np.linspace(-0.06, -0.005, 6), np.full(6, -0.002), np.full(6, Z)])
     legs_out = legs_in[::-1] * [1, -1, 1]
     pts = np.vstack([legs_in, hair[1:-1], legs_out])
-    with pytest.raises(SceneError, match="control_points"):
-        RailSpec(control_points=tuple(map(tuple, pts)))
+    spec = RailSpec(control_points=tuple(map(tuple, pts)))
+    with pytest.raises(SceneError, match="tighter than the ring's core radius"):
+        Rail(spec)
     # Too steep.
     x = np.linspace(0, 0.1, 6)
-    steep = np.column_stack([x, np.zeros(6), 0.02 + 0.9 * x])
+    steep = np.column_stack([x, np.zeros(6), 0.02 + 1.5 * x])
     with pytest.raises(SceneError, match="slope"):
-        RailSpec(control_points=tuple(map(tuple, steep)))
-    # Too low over the base plate.
+        Rail(RailSpec(control_points=tuple(map(tuple, steep))))
+    # Too low over the base plate: a field check, raised by the spec itself.
     with pytest.raises(SceneError, match="base plate"):
-        RailSpec(control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)]))))
+        RailSpec(
+            control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)])))
+        )
     assert issubclass(SceneError, ValueError)
 
 
 def test_geometry_does_not_import_mujoco():
-    code = "import sys, ringrail.geometry as g; g.Rail(g.RailSpec.default()); print('mujoco' in sys.modules)"
+    code = (
+        "import sys, ringrail.geometry as g, ringrail.geometry.families as f; "
+        "g.Rail(g.RailSpec.default()); f.sample('spatial', 'hard', 3); "
+        "print('mujoco' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
