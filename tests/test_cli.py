@@ -55,27 +55,12 @@ def _heavy(names: set[str]) -> list[str]:
     return sorted(n for n in names if n.split(".")[0] in HEAVY)
 
 
-def test_version_imports_no_heavy_module():
-    assert _heavy(_imported_modules(["-m", "ringrail", "--version"], "ringrail.cli")) == []
+@pytest.mark.parametrize("option", ["--version", "--help"])
+def test_version_and_help_import_no_heavy_module(option):
+    assert _heavy(_imported_modules(["-m", "ringrail", option], "ringrail.cli")) == []
 
 
-# Known offenders, owned elsewhere (see the foundations note): the mark documents them,
-# and reports XPASS once they are fixed.
-_KNOWN_HEAVY = {
-    "ringrail.demos.commands": "ringrail.demos imports h5py and demos.noise imports "
-    "scipy.signal at module level",
-}
-
-
-@pytest.mark.parametrize(
-    "module",
-    [
-        pytest.param(m, marks=pytest.mark.xfail(reason=_KNOWN_HEAVY[m], strict=False))
-        if m in _KNOWN_HEAVY
-        else m
-        for m in cli.COMMAND_MODULES
-    ],
-)
+@pytest.mark.parametrize("module", cli.COMMAND_MODULES)
 def test_commands_modules_import_no_heavy_module(module):
     """Every command builds the whole parser: registering must stay light."""
     code = f"import {module}"  # a statement: -X importtime does not time importlib calls
