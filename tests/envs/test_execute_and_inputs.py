@@ -75,6 +75,21 @@ def test_env_pickles_and_continues_identically(env):
     copy.close()
 
 
+def test_gym_made_env_pickles_with_its_wrappers():
+    import gymnasium as gym
+
+    import ringrail  # noqa: F401  (registers the id)
+
+    e = gym.make("ringrail/RingRail-v0", max_episode_steps=5)
+    e.reset(seed=0)
+    twin = pickle.loads(pickle.dumps(e))
+    act = np.full(6, 0.2, dtype=np.float32)
+    for _ in range(5):
+        a, b = e.step(act), twin.step(act)
+        np.testing.assert_array_equal(a[0], b[0])
+    assert a[3] and b[3]  # the time limit travelled with the copy
+
+
 def test_complex_actions_are_refused(env):
     env.reset(seed=0)
     with pytest.raises(InvalidParameterError, match="action must be a real"):
