@@ -10,14 +10,19 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "render",
         help="render an off-screen video of the PSM guiding the ring along the rail centreline",
-        description="Render the PSM carrying the ring along the rail's centreline (threaded poses from the "
-        "geometry, tracked through IK) to an MP4 file, headless.",
+        description="Render the PSM carrying the ring along the rail's centreline (threaded poses "
+        "from the geometry, tracked through IK) to an MP4 file, headless.",
     )
     p.add_argument("--out", required=True, help="output video file (.mp4)")
     p.add_argument("--camera", default="overhead", choices=["overhead", "oblique"])
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
-    p.add_argument("--seconds", type=float, default=12.0, help="duration of the traversal (s)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=20.0,
+        help="duration of the traversal (s; 20 s is 1.6 cm/s on the default rail, at most 600)",
+    )
     p.add_argument("--seed", type=int, default=0, help="reset seed (start noise)")
     p.add_argument(
         "--rail-seed",
@@ -44,7 +49,8 @@ def _render(args: argparse.Namespace) -> int:
     )
     print(
         f"wrote {summary['out']}: {summary['frames']} frames at {summary['fps']} fps, "
-        f"{summary['contact_steps']} contact steps, min clearance {summary['min_clearance'] * 1e3:.2f} mm, "
+        f"{summary['contact_steps']} contact steps, "
+        f"min clearance {summary['min_clearance'] * 1e3:.2f} mm, "
         f"final progress {summary['progress']:.3f}"
     )
     return 0

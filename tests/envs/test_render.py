@@ -152,3 +152,23 @@ def test_clear_error_when_mujoco_was_imported_first_without_gl(tmp_path):
     # Either the platform still found a GL backend (then rendering simply works) or the
     # error names the fix.
     assert out == "OK" or ("ERR" in out and "MUJOCO_GL=egl" in out)
+
+
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        ({"seconds": 1e9}, "seconds"),
+        ({"seed": -1}, "seed"),
+        ({"rail_seed": -1}, "rail_seed"),
+        ({"width": 63}, "even"),
+        ({"out": "clip.avi"}, ".mp4"),
+    ],
+)
+def test_render_video_refuses_bad_arguments_before_rendering(tmp_path, kwargs, word):
+    from ringrail.envs.render_video import render_centreline_video
+    from ringrail.errors import InvalidParameterError
+
+    args = {"out": str(tmp_path / "clip.mp4"), **kwargs}
+    with pytest.raises(InvalidParameterError, match=word):
+        render_centreline_video(**args)
+    assert not list(tmp_path.iterdir())  # nothing half-written
