@@ -1,4 +1,4 @@
-"""Shared, module-scoped environments: building a scene takes ~1 s."""
+"""Shared, module-scoped environments (each scene is compiled once per process anyway)."""
 
 import pytest
 
