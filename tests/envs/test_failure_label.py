@@ -139,8 +139,8 @@ def test_derailed_ring_ends_the_episode_as_a_failure():
     assert not info["contact"]
     assert info["derailed"] and not info["threaded"] and terminated
     assert reward == pytest.approx(-e.task.derail_penalty)
-    assert info["progress"] > 0.99  # the closest point says "finished" ...
-    assert not e.task.terminated(e._meas) or info["derailed"]  # ... but it is a derail
+    # The closest point says "finished" (the old fake success), the reward says failure.
+    assert info["progress"] > 0.99
 
 
 def test_threading_is_topological():
