@@ -89,6 +89,7 @@ def _check_free_moves(contacts, moves, wire_radius, settle=25):
     c = np.convolve(np.asarray(contacts, dtype=float), np.ones(settle))[: len(contacts)] > 0
     free = np.asarray(moves)[~c]
     assert len(free) == 0 or free.max() < 0.2 * wire_radius
+    return len(free), float(free.max()) if len(free) else 0.0
 
 
 @pytest.mark.parametrize("mode", ["joint", "pose"])
@@ -99,7 +100,7 @@ def test_no_tunnelling_under_fastest_commands(mode):
     e = RingRailEnv(action_mode=mode, frame_skip=1)  # one env step = one physics substep
     rng = np.random.default_rng(1)
     lo, hi = e.arm.limits.lower, e.arm.limits.upper
-    contacts, moves = [], []
+    contacts, moves, n_free, fastest = [], [], 0, 0.0
     e.reset(seed=0)
     prev = e.tip_pose()[:3]
     for step in range(2500):
@@ -114,11 +115,15 @@ def test_no_tunnelling_under_fastest_commands(mode):
         prev = info["tip_pose"][:3]
         if info["derailed"]:
             assert any(contacts), "left the wire without any contact"
-            _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+            n, top = _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+            n_free, fastest = n_free + n, max(fastest, top)
             e.reset(seed=step)
             prev = e.tip_pose()[:3]
             contacts, moves = [], []
-    _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+    n, top = _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+    n_free, fastest = n_free + n, max(fastest, top)
+    # The bound was checked on many substeps of free motion, some of them fast.
+    assert n_free > 100 and fastest > 0.02 * e.rail_spec.wire_radius
     e.close()
 
 
