@@ -40,14 +40,19 @@ def _make_env(operator: ScriptedTeleoperator):
 
 def _machine() -> str:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (f"ringrail {ringrail.__version__}, Python {platform.python_version()}, {platform.machine()}, "
-            f"cores usable by this process: {cores}")
+    return (
+        f"ringrail {ringrail.__version__}, Python {platform.python_version()}, "
+        f"{platform.machine()}, "
+        f"cores usable by this process: {cores}"
+    )
 
 
 def timing(args: argparse.Namespace) -> None:
     env = _make_env(ScriptedTeleoperator.from_preset(args.operator))
     # Warm-up (caches, first-call overheads) outside the timing.
-    collect_demos(env, ScriptedTeleoperator.from_preset(args.operator), 1, seed=10_000, max_steps=25)
+    collect_demos(
+        env, ScriptedTeleoperator.from_preset(args.operator), 1, seed=10_000, max_steps=25
+    )
     walls, sims, steps, failed = [], [], [], []
     for r in range(args.repeats):
         op = ScriptedTeleoperator.from_preset(args.operator)
@@ -60,13 +65,23 @@ def timing(args: argparse.Namespace) -> None:
     env.close()
     w = np.array(walls)
     print(_machine())
-    print(f"operator {args.operator!r}: {args.repeats} sets of {args.n} demonstrations, seeds "
-          f"{args.seed}..{args.seed + args.repeats - 1}")
+    print(
+        f"operator {args.operator!r}: {args.repeats} sets of {args.n} demonstrations, seeds "
+        f"{args.seed}..{args.seed + args.repeats - 1}"
+    )
     for r in range(args.repeats):
-        print(f"  set {r}: {walls[r]:6.2f} s wall, {sims[r]:6.1f} s simulated, {steps[r]} steps, {failed[r]} failed")
-    print(f"wall time per {args.n}-demo set : {w.mean():.2f} s (min {w.min():.2f}, max {w.max():.2f})")
+        print(
+            f"  set {r}: {walls[r]:6.2f} s wall, {sims[r]:6.1f} s simulated, {steps[r]} steps, "
+            f"{failed[r]} failed"
+        )
+    print(
+        f"wall time per {args.n}-demo set : {w.mean():.2f} s (min {w.min():.2f}, max {w.max():.2f})"
+    )
     print(f"demonstrations per minute    : {60 * args.n / w.mean():.1f}")
-    print(f"real-time factor             : {np.sum(sims) / w.sum():.1f}x ({np.sum(steps) / w.sum():.0f} control steps/s)")
+    print(
+        f"real-time factor             : {np.sum(sims) / w.sum():.1f}x "
+        f"({np.sum(steps) / w.sum():.0f} control steps/s)"
+    )
 
 
 def mix(args: argparse.Namespace) -> None:
@@ -90,25 +105,41 @@ def mix(args: argparse.Namespace) -> None:
     n_sets = len(per_set)
     mixed = sum(1 for f in per_set if 0 < f < args.n)
     print(_machine())
-    print(f"operator {op.name!r}: {n_sets} seeds ({args.seed}..{args.seed + n_sets - 1}) x {args.n} "
-          f"demonstrations, {wall:.1f} s wall")
+    print(
+        f"operator {op.name!r}: {n_sets} seeds ({args.seed}..{args.seed + n_sets - 1}) x {args.n} "
+        f"demonstrations, {wall:.1f} s wall"
+    )
     print(f"failed per set       : {per_set}")
-    print(f"sets by failed count : " + ", ".join(f"{k} failed: {hist.get(k, 0)}" for k in range(args.n + 1)))
+    print(
+        "sets by failed count : "
+        + ", ".join(f"{k} failed: {hist.get(k, 0)}" for k in range(args.n + 1))
+    )
     print(f"sets with a mix      : {mixed} of {n_sets} (1..{args.n - 1} failed)")
-    print(f"failed demos         : {len(every.failures)} of {len(every)} ({100 * len(every.failures) / len(every):.0f} %)")
+    print(
+        f"failed demos         : {len(every.failures)} of {len(every)} "
+        f"({100 * len(every.failures) / len(every):.0f} %)"
+    )
     print(f"reached the end      : {sum(d.completed for d in every)} of {len(every)}")
     print(f"duration (s)         : mean {np.mean([d.duration for d in every]):.1f}")
-    print(f"min clearance (mm)   : median {np.median(mc):.2f}, 10th pct {np.percentile(mc, 10):.2f}, "
-          f"90th pct {np.percentile(mc, 90):.2f}")
+    print(
+        f"min clearance (mm)   : median {np.median(mc):.2f}, 10th pct {np.percentile(mc, 10):.2f}, "
+        f"90th pct {np.percentile(mc, 90):.2f}"
+    )
     print(f"contact steps        : {100 * every.summary()['contact_fraction']:.2f} %")
-    print(f"hard places          : {100 * loc['hard_fraction']:.0f} % of the task segment "
-          f"(curvature > 60/m or centred clearance < 85 % of nominal)")
+    print(
+        f"hard places          : {100 * loc['hard_fraction']:.0f} % of the task segment "
+        f"(curvature > 60/m or centred clearance < 85 % of nominal)"
+    )
     if np.isnan(loc["share_in_hard"]):
         print("contacts in hard places: no contacts")
     else:
-        print(f"contacts in hard places: {100 * loc['share_in_hard']:.0f} % of contact steps, "
-              f"{100 * loc['onset_share_in_hard']:.0f} % of the {loc['n_onsets']} contact onsets; contact rate "
-              f"hard {100 * loc['contact_rate_hard']:.2f} % vs easy {100 * loc['contact_rate_easy']:.2f} % of steps")
+        print(
+            f"contacts in hard places: {100 * loc['share_in_hard']:.0f} % of contact steps, "
+            f"{100 * loc['onset_share_in_hard']:.0f} % of the {loc['n_onsets']} contact onsets; "
+            "contact rate "
+            f"hard {100 * loc['contact_rate_hard']:.2f} % vs easy "
+            f"{100 * loc['contact_rate_easy']:.2f} % of steps"
+        )
 
 
 def main() -> None:
@@ -117,10 +148,17 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=5, help="demonstrations per set")
     parser.add_argument("--repeats", type=int, default=3, help="timing: sets timed (seeds seed..)")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
-    parser.add_argument("--mix", action="store_true", help="report the outcome mix instead of timing")
+    parser.add_argument(
+        "--mix", action="store_true", help="report the outcome mix instead of timing"
+    )
     parser.add_argument("--seeds", type=int, default=20, help="mix: number of seeds (sets)")
-    parser.add_argument("--failure-modes", nargs="*", default=[], choices=sorted(FAILURE_MODES),
-                        help="mix: failure modes added to the preset")
+    parser.add_argument(
+        "--failure-modes",
+        nargs="*",
+        default=[],
+        choices=sorted(FAILURE_MODES),
+        help="mix: failure modes added to the preset",
+    )
     args = parser.parse_args()
     (mix if args.mix else timing)(args)
 

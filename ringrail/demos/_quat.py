@@ -19,19 +19,23 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` of quaternions of shape (4,)."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
 
 
 def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
     """Unit quaternion of the rotation vector ``v`` (axis times angle, rad), shape (3,) -> (4,)."""
     angle = math.sqrt(float(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
     if angle < 1e-12:
-        return np.array([1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2]]) / math.sqrt(1 + 0.25 * angle * angle)
+        return np.array([1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2]]) / math.sqrt(
+            1 + 0.25 * angle * angle
+        )
     s = math.sin(0.5 * angle) / angle
     return np.array([math.cos(0.5 * angle), s * v[0], s * v[1], s * v[2]])
 
@@ -55,7 +59,10 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
 
 
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis times angle in [0, pi], rad) of the unit quaternion ``q``, (4,) -> (3,)."""
+    """Rotation vector (axis times angle in [0, pi], rad) of the unit quaternion ``q``.
+
+    Shape (4,) -> (3,).
+    """
     if q[0] < 0:  # same rotation, shortest angle
         q = -q
     v = q[1:]

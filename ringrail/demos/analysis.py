@@ -19,8 +19,11 @@ __all__ = ["hard_mask", "contact_localisation"]
 _STEP = 5e-4
 
 
-def hard_mask(rail: Any, curvature: float = 60.0, clearance_fraction: float = 0.85,
-              ) -> tuple[np.ndarray, np.ndarray]:
+def hard_mask(
+    rail: Any,
+    curvature: float = 60.0,
+    clearance_fraction: float = 0.85,
+) -> tuple[np.ndarray, np.ndarray]:
     """Arc lengths of the task segment and whether each is a hard place.
 
     A place is hard if the wire bends tighter than ``curvature`` (1/m; 60/m is a radius
@@ -40,7 +43,9 @@ def hard_mask(rail: Any, curvature: float = 60.0, clearance_fraction: float = 0.
     if not (np.isfinite(curvature) and curvature > 0):
         raise InvalidParameterError(f"curvature must be a positive number (1/m), got {curvature!r}")
     if not (0 < clearance_fraction <= 1):
-        raise InvalidParameterError(f"clearance_fraction must be in (0, 1], got {clearance_fraction!r}")
+        raise InvalidParameterError(
+            f"clearance_fraction must be in (0, 1], got {clearance_fraction!r}"
+        )
     s = np.arange(rail.s_start, rail.s_end, _STEP)
     nominal = rail.spec.ring_inner_radius - rail.spec.wire_radius
     centred = np.asarray(rail.clearance(rail.threaded_pose(s)))
@@ -78,7 +83,9 @@ def contact_localisation(demo_set: DemoSet, rail: Any, **thresholds: float) -> d
     h = hard[idx]
     # Contact onsets: the first step of every contact segment, i.e. where failures arise
     # (a ring may then drag along the wire past the hard place before it is freed).
-    onset = np.concatenate([d.contact & ~np.concatenate([[False], d.contact[:-1]]) for d in demo_set])
+    onset = np.concatenate(
+        [d.contact & ~np.concatenate([[False], d.contact[:-1]]) for d in demo_set]
+    )
     n_onsets = int(onset.sum())
     n_hard, n_easy = int(h.sum()), int((~h).sum())
     rate_h = float(contact[h].mean()) if n_hard else float("nan")

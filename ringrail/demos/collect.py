@@ -84,7 +84,9 @@ def make_env_from_meta(meta: Mapping[str, Any], **overrides: Any) -> Any:
 
     env_id = meta.get("env_id")
     if not env_id:
-        raise InvalidParameterError(f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}")
+        raise InvalidParameterError(
+            f"meta has no 'env_id' to rebuild the env from; keys: {sorted(meta)!r}"
+        )
     kwargs = dict(meta.get("env_kwargs") or {})
     if meta.get("max_episode_steps") is not None:
         kwargs.setdefault("max_episode_steps", int(meta["max_episode_steps"]))
@@ -103,19 +105,34 @@ def _joint_positions(u: Any, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
 
 def _step_budget(env: Any, max_steps: int | None) -> int:
     if max_steps is not None:
-        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
-            raise InvalidParameterError(f"max_steps must be a positive integer or None, got {max_steps!r}")
+        if (
+            not isinstance(max_steps, (int, np.integer))
+            or isinstance(max_steps, bool)
+            or max_steps < 1
+        ):
+            raise InvalidParameterError(
+                f"max_steps must be a positive integer or None, got {max_steps!r}"
+            )
         return int(max_steps)
     spec = getattr(env, "spec", None)
     limit = getattr(spec, "max_episode_steps", None)
     if limit is None:
-        raise InvalidParameterError("max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps=")
+        raise InvalidParameterError(
+            "max_steps=None needs an env made by gym.make with max_episode_steps; pass max_steps="
+        )
     return int(limit)
 
 
-def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed: int,
-                 options: dict[str, Any], rng: np.random.Generator, labels: LabelModel,
-                 label_rng: np.random.Generator) -> tuple[dict[str, np.ndarray], str]:
+def _run_episode(
+    env: Any,
+    operator: ScriptedTeleoperator,
+    budget: int,
+    env_seed: int,
+    options: dict[str, Any],
+    rng: np.random.Generator,
+    labels: LabelModel,
+    label_rng: np.random.Generator,
+) -> tuple[dict[str, np.ndarray], str]:
     u = env.unwrapped
     _, info = env.reset(seed=env_seed, options=options or None)
     operator.reset(env, budget, random_state=rng)
@@ -128,8 +145,19 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
         # The frame phase is the label generator's first draw (as in camera_frames).
         period = 1.0 / labels.fps
         next_frame = float(copy.deepcopy(label_rng).uniform(0.0, period))
-    rec: dict[str, list] = {k: [] for k in ("pose", "qpos", "action", "contact", "n_contacts",
-                                            "clearance", "progress", "external_wrench")}
+    rec: dict[str, list] = {
+        k: []
+        for k in (
+            "pose",
+            "qpos",
+            "action",
+            "contact",
+            "n_contacts",
+            "clearance",
+            "progress",
+            "external_wrench",
+        )
+    }
     outcome = "truncated"
     for _ in range(budget):
         action = operator.act(info)
@@ -157,14 +185,22 @@ def _run_episode(env: Any, operator: ScriptedTeleoperator, budget: int, env_seed
     # Progress is a fraction; clip round-off outside [0, 1] from the env's projection.
     arrays["progress"] = np.clip(arrays["progress"], 0.0, 1.0)
     if not labels.is_physics:
-        arrays["observed_contact"] = labels.observe(arrays["contact"], dt, label_rng,
-                                                    frame_lit=frames if labels.pixels else None)
+        arrays["observed_contact"] = labels.observe(
+            arrays["contact"], dt, label_rng, frame_lit=frames if labels.pixels else None
+        )
     return arrays, outcome
 
 
-def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | None = None, *,
-                  max_steps: int | None = None, progress: bool = False,
-                  labels: str | Mapping[str, Any] | LabelModel = "physics") -> DemoSet:
+def collect_demos(
+    env: Any,
+    operator: ScriptedTeleoperator,
+    n: int,
+    seed: int | None = None,
+    *,
+    max_steps: int | None = None,
+    progress: bool = False,
+    labels: str | Mapping[str, Any] | LabelModel = "physics",
+) -> DemoSet:
     """Run ``operator`` closed loop in ``env`` ``n`` times and record every step.
 
     Each demonstration starts with ``env.reset(seed=..., options=operator.reset_options)``
@@ -217,7 +253,9 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
     budget = _step_budget(env, max_steps)
     mode = getattr(env.unwrapped, "action_mode", "pose")
     if mode not in ("pose", "delta"):
-        raise InvalidParameterError(f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}")
+        raise InvalidParameterError(
+            f"collect_demos needs an env with action_mode='pose' or 'delta', got {mode!r}"
+        )
     options = dict(operator.reset_options)
     label_model = LabelModel.from_spec(labels)
 
@@ -232,22 +270,33 @@ def collect_demos(env: Any, operator: ScriptedTeleoperator, n: int, seed: int | 
         env_seed = int(children[i].generate_state(1)[0])
         rng = np.random.default_rng(children[i].spawn(1)[0])
         label_rng = np.random.default_rng(label_seed(seed, i))
-        arrays, outcome = _run_episode(env, operator, budget, env_seed, options, rng, label_model,
-                                       label_rng)
-        demos.append(Demonstration(**arrays, meta={
-            "index": i, "env_seed": env_seed, "reset_options": options, "outcome": outcome,
-            "pulses": [list(p) for p in operator.pulses],
-            "lapses": [list(p) for p in operator.lapses],
-        }))
+        arrays, outcome = _run_episode(
+            env, operator, budget, env_seed, options, rng, label_model, label_rng
+        )
+        demos.append(
+            Demonstration(
+                **arrays,
+                meta={
+                    "index": i,
+                    "env_seed": env_seed,
+                    "reset_options": options,
+                    "outcome": outcome,
+                    "pulses": [list(p) for p in operator.pulses],
+                    "lapses": [list(p) for p in operator.lapses],
+                },
+            )
+        )
     meta = env_metadata(env)
-    meta.update({
-        "operator": operator.to_dict(),
-        "seed": seed,
-        "n_demos": int(n),
-        "max_steps": budget,
-        "labels": label_model.to_dict(),
-        "ringrail_version": __version__,
-    })
+    meta.update(
+        {
+            "operator": operator.to_dict(),
+            "seed": seed,
+            "n_demos": int(n),
+            "max_steps": budget,
+            "labels": label_model.to_dict(),
+            "ringrail_version": __version__,
+        }
+    )
     return DemoSet(demos, meta=meta)
 
 
@@ -270,10 +319,14 @@ def replay_demo(env: Any, demo: Demonstration) -> dict[str, np.ndarray]:
         ValueError: if the demo lacks the ``env_seed`` needed to rebuild its start.
     """
     if "env_seed" not in demo.meta:
-        raise InvalidParameterError(f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}")
+        raise InvalidParameterError(
+            f"demo.meta has no 'env_seed'; cannot rebuild its initial state: {demo.meta!r}"
+        )
     u = env.unwrapped
     env.reset(seed=int(demo.meta["env_seed"]), options=demo.meta.get("reset_options") or None)
-    out: dict[str, list] = {k: [] for k in ("pose", "contact", "clearance", "progress", "n_contacts")}
+    out: dict[str, list] = {
+        k: [] for k in ("pose", "contact", "clearance", "progress", "n_contacts")
+    }
     for k in range(len(demo)):
         if demo.external_wrench is not None:
             u.set_external_wrench(demo.external_wrench[k])

@@ -20,37 +20,64 @@ __all__ = ["register", "format_summary"]
 def register(subparsers: Any) -> None:
     """Add the ``collect`` and ``info`` subcommands to ``subparsers``."""
     p = subparsers.add_parser(
-        "collect", help="record scripted teleoperated demonstrations to an HDF5 file",
+        "collect",
+        help="record scripted teleoperated demonstrations to an HDF5 file",
         description="Drive the PSM along the rail with a scripted noisy teleoperator and "
-                    "save the demonstrations, with per-step contact labels, to HDF5.")
-    p.add_argument("--operator", choices=sorted(OPERATOR_PRESETS), default="study",
-                   help="teleoperator preset (default: study)")
+        "save the demonstrations, with per-step contact labels, to HDF5.",
+    )
+    p.add_argument(
+        "--operator",
+        choices=sorted(OPERATOR_PRESETS),
+        default="study",
+        help="teleoperator preset (default: study)",
+    )
     p.add_argument("--n", type=int, default=5, help="number of demonstrations (default: 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (default: 0)")
     p.add_argument("--out", required=True, help="output .h5 file")
-    p.add_argument("--max-steps", type=int, default=None,
-                   help="time limit per demonstration in control steps "
-                        "(default: 2x the operator's nominal traversal time + 1 s)")
-    p.add_argument("--rail-seed", type=int, default=None,
-                   help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail")
-    p.add_argument("--disturbance-target", choices=("command", "instrument"), default=None,
-                   help="override where disturbance pulses act (default: the preset's)")
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="time limit per demonstration in control steps "
+        "(default: 2x the operator's nominal traversal time + 1 s)",
+    )
+    p.add_argument(
+        "--rail-seed",
+        type=int,
+        default=None,
+        help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail",
+    )
+    p.add_argument(
+        "--disturbance-target",
+        choices=("command", "instrument"),
+        default=None,
+        help="override where disturbance pulses act (default: the preset's)",
+    )
     p.set_defaults(func=_collect)
 
-    q = subparsers.add_parser("info", help="summarise a demonstration file",
-                              description="Print a summary of an HDF5 demonstration file.")
+    q = subparsers.add_parser(
+        "info",
+        help="summarise a demonstration file",
+        description="Print a summary of an HDF5 demonstration file.",
+    )
     q.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
-    q.add_argument("--plot", metavar="PNG", default=None,
-                   help="also draw the demonstrations over the wire and their clearance to PNG")
+    q.add_argument(
+        "--plot",
+        metavar="PNG",
+        default=None,
+        help="also draw the demonstrations over the wire and their clearance to PNG",
+    )
     q.set_defaults(func=_info)
 
     e = subparsers.add_parser(
-        "export", help="convert a demonstration file to another format (Minari)",
+        "export",
+        help="convert a demonstration file to another format (Minari)",
         description="Replay every demonstration of an HDF5 file through the env that recorded "
-                    "it and write a local Minari dataset (under MINARI_DATASETS_PATH) with "
-                    "observations, actions, rewards, terminations, truncations and the "
-                    "per-step contact label in infos. Needs: pip install 'ringrail[minari]'.")
+        "it and write a local Minari dataset (under MINARI_DATASETS_PATH) with "
+        "observations, actions, rewards, terminations, truncations and the "
+        "per-step contact label in infos. Needs: pip install 'ringrail[minari]'.",
+    )
     e.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
     e.add_argument("--format", choices=("minari",), default="minari", help="target format")
     e.add_argument("--dataset-id", required=True, help="Minari id, e.g. ringrail/study-v0")
@@ -58,9 +85,11 @@ def register(subparsers: Any) -> None:
     e.set_defaults(func=_export)
 
     m = subparsers.add_parser(
-        "import", help="convert a dataset exported by 'ringrail export' back to HDF5",
+        "import",
+        help="convert a dataset exported by 'ringrail export' back to HDF5",
         description="Read a local Minari dataset written by 'ringrail export' (nothing is "
-                    "downloaded) and save it as a ringrail HDF5 demonstration file.")
+        "downloaded) and save it as a ringrail HDF5 demonstration file.",
+    )
     m.add_argument("dataset_id", help="local Minari dataset id, e.g. ringrail/study-v0")
     m.add_argument("--format", choices=("minari",), default="minari", help="source format")
     m.add_argument("--out", required=True, help="output .h5 file")
@@ -135,7 +164,8 @@ def format_summary(summary: dict[str, Any], meta: dict[str, Any]) -> str:
     if lengths:
         durations = summary["durations"]
         lines += [
-            f"lengths (steps): {' '.join(str(n) for n in lengths)}  (min {min(lengths)}, max {max(lengths)})",
+            f"lengths (steps): {' '.join(str(n) for n in lengths)}  (min {min(lengths)}, max "
+            f"{max(lengths)})",
             f"durations (s)  : {' '.join(f'{d:.2f}' for d in durations)}",
         ]
     mc = summary["min_clearance"]
@@ -176,8 +206,10 @@ def _export(args: argparse.Namespace) -> int:
     from ringrail.demos.minari_io import export_minari
 
     dataset = export_minari(load_demos(args.file), args.dataset_id, author=args.author)
-    print(f"wrote Minari dataset {args.dataset_id!r}: {dataset.total_episodes} episodes, "
-          f"{dataset.total_steps} steps")
+    print(
+        f"wrote Minari dataset {args.dataset_id!r}: {dataset.total_episodes} episodes, "
+        f"{dataset.total_steps} steps"
+    )
     return 0
 
 

@@ -47,8 +47,8 @@ def normalise_meta(meta: Mapping[str, Any] | None, name: str = "meta") -> dict[s
         name: Argument name used in error messages.
 
     Raises:
-        InvalidParameterError: if ``meta`` is not a mapping, has non-string keys, or holds values that
-            cannot be written as JSON (including NaN and infinity).
+        InvalidParameterError: if ``meta`` is not a mapping, has non-string keys, or holds
+            values that cannot be written as JSON (including NaN and infinity).
     """
     if meta is None:
         return {}
@@ -60,7 +60,9 @@ def normalise_meta(meta: Mapping[str, Any] | None, name: str = "meta") -> dict[s
     try:
         text = json.dumps(dict(meta), default=_json_default, allow_nan=False, sort_keys=True)
     except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{name} must be JSON-serialisable (no NaN/inf): {exc}") from None
+        raise InvalidParameterError(
+            f"{name} must be JSON-serialisable (no NaN/inf): {exc}"
+        ) from None
     return json.loads(text)
 
 
@@ -74,7 +76,9 @@ def _float_array(value: Any, name: str, ndim: int, width: int | None = None) -> 
         raise InvalidParameterError(f"{name} must have shape {want}, got shape {arr.shape!r}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise InvalidParameterError(f"{name} must be finite; first bad entry at index {tuple(bad)!r}")
+        raise InvalidParameterError(
+            f"{name} must be finite; first bad entry at index {tuple(bad)!r}"
+        )
     arr.setflags(write=False)
     return arr
 
@@ -124,8 +128,17 @@ class Demonstration:
     """
 
     __slots__ = (
-        "t", "pose", "qpos", "action", "contact", "clearance", "progress",
-        "n_contacts", "external_wrench", "observed_contact", "meta",
+        "t",
+        "pose",
+        "qpos",
+        "action",
+        "contact",
+        "clearance",
+        "progress",
+        "n_contacts",
+        "external_wrench",
+        "observed_contact",
+        "meta",
     )
 
     ARRAY_FIELDS = ("t", "pose", "qpos", "action", "contact", "clearance", "progress")
@@ -149,41 +162,61 @@ class Demonstration:
         t = _float_array(t, "t", 1)
         n = t.shape[0]
         if n < 1:
-            raise InvalidParameterError(f"a demonstration needs at least one step, got t of shape {t.shape!r}")
+            raise InvalidParameterError(
+                f"a demonstration needs at least one step, got t of shape {t.shape!r}"
+            )
         if n > 1 and not np.all(np.diff(t) > 0):
             k = int(np.argmin(np.diff(t) > 0))
-            raise InvalidParameterError(f"t must be strictly increasing; t[{k}]={t[k]!r} >= t[{k + 1}]={t[k + 1]!r}")
+            raise InvalidParameterError(
+                f"t must be strictly increasing; t[{k}]={t[k]!r} >= t[{k + 1}]={t[k + 1]!r}"
+            )
         pose = _float_array(pose, "pose", 2, 7)
         qpos = _float_array(qpos, "qpos", 2)
         action = _float_array(action, "action", 2)
         clearance = _float_array(clearance, "clearance", 1)
         progress = _float_array(progress, "progress", 1)
         contact_arr = _bool_array(contact, "contact")
-        for name, arr in (("pose", pose), ("qpos", qpos), ("action", action),
-                          ("contact", contact_arr), ("clearance", clearance), ("progress", progress)):
+        for name, arr in (
+            ("pose", pose),
+            ("qpos", qpos),
+            ("action", action),
+            ("contact", contact_arr),
+            ("clearance", clearance),
+            ("progress", progress),
+        ):
             if arr.shape[0] != n:
-                raise InvalidParameterError(f"{name} has {arr.shape[0]} rows but t has {n}; all arrays need T rows")
+                raise InvalidParameterError(
+                    f"{name} has {arr.shape[0]} rows but t has {n}; all arrays need T rows"
+                )
         norms = np.linalg.norm(pose[:, 3:], axis=1)
         if np.any(np.abs(norms - 1.0) > _QUAT_NORM_TOL):
             k = int(np.argmax(np.abs(norms - 1.0)))
-            raise InvalidParameterError(f"pose quaternions must be unit; row {k} has norm {norms[k]!r}")
+            raise InvalidParameterError(
+                f"pose quaternions must be unit; row {k} has norm {norms[k]!r}"
+            )
         if np.any(progress < -_PROGRESS_TOL) or np.any(progress > 1.0 + _PROGRESS_TOL):
             k = int(np.argmax(np.maximum(-progress, progress - 1.0)))
             raise InvalidParameterError(f"progress must lie in [0, 1]; row {k} is {progress[k]!r}")
         if n_contacts is not None:
             nc = np.asarray(n_contacts)
             if nc.dtype.kind not in "iu" or nc.shape != (n,) or np.any(nc < 0):
-                raise InvalidParameterError(f"n_contacts must be non-negative integers of shape ({n},), got {n_contacts!r}")
+                raise InvalidParameterError(
+                    f"n_contacts must be non-negative integers of shape ({n},), got {n_contacts!r}"
+                )
             n_contacts = np.array(nc, dtype=np.int64, copy=True)
             n_contacts.setflags(write=False)
         if external_wrench is not None:
             external_wrench = _float_array(external_wrench, "external_wrench", 2, 6)
             if external_wrench.shape[0] != n:
-                raise InvalidParameterError(f"external_wrench has {external_wrench.shape[0]} rows but t has {n}")
+                raise InvalidParameterError(
+                    f"external_wrench has {external_wrench.shape[0]} rows but t has {n}"
+                )
         if observed_contact is not None:
             observed_contact = _bool_array(observed_contact, "observed_contact")
             if observed_contact.shape[0] != n:
-                raise InvalidParameterError(f"observed_contact has {observed_contact.shape[0]} rows but t has {n}")
+                raise InvalidParameterError(
+                    f"observed_contact has {observed_contact.shape[0]} rows but t has {n}"
+                )
         self.t = t
         self.pose = pose
         self.qpos = qpos
@@ -255,8 +288,11 @@ class Demonstration:
     __hash__ = None  # mutable-looking container semantics; equality is by value
 
     def __repr__(self) -> str:
-        return (f"Demonstration(T={len(self)}, duration={self.duration:.3g} s, failed={self.failed}, "
-                f"contact_fraction={self.contact_fraction:.3g}, min_clearance={self.min_clearance:.3g} m)")
+        return (
+            f"Demonstration(T={len(self)}, duration={self.duration:.3g} s, failed={self.failed}, "
+            f"contact_fraction={self.contact_fraction:.3g}, "
+            f"min_clearance={self.min_clearance:.3g} m)"
+        )
 
 
 class DemoSet(Sequence):
@@ -273,8 +309,11 @@ class DemoSet(Sequence):
         ValueError: if ``demos`` holds anything but Demonstrations, or meta is not JSON-able.
     """
 
-    def __init__(self, demos: Sequence[Demonstration] | Iterator[Demonstration] = (),
-                 meta: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        demos: Sequence[Demonstration] | Iterator[Demonstration] = (),
+        meta: Mapping[str, Any] | None = None,
+    ) -> None:
         demos = list(demos)
         for i, d in enumerate(demos):
             if not isinstance(d, Demonstration):
@@ -296,8 +335,11 @@ class DemoSet(Sequence):
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, DemoSet):
             return NotImplemented
-        return self.meta == other.meta and len(self) == len(other) and all(
-            a == b for a, b in zip(self._demos, other._demos))
+        return (
+            self.meta == other.meta
+            and len(self) == len(other)
+            and all(a == b for a, b in zip(self._demos, other._demos))
+        )
 
     __hash__ = None
 
@@ -323,7 +365,9 @@ class DemoSet(Sequence):
         out = []
         for i, d in enumerate(self._demos):
             if d.observed_contact is None:
-                raise InvalidParameterError(f"demos[{i}] has no observed_contact; collect with labels='camera'")
+                raise InvalidParameterError(
+                    f"demos[{i}] has no observed_contact; collect with labels='camera'"
+                )
             arrays = d.arrays()
             arrays["contact"] = arrays.pop("observed_contact")
             out.append(Demonstration(**arrays, meta=d.meta))
@@ -351,4 +395,7 @@ class DemoSet(Sequence):
         }
 
     def __repr__(self) -> str:
-        return f"DemoSet({len(self)} demos, {len(self.failures)} failed, meta keys={sorted(self.meta)})"
+        return (
+            f"DemoSet({len(self)} demos, {len(self.failures)} failed, meta "
+            f"keys={sorted(self.meta)})"
+        )

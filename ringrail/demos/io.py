@@ -40,8 +40,15 @@ from ringrail._atomic import atomic_path
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.errors import DemoFileError, InvalidParameterError, OutputPathError
 
-__all__ = ["SCHEMA_VERSION", "READABLE_VERSIONS", "FORMAT_NAME", "DATASETS", "save_demos",
-           "load_demos", "dataset_attributes"]
+__all__ = [
+    "SCHEMA_VERSION",
+    "READABLE_VERSIONS",
+    "FORMAT_NAME",
+    "DATASETS",
+    "save_demos",
+    "load_demos",
+    "dataset_attributes",
+]
 
 FORMAT_NAME = "ringrail-demos"
 SCHEMA_VERSION = 2
@@ -75,22 +82,39 @@ class DatasetSpec:
 
 DATASETS: dict[str, DatasetSpec] = {
     "t": DatasetSpec("f", 1, True, "t", "s", "time at the end of each control step"),
-    "pose": DatasetSpec("f", 2, True, _POSE_COLUMNS, _POSE_UNITS,
-                        "ring-centre pose in the world frame, unit quaternion"),
+    "pose": DatasetSpec(
+        "f",
+        2,
+        True,
+        _POSE_COLUMNS,
+        _POSE_UNITS,
+        "ring-centre pose in the world frame, unit quaternion",
+    ),
     "qpos": DatasetSpec("f", 2, True, None, None, "PSM joint positions"),
     "action": DatasetSpec("f", 2, True, None, None, "action sent to the environment"),
-    "contact": DatasetSpec("b", 1, True, "contact", "1",
-                           "physics failure label: ring touched the wire during the step"),
-    "clearance": DatasetSpec("f", 1, True, "clearance", "m",
-                             "ring-to-wire surface distance, <= 0 in contact"),
-    "progress": DatasetSpec("f", 1, True, "progress", "1",
-                            "fraction of the task segment passed, in [0, 1]"),
-    "n_contacts": DatasetSpec("i", 1, False, "n_contacts", "1",
-                              "ring-wire contacts at the end of the step"),
-    "external_wrench": DatasetSpec("f", 2, False, "fx fy fz tx ty tz", "N N N N*m N*m N*m",
-                                   "external wrench applied to the instrument, world frame"),
-    "observed_contact": DatasetSpec("b", 1, False, "observed_contact", "1",
-                                    "failure label as the label model observed it"),
+    "contact": DatasetSpec(
+        "b", 1, True, "contact", "1", "physics failure label: ring touched the wire during the step"
+    ),
+    "clearance": DatasetSpec(
+        "f", 1, True, "clearance", "m", "ring-to-wire surface distance, <= 0 in contact"
+    ),
+    "progress": DatasetSpec(
+        "f", 1, True, "progress", "1", "fraction of the task segment passed, in [0, 1]"
+    ),
+    "n_contacts": DatasetSpec(
+        "i", 1, False, "n_contacts", "1", "ring-wire contacts at the end of the step"
+    ),
+    "external_wrench": DatasetSpec(
+        "f",
+        2,
+        False,
+        "fx fy fz tx ty tz",
+        "N N N N*m N*m N*m",
+        "external wrench applied to the instrument, world frame",
+    ),
+    "observed_contact": DatasetSpec(
+        "b", 1, False, "observed_contact", "1", "failure label as the label model observed it"
+    ),
 }
 
 _DELTA_COLUMNS = "dx dy dz rx ry rz"
@@ -109,7 +133,11 @@ def dataset_attributes(name: str, width: int, set_meta: dict[str, Any]) -> dict[
     columns, units = spec.columns, spec.units
     if name == "qpos":
         names, junits = set_meta.get("joint_names"), set_meta.get("joint_units")
-        ok = isinstance(names, list) and isinstance(junits, list) and len(names) == len(junits) == width
+        ok = (
+            isinstance(names, list)
+            and isinstance(junits, list)
+            and len(names) == len(junits) == width
+        )
         columns = " ".join(names) if ok else " ".join(f"q{j}" for j in range(width))
         units = " ".join(junits) if ok else " ".join(["rad|m"] * width)
     elif name == "action":
@@ -145,6 +173,7 @@ def _sha256(text: str) -> str:
 
 # -- writing -------------------------------------------------------------------------------
 
+
 class _HeldSignals:
     """Hold SIGINT/SIGTERM in the main thread; deliver them at points of our choosing.
 
@@ -162,7 +191,9 @@ class _HeldSignals:
     def __enter__(self) -> "_HeldSignals":
         if threading.current_thread() is threading.main_thread():
             for sig in self._SIGNALS:
-                self._old[sig] = signal.signal(sig, lambda signum, frame: self.pending.append(signum))
+                self._old[sig] = signal.signal(
+                    sig, lambda signum, frame: self.pending.append(signum)
+                )
         return self
 
     def deliver(self) -> None:
@@ -189,8 +220,9 @@ class _HeldSignals:
 def _create_dataset(group: h5py.Group, name: str, data: np.ndarray, attrs: dict[str, str]) -> None:
     # gzip + shuffle are lossless; Fletcher32 is a checksum of every chunk, checked by
     # HDF5 on read.
-    ds = group.create_dataset(name, data=data, compression="gzip", compression_opts=4,
-                              shuffle=True, fletcher32=True)
+    ds = group.create_dataset(
+        name, data=data, compression="gzip", compression_opts=4, shuffle=True, fletcher32=True
+    )
     for key, value in attrs.items():
         ds.attrs[key] = value
 
@@ -218,13 +250,20 @@ def _file_image(demo_set: DemoSet, held: _HeldSignals, version: str) -> bytes:
     the process with a segmentation fault. The image is written with plain Python I/O.
     """
     # libver v108+: object headers and B-trees carry checksums too (attributes included).
-    with h5py.File(f"ringrail-demos-{id(demo_set)}.h5", "w", driver="core", backing_store=False,
-                   libver=("v108", "v110")) as f:
+    with h5py.File(
+        f"ringrail-demos-{id(demo_set)}.h5",
+        "w",
+        driver="core",
+        backing_store=False,
+        libver=("v108", "v110"),
+    ) as f:
         f.attrs["format"] = FORMAT_NAME
         f.attrs["schema_version"] = SCHEMA_VERSION
         f.attrs["ringrail_version"] = version
         f.attrs["n_demos"] = len(demo_set)
-        f.attrs["description"] = "ringrail demonstrations of the ring-and-rail task; see docs/demos.md"
+        f.attrs["description"] = (
+            "ringrail demonstrations of the ring-and-rail task; see docs/demos.md"
+        )
         _write_meta(f, demo_set.meta)
         demos = f.create_group("demos")
         for i, demo in enumerate(demo_set):
@@ -239,16 +278,32 @@ def _file_image(demo_set: DemoSet, held: _HeldSignals, version: str) -> bytes:
             held.deliver()
         masks = f.create_group("mask")
         names = [_group_name(i) for i in range(len(demo_set))]
-        _write_mask(masks, "success", [n for n, d in zip(names, demo_set) if not d.failed],
-                    "demonstrations without contact (physics label)")
-        _write_mask(masks, "failed", [n for n, d in zip(names, demo_set) if d.failed],
-                    "demonstrations with a contact step (physics label)")
+        _write_mask(
+            masks,
+            "success",
+            [n for n, d in zip(names, demo_set) if not d.failed],
+            "demonstrations without contact (physics label)",
+        )
+        _write_mask(
+            masks,
+            "failed",
+            [n for n, d in zip(names, demo_set) if d.failed],
+            "demonstrations with a contact step (physics label)",
+        )
         if any(d.observed_contact is not None for d in demo_set):
             seen = [(n, d) for n, d in zip(names, demo_set) if d.observed_contact is not None]
-            _write_mask(masks, "observed_success", [n for n, d in seen if not d.observed_contact.any()],
-                        "demonstrations without contact (observed label)")
-            _write_mask(masks, "observed_failed", [n for n, d in seen if d.observed_contact.any()],
-                        "demonstrations with a contact step (observed label)")
+            _write_mask(
+                masks,
+                "observed_success",
+                [n for n, d in seen if not d.observed_contact.any()],
+                "demonstrations without contact (observed label)",
+            )
+            _write_mask(
+                masks,
+                "observed_failed",
+                [n for n, d in seen if d.observed_contact.any()],
+                "demonstrations with a contact step (observed label)",
+            )
         f.flush()
         return f.id.get_file_image()
 
@@ -289,31 +344,42 @@ def save_demos(demo_set: DemoSet, path: str | os.PathLike) -> Path:
 
 # -- reading -------------------------------------------------------------------------------
 
+
 def _parse_meta(obj: h5py.HLObject, where: str, path: Path, version: int) -> dict[str, Any]:
     text = obj.attrs.get("meta", "{}")
     if isinstance(text, bytes):
         text = text.decode("utf-8", errors="replace")
     if not isinstance(text, str):
-        raise DemoFileError(f"{str(path)!r}: attribute 'meta' of {where} must be a JSON string, got {text!r}")
+        raise DemoFileError(
+            f"{str(path)!r}: attribute 'meta' of {where} must be a JSON string, got {text!r}"
+        )
     if version >= 2:
         digest = obj.attrs.get("meta_sha256")
         if isinstance(digest, bytes):
             digest = digest.decode("ascii", errors="replace")
         if digest != _sha256(text):
-            raise DemoFileError(f"{str(path)!r}: attribute 'meta' of {where} fails its SHA-256 "
-                                f"checksum (corrupted file)")
+            raise DemoFileError(
+                f"{str(path)!r}: attribute 'meta' of {where} fails its SHA-256 "
+                f"checksum (corrupted file)"
+            )
     try:
         meta = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise DemoFileError(f"{str(path)!r}: attribute 'meta' of {where} is not valid JSON ({exc})") from None
+        raise DemoFileError(
+            f"{str(path)!r}: attribute 'meta' of {where} is not valid JSON ({exc})"
+        ) from None
     if not isinstance(meta, dict):
-        raise DemoFileError(f"{str(path)!r}: attribute 'meta' of {where} must be a JSON object, got {meta!r}")
+        raise DemoFileError(
+            f"{str(path)!r}: attribute 'meta' of {where} must be a JSON object, got {meta!r}"
+        )
     return meta
 
 
 def _read_demo(group: h5py.Group, path: Path, version: int) -> Demonstration:
     where = f"group {group.name!r}"
-    known = DATASETS if version >= 2 else {k: v for k, v in DATASETS.items() if k != "observed_contact"}
+    known = (
+        DATASETS if version >= 2 else {k: v for k, v in DATASETS.items() if k != "observed_contact"}
+    )
     arrays: dict[str, np.ndarray] = {}
     unknown = sorted(set(group.keys()) - set(known))
     if unknown:
@@ -329,14 +395,17 @@ def _read_demo(group: h5py.Group, path: Path, version: int) -> Demonstration:
         if item.dtype.kind != spec.kind or item.ndim != spec.ndim:
             raise DemoFileError(
                 f"{str(path)!r}: dataset {item.name!r} must be {spec.ndim}-D of dtype kind "
-                f"{spec.kind!r}, got shape {item.shape!r} dtype {str(item.dtype)!r}")
+                f"{spec.kind!r}, got shape {item.shape!r} dtype {str(item.dtype)!r}"
+            )
         if version >= 2 and not item.fletcher32:
             raise DemoFileError(f"{str(path)!r}: dataset {item.name!r} has no Fletcher32 checksum")
         arr = item[()]
         if spec.kind == "f" and not np.all(np.isfinite(arr)):
             bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
-            raise DemoFileError(f"{str(path)!r}: dataset {item.name!r} contains NaN or infinite values "
-                                f"(first at index {bad!r}: {arr[bad]!r})")
+            raise DemoFileError(
+                f"{str(path)!r}: dataset {item.name!r} contains NaN or infinite values "
+                f"(first at index {bad!r}: {arr[bad]!r})"
+            )
         arrays[name] = arr
     meta = _parse_meta(group, where, path, version)
     try:
@@ -360,11 +429,15 @@ def _check_masks(f: h5py.File, demos: list[Demonstration], path: Path) -> None:
         expect["observed_failed"] = [n for n, d in seen if d.observed_contact.any()]
     masks = f["mask"]
     if sorted(masks.keys()) != sorted(expect):
-        raise DemoFileError(f"{str(path)!r}: mask keys {sorted(masks.keys())!r}, expected {sorted(expect)!r}")
+        raise DemoFileError(
+            f"{str(path)!r}: mask keys {sorted(masks.keys())!r}, expected {sorted(expect)!r}"
+        )
     for key, want in expect.items():
         got = [bytes(b).decode("ascii", errors="replace") for b in masks[key][()]]
         if got != want:
-            raise DemoFileError(f"{str(path)!r}: mask/{key} lists {got!r} but the labels give {want!r}")
+            raise DemoFileError(
+                f"{str(path)!r}: mask/{key} lists {got!r} but the labels give {want!r}"
+            )
 
 
 def load_demos(path: str | os.PathLike) -> DemoSet:
@@ -391,20 +464,25 @@ def load_demos(path: str | os.PathLike) -> DemoSet:
         f = h5py.File(path, "r")
     except OSError as exc:
         raise DemoFileError(
-            f"{str(path)!r} is not a readable HDF5 file (corrupt or truncated?): {exc}") from None
+            f"{str(path)!r} is not a readable HDF5 file (corrupt or truncated?): {exc}"
+        ) from None
     try:
         with f:
             fmt = f.attrs.get("format")
             if isinstance(fmt, bytes):
                 fmt = fmt.decode(errors="replace")
             if fmt != FORMAT_NAME:
-                raise DemoFileError(f"{str(path)!r} is not a ringrail demonstration file (format={fmt!r})")
+                raise DemoFileError(
+                    f"{str(path)!r} is not a ringrail demonstration file (format={fmt!r})"
+                )
             raw_version = f.attrs.get("schema_version")
             version = _int_attr(raw_version)
             if version not in READABLE_VERSIONS:
                 raise DemoFileError(
-                    f"{str(path)!r} has schema_version={raw_version!r}; this ringrail reads versions "
-                    f"{list(READABLE_VERSIONS)!r} (an integer attribute)")
+                    f"{str(path)!r} has schema_version={raw_version!r}; this ringrail reads "
+                    "versions "
+                    f"{list(READABLE_VERSIONS)!r} (an integer attribute)"
+                )
             meta = _parse_meta(f, "the root", path, version)
             if "demos" not in f or not isinstance(f["demos"], h5py.Group):
                 raise DemoFileError(f"{str(path)!r} has no 'demos' group")
@@ -412,12 +490,18 @@ def load_demos(path: str | os.PathLike) -> DemoSet:
             n_expected = f.attrs.get("n_demos")
             names = sorted(groups.keys())
             if _int_attr(n_expected) is None:
-                raise DemoFileError(f"{str(path)!r}: attribute n_demos must be an integer, got {n_expected!r}")
+                raise DemoFileError(
+                    f"{str(path)!r}: attribute n_demos must be an integer, got {n_expected!r}"
+                )
             if _int_attr(n_expected) != len(names):
                 raise DemoFileError(
-                    f"{str(path)!r} declares n_demos={n_expected!r} but holds {len(names)} demonstrations")
+                    f"{str(path)!r} declares n_demos={n_expected!r} but holds {len(names)} "
+                    "demonstrations"
+                )
             if names != [_group_name(i) for i in range(len(names))]:
-                raise DemoFileError(f"{str(path)!r}: demonstration groups must be 00000..; got {names!r}")
+                raise DemoFileError(
+                    f"{str(path)!r}: demonstration groups must be 00000..; got {names!r}"
+                )
             demos = [_read_demo(groups[name], path, version) for name in names]
             if version >= 2:
                 _check_masks(f, demos, path)

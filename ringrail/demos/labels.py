@@ -39,8 +39,14 @@ import numpy as np
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.errors import InvalidParameterError
 
-__all__ = ["LabelModel", "LedDetector", "camera_frames", "frame_step", "apply_label_model",
-           "label_seed"]
+__all__ = [
+    "LabelModel",
+    "LedDetector",
+    "camera_frames",
+    "frame_step",
+    "apply_label_model",
+    "label_seed",
+]
 
 _MODELS = ("physics", "camera")
 
@@ -68,15 +74,26 @@ class LabelModel:
 
     def __post_init__(self) -> None:
         if self.model not in _MODELS:
-            raise InvalidParameterError(f"labels model must be one of {list(_MODELS)!r}, got {self.model!r}")
-        for name, low, high, open_low in (("fps", 0.0, math.inf, True), ("latency", 0.0, math.inf, False),
-                                          ("miss_rate", 0.0, 1.0, False),
-                                          ("false_alarm_rate", 0.0, 1.0, False)):
+            raise InvalidParameterError(
+                f"labels model must be one of {list(_MODELS)!r}, got {self.model!r}"
+            )
+        for name, low, high, open_low in (
+            ("fps", 0.0, math.inf, True),
+            ("latency", 0.0, math.inf, False),
+            ("miss_rate", 0.0, 1.0, False),
+            ("false_alarm_rate", 0.0, 1.0, False),
+        ):
             value = getattr(self, name)
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            )
             if not ok or value < low or value > high or (open_low and value == low):
                 raise InvalidParameterError(
-                    f"{name} must be a finite number in {'(' if open_low else '['}{low}, {high}], got {value!r}")
+                    f"{name} must be a finite number in {'(' if open_low else '['}{low}, {high}], "
+                    f"got {value!r}"
+                )
         if not isinstance(self.pixels, bool):
             raise InvalidParameterError(f"pixels must be a bool, got {self.pixels!r}")
         if self.pixels and self.model != "camera":
@@ -98,10 +115,14 @@ class LabelModel:
             known = {f.name for f in dataclasses.fields(cls)}
             unknown = sorted(set(labels) - known)
             if unknown:
-                raise InvalidParameterError(f"unknown label model fields {unknown!r}; known: {sorted(known)!r}")
+                raise InvalidParameterError(
+                    f"unknown label model fields {unknown!r}; known: {sorted(known)!r}"
+                )
             return cls(**dict(labels))
         raise InvalidParameterError(
-            f"labels must be 'physics', 'camera', a dict of LabelModel fields or a LabelModel, got {labels!r}")
+            "labels must be 'physics', 'camera', a dict of LabelModel fields or a LabelModel, "
+            f"got {labels!r}"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Every field, JSON-able (stored as ``DemoSet.meta["labels"]``)."""
@@ -111,8 +132,9 @@ class LabelModel:
     def is_physics(self) -> bool:
         return self.model == "physics"
 
-    def observe(self, contact: Any, dt: float, rng: np.random.Generator,
-                frame_lit: Any = None) -> np.ndarray:
+    def observe(
+        self, contact: Any, dt: float, rng: np.random.Generator, frame_lit: Any = None
+    ) -> np.ndarray:
         """The observed label of every step, shape (T,), bool.
 
         Args:
@@ -131,7 +153,9 @@ class LabelModel:
         frame_lit = np.asarray(frame_lit, dtype=bool)
         if frame_lit.shape != frames["time"].shape:
             raise InvalidParameterError(
-                f"frame_lit must have shape {frames['time'].shape!r} (one per frame), got {frame_lit.shape!r}")
+                f"frame_lit must have shape {frames['time'].shape!r} (one per frame), got "
+                f"{frame_lit.shape!r}"
+            )
         u = rng.random(frame_lit.shape[0])
         verdict = np.where(frame_lit, u >= self.miss_rate, u < self.false_alarm_rate)
         # Latest verdict known at the end of each step: frames with time + latency <= t_k.
@@ -140,7 +164,9 @@ class LabelModel:
         return np.where(known >= 0, verdict[np.maximum(known, 0)], False)
 
 
-def camera_frames(n_steps: int, dt: float, fps: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+def camera_frames(
+    n_steps: int, dt: float, fps: float, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
     """Frame times of the overhead camera over ``n_steps`` control steps, and their steps.
 
     The first frame comes at a phase uniform in ``[0, 1 / fps)`` (one draw from ``rng``).
@@ -190,10 +216,14 @@ def apply_label_model(demo_set: DemoSet, labels: "str | Mapping[str, Any] | Labe
     """
     model = LabelModel.from_spec(labels)
     if model.pixels:
-        raise InvalidParameterError("a pixel label model needs the rendered frames; collect with it instead")
+        raise InvalidParameterError(
+            "a pixel label model needs the rendered frames; collect with it instead"
+        )
     for key in ("seed", "dt"):
         if key not in demo_set.meta:
-            raise InvalidParameterError(f"demo_set.meta has no {key!r}; was it made by collect_demos?")
+            raise InvalidParameterError(
+                f"demo_set.meta has no {key!r}; was it made by collect_demos?"
+            )
     out = []
     for i, d in enumerate(demo_set):
         if "index" not in d.meta:
@@ -226,7 +256,9 @@ class LedDetector:
     def __init__(self, env: Any) -> None:
         u = env.unwrapped
         if getattr(u, "render_mode", None) != "rgb_array":
-            raise InvalidParameterError("labels with pixels=True need an env made with render_mode='rgb_array'")
+            raise InvalidParameterError(
+                "labels with pixels=True need an env made with render_mode='rgb_array'"
+            )
         self._env = env
         u.set_led(True)
         on = np.asarray(env.render(), dtype=float)
@@ -235,7 +267,9 @@ class LedDetector:
         diff = np.abs(on - off).sum(axis=2)
         self._roi = diff > 0.5 * diff.max() if diff.max() > 30 else None
         if self._roi is None:
-            raise InvalidParameterError("the LED is not visible from the env's camera; cannot label from pixels")
+            raise InvalidParameterError(
+                "the LED is not visible from the env's camera; cannot label from pixels"
+            )
         self._on = self._redness(on)
         self._off = self._redness(off)
 
@@ -245,4 +279,6 @@ class LedDetector:
 
     def lit(self) -> bool:
         """Render the current state and say whether the LED looks lit."""
-        return self._redness(np.asarray(self._env.render(), dtype=float)) > 0.5 * (self._on + self._off)
+        return self._redness(np.asarray(self._env.render(), dtype=float)) > 0.5 * (
+            self._on + self._off
+        )

@@ -36,8 +36,16 @@ from ringrail.errors import DemoFileError, InvalidParameterError
 
 __all__ = ["export_minari", "import_minari"]
 
-_INFO_ARRAYS = ("contact", "n_contacts", "clearance", "progress", "tip_pose", "qpos",
-                "external_wrench", "observed_contact")
+_INFO_ARRAYS = (
+    "contact",
+    "n_contacts",
+    "clearance",
+    "progress",
+    "tip_pose",
+    "qpos",
+    "external_wrench",
+    "observed_contact",
+)
 
 
 def _minari() -> Any:
@@ -45,7 +53,8 @@ def _minari() -> Any:
         import minari
     except ImportError:
         raise InvalidParameterError(
-            "the Minari export needs the 'minari' package: pip install \"ringrail[minari]\"") from None
+            "the Minari export needs the 'minari' package: pip install \"ringrail[minari]\""
+        ) from None
     return minari
 
 
@@ -64,16 +73,20 @@ def _episode(env: Any, demo: Demonstration, index: int) -> dict[str, Any]:
         u.set_external_wrench(wrench[k])
         o, r, terminated, truncated, info = env.step(demo.action[k])
         if not np.array_equal(np.asarray(info["tip_pose"], dtype=float), demo.pose[k]) or (
-                bool(info["contact"]) != bool(demo.contact[k])):
+            bool(info["contact"]) != bool(demo.contact[k])
+        ):
             raise DemoFileError(
                 f"demonstration {index} does not replay in the env rebuilt from its metadata "
-                f"(diverges at step {k}); was it recorded with another ringrail or MuJoCo?")
+                f"(diverges at step {k}); was it recorded with another ringrail or MuJoCo?"
+            )
         obs.append(np.asarray(o))
         rewards.append(float(r))
         terms.append(bool(terminated))
         truncs.append(bool(truncated))
         if (terminated or truncated) and k < n - 1:
-            raise DemoFileError(f"demonstration {index} ends at step {k} on replay but has {n} steps")
+            raise DemoFileError(
+                f"demonstration {index} ends at step {k} on replay but has {n} steps"
+            )
     if not (terms[-1] or truncs[-1]):
         truncs[-1] = True  # the collector's own step budget ended it
     u.set_external_wrench(np.zeros(6))
@@ -84,27 +97,41 @@ def _episode(env: Any, demo: Demonstration, index: int) -> dict[str, Any]:
         "clearance": np.array([float(info0["clearance"])]),
         "progress": np.array([float(np.clip(info0["progress"], 0.0, 1.0))]),
         "tip_pose": start[None, :],
-        "qpos": np.asarray(obs0, dtype=float)[None, 7:7 + demo.qpos.shape[1]],
+        "qpos": np.asarray(obs0, dtype=float)[None, 7 : 7 + demo.qpos.shape[1]],
         "external_wrench": np.zeros((1, 6)),
         "observed_contact": np.array([False]),
     }
     rows = {
-        "contact": demo.contact, "clearance": demo.clearance, "progress": demo.progress,
-        "tip_pose": demo.pose, "qpos": demo.qpos, "external_wrench": wrench,
-        "n_contacts": demo.n_contacts if demo.n_contacts is not None
+        "contact": demo.contact,
+        "clearance": demo.clearance,
+        "progress": demo.progress,
+        "tip_pose": demo.pose,
+        "qpos": demo.qpos,
+        "external_wrench": wrench,
+        "n_contacts": demo.n_contacts
+        if demo.n_contacts is not None
         else np.zeros(n, dtype=np.int64),
-        "observed_contact": demo.observed_contact if demo.observed_contact is not None
+        "observed_contact": demo.observed_contact
+        if demo.observed_contact is not None
         else demo.contact,
     }
     infos = {key: np.concatenate([first[key], rows[key]]) for key in _INFO_ARRAYS}
-    return EpisodeBuffer(id=index, seed=int(demo.meta["env_seed"]), options=options,
-                         observations=np.stack(obs),
-                         actions=np.asarray(demo.action), rewards=rewards, terminations=terms,
-                         truncations=truncs, infos=infos)
+    return EpisodeBuffer(
+        id=index,
+        seed=int(demo.meta["env_seed"]),
+        options=options,
+        observations=np.stack(obs),
+        actions=np.asarray(demo.action),
+        rewards=rewards,
+        terminations=terms,
+        truncations=truncs,
+        infos=infos,
+    )
 
 
-def export_minari(demo_set: DemoSet, dataset_id: str, *, author: str | None = None,
-                  description: str | None = None) -> Any:
+def export_minari(
+    demo_set: DemoSet, dataset_id: str, *, author: str | None = None, description: str | None = None
+) -> Any:
     """Write ``demo_set`` as the local Minari dataset ``dataset_id``.
 
     Args:
@@ -127,7 +154,9 @@ def export_minari(demo_set: DemoSet, dataset_id: str, *, author: str | None = No
     if not isinstance(demo_set, DemoSet) or len(demo_set) == 0:
         raise InvalidParameterError(f"demo_set must be a non-empty DemoSet, got {demo_set!r}")
     if not isinstance(dataset_id, str) or not dataset_id:
-        raise InvalidParameterError(f"dataset_id must be a string like 'ringrail/study-v0', got {dataset_id!r}")
+        raise InvalidParameterError(
+            f"dataset_id must be a string like 'ringrail/study-v0', got {dataset_id!r}"
+        )
     from minari.dataset.minari_dataset import parse_dataset_id
 
     try:
@@ -137,7 +166,8 @@ def export_minari(demo_set: DemoSet, dataset_id: str, *, author: str | None = No
     if dataset_id in minari.list_local_datasets():
         raise InvalidParameterError(
             f"Minari dataset {dataset_id!r} already exists locally; delete it first "
-            f"(minari.delete_dataset({dataset_id!r}))")
+            f"(minari.delete_dataset({dataset_id!r}))"
+        )
     for i, d in enumerate(demo_set):
         if "env_seed" not in d.meta:
             raise InvalidParameterError(f"demo_set[{i}].meta has no 'env_seed'; cannot replay it")
@@ -147,24 +177,43 @@ def export_minari(demo_set: DemoSet, dataset_id: str, *, author: str | None = No
         op = demo_set.meta.get("operator", {}).get("name", "?")
         with warnings.catch_warnings():
             # Minari recommends an author, e-mail and code link; we do not invent them.
-            warnings.filterwarnings("ignore", message=r"`(author|author_email|code_permalink)` is set")
+            warnings.filterwarnings(
+                "ignore", message=r"`(author|author_email|code_permalink)` is set"
+            )
             dataset = minari.create_dataset_from_buffers(
-                dataset_id, buffers, env=env.spec, eval_env=env.spec,
-                algorithm_name=f"ringrail ScriptedTeleoperator ({op})", author=author,
-                description=description or (
+                dataset_id,
+                buffers,
+                env=env.spec,
+                eval_env=env.spec,
+                algorithm_name=f"ringrail ScriptedTeleoperator ({op})",
+                author=author,
+                description=description
+                or (
                     f"ringrail ring-and-rail demonstrations, operator {op!r}, seed "
-                    f"{demo_set.meta.get('seed')!r}; infos['contact'] is the per-step failure label"),
-                data_format="hdf5")
+                    f"{demo_set.meta.get('seed')!r}; infos['contact'] is the per-step failure label"
+                ),
+                data_format="hdf5",
+            )
     finally:
         env.close()
-    dataset.storage.update_metadata({
-        "ringrail_meta": json.dumps(demo_set.meta, sort_keys=True),
-        # Each demo's metadata, and which optional arrays it has (the infos always hold all).
-        "ringrail_demo_meta": json.dumps(
-            [{"meta": d.meta, "optional": [k for k in Demonstration.OPTIONAL_FIELDS
-                                           if getattr(d, k) is not None]} for d in demo_set],
-            sort_keys=True),
-    })
+    dataset.storage.update_metadata(
+        {
+            "ringrail_meta": json.dumps(demo_set.meta, sort_keys=True),
+            # Each demo's metadata, and which optional arrays it has (the infos always hold all).
+            "ringrail_demo_meta": json.dumps(
+                [
+                    {
+                        "meta": d.meta,
+                        "optional": [
+                            k for k in Demonstration.OPTIONAL_FIELDS if getattr(d, k) is not None
+                        ],
+                    }
+                    for d in demo_set
+                ],
+                sort_keys=True,
+            ),
+        }
+    )
     return dataset
 
 
@@ -189,22 +238,30 @@ def import_minari(dataset: Any) -> DemoSet:
             raise DemoFileError(f"Minari dataset {dataset!r} not found locally: {exc}") from None
     meta = dataset.storage.metadata
     if "ringrail_meta" not in meta or "ringrail_demo_meta" not in meta:
-        raise DemoFileError(f"Minari dataset {meta.get('dataset_id')!r} was not written by ringrail "
-                            f"(no 'ringrail_meta'); only ringrail exports can be imported")
+        raise DemoFileError(
+            f"Minari dataset {meta.get('dataset_id')!r} was not written by ringrail "
+            f"(no 'ringrail_meta'); only ringrail exports can be imported"
+        )
     set_meta = json.loads(meta["ringrail_meta"])
     demo_metas = json.loads(meta["ringrail_demo_meta"])
     dt = float(set_meta["dt"])
     demos = []
     if len(demo_metas) != dataset.total_episodes:
-        raise DemoFileError(f"Minari dataset {meta.get('dataset_id')!r} has {dataset.total_episodes} "
-                            f"episodes but metadata for {len(demo_metas)}")
+        raise DemoFileError(
+            f"Minari dataset {meta.get('dataset_id')!r} has {dataset.total_episodes} "
+            f"episodes but metadata for {len(demo_metas)}"
+        )
     for ep, extra in zip(dataset.iterate_episodes(), demo_metas):
         info = {k: np.asarray(v)[1:] for k, v in ep.infos.items()}  # row 0 is the reset
         n = len(ep.actions)
         arrays: dict[str, Any] = {
-            "t": dt * np.arange(1, n + 1), "pose": info["tip_pose"], "qpos": info["qpos"],
-            "action": np.asarray(ep.actions, dtype=float), "contact": info["contact"].astype(bool),
-            "clearance": info["clearance"], "progress": info["progress"],
+            "t": dt * np.arange(1, n + 1),
+            "pose": info["tip_pose"],
+            "qpos": info["qpos"],
+            "action": np.asarray(ep.actions, dtype=float),
+            "contact": info["contact"].astype(bool),
+            "clearance": info["clearance"],
+            "progress": info["progress"],
         }
         casts = {"n_contacts": np.int64, "external_wrench": float, "observed_contact": bool}
         for name in extra["optional"]:

@@ -59,8 +59,15 @@ def _check_steps(n: int) -> int:
     return check_scalar(n, "n", numbers.Integral, min_val=1)
 
 
-def band_limited_noise(n: int, dt: float, rng: np.random.Generator, rms: float,
-                       band: tuple[float, float] = (8.0, 12.0), dim: int = 3, order: int = 4) -> np.ndarray:
+def band_limited_noise(
+    n: int,
+    dt: float,
+    rng: np.random.Generator,
+    rms: float,
+    band: tuple[float, float] = (8.0, 12.0),
+    dim: int = 3,
+    order: int = 4,
+) -> np.ndarray:
     """Gaussian noise band-passed to ``band`` Hz: a model of physiological tremor.
 
     White noise is synthesised at ``max(1/dt, 200 Hz)`` (an integer multiple of the
@@ -89,7 +96,9 @@ def band_limited_noise(n: int, dt: float, rng: np.random.Generator, rms: float,
     sub = max(1, math.ceil(_MIN_SYNTHESIS_RATE * dt))
     fs = sub / dt
     if high >= 0.45 * fs:
-        raise InvalidParameterError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
+        raise InvalidParameterError(
+            f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz"
+        )
     warm = int(round(_WARMUP * fs))
     # Drawn even for rms = 0, so that switching tremor off leaves every later draw (drift,
     # tilt, speed, pulses) unchanged: an ablation then compares the same realisation.
@@ -105,8 +114,15 @@ def band_limited_noise(n: int, dt: float, rng: np.random.Generator, rms: float,
     return filtered * (rms / gain)
 
 
-def ornstein_uhlenbeck(n: int, dt: float, rng: np.random.Generator, sigma: float, tau: float,
-                       dim: int = 3, start: str = "zero") -> np.ndarray:
+def ornstein_uhlenbeck(
+    n: int,
+    dt: float,
+    rng: np.random.Generator,
+    sigma: float,
+    tau: float,
+    dim: int = 3,
+    start: str = "zero",
+) -> np.ndarray:
     """Ornstein-Uhlenbeck process sampled exactly at the control steps: slow drift.
 
     ``x[k+1] = a x[k] + sigma sqrt(1 - a^2) xi[k]`` with ``a = exp(-dt / tau)``, i.e. a
@@ -144,9 +160,16 @@ def ornstein_uhlenbeck(n: int, dt: float, rng: np.random.Generator, sigma: float
     return signal.lfilter([1.0], [1.0, -a], drive, axis=0)
 
 
-def disturbance_pulses(n: int, dt: float, rng: np.random.Generator, rate: float, peak: float,
-                       duration: float, start_after: float = 0.0, dim: int = 3,
-                       ) -> tuple[np.ndarray, list[tuple[int, int]]]:
+def disturbance_pulses(
+    n: int,
+    dt: float,
+    rng: np.random.Generator,
+    rate: float,
+    peak: float,
+    duration: float,
+    start_after: float = 0.0,
+    dim: int = 3,
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Half-sine force pulses at Poisson-distributed onsets, in random directions.
 
     Args:
@@ -195,7 +218,9 @@ def disturbance_pulses(n: int, dt: float, rng: np.random.Generator, rate: float,
     return force, pulses
 
 
-def hand_response(force: np.ndarray, dt: float, mass: float, damping: float, stiffness: float) -> np.ndarray:
+def hand_response(
+    force: np.ndarray, dt: float, mass: float, damping: float, stiffness: float
+) -> np.ndarray:
     """Displacement of the operator's hand on the master under an external force.
 
     The hand-arm system holding the master is modelled as a mass-spring-damper
@@ -307,8 +332,15 @@ class TremorStream(_ChunkedStream):
         order: Butterworth order of each band edge.
     """
 
-    def __init__(self, dt: float, rng: np.random.Generator, rms: float,
-                 band: tuple[float, float] = (8.0, 12.0), dim: int = 3, order: int = 4) -> None:
+    def __init__(
+        self,
+        dt: float,
+        rng: np.random.Generator,
+        rms: float,
+        band: tuple[float, float] = (8.0, 12.0),
+        dim: int = 3,
+        order: int = 4,
+    ) -> None:
         super().__init__(dim)
         dt = _check_positive(dt, "dt")
         rms = _check_non_negative(rms, "rms")
@@ -318,7 +350,9 @@ class TremorStream(_ChunkedStream):
         self._sub = max(1, math.ceil(_MIN_SYNTHESIS_RATE * dt))
         fs = self._sub / dt
         if high >= 0.45 * fs:
-            raise InvalidParameterError(f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz")
+            raise InvalidParameterError(
+                f"band {band!r} is too high for a synthesis rate of {fs:.1f} Hz"
+            )
         self._rng = rng
         self._rms = float(rms)
         if self._rms == 0:
@@ -329,8 +363,9 @@ class TremorStream(_ChunkedStream):
         gain = math.sqrt(float(np.sum(signal.sosfilt(self._sos, impulse) ** 2)))
         self._scale = self._rms / gain
         zi = np.zeros((self._sos.shape[0], 2, dim))
-        _, self._zi = signal.sosfilt(self._sos, rng.standard_normal((int(round(_WARMUP * fs)), dim)),
-                                     axis=0, zi=zi)
+        _, self._zi = signal.sosfilt(
+            self._sos, rng.standard_normal((int(round(_WARMUP * fs)), dim)), axis=0, zi=zi
+        )
 
     def _next_chunk(self) -> np.ndarray:
         if self._rms == 0:
@@ -352,8 +387,15 @@ class OUStream(_ChunkedStream):
         start: "zero" (row 0 is 0) or "stationary" (row 0 from the stationary law).
     """
 
-    def __init__(self, dt: float, rng: np.random.Generator, sigma: float, tau: float,
-                 dim: int = 3, start: str = "zero") -> None:
+    def __init__(
+        self,
+        dt: float,
+        rng: np.random.Generator,
+        sigma: float,
+        tau: float,
+        dim: int = 3,
+        start: str = "zero",
+    ) -> None:
         super().__init__(dim)
         dt = _check_positive(dt, "dt")
         tau = _check_positive(tau, "tau")
@@ -399,8 +441,16 @@ class PulseTrain:
         dim: Dimension of the force.
     """
 
-    def __init__(self, dt: float, rng: np.random.Generator, rate: float, peak: float,
-                 duration: float, start_after: float = 0.0, dim: int = 3) -> None:
+    def __init__(
+        self,
+        dt: float,
+        rng: np.random.Generator,
+        rate: float,
+        peak: float,
+        duration: float,
+        start_after: float = 0.0,
+        dim: int = 3,
+    ) -> None:
         self.dt = _check_positive(dt, "dt")
         duration = _check_positive(duration, "duration")
         rate = _check_non_negative(rate, "rate")
@@ -458,8 +508,9 @@ class HandResponse:
         dim: Dimension of the force.
     """
 
-    def __init__(self, dt: float, mass: float, damping: float, stiffness: float,
-                 dim: int = 3) -> None:
+    def __init__(
+        self, dt: float, mass: float, damping: float, stiffness: float, dim: int = 3
+    ) -> None:
         dt = _check_positive(dt, "dt")
         mass = _check_positive(mass, "mass")
         damping = _check_positive(damping, "damping")
@@ -467,8 +518,9 @@ class HandResponse:
         a = np.array([[0.0, 1.0], [-stiffness / mass, -damping / mass]])
         b = np.array([[0.0], [1.0 / mass]])
         c = np.array([[1.0, 0.0]])
-        self._ad, self._bd, _, _, _ = signal.cont2discrete((a, b, c, np.zeros((1, 1))), dt,
-                                                           method="zoh")
+        self._ad, self._bd, _, _, _ = signal.cont2discrete(
+            (a, b, c, np.zeros((1, 1))), dt, method="zoh"
+        )
         self._state = np.zeros((2, dim))
 
     def __call__(self, force: np.ndarray) -> np.ndarray:

@@ -31,7 +31,9 @@ def rail_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     points = np.asarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3 or len(points) < 3:
-        raise InvalidParameterError(f"points must have shape (N >= 3, 3), got shape {points.shape!r}")
+        raise InvalidParameterError(
+            f"points must have shape (N >= 3, 3), got shape {points.shape!r}"
+        )
     origin = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - origin, full_matrices=False)
     basis = vt[:2].copy()
@@ -44,8 +46,14 @@ def _project(p: np.ndarray, origin: np.ndarray, basis: np.ndarray) -> np.ndarray
     return (np.asarray(p)[..., :3] - origin) @ basis.T
 
 
-def plot_demos(demo_set: DemoSet, rail: Any = None, *, out: str | os.PathLike | None = None,
-               title: str | None = None, max_legend: int = 10):
+def plot_demos(
+    demo_set: DemoSet,
+    rail: Any = None,
+    *,
+    out: str | os.PathLike | None = None,
+    title: str | None = None,
+    max_legend: int = 10,
+):
     """Draw every demonstration over the wire in the rail's plane, and its clearance.
 
     Left: ring-centre paths projected onto the rail's best-fitting plane, the wire drawn
@@ -76,7 +84,9 @@ def plot_demos(demo_set: DemoSet, rail: Any = None, *, out: str | os.PathLike | 
     if rail is None:
         spec = demo_set.meta.get("rail_spec")
         if spec is None:
-            raise InvalidParameterError("pass rail=..., demo_set.meta has no 'rail_spec' to rebuild it from")
+            raise InvalidParameterError(
+                "pass rail=..., demo_set.meta has no 'rail_spec' to rebuild it from"
+            )
         from ringrail.geometry import Rail, RailSpec
 
         rail = Rail(RailSpec.from_dict(spec))
@@ -107,8 +117,16 @@ def plot_demos(demo_set: DemoSet, rail: Any = None, *, out: str | os.PathLike | 
         axc.plot(demo.t, demo.clearance * mm, color=colour, lw=1.0)
         if demo.failed:
             c = demo.contact
-            ax.scatter(p2[c, 0], p2[c, 1], s=9, color="red", zorder=5,
-                       label="contact" if i == next(j for j, d in enumerate(demo_set) if d.failed) else None)
+            ax.scatter(
+                p2[c, 0],
+                p2[c, 1],
+                s=9,
+                color="red",
+                zorder=5,
+                label="contact"
+                if i == next(j for j, d in enumerate(demo_set) if d.failed)
+                else None,
+            )
             axc.scatter(demo.t[c], demo.clearance[c] * mm, s=6, color="red", zorder=5)
     ax.set_aspect("equal")
     ax.set_xlabel("rail plane u (mm)")
@@ -121,8 +139,9 @@ def plot_demos(demo_set: DemoSet, rail: Any = None, *, out: str | os.PathLike | 
     axc.set_title("ring-to-wire clearance (<= 0: contact)")
     if title is None:
         op = demo_set.meta.get("operator", {}).get("name", "?")
-        title = (f"operator {op}: {len(demo_set)} demonstrations, "
-                 f"{len(demo_set.failures)} with contact")
+        title = (
+            f"operator {op}: {len(demo_set)} demonstrations, {len(demo_set.failures)} with contact"
+        )
     fig.suptitle(title)
     fig.tight_layout()
     if out is not None:

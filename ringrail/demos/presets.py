@@ -21,13 +21,22 @@ __all__ = ["TeleopParams", "OPERATOR_PRESETS", "FAILURE_MODES"]
 # fields, so any mix is well defined; docs/demos.md gives the measured effect of each.
 FAILURE_MODES: dict[str, dict[str, Any]] = {
     # Brief knocks on the master hand: half-sine 5 N pulses, 0.2 /s (the `perturbed` preset).
-    "transient_push": {"disturbance_rate": 0.2, "disturbance_force": 5.0, "disturbance_duration": 0.3},
+    "transient_push": {
+        "disturbance_rate": 0.2,
+        "disturbance_force": 5.0,
+        "disturbance_duration": 0.3,
+    },
     # Attention lapses: the hand drifts across the wire (peak 8 mm/s, 0.8 s, ~4 mm) without
     # visual correction; once the lapse ends the operator sees the error and corrects it.
     "drift_into_wire": {"lapse_rate": 0.08, "lapse_speed": 0.008, "lapse_duration": 0.8},
     # Fast, no anticipation, no slowing in bends, a slow hand: the lag cuts every bend by
     # about kappa (v tau)^2 / 2 (the `novice` preset's motion).
-    "corner_cutting": {"speed": 0.028, "curvature_slowdown": 0.0, "lookahead": 0.05, "lag_tau": 0.4},
+    "corner_cutting": {
+        "speed": 0.028,
+        "curvature_slowdown": 0.0,
+        "lookahead": 0.05,
+        "lag_tau": 0.4,
+    },
     # Errors are seen late and corrected slowly (the `novice` preset's feedback).
     "late_correction": {"reaction_delay": 0.3, "feedback_gain": 1.0},
 }
@@ -113,34 +122,77 @@ class TeleopParams:
     lapse_duration: float = 0.8
     failure_modes: tuple[str, ...] = ()
 
-    _POSITIVE = ("speed", "speed_variation_tau", "drift_tau", "tilt_tau", "disturbance_duration",
-                 "motion_scale", "hand_mass", "hand_damping", "hand_stiffness", "lapse_duration")
-    _NON_NEGATIVE = ("speed_variation", "curvature_slowdown", "lookahead", "reaction_delay",
-                     "feedback_gain", "lag_tau", "tremor_pos", "tremor_rot", "drift_sigma",
-                     "tilt_sigma", "tilt_bias", "disturbance_rate", "disturbance_force",
-                     "disturbance_start", "end_overshoot", "lapse_rate", "lapse_speed")
+    _POSITIVE = (
+        "speed",
+        "speed_variation_tau",
+        "drift_tau",
+        "tilt_tau",
+        "disturbance_duration",
+        "motion_scale",
+        "hand_mass",
+        "hand_damping",
+        "hand_stiffness",
+        "lapse_duration",
+    )
+    _NON_NEGATIVE = (
+        "speed_variation",
+        "curvature_slowdown",
+        "lookahead",
+        "reaction_delay",
+        "feedback_gain",
+        "lag_tau",
+        "tremor_pos",
+        "tremor_rot",
+        "drift_sigma",
+        "tilt_sigma",
+        "tilt_bias",
+        "disturbance_rate",
+        "disturbance_force",
+        "disturbance_start",
+        "end_overshoot",
+        "lapse_rate",
+        "lapse_speed",
+    )
 
     def __post_init__(self) -> None:
         for name in self._POSITIVE + self._NON_NEGATIVE:
             value = getattr(self, name)
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            )
             if not ok or value < 0 or (name in self._POSITIVE and value == 0):
                 kind = "positive" if name in self._POSITIVE else "non-negative"
                 raise InvalidParameterError(f"{name} must be a {kind} finite number, got {value!r}")
         band = tuple(self.tremor_band)
-        if len(band) != 2 or not all(isinstance(b, (int, float)) for b in band) or not 0 < band[0] < band[1]:
-            raise InvalidParameterError(f"tremor_band must be (low, high) Hz with 0 < low < high, got {self.tremor_band!r}")
+        if (
+            len(band) != 2
+            or not all(isinstance(b, (int, float)) for b in band)
+            or not 0 < band[0] < band[1]
+        ):
+            raise InvalidParameterError(
+                f"tremor_band must be (low, high) Hz with 0 < low < high, got {self.tremor_band!r}"
+            )
         object.__setattr__(self, "tremor_band", (float(band[0]), float(band[1])))
         if self.disturbance_target not in ("command", "instrument"):
             raise InvalidParameterError(
-                f"disturbance_target must be 'command' or 'instrument', got {self.disturbance_target!r}")
+                "disturbance_target must be 'command' or 'instrument', got "
+                f"{self.disturbance_target!r}"
+            )
         if self.init_noise is not None and not (
-                isinstance(self.init_noise, (int, float)) and math.isfinite(self.init_noise)
-                and self.init_noise >= 0):
-            raise InvalidParameterError(f"init_noise must be None or a non-negative number, got {self.init_noise!r}")
+            isinstance(self.init_noise, (int, float))
+            and math.isfinite(self.init_noise)
+            and self.init_noise >= 0
+        ):
+            raise InvalidParameterError(
+                f"init_noise must be None or a non-negative number, got {self.init_noise!r}"
+            )
         modes = self.failure_modes
         if isinstance(modes, str) or not all(m in FAILURE_MODES for m in modes):
-            raise InvalidParameterError(f"failure_modes must be a sequence of {sorted(FAILURE_MODES)!r}, got {modes!r}")
+            raise InvalidParameterError(
+                f"failure_modes must be a sequence of {sorted(FAILURE_MODES)!r}, got {modes!r}"
+            )
         object.__setattr__(self, "failure_modes", tuple(modes))
 
     def with_failure_modes(self, *modes: str) -> "TeleopParams":
@@ -152,7 +204,9 @@ class TeleopParams:
         changes: dict[str, Any] = {}
         for mode in modes:
             if mode not in FAILURE_MODES:
-                raise InvalidParameterError(f"unknown failure mode {mode!r}; available: {sorted(FAILURE_MODES)!r}")
+                raise InvalidParameterError(
+                    f"unknown failure mode {mode!r}; available: {sorted(FAILURE_MODES)!r}"
+                )
             changes.update(FAILURE_MODES[mode])
         recorded = self.failure_modes + tuple(m for m in modes if m not in self.failure_modes)
         return dataclasses.replace(self, **changes, failure_modes=recorded)
@@ -170,7 +224,9 @@ class TeleopParams:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise InvalidParameterError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(names)!r}")
+            raise InvalidParameterError(
+                f"unknown teleoperator parameters {unknown!r}; known: {sorted(names)!r}"
+            )
         d = dict(d)
         if "tremor_band" in d:
             d["tremor_band"] = tuple(d["tremor_band"])
@@ -183,30 +239,65 @@ class TeleopParams:
 # outcome mix). Positions in metres at the PSM; a dVRK ring-and-rail task has a few
 # millimetres of clearance, so sub-millimetre noise is a skilled hand.
 _EXPERT = TeleopParams(
-    speed=0.018, speed_variation=0.08, curvature_slowdown=0.015, lookahead=0.15,
-    reaction_delay=0.12, feedback_gain=1.5, lag_tau=0.12, tremor_pos=4e-5, tremor_rot=2e-3,
-    drift_sigma=8e-5, tilt_sigma=0.01)
+    speed=0.018,
+    speed_variation=0.08,
+    curvature_slowdown=0.015,
+    lookahead=0.15,
+    reaction_delay=0.12,
+    feedback_gain=1.5,
+    lag_tau=0.12,
+    tremor_pos=4e-5,
+    tremor_rot=2e-3,
+    drift_sigma=8e-5,
+    tilt_sigma=0.01,
+)
 
 OPERATOR_PRESETS: dict[str, TeleopParams] = {
     # Anticipating, slows down in bends, quick corrections, steady hand: no contact.
     "expert": _EXPERT,
     # Faster, less anticipation and slowing, more lag and noise: near misses in bends.
     "intermediate": TeleopParams(
-        speed=0.025, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
-        reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.3, tremor_pos=1e-4, tremor_rot=4e-3,
-        drift_sigma=2.5e-4, tilt_sigma=0.03),
+        speed=0.025,
+        speed_variation=0.12,
+        curvature_slowdown=0.006,
+        lookahead=0.12,
+        reaction_delay=0.2,
+        feedback_gain=1.0,
+        lag_tau=0.3,
+        tremor_pos=1e-4,
+        tremor_rot=4e-3,
+        drift_sigma=2.5e-4,
+        tilt_sigma=0.03,
+    ),
     # Fast, no anticipation, no slowing, slow and delayed corrections: contacts in bends.
     "novice": TeleopParams(
-        speed_variation=0.2, tremor_pos=2e-4, tremor_rot=8e-3, drift_sigma=4e-4, tilt_sigma=0.06,
-        tilt_bias=0.03).with_failure_modes("corner_cutting", "late_correction"),
+        speed_variation=0.2,
+        tremor_pos=2e-4,
+        tremor_rot=8e-3,
+        drift_sigma=4e-4,
+        tilt_sigma=0.06,
+        tilt_bias=0.03,
+    ).with_failure_modes("corner_cutting", "late_correction"),
     # A skilled operator whose hand is knocked on the master now and then.
     "perturbed": _EXPERT.with_failure_modes("transient_push"),
     # The study's protocol: same initial pose every time, occasional disturbances on the
     # master, an operator at the edge of their skill in the tight bends: a mix of
     # successful and failed demonstrations (its own, milder, pushes and corner cutting).
     "study": TeleopParams(
-        speed=0.026, speed_variation=0.12, curvature_slowdown=0.006, lookahead=0.12,
-        reaction_delay=0.2, feedback_gain=1.0, lag_tau=0.32, tremor_pos=1e-4, tremor_rot=4e-3,
-        drift_sigma=2.5e-4, tilt_sigma=0.03,
-        disturbance_rate=0.15, disturbance_force=3.0, disturbance_duration=0.3, init_noise=0.0),
+        speed=0.026,
+        speed_variation=0.12,
+        curvature_slowdown=0.006,
+        lookahead=0.12,
+        reaction_delay=0.2,
+        feedback_gain=1.0,
+        lag_tau=0.32,
+        tremor_pos=1e-4,
+        tremor_rot=4e-3,
+        drift_sigma=2.5e-4,
+        tilt_sigma=0.03,
+        disturbance_rate=0.15,
+        disturbance_force=3.0,
+        disturbance_duration=0.3,
+        init_noise=0.0,
+    ),
 }

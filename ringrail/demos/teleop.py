@@ -84,8 +84,14 @@ class ScriptedTeleoperator:
         ValueError: on invalid parameters or random_state.
     """
 
-    def __init__(self, params: TeleopParams | None = None, *, random_state: Any = None,
-                 name: str = "custom", **overrides: Any) -> None:
+    def __init__(
+        self,
+        params: TeleopParams | None = None,
+        *,
+        random_state: Any = None,
+        name: str = "custom",
+        **overrides: Any,
+    ) -> None:
         if params is None:
             params = TeleopParams()
         if not isinstance(params, TeleopParams):
@@ -94,7 +100,9 @@ class ScriptedTeleoperator:
             known = {f.name for f in dataclasses.fields(TeleopParams)}
             unknown = sorted(set(overrides) - known)
             if unknown:
-                raise InvalidParameterError(f"unknown teleoperator parameters {unknown!r}; known: {sorted(known)!r}")
+                raise InvalidParameterError(
+                    f"unknown teleoperator parameters {unknown!r}; known: {sorted(known)!r}"
+                )
             params = dataclasses.replace(params, **overrides)
         self.params = params
         self.name = str(name)
@@ -102,8 +110,14 @@ class ScriptedTeleoperator:
         self._env = None
 
     @classmethod
-    def from_preset(cls, name: str, random_state: Any = None, *, failure_modes: tuple[str, ...] = (),
-                    **overrides: Any) -> "ScriptedTeleoperator":
+    def from_preset(
+        cls,
+        name: str,
+        random_state: Any = None,
+        *,
+        failure_modes: tuple[str, ...] = (),
+        **overrides: Any,
+    ) -> "ScriptedTeleoperator":
         """A teleoperator with the parameters of preset ``name`` (see :data:`OPERATOR_PRESETS`).
 
         ``failure_modes`` (names of :data:`~ringrail.demos.presets.FAILURE_MODES`) are
@@ -113,7 +127,9 @@ class ScriptedTeleoperator:
             ValueError: if ``name`` is not a preset (the message lists them).
         """
         if name not in OPERATOR_PRESETS:
-            raise InvalidParameterError(f"unknown operator preset {name!r}; available: {sorted(OPERATOR_PRESETS)!r}")
+            raise InvalidParameterError(
+                f"unknown operator preset {name!r}; available: {sorted(OPERATOR_PRESETS)!r}"
+            )
         params = OPERATOR_PRESETS[name].with_failure_modes(*failure_modes)
         label = name if not failure_modes else f"{name}+{'+'.join(failure_modes)}"
         return cls(params, random_state=random_state, name=label, **overrides)
@@ -143,14 +159,18 @@ class ScriptedTeleoperator:
         s0 = float(getattr(rail, "s_start", 0.0))
         s1 = float(getattr(rail, "s_end", rail.length))
         s = np.linspace(s0, s1, max(2, int((s1 - s0) / _TABLE_STEP)))
-        pace = (1.0 + self.params.curvature_slowdown * np.asarray(rail.curvature(s))) / self.params.speed
+        pace = (
+            1.0 + self.params.curvature_slowdown * np.asarray(rail.curvature(s))
+        ) / self.params.speed
         seconds = float(np.sum(0.5 * (pace[1:] + pace[:-1]) * np.diff(s))) + 1.0
         return max(1, int(math.ceil(factor * seconds / float(dt))))
 
     @property
     def reset_options(self) -> dict[str, Any]:
         """Options this operator wants passed to ``env.reset`` (e.g. a fixed initial pose)."""
-        return {} if self.params.init_noise is None else {"init_noise": float(self.params.init_noise)}
+        return (
+            {} if self.params.init_noise is None else {"init_noise": float(self.params.init_noise)}
+        )
 
     # -- episode set-up -----------------------------------------------------------------
     def reset(self, env: Any, n_steps: int | None = None, random_state: Any = None) -> None:
@@ -176,14 +196,19 @@ class ScriptedTeleoperator:
         mode = getattr(u, "action_mode", "pose")
         if mode not in ("pose", "delta"):
             raise InvalidParameterError(
-                f"ScriptedTeleoperator drives the env through action_mode='pose' or 'delta', got action_mode={mode!r}")
+                "ScriptedTeleoperator drives the env through action_mode='pose' or 'delta', got "
+                f"action_mode={mode!r}"
+            )
         self._mode = mode
         if mode == "delta":
             self._max_dpos = float(u.max_delta_pos)
             self._max_drot = float(u.max_delta_rot)
-        if n_steps is not None and (not isinstance(n_steps, (int, np.integer))
-                                    or isinstance(n_steps, bool) or n_steps < 1):
-            raise InvalidParameterError(f"n_steps must be a positive integer or None, got {n_steps!r}")
+        if n_steps is not None and (
+            not isinstance(n_steps, (int, np.integer)) or isinstance(n_steps, bool) or n_steps < 1
+        ):
+            raise InvalidParameterError(
+                f"n_steps must be a positive integer or None, got {n_steps!r}"
+            )
         rng = self.rng if random_state is None else check_random_state(random_state)
         p = self.params
         self._env = u
@@ -203,7 +228,9 @@ class ScriptedTeleoperator:
         # evaluating the spline, and exact to ~1 um at this spacing.
         pose_tab = np.asarray(self.rail.threaded_pose(s_tab), dtype=float)
         # Make neighbouring quaternions share a hemisphere so interpolation takes the short way.
-        signs = np.cumprod(np.where(np.einsum("ij,ij->i", pose_tab[1:, 3:], pose_tab[:-1, 3:]) < 0, -1.0, 1.0))
+        signs = np.cumprod(
+            np.where(np.einsum("ij,ij->i", pose_tab[1:, 3:], pose_tab[:-1, 3:]) < 0, -1.0, 1.0)
+        )
         pose_tab[1:, 3:] *= signs[:, None]
         self._pose_tab = pose_tab
         self.length = length
@@ -220,14 +247,27 @@ class ScriptedTeleoperator:
         self._drift = noise.OUStream(dt, g["drift"], p.drift_sigma, p.drift_tau, start="zero")
         self._tilt = noise.OUStream(dt, g["tilt"], p.tilt_sigma, p.tilt_tau, start="stationary")
         self._tilt_bias = g["tilt_bias"].normal(0.0, 1.0, 3) * p.tilt_bias
-        self._log_speed = noise.OUStream(dt, g["speed"], 1.0, p.speed_variation_tau, dim=1,
-                                         start="stationary")
-        self._pulse_train = noise.PulseTrain(dt, g["pulses"], p.disturbance_rate, p.disturbance_force,
-                                             p.disturbance_duration, start_after=p.disturbance_start)
+        self._log_speed = noise.OUStream(
+            dt, g["speed"], 1.0, p.speed_variation_tau, dim=1, start="stationary"
+        )
+        self._pulse_train = noise.PulseTrain(
+            dt,
+            g["pulses"],
+            p.disturbance_rate,
+            p.disturbance_force,
+            p.disturbance_duration,
+            start_after=p.disturbance_start,
+        )
         self._hand = noise.HandResponse(dt, p.hand_mass, p.hand_damping, p.hand_stiffness)
         # Attention lapses: a half-sine drift velocity (m/s) in a random direction.
-        self._lapse_train = noise.PulseTrain(dt, g["lapses"], p.lapse_rate, p.lapse_speed,
-                                             p.lapse_duration, start_after=p.disturbance_start)
+        self._lapse_train = noise.PulseTrain(
+            dt,
+            g["lapses"],
+            p.lapse_rate,
+            p.lapse_speed,
+            p.lapse_duration,
+            start_after=p.disturbance_start,
+        )
         self._lapse_offset = np.zeros(3)
 
         # Loop state: the hand starts where the ring is.
@@ -294,7 +334,9 @@ class ScriptedTeleoperator:
             raise OperatorStateError("call reset(env, n_steps) before act()")
         k = self.k
         if self._n is not None and k >= self._n:
-            raise OperatorStateError(f"step budget of {self._n} steps exhausted; call reset() again")
+            raise OperatorStateError(
+                f"step budget of {self._n} steps exhausted; call reset() again"
+            )
         p = self.params
         dt = self.dt
         tip = info.get("tip_pose") if info is not None else None
@@ -320,7 +362,7 @@ class ScriptedTeleoperator:
 
         # Intended progress, slowed in bends and modulated in speed.
         # Mean-one log-normal modulation of the speed.
-        speed_mod = math.exp(p.speed_variation * self._log_speed[k][0] - 0.5 * p.speed_variation ** 2)
+        speed_mod = math.exp(p.speed_variation * self._log_speed[k][0] - 0.5 * p.speed_variation**2)
         v = p.speed * speed_mod / (1.0 + p.curvature_slowdown * self._kappa_tab[j_plan])
         self.s_plan = min(self.s_plan + v * dt, self._s_goal)
         desired = self._aim(self.s_plan + v * p.lookahead)
@@ -350,7 +392,9 @@ class ScriptedTeleoperator:
         """Express the pose ``command`` (7,) as a delta action (6,) on the env's target."""
         target = None if info is None else info.get("target_pose")
         if target is None:
-            raise InvalidParameterError("delta mode needs info['target_pose'] (the env's current target pose)")
+            raise InvalidParameterError(
+                "delta mode needs info['target_pose'] (the env's current target pose)"
+            )
         target = np.asarray(target, dtype=float)
         dpos = (command[:3] - target[:3]) / self._max_dpos
         # The env applies the rotation on the left: q_new = exp(r) * q_target.

@@ -16,8 +16,13 @@ from ringrail.geometry import Rail, RailSpec
 class KinematicRingEnv:
     action_mode = "pose"
 
-    def __init__(self, spec: RailSpec | None = None, dt: float = 0.02, servo_tau: float = 0.03,
-                 action_mode: str = "pose") -> None:
+    def __init__(
+        self,
+        spec: RailSpec | None = None,
+        dt: float = 0.02,
+        servo_tau: float = 0.03,
+        action_mode: str = "pose",
+    ) -> None:
         self.rail_spec = spec or RailSpec.default()
         self.rail = Rail(self.rail_spec)
         self.dt = dt
@@ -42,8 +47,13 @@ class KinematicRingEnv:
 
     def _info(self) -> dict:
         c = float(self.rail.clearance(self.pose))
-        return {"tip_pose": self.pose.copy(), "contact": c <= 0, "n_contacts": int(c <= 0),
-                "clearance": c, "progress": float(self.rail.progress(self.pose[:3]))}
+        return {
+            "tip_pose": self.pose.copy(),
+            "contact": c <= 0,
+            "n_contacts": int(c <= 0),
+            "clearance": c,
+            "progress": float(self.rail.progress(self.pose[:3])),
+        }
 
     def step(self, action):
         self.pose = self._servo(np.asarray(action, dtype=float))

@@ -8,14 +8,22 @@ import numpy as np
 import pytest
 
 import ringrail
-from ringrail.demos import (ScriptedTeleoperator, collect_demos, load_demos, make_env_from_meta,
-                            replay_demo, save_demos)
+from ringrail.demos import (
+    ScriptedTeleoperator,
+    collect_demos,
+    load_demos,
+    make_env_from_meta,
+    replay_demo,
+    save_demos,
+)
 from ringrail.demos.analysis import contact_localisation
 from ringrail.geometry import RailSpec
 
 
 def _env(max_steps=3000, **kwargs):
-    return gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=max_steps, **kwargs)
+    return gym.make(
+        "ringrail/RingRail-v0", action_mode="pose", max_episode_steps=max_steps, **kwargs
+    )
 
 
 @pytest.fixture(scope="module")
@@ -31,9 +39,13 @@ def novice_set(env):
 
 
 def test_same_seed_identical_demoset(env, tmp_path):
-    a = collect_demos(env, ScriptedTeleoperator.from_preset("study", random_state=1), 2, seed=7, max_steps=60)
+    a = collect_demos(
+        env, ScriptedTeleoperator.from_preset("study", random_state=1), 2, seed=7, max_steps=60
+    )
     # A different operator generator state must not matter: collect_demos reseeds from `seed`.
-    b = collect_demos(env, ScriptedTeleoperator.from_preset("study", random_state=99), 2, seed=7, max_steps=60)
+    b = collect_demos(
+        env, ScriptedTeleoperator.from_preset("study", random_state=99), 2, seed=7, max_steps=60
+    )
     c = collect_demos(env, ScriptedTeleoperator.from_preset("study"), 2, seed=8, max_steps=60)
     assert a == b
     assert a != c
@@ -83,8 +95,12 @@ def test_labels_agree_with_replay_in_a_fresh_env(novice_set, tmp_path):
 def test_instrument_disturbances_replay_with_the_recorded_wrench():
     env = _env(max_steps=250)
     try:
-        op = ScriptedTeleoperator.from_preset("perturbed", disturbance_target="instrument",
-                                              disturbance_rate=1.0, disturbance_force=1.0)
+        op = ScriptedTeleoperator.from_preset(
+            "perturbed",
+            disturbance_target="instrument",
+            disturbance_rate=1.0,
+            disturbance_force=1.0,
+        )
         ds = collect_demos(env, op, 1, seed=3)
         d = ds[0]
         assert np.abs(d.external_wrench).max() > 0.4
@@ -154,8 +170,24 @@ def test_collect_cli_end_to_end(tmp_path, capsys):
     from ringrail.cli import main
 
     out = tmp_path / "d.h5"
-    assert main(["collect", "--operator", "novice", "--n", "2", "--seed", "0", "--max-steps", "40",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "collect",
+                "--operator",
+                "novice",
+                "--n",
+                "2",
+                "--seed",
+                "0",
+                "--max-steps",
+                "40",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     ds = load_demos(out)
     assert len(ds) == 2 and all(len(d) == 40 for d in ds)
     assert ds.meta["max_steps"] == 40 and ds.meta["operator"]["name"] == "novice"

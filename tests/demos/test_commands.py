@@ -42,14 +42,19 @@ def test_info_bad_file_is_a_clean_error(tmp_path, capsys):
     assert "not a readable HDF5" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args,match", [
-    (["--n", "0"], "--n must be >= 1"),
-    (["--seed", "-1"], "--seed must be >= 0"),
-    (["--max-steps", "0"], "--max-steps must be >= 1"),
-    (["--out", "{tmp}/no_such_dir/d.h5"], "--out .*no_such_dir.* does not exist"),
-    (["--out", "{tmp}"], "--out must be a file, not a directory"),
-])
-def test_collect_refuses_bad_arguments_before_collecting(tmp_path, capsys, monkeypatch, args, match):
+@pytest.mark.parametrize(
+    "args,match",
+    [
+        (["--n", "0"], "--n must be >= 1"),
+        (["--seed", "-1"], "--seed must be >= 0"),
+        (["--max-steps", "0"], "--max-steps must be >= 1"),
+        (["--out", "{tmp}/no_such_dir/d.h5"], "--out .*no_such_dir.* does not exist"),
+        (["--out", "{tmp}"], "--out must be a file, not a directory"),
+    ],
+)
+def test_collect_refuses_bad_arguments_before_collecting(
+    tmp_path, capsys, monkeypatch, args, match
+):
     import ringrail.demos.collect
 
     def never(*a, **k):

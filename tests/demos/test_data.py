@@ -14,9 +14,15 @@ from .helpers import make_demo, make_set
 
 
 def _kwargs(n=5):
-    return dict(t=0.1 * np.arange(1, n + 1), pose=np.tile([0, 0, 0, 1, 0, 0, 0.0], (n, 1)),
-                qpos=np.zeros((n, 6)), action=np.zeros((n, 7)), contact=np.zeros(n, bool),
-                clearance=np.full(n, 1e-3), progress=np.linspace(0, 1, n))
+    return dict(
+        t=0.1 * np.arange(1, n + 1),
+        pose=np.tile([0, 0, 0, 1, 0, 0, 0.0], (n, 1)),
+        qpos=np.zeros((n, 6)),
+        action=np.zeros((n, 7)),
+        contact=np.zeros(n, bool),
+        clearance=np.full(n, 1e-3),
+        progress=np.linspace(0, 1, n),
+    )
 
 
 def test_valid_and_derived():
@@ -32,16 +38,19 @@ def test_valid_and_derived():
     assert not d.pose.flags.writeable
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("pose", np.zeros((5, 7)), "quaternions must be unit"),
-    ("pose", np.zeros((5, 6)), r"pose must have shape \(T, 7\)"),
-    ("t", np.array([0.1, 0.2, 0.2, 0.3, 0.4]), "strictly increasing"),
-    ("clearance", np.array([0, np.nan, 0, 0, 0.0]), "clearance must be finite"),
-    ("progress", np.array([0, 0.5, 1.2, 1, 1.0]), r"progress must lie in \[0, 1\]"),
-    ("contact", np.array([0, 2, 0, 0, 0]), "contact must be boolean"),
-    ("qpos", np.zeros((4, 6)), "qpos has 4 rows but t has 5"),
-    ("action", "abc", "action must be a numeric array"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("pose", np.zeros((5, 7)), "quaternions must be unit"),
+        ("pose", np.zeros((5, 6)), r"pose must have shape \(T, 7\)"),
+        ("t", np.array([0.1, 0.2, 0.2, 0.3, 0.4]), "strictly increasing"),
+        ("clearance", np.array([0, np.nan, 0, 0, 0.0]), "clearance must be finite"),
+        ("progress", np.array([0, 0.5, 1.2, 1, 1.0]), r"progress must lie in \[0, 1\]"),
+        ("contact", np.array([0, 2, 0, 0, 0]), "contact must be boolean"),
+        ("qpos", np.zeros((4, 6)), "qpos has 4 rows but t has 5"),
+        ("action", "abc", "action must be a numeric array"),
+    ],
+)
 def test_invalid_arrays_raise(field, value, match):
     kw = _kwargs()
     kw[field] = value
@@ -80,8 +89,10 @@ def test_equality_is_by_value():
 
 
 def test_import_does_not_load_mujoco():
-    code = ("import sys, ringrail.demos, ringrail.demos.commands; "
-            "bad = [m for m in ('mujoco', 'ringrail.envs', 'matplotlib') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys, ringrail.demos, ringrail.demos.commands; "
+        "bad = [m for m in ('mujoco', 'ringrail.envs', 'matplotlib') if m in sys.modules]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr

@@ -11,18 +11,34 @@ import numpy as np
 import pytest
 
 import ringrail  # noqa: F401  (registers the env id)
-from ringrail.demos import (FAILURE_MODES, OPERATOR_PRESETS, ScriptedTeleoperator, TeleopParams,
-                            collect_demos)
+from ringrail.demos import (
+    FAILURE_MODES,
+    OPERATOR_PRESETS,
+    ScriptedTeleoperator,
+    TeleopParams,
+    collect_demos,
+)
 
 from .kinematic_env import KinematicRingEnv
 
-QUIET = dict(speed_variation=0.0, tremor_pos=0.0, tremor_rot=0.0, drift_sigma=0.0, tilt_sigma=0.0,
-             tilt_bias=0.0, disturbance_rate=0.0)
+QUIET = dict(
+    speed_variation=0.0,
+    tremor_pos=0.0,
+    tremor_rot=0.0,
+    drift_sigma=0.0,
+    tilt_sigma=0.0,
+    tilt_bias=0.0,
+    disturbance_rate=0.0,
+)
 
 
 def test_modes_are_named_and_the_presets_are_made_of_them():
-    assert set(FAILURE_MODES) == {"transient_push", "drift_into_wire", "corner_cutting",
-                                  "late_correction"}
+    assert set(FAILURE_MODES) == {
+        "transient_push",
+        "drift_into_wire",
+        "corner_cutting",
+        "late_correction",
+    }
     expert = OPERATOR_PRESETS["expert"]
     assert OPERATOR_PRESETS["perturbed"] == expert.with_failure_modes("transient_push")
     novice = OPERATOR_PRESETS["novice"]
@@ -38,7 +54,8 @@ def test_modes_are_named_and_the_presets_are_made_of_them():
     mixed = expert.with_failure_modes("drift_into_wire", "transient_push")
     assert mixed == dataclasses.replace(
         expert.with_failure_modes("transient_push", "drift_into_wire"),
-        failure_modes=("drift_into_wire", "transient_push"))
+        failure_modes=("drift_into_wire", "transient_push"),
+    )
     assert TeleopParams.from_dict(mixed.to_dict()) == mixed
 
 
@@ -67,8 +84,9 @@ def test_a_lapse_drifts_across_the_wire_without_correction():
     env = KinematicRingEnv()
     base = TeleopParams(speed=0.01, lag_tau=0.0, lookahead=0.0, **QUIET)
     speed, duration = 0.008, 0.8
-    lapsing = dataclasses.replace(base, lapse_rate=0.5, lapse_speed=speed, lapse_duration=duration,
-                                  disturbance_start=0.5)
+    lapsing = dataclasses.replace(
+        base, lapse_rate=0.5, lapse_speed=speed, lapse_duration=duration, disturbance_start=0.5
+    )
     n = 150
     a0, _, _ = _actions(env, base, n)
     a1, tangents, op = _actions(env, lapsing, n)
@@ -90,8 +108,12 @@ def test_drift_into_wire_makes_an_expert_fail_during_lapses():
     env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=1000)
     try:
         clean = collect_demos(env, ScriptedTeleoperator.from_preset("expert"), 3, seed=0)
-        lapsing = collect_demos(env, ScriptedTeleoperator.from_preset(
-            "expert", failure_modes=("drift_into_wire",)), 3, seed=0)
+        lapsing = collect_demos(
+            env,
+            ScriptedTeleoperator.from_preset("expert", failure_modes=("drift_into_wire",)),
+            3,
+            seed=0,
+        )
     finally:
         env.close()
     assert not clean.failures

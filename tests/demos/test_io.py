@@ -91,7 +91,7 @@ def test_corrupted_bytes(saved, tmp_path):
     rng = np.random.default_rng(0)
     # Overwrite a stretch in the middle (chunk data and/or B-tree nodes).
     start = len(data) // 3
-    data[start:start + 2048] = rng.integers(0, 256, 2048, dtype=np.uint8).tobytes()
+    data[start : start + 2048] = rng.integers(0, 256, 2048, dtype=np.uint8).tobytes()
     p = tmp_path / "bad.h5"
     p.write_bytes(bytes(data))
     try:

@@ -10,7 +10,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -157,7 +156,7 @@ def test_v1_fixture_loads_and_migrates_to_v2(tmp_path):
 
 def _doc_table(heading: str) -> list[list[str]]:
     text = DOC.read_text()
-    section = text[text.index(heading):]
+    section = text[text.index(heading) :]
     section = section[: section.index("\n## ", 1)] if "\n## " in section[1:] else section
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     return [[c.strip().strip("`") for c in row.strip("|").split("|")] for row in rows]
@@ -182,7 +181,9 @@ def test_documented_schema_matches_the_writer(saved):
     # Every documented attribute is written, and every written one is documented.
     documented = {r[0] for r in rows if r[1] == "attr"}
     with h5py.File(path, "r") as f:
-        written = {f"/@{k}" for k in f.attrs} | {f"/demos/NNNNN@{k}" for k in f["demos/00000"].attrs}
+        written = {f"/@{k}" for k in f.attrs} | {
+            f"/demos/NNNNN@{k}" for k in f["demos/00000"].attrs
+        }
         written |= {f"/mask/{k}" for k in f["mask"]}
     documented |= {r[0] for r in rows if r[1] == "mask"}
     assert written <= documented | {"/mask/observed_success", "/mask/observed_failed"}
@@ -192,8 +193,12 @@ def test_documented_schema_matches_the_writer(saved):
 def test_stale_temporary_of_a_killed_save_is_removed(tmp_path):
     path = tmp_path / "x.h5"
     # What `kill -9` during a save leaves: our temporary, owned by a process that is gone.
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     stale = tmp_path / f".x.h5.{dead}.deadbeef.tmp.h5"
     stale.write_bytes(b"\x89HDF partial")
     other = tmp_path / ".y.h5.1.deadbeef.tmp.h5"  # another target's: not ours to remove
@@ -226,8 +231,12 @@ def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction)
     script = _SAVER.format(tests=str(Path(__file__).parents[1]))
     # Measure the save's duration once, to aim the signal inside it.
     t0 = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-c", script, str(tmp_path / "probe.h5")],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", script, str(tmp_path / "probe.h5")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert child.stdout.readline().strip() == "start"
     t_start = time.perf_counter()
     assert child.stdout.readline().strip() == "returned"
@@ -236,8 +245,12 @@ def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction)
     child.wait()
     del t0
 
-    child = subprocess.Popen([sys.executable, "-c", script, str(path)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", script, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert child.stdout.readline().strip() == "start"
     time.sleep(fraction * save_seconds)
     child.send_signal(signal.SIGINT)
@@ -276,8 +289,9 @@ def test_full_disk_gives_one_demofileerror_and_no_temporary(tmp_path):
     save_demos(make_set(seed=1, n_demos=1), path)
     before = path.read_bytes()
     script = _FULL_DISK.format(tests=str(Path(__file__).parents[1]))
-    out = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True,
-                         text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     assert re.match(rf"DemoFileError: cannot write '{re.escape(str(path))}': ", out.stdout)
     assert "Traceback" not in out.stderr

@@ -27,7 +27,7 @@ def _contacts(rng, n=6000):
     k = 10
     while k < n - 40:
         length = int(rng.integers(3, 31))
-        c[k:k + length] = True
+        c[k : k + length] = True
         k += length + int(rng.integers(20, 81))
     return c
 
@@ -87,7 +87,9 @@ def test_a_touch_shorter_than_a_frame_can_be_missed_entirely():
     # One-step touches (0.04 s) seen at 10 fps: most fall between frames.
     contact = np.zeros(4000, dtype=bool)
     contact[10::37] = True  # not a multiple of the frame period: every phase occurs
-    seen = LabelModel("camera", fps=10.0, latency=0.0).observe(contact, DT, np.random.default_rng(0))
+    seen = LabelModel("camera", fps=10.0, latency=0.0).observe(
+        contact, DT, np.random.default_rng(0)
+    )
     n_seen = len(_segments(seen)[0])
     assert 0.25 * contact.sum() < n_seen < 0.55 * contact.sum()  # expected 0.04 / 0.1 = 40 %
 
@@ -96,7 +98,9 @@ def test_camera_frames():
     f = camera_frames(100, DT, 30.0, np.random.default_rng(0))
     assert np.all(np.diff(f["time"]) == pytest.approx(1 / 30))
     assert 0 <= f["time"][0] < 1 / 30 and f["time"][-1] <= 100 * DT
-    assert np.all((f["step"] * DT < f["time"] + 1e-12) & (f["time"] <= (f["step"] + 1) * DT + 1e-12))
+    assert np.all(
+        (f["step"] * DT < f["time"] + 1e-12) & (f["time"] <= (f["step"] + 1) * DT + 1e-12)
+    )
 
 
 def test_bad_label_models():
@@ -114,8 +118,14 @@ def test_bad_label_models():
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=150,
-                 render_mode="rgb_array", width=160, height=120)
+    e = gym.make(
+        "ringrail/RingRail-v0",
+        action_mode="pose",
+        max_episode_steps=150,
+        render_mode="rgb_array",
+        width=160,
+        height=120,
+    )
     yield e
     e.close()
 
@@ -155,7 +165,12 @@ def test_pixel_labels_need_a_rendering_env():
     e = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=5)
     try:
         with pytest.raises(InvalidParameterError, match="render_mode='rgb_array'"):
-            collect_demos(e, ScriptedTeleoperator.from_preset("novice"), 1, seed=0,
-                          labels={"model": "camera", "pixels": True})
+            collect_demos(
+                e,
+                ScriptedTeleoperator.from_preset("novice"),
+                1,
+                seed=0,
+                labels={"model": "camera", "pixels": True},
+            )
     finally:
         e.close()

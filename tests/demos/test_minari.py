@@ -28,8 +28,9 @@ def demo_set():
     # study: init_noise=0 in the reset options; instrument pulses: recorded external wrench.
     env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=70)
     try:
-        op = ScriptedTeleoperator.from_preset("study", disturbance_target="instrument",
-                                              disturbance_rate=2.0, disturbance_start=0.2)
+        op = ScriptedTeleoperator.from_preset(
+            "study", disturbance_target="instrument", disturbance_rate=2.0, disturbance_start=0.2
+        )
         return collect_demos(env, op, 2, seed=5)
     finally:
         env.close()
@@ -37,8 +38,19 @@ def demo_set():
 
 def test_round_trip_keeps_arrays_labels_and_metadata(demo_set, tmp_path, minari_home):
     save_demos(demo_set, tmp_path / "a.h5")
-    assert main(["export", "--format", "minari", str(tmp_path / "a.h5"),
-                 "--dataset-id", "ringrail/study-v0"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                "--format",
+                "minari",
+                str(tmp_path / "a.h5"),
+                "--dataset-id",
+                "ringrail/study-v0",
+            ]
+        )
+        == 0
+    )
     assert (minari_home / "ringrail" / "study-v0").is_dir()
     assert main(["import", "ringrail/study-v0", "--out", str(tmp_path / "b.h5")]) == 0
     back = load_demos(tmp_path / "b.h5")

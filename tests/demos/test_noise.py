@@ -37,8 +37,9 @@ def test_tremor_zero_and_bad_args():
 
 def test_ou_stationary_std_and_correlation():
     dt, tau, sigma = 0.02, 0.5, 0.3
-    x = noise.ornstein_uhlenbeck(200000, dt, np.random.default_rng(2), sigma, tau, dim=1,
-                                 start="stationary")[:, 0]
+    x = noise.ornstein_uhlenbeck(
+        200000, dt, np.random.default_rng(2), sigma, tau, dim=1, start="stationary"
+    )[:, 0]
     assert x.std() == pytest.approx(sigma, rel=0.05)
     lag = int(tau / dt)
     rho = np.corrcoef(x[:-lag], x[lag:])[0, 1]
@@ -49,8 +50,9 @@ def test_ou_stationary_std_and_correlation():
 
 def test_pulses_rate_shape_and_spacing():
     dt = 0.02
-    f, pulses = noise.disturbance_pulses(50000, dt, np.random.default_rng(3), rate=0.5, peak=4.0,
-                                         duration=0.3, start_after=1.0)
+    f, pulses = noise.disturbance_pulses(
+        50000, dt, np.random.default_rng(3), rate=0.5, peak=4.0, duration=0.3, start_after=1.0
+    )
     horizon = 50000 * dt
     # Poisson count with mean ~ rate * (horizon - dead time); generous 5-sigma bounds.
     expected = 0.5 * horizon / (1 + 0.5 * 0.3)

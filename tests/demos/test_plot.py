@@ -41,9 +41,15 @@ def test_plot_demos_writes_png(tmp_path):
     pose = np.concatenate([rail.point(s), np.tile([1.0, 0, 0, 0], (40, 1))], axis=1)
     contact = np.zeros(40, bool)
     contact[20:25] = True
-    demo = Demonstration(t=0.05 * np.arange(1, 41), pose=pose, qpos=np.zeros((40, 6)),
-                         action=pose, contact=contact, clearance=np.where(contact, -1e-4, 1e-3),
-                         progress=np.linspace(0, 1, 40))
+    demo = Demonstration(
+        t=0.05 * np.arange(1, 41),
+        pose=pose,
+        qpos=np.zeros((40, 6)),
+        action=pose,
+        contact=contact,
+        clearance=np.where(contact, -1e-4, 1e-3),
+        progress=np.linspace(0, 1, 40),
+    )
     ds = DemoSet([demo, demo], meta={"operator": {"name": "novice"}})
     out = tmp_path / "demos.png"
     fig = plot_demos(ds, rail=rail, out=out)
@@ -52,7 +58,9 @@ def test_plot_demos_writes_png(tmp_path):
     ax, axc = fig.axes[:2]
     # The paths are drawn in plane coordinates: the circle's diameter (100 mm) is visible.
     line = ax.lines[-1].get_xydata()
-    assert np.ptp(line[:, 0]) == pytest.approx(100, rel=0.05) or np.ptp(line[:, 1]) == pytest.approx(100, rel=0.05)
+    assert np.ptp(line[:, 0]) == pytest.approx(100, rel=0.05) or np.ptp(
+        line[:, 1]
+    ) == pytest.approx(100, rel=0.05)
     assert "2 with contact" in fig._suptitle.get_text()
     with pytest.raises(ValueError, match="non-empty DemoSet"):
         plot_demos(DemoSet([]), rail=rail)

@@ -24,8 +24,12 @@ def test_same_results_as_the_vectorised_geometry_helpers():
         # Same formula, same operation order: identical bits.
         np.testing.assert_array_equal(_quat.quat_mul(a, b), rotations.quat_mul(a, b))
         np.testing.assert_array_equal(_quat.quat_conj(a), rotations.quat_conj(a))
-        np.testing.assert_allclose(_quat.quat_from_rotvec(r), rotations.rotvec_to_quat(r), rtol=0, atol=1e-15)
-        np.testing.assert_allclose(_quat.quat_to_rotvec(a), rotations.quat_to_rotvec(a), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            _quat.quat_from_rotvec(r), rotations.rotvec_to_quat(r), rtol=0, atol=1e-15
+        )
+        np.testing.assert_allclose(
+            _quat.quat_to_rotvec(a), rotations.quat_to_rotvec(a), rtol=0, atol=1e-12
+        )
     assert np.array_equal(_quat.quat_from_rotvec(np.zeros(3)), [1.0, 0, 0, 0])
 
 
@@ -41,5 +45,6 @@ def test_slerp_moves_along_the_geodesic(frac):
     # Nearly equal inputs take the normalised-lerp branch and stay exact.
     q0 = np.array([1.0, 0, 0, 0])
     q1 = rotations.rotvec_to_quat(np.array([1e-4, 0, 0]))
-    np.testing.assert_allclose(_quat.quat_slerp(q0, q1, 0.5), rotations.rotvec_to_quat(np.array([5e-5, 0, 0])),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        _quat.quat_slerp(q0, q1, 0.5), rotations.rotvec_to_quat(np.array([5e-5, 0, 0])), atol=1e-12
+    )

@@ -87,7 +87,12 @@ print(h.hexdigest())
 
 
 def test_same_demos_in_another_process(study_long):
-    out = subprocess.run([sys.executable, "-c", _CHILD, "1500"], capture_output=True, text=True,
-                         check=True, env={"PYTHONHASHSEED": "123", "MUJOCO_GL": "egl",
-                                          "PATH": "/usr/bin:/bin"}, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, "1500"],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PYTHONHASHSEED": "123", "MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"},
+        timeout=300,
+    )
     assert out.stdout.strip() == _digest(study_long)

@@ -11,8 +11,15 @@ from ringrail.demos import OPERATOR_PRESETS, ScriptedTeleoperator, TeleopParams
 
 from .kinematic_env import KinematicRingEnv
 
-QUIET = dict(speed_variation=0.0, tremor_pos=0.0, tremor_rot=0.0, drift_sigma=0.0, tilt_sigma=0.0,
-             tilt_bias=0.0, disturbance_rate=0.0)
+QUIET = dict(
+    speed_variation=0.0,
+    tremor_pos=0.0,
+    tremor_rot=0.0,
+    drift_sigma=0.0,
+    tilt_sigma=0.0,
+    tilt_bias=0.0,
+    disturbance_rate=0.0,
+)
 
 
 def _run(env, op, n_steps, seed=0, random_state=None):
@@ -36,8 +43,9 @@ def env():
 
 
 def test_noise_free_operator_threads_the_whole_rail(env):
-    op = ScriptedTeleoperator(TeleopParams(speed=0.03, curvature_slowdown=0.03, lookahead=0.2,
-                                           lag_tau=0.15, **QUIET))
+    op = ScriptedTeleoperator(
+        TeleopParams(speed=0.03, curvature_slowdown=0.03, lookahead=0.2, lag_tau=0.15, **QUIET)
+    )
     actions, clear, prog = _run(env, op, op.suggested_steps(env.rail, env.dt))
     assert prog[-1] == 1.0
     assert clear.min() > 0
@@ -48,8 +56,9 @@ def test_lag_cuts_corners_in_proportion_to_speed(env):
     # The model's mechanism for failures in bends: cross-track error grows with speed.
     errs = []
     for speed in (0.01, 0.03):
-        op = ScriptedTeleoperator(TeleopParams(speed=speed, lookahead=0.0, feedback_gain=0.0,
-                                               lag_tau=0.3, **QUIET))
+        op = ScriptedTeleoperator(
+            TeleopParams(speed=speed, lookahead=0.0, feedback_gain=0.0, lag_tau=0.3, **QUIET)
+        )
         actions, _, _ = _run(env, op, op.suggested_steps(env.rail, env.dt))
         _, dist = env.rail.closest(actions[:, :3])
         errs.append(np.percentile(dist, 99))
@@ -65,8 +74,9 @@ def test_same_generator_same_actions(env):
 
 
 def test_instrument_disturbances_go_through_the_env(env):
-    op = ScriptedTeleoperator.from_preset("perturbed", disturbance_target="instrument",
-                                          disturbance_rate=2.0)
+    op = ScriptedTeleoperator.from_preset(
+        "perturbed", disturbance_target="instrument", disturbance_rate=2.0
+    )
     env.wrenches.clear()
     _run(env, op, 300)
     w = np.array(env.wrenches)
@@ -100,7 +110,11 @@ def test_params_round_trip_and_presets():
     assert OPERATOR_PRESETS["study"].init_noise == 0.0
     assert OPERATOR_PRESETS["study"].disturbance_rate > 0
     assert OPERATOR_PRESETS["expert"].disturbance_rate == 0
-    assert OPERATOR_PRESETS["novice"].lag_tau > OPERATOR_PRESETS["intermediate"].lag_tau > OPERATOR_PRESETS["expert"].lag_tau
+    assert (
+        OPERATOR_PRESETS["novice"].lag_tau
+        > OPERATOR_PRESETS["intermediate"].lag_tau
+        > OPERATOR_PRESETS["expert"].lag_tau
+    )
     assert dataclasses.replace(OPERATOR_PRESETS["novice"], speed=0.01).speed == 0.01
 
 
@@ -152,8 +166,10 @@ def test_orientation_error_is_a_tilt_of_the_ring_with_the_documented_std():
 
 def test_speed_variation_is_a_mean_one_log_normal_modulation():
     env = KinematicRingEnv(dt=0.02)
-    op = ScriptedTeleoperator(TeleopParams(**dict(QUIET, speed=0.002, speed_variation=0.2,
-                                                  speed_variation_tau=0.3)), random_state=3)
+    op = ScriptedTeleoperator(
+        TeleopParams(**dict(QUIET, speed=0.002, speed_variation=0.2, speed_variation_tau=0.3)),
+        random_state=3,
+    )
     _, info = env.reset(seed=0)
     op.reset(env, 2000)
     s = []
