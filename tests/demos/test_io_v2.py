@@ -46,10 +46,10 @@ def saved(tmp_path):
 
 
 def test_every_dataset_describes_itself(saved):
-    ds, path = saved
+    _, path = saved
     with h5py.File(path, "r") as f:
         for g in f["demos"].values():
-            for name, item in g.items():
+            for item in g.values():
                 for key in ("units", "columns", "description"):
                     assert isinstance(item.attrs[key], str) and item.attrs[key], (item.name, key)
                 width = 1 if item.ndim == 1 else item.shape[1]
@@ -163,7 +163,7 @@ def _doc_table(heading: str) -> list[list[str]]:
 
 
 def test_documented_schema_matches_the_writer(saved):
-    ds, path = saved
+    _, path = saved
     rows = _doc_table("## HDF5 schema (version 2)")
     datasets = {r[0].removeprefix("…/"): r for r in rows if r[1] == "dataset"}
     assert sorted(datasets) == sorted(demos_io.DATASETS)
@@ -222,29 +222,8 @@ time.sleep(20)
 """
 
 
-@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
-def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction):
-    path = tmp_path / "x.h5"
-    old = make_set(seed=1, n_demos=1)
-    save_demos(old, path)
-    before = path.read_bytes()
+def _saver(path):
     script = _SAVER.format(tests=str(Path(__file__).parents[1]))
-    # Measure the save's duration once, to aim the signal inside it.
-    t0 = time.perf_counter()
-    child = subprocess.Popen(
-        [sys.executable, "-c", script, str(tmp_path / "probe.h5")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert child.stdout.readline().strip() == "start"
-    t_start = time.perf_counter()
-    assert child.stdout.readline().strip() == "returned"
-    save_seconds = time.perf_counter() - t_start
-    child.kill()
-    child.wait()
-    del t0
-
     child = subprocess.Popen(
         [sys.executable, "-c", script, str(path)],
         stdout=subprocess.PIPE,
@@ -252,6 +231,28 @@ def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction)
         text=True,
     )
     assert child.stdout.readline().strip() == "start"
+    return child
+
+
+@pytest.fixture(scope="module")
+def save_seconds(tmp_path_factory):
+    """How long the child's save takes here and now, to aim the signals inside it."""
+    child = _saver(tmp_path_factory.mktemp("probe") / "probe.h5")
+    t0 = time.perf_counter()
+    assert child.stdout.readline().strip() == "returned"
+    seconds = time.perf_counter() - t0
+    child.kill()
+    child.communicate()
+    return seconds
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
+def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction, save_seconds):
+    path = tmp_path / "x.h5"
+    old = make_set(seed=1, n_demos=1)
+    save_demos(old, path)
+    before = path.read_bytes()
+    child = _saver(path)
     time.sleep(fraction * save_seconds)
     child.send_signal(signal.SIGINT)
     out, err = child.communicate(timeout=120)
@@ -290,7 +291,8 @@ def test_full_disk_gives_one_demofileerror_and_no_temporary(tmp_path):
     before = path.read_bytes()
     script = _FULL_DISK.format(tests=str(Path(__file__).parents[1]))
     out = subprocess.run(
-        [sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120,
+        check=False,
     )
     assert out.returncode == 0, out.stderr
     assert re.match(rf"DemoFileError: cannot write '{re.escape(str(path))}': ", out.stdout)
