@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ringrail._cli_types import nonnegative_int, output_file
 from ringrail.demos.presets import OPERATOR_PRESETS
 from ringrail.errors import InvalidParameterError
 
@@ -43,7 +44,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--rail-seed",
-        type=int,
+        type=nonnegative_int,
         default=None,
         help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail",
     )
@@ -66,6 +67,7 @@ def register(subparsers: Any) -> None:
         "--plot",
         metavar="PNG",
         default=None,
+        type=output_file,
         help="also draw the demonstrations over the wire and their clearance to PNG",
     )
     q.set_defaults(func=_info)
