@@ -133,7 +133,7 @@ def main() -> None:
     env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=budget)
     seeds = list(range(args.first, args.first + args.seeds))
     results = {label: {name: [] for name in LEARNERS} for label in LABEL_MODELS}
-    wrong = {label: 0 for label in LABEL_MODELS}
+    wrong = dict.fromkeys(LABEL_MODELS, 0)
     n_demos = n_failed = 0
     errors: list[str] = []
     t0 = time.perf_counter()

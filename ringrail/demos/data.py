@@ -128,17 +128,17 @@ class Demonstration:
     """
 
     __slots__ = (
-        "t",
-        "pose",
-        "qpos",
         "action",
-        "contact",
         "clearance",
-        "progress",
-        "n_contacts",
+        "contact",
         "external_wrench",
-        "observed_contact",
         "meta",
+        "n_contacts",
+        "observed_contact",
+        "pose",
+        "progress",
+        "qpos",
+        "t",
     )
 
     ARRAY_FIELDS = ("t", "pose", "qpos", "action", "contact", "clearance", "progress")
@@ -353,7 +353,7 @@ class DemoSet(Sequence):
         """Demonstrations with at least one contact step."""
         return [d for d in self._demos if d.failed]
 
-    def with_observed_labels(self) -> "DemoSet":
+    def with_observed_labels(self) -> DemoSet:
         """The set as a learner on the rig sees it: each ``contact`` replaced by its
         ``observed_contact`` (the physics label is dropped, ``observed_contact`` is None).
 

@@ -130,16 +130,19 @@ def dataset_attributes(name: str, width: int, set_meta: dict[str, Any]) -> dict[
             ``action_mode``), for the datasets whose columns depend on the set.
     """
     spec = DATASETS[name]
-    columns, units = spec.columns, spec.units
+    # Only qpos and action have no fixed columns, and they are filled in below.
+    columns, units = spec.columns or "", spec.units or ""
     if name == "qpos":
         names, junits = set_meta.get("joint_names"), set_meta.get("joint_units")
-        ok = (
+        if (
             isinstance(names, list)
             and isinstance(junits, list)
             and len(names) == len(junits) == width
-        )
-        columns = " ".join(names) if ok else " ".join(f"q{j}" for j in range(width))
-        units = " ".join(junits) if ok else " ".join(["rad|m"] * width)
+        ):
+            columns, units = " ".join(map(str, names)), " ".join(map(str, junits))
+        else:
+            columns = " ".join(f"q{j}" for j in range(width))
+            units = " ".join(["rad|m"] * width)
     elif name == "action":
         if set_meta.get("action_mode", "pose") == "pose" and width == 7:
             columns, units = _POSE_COLUMNS, _POSE_UNITS
@@ -188,7 +191,7 @@ class _HeldSignals:
         self.pending: list[int] = []
         self._old: dict[int, Any] = {}
 
-    def __enter__(self) -> "_HeldSignals":
+    def __enter__(self) -> _HeldSignals:
         if threading.current_thread() is threading.main_thread():
             for sig in self._SIGNALS:
                 self._old[sig] = signal.signal(

@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -100,7 +101,7 @@ class LabelModel:
             raise InvalidParameterError("pixels=True needs model='camera'")
 
     @classmethod
-    def from_spec(cls, labels: "str | Mapping[str, Any] | LabelModel") -> "LabelModel":
+    def from_spec(cls, labels: str | Mapping[str, Any] | LabelModel) -> LabelModel:
         """A LabelModel from ``"physics"``, ``"camera"`` (default camera), a dict of fields,
         or a LabelModel.
 
@@ -197,7 +198,7 @@ def label_seed(seed: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed)).spawn(int(index) + 1)[int(index)].spawn(2)[1]
 
 
-def apply_label_model(demo_set: DemoSet, labels: "str | Mapping[str, Any] | LabelModel") -> DemoSet:
+def apply_label_model(demo_set: DemoSet, labels: str | Mapping[str, Any] | LabelModel) -> DemoSet:
     """The same demonstrations with ``observed_contact`` drawn from a label model.
 
     Gives exactly the labels that collecting with ``labels=`` would have given (the same

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from ringrail.errors import InvalidParameterError
 
@@ -195,7 +196,7 @@ class TeleopParams:
             )
         object.__setattr__(self, "failure_modes", tuple(modes))
 
-    def with_failure_modes(self, *modes: str) -> "TeleopParams":
+    def with_failure_modes(self, *modes: str) -> TeleopParams:
         """These parameters with the named :data:`FAILURE_MODES` applied (and recorded).
 
         Raises:
@@ -219,7 +220,7 @@ class TeleopParams:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "TeleopParams":
+    def from_dict(cls, d: Mapping[str, Any]) -> TeleopParams:
         """Inverse of :meth:`to_dict`; unknown keys raise InvalidParameterError."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)

@@ -43,7 +43,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -117,7 +118,7 @@ class ScriptedTeleoperator:
         *,
         failure_modes: tuple[str, ...] = (),
         **overrides: Any,
-    ) -> "ScriptedTeleoperator":
+    ) -> ScriptedTeleoperator:
         """A teleoperator with the parameters of preset ``name`` (see :data:`OPERATOR_PRESETS`).
 
         ``failure_modes`` (names of :data:`~ringrail.demos.presets.FAILURE_MODES`) are

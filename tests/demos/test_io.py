@@ -15,7 +15,7 @@ from ringrail.errors import DemoFileError
 from .helpers import make_set
 
 
-@pytest.fixture()
+@pytest.fixture
 def saved(tmp_path):
     ds = make_set()
     path = tmp_path / "demos.h5"

@@ -37,7 +37,7 @@ def _digest(demo_set) -> str:
     return h.hexdigest()
 
 
-@pytest.fixture()
+@pytest.fixture
 def saved(tmp_path):
     ds = make_set()
     path = tmp_path / "demos.h5"
@@ -291,7 +291,10 @@ def test_full_disk_gives_one_demofileerror_and_no_temporary(tmp_path):
     before = path.read_bytes()
     script = _FULL_DISK.format(tests=str(Path(__file__).parents[1]))
     out = subprocess.run(
-        [sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120,
+        [sys.executable, "-c", script, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
         check=False,
     )
     assert out.returncode == 0, out.stderr

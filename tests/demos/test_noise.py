@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -58,7 +60,7 @@ def test_pulses_rate_shape_and_spacing():
     expected = 0.5 * horizon / (1 + 0.5 * 0.3)
     assert abs(len(pulses) - expected) < 5 * np.sqrt(expected)
     assert pulses[0][0] >= int(1.0 / dt)
-    assert all(b[0] >= a[1] for a, b in zip(pulses, pulses[1:]))
+    assert all(b[0] >= a[1] for a, b in itertools.pairwise(pulses))
     mags = np.linalg.norm(f, axis=1)
     assert mags.max() <= 4.0 + 1e-12
     outside = np.ones(len(f), bool)
