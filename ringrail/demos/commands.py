@@ -11,8 +11,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ringrail._cli_types import nonnegative_int, output_file
-from ringrail.demos.presets import OPERATOR_PRESETS
+from ringrail._cli_types import float_range, nonnegative_int, output_file
+from ringrail.demos.presets import FAILURE_MODES, OPERATOR_PRESETS
 from ringrail.errors import InvalidParameterError
 
 __all__ = ["register", "format_summary"]
@@ -53,6 +53,44 @@ def register(subparsers: Any) -> None:
         choices=("command", "instrument"),
         default=None,
         help="override where disturbance pulses act (default: the preset's)",
+    )
+    p.add_argument(
+        "--failure-modes",
+        nargs="+",
+        choices=sorted(FAILURE_MODES),
+        default=(),
+        metavar="MODE",
+        help=f"failure modes added to the preset: {', '.join(sorted(FAILURE_MODES))}",
+    )
+    p.add_argument(
+        "--labels",
+        choices=("physics", "camera"),
+        default="physics",
+        help="label model: physics (default) or camera (also stores the observed label)",
+    )
+    p.add_argument(
+        "--label-fps",
+        type=float_range(0.0, 1e4, low_inclusive=False),
+        default=30.0,
+        help="camera frame rate, frames/s (default: 30)",
+    )
+    p.add_argument(
+        "--label-latency",
+        type=float_range(0.0, 60.0),
+        default=0.1,
+        help="camera detection latency, s (default: 0.1)",
+    )
+    p.add_argument(
+        "--label-miss-rate",
+        type=float_range(0.0, 1.0),
+        default=0.0,
+        help="probability that a frame with the LED lit is reported unlit",
+    )
+    p.add_argument(
+        "--label-false-alarm-rate",
+        type=float_range(0.0, 1.0),
+        default=0.0,
+        help="probability that a frame with the LED unlit is reported lit",
     )
     p.set_defaults(func=_collect)
 
@@ -134,7 +172,17 @@ def _collect(args: argparse.Namespace) -> int:
     overrides = {}
     if args.disturbance_target is not None:
         overrides["disturbance_target"] = args.disturbance_target
-    operator = ScriptedTeleoperator.from_preset(args.operator, random_state=args.seed, **overrides)
+    operator = ScriptedTeleoperator.from_preset(
+        args.operator, random_state=args.seed, failure_modes=tuple(args.failure_modes), **overrides
+    )
+    labels: dict[str, Any] = {"model": args.labels}
+    if args.labels == "camera":
+        labels.update(
+            fps=args.label_fps,
+            latency=args.label_latency,
+            miss_rate=args.label_miss_rate,
+            false_alarm_rate=args.label_false_alarm_rate,
+        )
     if args.max_steps is not None:
         env = gym.make("ringrail/RingRail-v0", max_episode_steps=args.max_steps, **kwargs)
     else:
@@ -145,7 +193,9 @@ def _collect(args: argparse.Namespace) -> int:
         probe.close()
         env = gym.make("ringrail/RingRail-v0", max_episode_steps=budget, **kwargs)
     try:
-        demo_set = collect_demos(env, operator, args.n, seed=args.seed, progress=True)
+        demo_set = collect_demos(
+            env, operator, args.n, seed=args.seed, progress=True, labels=labels
+        )
     finally:
         env.close()
     path = save_demos(demo_set, args.out)

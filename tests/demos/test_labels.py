@@ -174,3 +174,35 @@ def test_pixel_labels_need_a_rendering_env():
             )
     finally:
         e.close()
+
+
+def test_collect_cli_with_camera_labels_and_a_failure_mode(tmp_path, capsys):
+    from ringrail.cli import main
+
+    out = tmp_path / "c.h5"
+    argv = [
+        "collect",
+        "--operator",
+        "expert",
+        "--failure-modes",
+        "drift_into_wire",
+        "--n",
+        "1",
+        "--max-steps",
+        "30",
+        "--labels",
+        "camera",
+        "--label-latency",
+        "0.2",
+        "--label-miss-rate",
+        "0.1",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 0
+    ds = load_demos(out)
+    assert ds.meta["labels"] == LabelModel("camera", latency=0.2, miss_rate=0.1).to_dict()
+    assert ds.meta["operator"]["params"]["failure_modes"] == ["drift_into_wire"]
+    assert ds[0].observed_contact is not None
+    assert main(["collect", "--labels", "camera", "--label-miss-rate", "2", "--out", str(out)]) == 2
+    assert "expected a number in [0, 1]" in capsys.readouterr().err
