@@ -357,7 +357,8 @@ class DemoSet(Sequence):
         """The set as a learner on the rig sees it: each ``contact`` replaced by its
         ``observed_contact`` (the physics label is dropped, ``observed_contact`` is None).
 
-        ``meta["labels"]`` records the swap. Use it to fit learners on imperfect labels.
+        ``meta["labels"]["contact_is_observed"]`` records the swap. Use it to fit learners
+        on imperfect labels.
 
         Raises:
             ValueError: if a demonstration has no observed label.
@@ -371,7 +372,10 @@ class DemoSet(Sequence):
             arrays = d.arrays()
             arrays["contact"] = arrays.pop("observed_contact")
             out.append(Demonstration(**arrays, meta=d.meta))
-        return DemoSet(out, meta={**self.meta, "labels": "observed (physics labels dropped)"})
+        labels = self.meta.get("labels")
+        labels = dict(labels) if isinstance(labels, Mapping) else {}
+        labels["contact_is_observed"] = True  # the physics labels were dropped
+        return DemoSet(out, meta={**self.meta, "labels": labels})
 
     def summary(self) -> dict[str, Any]:
         """Counts and extremes used by ``ringrail info``.

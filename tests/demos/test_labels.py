@@ -8,9 +8,18 @@ import numpy as np
 import pytest
 
 import ringrail  # noqa: F401  (registers the env id)
-from ringrail.demos import ScriptedTeleoperator, collect_demos, load_demos, save_demos
+from ringrail.demos import (
+    Demonstration,
+    DemoSet,
+    ScriptedTeleoperator,
+    collect_demos,
+    load_demos,
+    save_demos,
+)
 from ringrail.demos.labels import LabelModel, apply_label_model, camera_frames
 from ringrail.errors import InvalidParameterError
+
+from .helpers import make_demo
 
 DT = 0.04
 
@@ -206,3 +215,18 @@ def test_collect_cli_with_camera_labels_and_a_failure_mode(tmp_path, capsys):
     assert ds[0].observed_contact is not None
     assert main(["collect", "--labels", "camera", "--label-miss-rate", "2", "--out", str(out)]) == 2
     assert "expected a number in [0, 1]" in capsys.readouterr().err
+
+
+def test_with_observed_labels_records_the_swap():
+    rng = np.random.default_rng(0)
+    demos = [make_demo(rng, n=20, contact_at=(2, 5)) for _ in range(2)]
+    seen = [
+        Demonstration(**{**d.arrays(), "observed_contact": np.zeros(20, bool)}, meta=d.meta)
+        for d in demos
+    ]
+    ds = DemoSet(seen, meta={"labels": {"model": "camera"}})
+    rig = ds.with_observed_labels()
+    assert rig.meta["labels"] == {"model": "camera", "contact_is_observed": True}
+    assert not rig.failures and rig[0].observed_contact is None
+    with pytest.raises(ValueError, match=r"demos\[0\] has no observed_contact"):
+        DemoSet(demos).with_observed_labels()
