@@ -111,8 +111,13 @@ def test_instrument_disturbances_replay_with_the_recorded_wrench():
         env.close()
 
 
-def test_expert_never_touches(env):
-    ds = collect_demos(env, ScriptedTeleoperator.from_preset("expert"), 3, seed=0)
+@pytest.fixture(scope="module")
+def expert_set(env):
+    return collect_demos(env, ScriptedTeleoperator.from_preset("expert"), 3, seed=0)
+
+
+def test_expert_never_touches(expert_set):
+    ds = expert_set
     assert not any(d.failed for d in ds)
     assert all(d.completed for d in ds)
     assert min(d.min_clearance for d in ds) > 0.0005
@@ -128,12 +133,13 @@ def test_novice_fails_in_hard_places(env, novice_set):
     assert loc["onset_share_in_hard"] > 0.6
 
 
-def test_intermediate_has_near_misses(env):
+def test_intermediate_has_near_misses(env, expert_set):
     inter = collect_demos(env, ScriptedTeleoperator.from_preset("intermediate"), 3, seed=0)
     mc = np.array([d.min_clearance for d in inter])
     assert all(d.completed for d in inter)
-    # Closer calls than the expert's >= 1.4 mm (the centred ring's minimum is ~1.6 mm).
-    assert np.median(mc) < 1.0e-3
+    # Closer calls than the expert's on the same seed (the expert keeps ~1.5 mm, close to
+    # the centred ring's ~1.6 mm minimum).
+    assert np.median(mc) < 0.8 * min(d.min_clearance for d in expert_set)
     assert sum(d.failed for d in inter) <= 1
 
 

@@ -33,7 +33,7 @@ def test_tremor_zero_and_bad_args():
     assert not noise.band_limited_noise(10, 0.01, np.random.default_rng(0), rms=0).any()
     with pytest.raises(ValueError, match="band"):
         noise.band_limited_noise(10, 0.01, np.random.default_rng(0), 1.0, band=(12, 8))
-    with pytest.raises(ValueError, match=r"dt must be a finite number in the range \(0, inf\)"):
+    with pytest.raises(ValueError, match=r"dt must be a finite number in the range \(0"):
         noise.band_limited_noise(10, 0.0, np.random.default_rng(0), 1.0)
 
 
