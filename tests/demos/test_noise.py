@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -31,14 +33,15 @@ def test_tremor_zero_and_bad_args():
     assert not noise.band_limited_noise(10, 0.01, np.random.default_rng(0), rms=0).any()
     with pytest.raises(ValueError, match="band"):
         noise.band_limited_noise(10, 0.01, np.random.default_rng(0), 1.0, band=(12, 8))
-    with pytest.raises(ValueError, match=r"dt must be a finite number in the range \(0, inf\)"):
+    with pytest.raises(ValueError, match=r"dt must be a finite number in the range \(0"):
         noise.band_limited_noise(10, 0.0, np.random.default_rng(0), 1.0)
 
 
 def test_ou_stationary_std_and_correlation():
     dt, tau, sigma = 0.02, 0.5, 0.3
-    x = noise.ornstein_uhlenbeck(200000, dt, np.random.default_rng(2), sigma, tau, dim=1,
-                                 start="stationary")[:, 0]
+    x = noise.ornstein_uhlenbeck(
+        200000, dt, np.random.default_rng(2), sigma, tau, dim=1, start="stationary"
+    )[:, 0]
     assert x.std() == pytest.approx(sigma, rel=0.05)
     lag = int(tau / dt)
     rho = np.corrcoef(x[:-lag], x[lag:])[0, 1]
@@ -49,14 +52,15 @@ def test_ou_stationary_std_and_correlation():
 
 def test_pulses_rate_shape_and_spacing():
     dt = 0.02
-    f, pulses = noise.disturbance_pulses(50000, dt, np.random.default_rng(3), rate=0.5, peak=4.0,
-                                         duration=0.3, start_after=1.0)
+    f, pulses = noise.disturbance_pulses(
+        50000, dt, np.random.default_rng(3), rate=0.5, peak=4.0, duration=0.3, start_after=1.0
+    )
     horizon = 50000 * dt
     # Poisson count with mean ~ rate * (horizon - dead time); generous 5-sigma bounds.
     expected = 0.5 * horizon / (1 + 0.5 * 0.3)
     assert abs(len(pulses) - expected) < 5 * np.sqrt(expected)
     assert pulses[0][0] >= int(1.0 / dt)
-    assert all(b[0] >= a[1] for a, b in zip(pulses, pulses[1:]))
+    assert all(b[0] >= a[1] for a, b in itertools.pairwise(pulses))
     mags = np.linalg.norm(f, axis=1)
     assert mags.max() <= 4.0 + 1e-12
     outside = np.ones(len(f), bool)
