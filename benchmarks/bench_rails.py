@@ -34,8 +34,9 @@ def main() -> None:
     args = p.parse_args()
 
     import ringrail  # noqa: F401
-    from ringrail.envs.reach import check_reach, unusable_reason
+    from ringrail.envs.reach import check_reach
     from ringrail.envs.ring_rail_v0 import RingRailEnv
+    from ringrail.errors import SceneError
     from ringrail.geometry import Rail, families
 
     levels = list(families.LEVELS)
@@ -44,12 +45,17 @@ def main() -> None:
     for k, seed in enumerate(range(args.first_seed, args.first_seed + args.seeds)):
         fam = families.FAMILIES[seed % 4]
         lvl = levels[(seed // 4) % 3]
-        calls = []
+        reaches = []
 
-        def counting(spec, calls=calls):
-            reason = unusable_reason(spec)
-            calls.append(reason)
-            return reason
+        def counting(spec, reaches=reaches):
+            # The predicate sample_rail uses, keeping each verdict (and the margin).
+            try:
+                reach = check_reach(spec)
+            except SceneError as exc:
+                reaches.append(None)
+                return str(exc)
+            reaches.append(reach)
+            return reach.problem
 
         rec = {"seed": seed, "family": fam, "level": lvl, "problem": None}
         t0 = time.perf_counter()
@@ -60,21 +66,13 @@ def main() -> None:
             records.append(rec)
             continue
         rec["sample_s"] = time.perf_counter() - t0
-        rec["reach_refusals"] = sum(r is not None for r in calls)
-        rail = Rail(spec)
-        rec["margin"] = check_reach(rail).margin
-        rec.update(
-            {
-                key: rail.summary[key]
-                for key in (
-                    "length",
-                    "min_bend_radius",
-                    "min_threaded_clearance",
-                    "max_slope",
-                    "total_twist_deg",
-                )
-            }
-        )
+        rec["reach_refusals"] = len(reaches) - 1
+        rec["margin"] = reaches[-1].margin
+        rec["limiting_joint"] = reaches[-1].limiting_joint
+        summary = Rail(spec).summary
+        keys = ("length", "min_bend_radius", "narrowest_gap", "min_threaded_clearance",
+                "max_slope", "max_tilt_deg", "total_twist_deg", "height_range")
+        rec.update({key: summary[key] for key in keys})
         if not args.no_env:
             try:
                 env = RingRailEnv(rail=spec, action_mode="pose")

@@ -241,7 +241,8 @@ def sample(
         seed = check_scalar(random_state, "random_state", numbers.Integral, min_val=0)
         name = f"{family}:{level}:{seed}"
         # One stream per family, so that one seed names unrelated rails in each family.
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(FAMILIES.index(family),)))
+        stream = np.random.SeedSequence(seed, spawn_key=(FAMILIES.index(family),))
+        rng = np.random.default_rng(stream)
     else:
         name = f"{family}:{level}"
         rng = check_random_state(random_state)

@@ -19,8 +19,9 @@ from ringrail.geometry.rotations import mat_to_quat, quat_to_mat
 from ringrail.geometry.spec import RailSpec
 
 # Spacing of the dense centreline samples used for arc length, closest points and
-# clearance, metres. 0.2 mm keeps the clearance's sampling error below 1 um for rings
-# of a few mm (the error of a sampled minimum is ~ spacing^2 / (8 * radius)).
+# clearance, metres. The error of a sampled minimum distance is at most spacing^2 / (8 d),
+# d the distance from the wire's centreline to the ring's core circle (>= 2 mm when they
+# touch with the default sizes): 0.2 mm keeps the clearance within ~2.5 um of exact.
 SAMPLE_SPACING = 2e-4
 # World "up": the threaded ring's local x axis is up projected off the tangent (towards
 # the PSM's jaws, which hold the ring at the top of its rim).
@@ -65,7 +66,6 @@ class Rail:
         pts = np.asarray(spec.control_points, dtype=float)
         chord = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         u = np.concatenate([[0.0], np.cumsum(chord)])
-        self._knots = u
         self._spline = CubicSpline(u, pts, bc_type="natural")
         self._dspline = self._spline.derivative(1)
         self._ddspline = self._spline.derivative(2)
@@ -100,7 +100,20 @@ class Rail:
         self.ring_tube_radius = spec.ring_tube_radius
         self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
         self._crowded = None  # per-step search tables, built on first use (~50 ms)
-        self.summary = self._check_feasible()
+        self._summary = self._check_feasible()
+
+    @property
+    def summary(self) -> dict:
+        """What the feasibility check measured (a copy).
+
+        Keys: ``length`` (m), ``min_bend_radius`` (m) and ``min_bend_radius_s``,
+        ``narrowest_gap`` (m, centreline distance of non-neighbouring stretches; inf if
+        none within 12 mm) and ``narrowest_gap_s`` (the two arc lengths),
+        ``min_threaded_clearance`` (m, a centred ring) and ``min_threaded_clearance_s``,
+        ``max_slope`` (|t_z|), ``max_tilt_deg``, ``total_twist_deg`` (see
+        :meth:`total_twist`), ``height_range`` (m).
+        """
+        return dict(self._summary)
 
     # ----------------------------------------------------------------- dense samples
     @property
@@ -600,8 +613,8 @@ class Rail:
         The ring is a torus (core radius ``ring_inner_radius + ring_tube_radius``,
         tube radius ``ring_tube_radius``) about its local z axis; the wire is a tube of
         ``wire_radius`` around the centreline plus the two end posts. Exact up to the
-        0.2 mm sampling (error < 1 um) whenever the ring is within 5 mm of the wire;
-        farther away it is a lower bound that is still > 5 mm.
+        0.2 mm sampling (which can overstate it by ~2.5 um at most) whenever the ring is
+        within 5 mm of the wire; farther away it is a lower bound that is still > 5 mm.
 
         Args:
             poses: shape (7,) or (N, 7), x y z qw qx qy qz.

@@ -192,7 +192,10 @@ def test_spatial_clearance_matches_brute_force():
     rot = quat_to_mat(poses[:, 3:])
     brute = np.array([tree.query(poses[k, :3] + circle @ rot[k].T)[0].min() for k in range(40)])
     brute -= rail.ring_tube_radius + rail.wire_radius
-    np.testing.assert_allclose(fast, brute, atol=3e-6)
+    # The fast query samples the wire every 0.2 mm: its minimum can only be a little too
+    # large, by up to spacing^2 / (8 d) with d >= 2 mm the wire-to-core-circle distance.
+    np.testing.assert_allclose(fast, brute, atol=5e-6)
+    assert np.all(fast >= brute - 1e-7)
     assert np.ptp(poses[:, 2]) > 0.005  # the poses really are spread in height
 
 
