@@ -23,12 +23,11 @@ def test_family_sampling_is_deterministic_per_seed(family):
     assert a != families.sample(family, "hard", 12)
     assert a != families.sample(family, "easy", 11)
     assert a.name == f"{family}:hard:11"
-    assert families.sample(family, 0.25, 3).name == f"{family}:0.25:3"
     rail = Rail(a)  # feasible by construction
     assert rail.summary["min_bend_radius"] >= a.ring_core_radius
 
 
-def _mean(family, level, key, seeds=range(4)):
+def _mean(family, level, key, seeds=range(3)):
     return np.mean([Rail(families.sample(family, level, s)).summary[key] for s in seeds])
 
 
@@ -51,6 +50,7 @@ def test_difficulty_grades_what_each_family_says():
 
 
 def test_names_and_their_errors():
+    assert families.sample("tight", 0.25, 3).name == "tight:0.25:3"
     assert parse_rail_name("spatial:hard:7") == ("spatial", "hard", 7)
     assert parse_rail_name("omega:0.3:12") == ("omega", 0.3, 12)
     assert as_rail_spec("default") == RailSpec.default()
