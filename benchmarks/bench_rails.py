@@ -34,6 +34,7 @@ def main() -> None:
     args = p.parse_args()
 
     import ringrail  # noqa: F401
+    from ringrail._atomic import atomic_write_text
     from ringrail.envs.reach import check_reach
     from ringrail.envs.ring_rail_v0 import RingRailEnv
     from ringrail.errors import SceneError
@@ -95,6 +96,8 @@ def main() -> None:
             print(
                 f"  {k + 1} rails, {bad} unusable, {time.perf_counter() - t_all:.0f} s", flush=True
             )
+            if args.json:  # a partial file, so that a long run can be read while it goes
+                atomic_write_text(args.json, json.dumps(records, indent=1))
 
     print(
         f"\nseeds {args.first_seed}..{args.first_seed + args.seeds - 1}, "
@@ -123,8 +126,6 @@ def main() -> None:
     for r in bad[:20]:
         print(f"  seed {r['seed']} {r['family']}:{r['level']}: {r['problem']}")
     if args.json:
-        from ringrail._atomic import atomic_write_text
-
         atomic_write_text(args.json, json.dumps(records, indent=1))
 
 

@@ -634,17 +634,24 @@ class Rail:
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
         reach = R + rt + rw + 0.005
         groups = self._wire_tree.query_ball_point(c, reach)
+        counts = np.fromiter(map(len, groups), dtype=int, count=len(groups))
         out = np.empty(len(p))
-        for k, idx in enumerate(groups):
-            if len(idx) == 0:
-                # Nothing within reach: the nearest sample bounds the distance from below.
-                d, _ = self._wire_tree.query(c[k])
-                out[k] = d - R - rt - rw
-                continue
-            w = self._wire_samples[idx] - c[k]
-            h = w @ axis[k]
+        far = counts == 0
+        if far.any():
+            # Nothing within reach: the nearest sample bounds the distance from below.
+            d, _ = self._wire_tree.query(c[far])
+            out[far] = d - R - rt - rw
+        near = np.flatnonzero(~far)
+        if len(near):
+            # All poses at once: every (pose, wire sample) pair in one array, then the
+            # smallest distance per pose (reduceat over each pose's run of pairs).
+            idx = np.concatenate([groups[k] for k in near])
+            owner = np.repeat(near, counts[near])
+            w = self._wire_samples[idx] - c[owner]
+            h = np.einsum("ij,ij->i", w, axis[owner])
             rho = np.sqrt(np.maximum(np.einsum("ij,ij->i", w, w) - h * h, 0.0))
-            out[k] = np.sqrt(np.min((rho - R) ** 2 + h * h)) - rt - rw
+            starts = np.concatenate([[0], np.cumsum(counts[near])[:-1]])
+            out[near] = np.sqrt(np.minimum.reduceat((rho - R) ** 2 + h * h, starts)) - rt - rw
         return float(out[0]) if scalar else out
 
     def threaded_clearance(self, s):
