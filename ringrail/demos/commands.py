@@ -1,4 +1,4 @@
-"""``ringrail collect`` and ``ringrail info`` subcommands.
+"""``ringrail collect``, ``info``, ``export`` and ``import`` subcommands.
 
 Heavy imports (Gymnasium env, MuJoCo) happen inside the handlers only.
 """
@@ -11,7 +11,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ringrail.demos.teleop import OPERATOR_PRESETS
+from ringrail._cli_types import nonnegative_int, output_file
+from ringrail.demos.presets import OPERATOR_PRESETS
+from ringrail.errors import InvalidParameterError
 
 __all__ = ["register", "format_summary"]
 
@@ -30,7 +32,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--max-steps", type=int, default=None,
                    help="time limit per demonstration in control steps "
                         "(default: 2x the operator's nominal traversal time + 1 s)")
-    p.add_argument("--rail-seed", type=int, default=None,
+    p.add_argument("--rail-seed", type=nonnegative_int, default=None,
                    help="use RailSpec.random(random_state=RAIL_SEED) instead of the default rail")
     p.add_argument("--disturbance-target", choices=("command", "instrument"), default=None,
                    help="override where disturbance pulses act (default: the preset's)")
@@ -40,21 +42,42 @@ def register(subparsers: Any) -> None:
                               description="Print a summary of an HDF5 demonstration file.")
     q.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
-    q.add_argument("--plot", metavar="PNG", default=None,
+    q.add_argument("--plot", metavar="PNG", default=None, type=output_file,
                    help="also draw the demonstrations over the wire and their clearance to PNG")
     q.set_defaults(func=_info)
+
+    e = subparsers.add_parser(
+        "export", help="convert a demonstration file to another format (Minari)",
+        description="Replay every demonstration of an HDF5 file through the env that recorded "
+                    "it and write a local Minari dataset (under MINARI_DATASETS_PATH) with "
+                    "observations, actions, rewards, terminations, truncations and the "
+                    "per-step contact label in infos. Needs: pip install 'ringrail[minari]'.")
+    e.add_argument("file", help="an .h5 file written by 'ringrail collect' or save_demos")
+    e.add_argument("--format", choices=("minari",), default="minari", help="target format")
+    e.add_argument("--dataset-id", required=True, help="Minari id, e.g. ringrail/study-v0")
+    e.add_argument("--author", default=None, help="author stored in the dataset")
+    e.set_defaults(func=_export)
+
+    m = subparsers.add_parser(
+        "import", help="convert a dataset exported by 'ringrail export' back to HDF5",
+        description="Read a local Minari dataset written by 'ringrail export' (nothing is "
+                    "downloaded) and save it as a ringrail HDF5 demonstration file.")
+    m.add_argument("dataset_id", help="local Minari dataset id, e.g. ringrail/study-v0")
+    m.add_argument("--format", choices=("minari",), default="minari", help="source format")
+    m.add_argument("--out", required=True, help="output .h5 file")
+    m.set_defaults(func=_import)
 
 
 def _positive(value: int | None, name: str) -> None:
     if value is not None and value < 1:
-        raise ValueError(f"{name} must be >= 1, got {value!r}")
+        raise InvalidParameterError(f"{name} must be >= 1, got {value!r}")
 
 
 def _check_out(out: str) -> None:
     """Refuse an unusable ``--out`` before minutes of collection, not after."""
     path = Path(out)
     if path.is_dir():
-        raise ValueError(f"--out must be a file, not a directory: {out!r}")
+        raise InvalidParameterError(f"--out must be a file, not a directory: {out!r}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"--out {out!r}: directory {str(path.parent)!r} does not exist")
 
@@ -63,7 +86,7 @@ def _collect(args: argparse.Namespace) -> int:
     _positive(args.n, "--n")
     _positive(args.max_steps, "--max-steps")
     if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed!r}")
+        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed!r}")
     _check_out(args.out)
 
     import gymnasium as gym
@@ -146,4 +169,25 @@ def _info(args: argparse.Namespace) -> int:
         plot_demos(demo_set, out=args.plot)
         if not args.json:
             print(f"wrote {args.plot}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from ringrail.demos.io import load_demos
+    from ringrail.demos.minari_io import export_minari
+
+    dataset = export_minari(load_demos(args.file), args.dataset_id, author=args.author)
+    print(f"wrote Minari dataset {args.dataset_id!r}: {dataset.total_episodes} episodes, "
+          f"{dataset.total_steps} steps")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from ringrail.demos.io import save_demos
+    from ringrail.demos.minari_io import import_minari
+
+    demo_set = import_minari(args.dataset_id)
+    path = save_demos(demo_set, args.out)
+    print(f"wrote {path}")
+    print(format_summary(demo_set.summary(), demo_set.meta))
     return 0

@@ -15,7 +15,9 @@ INFO_KEYS = {"contact", "n_contacts", "clearance", "progress", "tip_pose", "join
 
 
 def warnings_of(data):
-    return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number}
+    return {
+        mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number
+    }
 
 
 def test_check_env_passes_on_unwrapped(env):
@@ -120,14 +122,26 @@ def test_following_centreline_has_no_contact_and_terminates():
     n = int((r.s_end - r.s_start) / (0.015 * e.dt))  # 1.5 cm/s
     traj = r.threaded_pose(np.linspace(r.s_start, r.s_end, n))
     rec = e.execute(traj[: n // 2])
-    assert set(rec) >= {"pose", "contact", "n_contacts", "clearance", "progress", "tracking_error", "qpos"}
+    assert set(rec) >= {
+        "pose",
+        "contact",
+        "n_contacts",
+        "clearance",
+        "progress",
+        "tracking_error",
+        "qpos",
+    }
     assert rec["pose"].shape == (n // 2, 7) and rec["qpos"].shape == (n // 2, 6)
     assert not rec["contact"].any()
-    assert rec["tracking_error"].max() < 2e-4
+    # Starting at once at 1.5 cm/s from rest, the ring lags under the joints' acceleration
+    # limits for a few tenths of a second; then it tracks with velocity feed-forward.
+    settled = int(0.5 / e.dt)
+    assert rec["tracking_error"].max() < 1e-3
+    assert rec["tracking_error"][settled:].max() < 1e-4
     assert rec["clearance"].min() > 0.001
     # The second half through step(): same targets, terminated at the end.
     terminated = False
-    for pose in traj[n // 2:]:
+    for pose in traj[n // 2 :]:
         obs, reward, terminated, trunc, info = e.step(pose)
         assert not info["contact"]
     assert terminated and info["progress"] > 0.99
@@ -138,7 +152,9 @@ def test_following_centreline_has_no_contact_and_terminates():
 def test_pushing_sideways_lights_contact_and_led(env):
     env.reset(seed=0, options={"init_noise": 0.0})
     frame = env.rail.frames(env.rail.s_start)
-    sideways = np.concatenate([frame[:, 1], np.zeros(3)]).astype(np.float32)  # ring y: horizontal, across the wire
+    sideways = np.concatenate([frame[:, 1], np.zeros(3)]).astype(
+        np.float32
+    )  # ring y: horizontal, across the wire
     led = env.model.geom("led").id
     off = env.model.geom_rgba[led].copy()
     hit = None
@@ -155,7 +171,7 @@ def test_pushing_sideways_lights_contact_and_led(env):
     # Back off to the centre: contact clears and the LED goes dark again.
     for _ in range(hit + 1):
         obs, reward, term, trunc, info = env.step(-sideways)
-    for _ in range(3):
+    for _ in range(10):  # the servos brake within the joints' acceleration limits
         obs, reward, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
     assert not info["contact"]
     np.testing.assert_allclose(env.model.geom_rgba[led], off)
@@ -168,12 +184,16 @@ def test_delta_target_does_not_wind_up_against_the_wire(env):
         obs, reward, term, trunc, info = env.step(up)
     assert info["contact"]
     gap = np.linalg.norm(info["target_pose"][:3] - info["tip_pose"][:3])
-    assert gap <= MAX_TARGET_GAP + env.max_delta_pos + 1e-9
+    assert gap <= MAX_TARGET_GAP + env.max_delta_pos + 1e-5  # + the ring's motion in the step
     z_blocked = info["tip_pose"][2]
-    for _ in range(3):  # reversing takes effect at once, not after 80 steps
+    # Reversing takes effect at once, not after 80 steps: the target leaves the wire within
+    # two steps, and the servos then accelerate the ring away within their limits.
+    free = []
+    for _ in range(5):
         obs, reward, term, trunc, info = env.step(-up)
-    assert z_blocked - info["tip_pose"][2] > 2e-3
-    assert not info["contact"]
+        free.append(not info["contact"])
+    assert z_blocked - info["tip_pose"][2] > 1.5e-3
+    assert free[-1]
 
 
 def test_reward_is_progress_gain_minus_contact_penalty():
@@ -200,7 +220,7 @@ def test_ik_error_is_the_real_error_of_the_joint_targets():
     for s in np.arange(r.s_start, 0.11, 0.03 * e.dt):
         target = r.threaded_pose(s)
         info = e.step(target)[4]
-        q_target = e.data.ctrl[:6]  # the arm's six servos come first in psm.xml
+        q_target = e.arm.q_target
         errs.append((info["ik_error"], np.linalg.norm(kin.fk(q_target)[:3, 3] - target[:3])))
     errs = np.array(errs)
     np.testing.assert_allclose(errs[:, 0], errs[:, 1], rtol=1e-6, atol=1e-9)
@@ -247,9 +267,15 @@ def test_only_ring_wire_pairs_can_collide(env):
     names = [m.geom(i).name for i in range(m.ngeom)]
     ct, ca = m.geom_contype, m.geom_conaffinity
     live = np.nonzero(ct | ca)[0]
-    pairs = {(names[i].rsplit("_", 1)[0], names[j].rsplit("_", 1)[0])
-             for i in live for j in live if i < j and (ct[i] & ca[j] or ct[j] & ca[i])}
-    assert pairs == {("wire_capsule", "ring_capsule")} or pairs == {("ring_capsule", "wire_capsule")}
+    pairs = {
+        (names[i].rsplit("_", 1)[0], names[j].rsplit("_", 1)[0])
+        for i in live
+        for j in live
+        if i < j and (ct[i] & ca[j] or ct[j] & ca[i])
+    }
+    assert pairs == {("wire_capsule", "ring_capsule")} or pairs == {
+        ("ring_capsule", "wire_capsule")
+    }
     assert m.npair == 0  # no explicit contact pairs either
 
 
@@ -290,6 +316,7 @@ def test_bad_pose_and_trajectory(env):
         ({"width": 0}, "width"),
         ({"frame_skip": 2.5}, "frame_skip"),
         ({"max_delta_pos": -1.0}, "max_delta_pos"),
+        ({"rail": 42}, "rail"),
         ({"rail": "nonsense"}, "rail"),
     ],
 )
@@ -323,7 +350,10 @@ def test_random_rails_are_reachable_and_followable(rail_seed):
     r = e.rail
     n = int((r.s_end - r.s_start) / (0.02 * e.dt))  # 2 cm/s
     rec = e.execute(r.threaded_pose(np.linspace(r.s_start, r.s_end, n)))
-    assert not rec["contact"].any()
+    assert not rec["contact"].any() and rec["threaded"].all()
     assert rec["progress"][-1] > 0.99
-    assert rec["tracking_error"].max() < 2e-4
+    # Lag at the start (from rest) and in the tightest bends, where the instrument's roll
+    # needs more than its acceleration limit at 2 cm/s; elsewhere it tracks closely.
+    assert rec["tracking_error"].max() < 2e-3
+    assert np.median(rec["tracking_error"]) < 2e-5
     e.close()
