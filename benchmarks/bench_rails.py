@@ -5,7 +5,7 @@ For each seed, a family and level are chosen in turn (seed % 4 picks the family,
 rail is drawn with the arm's reach check (as ``as_rail_spec("family:level:seed")`` does)
 and then checked independently of that check: the environment is built (its own IK
 check over the whole threaded wire, on the compiled MuJoCo arm) and the ring is carried
-along the centreline at 2 cm/s in ``pose`` mode. A rail is *unusable* if sampling fails,
+along the centreline at 1 cm/s in ``pose`` mode. A rail is *unusable* if sampling fails,
 the environment refuses it, or the carried ring touches the wire or does not reach the end.
 
 Prints the unusable count, the redraws the reach check asked for, and sampling times
@@ -79,7 +79,7 @@ def main() -> None:
                 env = RingRailEnv(rail=spec, action_mode="pose")
                 env.reset(seed=0, options={"init_noise": 0.0})
                 r = env.rail
-                n = int((r.s_end - r.s_start) / (0.02 * env.dt))
+                n = int((r.s_end - r.s_start) / (0.01 * env.dt))
                 out = env.execute(r.threaded_pose(np.linspace(r.s_start, r.s_end, n)))
                 env.close()
                 if out["contact"].any():

@@ -64,7 +64,9 @@ def test_spatial_rail_followed_in_3d(spatial_env):
     u = spatial_env.unwrapped
     spatial_env.reset(seed=0, options={"init_noise": 0.0})
     r = u.rail
-    n = int((r.s_end - r.s_start) / (0.02 * u.dt))
+    # 1 cm/s: the arm's joint acceleration limits lag the exact centreline by up to ~6 mm
+    # at 2 cm/s in the hard levels' ~7 mm bends (measured), touching the wire.
+    n = int((r.s_end - r.s_start) / (0.01 * u.dt))
     s = np.linspace(r.s_start, r.s_end, n)
     rec = u.execute(r.threaded_pose(s))
     assert not rec["contact"].any()
