@@ -5,7 +5,7 @@ For each seed, a family and level are chosen in turn (seed % 4 picks the family,
 rail is drawn with the arm's reach check (as ``as_rail_spec("family:level:seed")`` does)
 and then checked independently of that check: the environment is built (its own IK
 check over the whole threaded wire, on the compiled MuJoCo arm) and the ring is carried
-along the centreline at 2 cm/s in ``pose`` mode. A rail is *unusable* if sampling fails,
+along the centreline at 1 cm/s in ``pose`` mode. A rail is *unusable* if sampling fails,
 the environment refuses it, or the carried ring touches the wire or does not reach the end.
 
 Prints the unusable count, the redraws the reach check asked for, and sampling times
@@ -34,8 +34,10 @@ def main() -> None:
     args = p.parse_args()
 
     import ringrail  # noqa: F401
-    from ringrail.envs.reach import check_reach, unusable_reason
+    from ringrail._atomic import atomic_write_text
+    from ringrail.envs.reach import check_reach
     from ringrail.envs.ring_rail_v0 import RingRailEnv
+    from ringrail.errors import SceneError
     from ringrail.geometry import Rail, families
 
     levels = list(families.LEVELS)
@@ -44,12 +46,17 @@ def main() -> None:
     for k, seed in enumerate(range(args.first_seed, args.first_seed + args.seeds)):
         fam = families.FAMILIES[seed % 4]
         lvl = levels[(seed // 4) % 3]
-        calls = []
+        reaches = []
 
-        def counting(spec, calls=calls):
-            reason = unusable_reason(spec)
-            calls.append(reason)
-            return reason
+        def counting(spec, reaches=reaches):
+            # The predicate sample_rail uses, keeping each verdict (and the margin).
+            try:
+                reach = check_reach(spec)
+            except SceneError as exc:
+                reaches.append(None)
+                return str(exc)
+            reaches.append(reach)
+            return reach.problem
 
         rec = {"seed": seed, "family": fam, "level": lvl, "problem": None}
         t0 = time.perf_counter()
@@ -60,27 +67,19 @@ def main() -> None:
             records.append(rec)
             continue
         rec["sample_s"] = time.perf_counter() - t0
-        rec["reach_refusals"] = sum(r is not None for r in calls)
-        rail = Rail(spec)
-        rec["margin"] = check_reach(rail).margin
-        rec.update(
-            {
-                key: rail.summary[key]
-                for key in (
-                    "length",
-                    "min_bend_radius",
-                    "min_threaded_clearance",
-                    "max_slope",
-                    "total_twist_deg",
-                )
-            }
-        )
+        rec["reach_refusals"] = len(reaches) - 1
+        rec["margin"] = reaches[-1].margin
+        rec["limiting_joint"] = reaches[-1].limiting_joint
+        summary = Rail(spec).summary
+        keys = ("length", "min_bend_radius", "narrowest_gap", "min_threaded_clearance",
+                "max_slope", "max_tilt_deg", "total_twist_deg", "height_range")
+        rec.update({key: summary[key] for key in keys})
         if not args.no_env:
             try:
                 env = RingRailEnv(rail=spec, action_mode="pose")
                 env.reset(seed=0, options={"init_noise": 0.0})
                 r = env.rail
-                n = int((r.s_end - r.s_start) / (0.02 * env.dt))
+                n = int((r.s_end - r.s_start) / (0.01 * env.dt))
                 out = env.execute(r.threaded_pose(np.linspace(r.s_start, r.s_end, n)))
                 env.close()
                 if out["contact"].any():
@@ -97,6 +96,8 @@ def main() -> None:
             print(
                 f"  {k + 1} rails, {bad} unusable, {time.perf_counter() - t_all:.0f} s", flush=True
             )
+            if args.json:  # a partial file, so that a long run can be read while it goes
+                atomic_write_text(args.json, json.dumps(records, indent=1))
 
     print(
         f"\nseeds {args.first_seed}..{args.first_seed + args.seeds - 1}, "
@@ -125,8 +126,6 @@ def main() -> None:
     for r in bad[:20]:
         print(f"  seed {r['seed']} {r['family']}:{r['level']}: {r['problem']}")
     if args.json:
-        from ringrail._atomic import atomic_write_text
-
         atomic_write_text(args.json, json.dumps(records, indent=1))
 
 
