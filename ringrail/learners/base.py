@@ -170,7 +170,9 @@ class BaseLearner(BaseEstimator):
 
     Subclasses define ``__init__`` (storing hyper-parameters only, including
     ``align`` ("auto", "dtw" or "linear"), ``n_samples`` and ``random_state``), ``_validate_params``,
-    ``_fit_aligned(Z, labels, t, rng)`` on standardised data, and either
+    ``_fit_aligned(Z, aligned, rng)`` on standardised data Z (N, T, Q) with the
+    :class:`~ringrail.learners.preprocess.AlignedDemos` in data units (labels, grid,
+    raw failure samples), and either
     ``_predict_standardised(t)`` or set ``trajectory_`` (T, Q) standardised.
 
     Fitted attributes: ``n_features_in_`` (Q), ``n_demos_``, ``t_`` (T,) normalised
@@ -233,15 +235,11 @@ class BaseLearner(BaseEstimator):
         self.aligned_labels_ = aligned.labels
         self.failed_ = aligned.failed
         self.reference_index_ = aligned.reference
-        self._aligned_info = aligned  # read by _fit_aligned (raw failure samples)
-        try:
-            self._fit_aligned((Y - center) / scale, aligned.labels, aligned.t, rng)
-        finally:
-            del self._aligned_info
+        self._fit_aligned((Y - center) / scale, aligned, rng)
         self.is_fitted_ = True
         return self
 
-    def _fit_aligned(self, Z, labels, t, rng):  # pragma: no cover - abstract
+    def _fit_aligned(self, Z, aligned, rng):  # pragma: no cover - abstract
         raise NotImplementedError
 
     # ----------------------------------------------------------------- output

@@ -345,7 +345,8 @@ class GMMLearner(BaseLearner):
         super()._validate_params()
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
-    def _fit_aligned(self, Z, labels, t, rng):
+    def _fit_aligned(self, Z, aligned, rng):
+        labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
         self.gmr_, info = fit_gmr(self, np.tile(t, N), Z.reshape(N * T, Q), rng)
         self.n_components_ = info["n_components"]

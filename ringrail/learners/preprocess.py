@@ -338,6 +338,7 @@ class AlignedDemos:
         failure_x: shape (F, Q) the failed raw samples themselves (not averaged by the
             warp: the states where failure was actually observed).
         failure_demo: shape (F,) index of the demo each failure sample comes from.
+        failure_index: shape (F,) index of each failure sample within its demo.
     """
 
     Y: np.ndarray
@@ -348,6 +349,7 @@ class AlignedDemos:
     failure_t: np.ndarray
     failure_x: np.ndarray
     failure_demo: np.ndarray
+    failure_index: np.ndarray
 
 
 def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = None, reference: int | None = None):
@@ -410,6 +412,7 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
         failure_t=np.concatenate(f_times) if f_times else np.zeros(0),
         failure_x=np.concatenate([d[lab] for d, lab in zip(demos, labels)]) if demos else np.zeros((0, Q)),
         failure_demo=np.concatenate([np.full(int(lab.sum()), k) for k, lab in enumerate(labels)]).astype(int),
+        failure_index=np.concatenate([np.flatnonzero(lab) for lab in labels]).astype(int),
     )
 
 

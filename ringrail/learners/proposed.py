@@ -60,135 +60,92 @@ from __future__ import annotations
 
 import numbers
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import minimize
-from scipy.spatial import cKDTree
-from scipy.spatial.distance import cdist
 
 from ringrail.learners.base import BaseLearner, check_number, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
+from ringrail.learners.failures import (
+    FailureSamples,
+    HingeAvoid,
+    PaperAvoid,
+    SideAvoid,
+    danger_directions,
+    near_in_time,
+    onset_margin,
+    transported,
+)
 from ringrail.learners.gmm import check_gmm_params, fit_gmr
 from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
 
-__all__ = ["ProposedLearner", "ProposedObjective"]
+__all__ = ["ProposedLearner", "ProposedObjective", "ObjectiveData"]
 
-AVOID_MODES = ("hinge", "paper")
+AVOID_MODES = ("side", "hinge", "paper")
 
 
-def _near_in_time(f_t, t, window: float, n_near: int) -> np.ndarray:
-    """(T, n_near) indices of failure points within ``window`` of each t (F pads).
+@dataclass
+class ObjectiveData:
+    """Everything J needs, in standardised units (see the module doc).
 
-    The neighbours come from a scipy cKDTree over the failure times. When more than
-    n_near are in the window, an evenly spaced subset (in time order) is kept, so every
-    demo and the whole window stay represented.
+    Attributes:
+        targets: (weight, target of shape (T, Q)) pairs of the imitation terms.
+        alpha4: smoothness weight.
+        alpha5: gradient-alignment weight.
+        ref_diff: shape (T-1, Q) reference first differences for J_grad.
+        diff_weight: shape (T-1,) weight of each difference (0 where no reference).
+        avoid: the failure term (:mod:`ringrail.learners.failures`), or None.
     """
-    F = len(f_t)
-    tree = cKDTree(np.asarray(f_t, float)[:, None])
-    lists = tree.query_ball_point(np.asarray(t, float)[:, None], r=window)
-    near = np.full((len(t), n_near), F, dtype=np.intp)
-    for i, idx in enumerate(lists):
-        if not idx:
-            continue
-        idx = np.asarray(idx, dtype=np.intp)
-        idx = idx[np.argsort(f_t[idx], kind="stable")]
-        if len(idx) > n_near:
-            idx = idx[(np.arange(n_near) * len(idx)) // n_near]
-        near[i, : len(idx)] = idx
-    return near
+
+    targets: list
+    alpha4: float
+    alpha5: float
+    ref_diff: np.ndarray
+    diff_weight: np.ndarray
+    avoid: object | None = None
 
 
 class ProposedObjective:
     """J(X) and its analytic gradient on a fixed grid (all arrays standardised).
 
     Args:
-        T: grid size.
-        targets: list of (weight, (T, Q) target) pairs for the imitation terms.
-        alpha3: avoidance weight.
-        d_max: margin (standardised units).
-        mode: "hinge" or "paper".
-        failures: shape (F, Q) failure points (may be empty).
-        near: shape (T, k) int indices into ``failures`` (hinge mode; F marks "none").
-        near_lag: shape (T, k) time offsets t - t_f of those pairs divided by the time
-            window (hinge mode; see :class:`ProposedLearner`).
-        near_points: shape (T, k, Q) the failure point of each pair as seen from t
-            (hinge mode; default ``failures[near]``, see "transport" in the module doc).
-        alpha4, alpha5: smoothness and gradient-alignment weights.
-        ref_diff: shape (T-1, Q) reference first differences for J_grad.
-        diff_weight: shape (T-1,) weights of each difference (0 where no reference).
+        data: the terms' data.
     """
 
-    def __init__(self, T, targets, alpha3, d_max, mode, failures, near, alpha4, alpha5, ref_diff, diff_weight, near_lag=None, near_points=None):
-        self.T = T
-        self.targets = targets
-        self.alpha3 = alpha3
-        self.d_max = d_max
-        self.mode = mode
-        self.failures = np.asarray(failures, float)
-        self.alpha4 = alpha4
-        self.alpha5 = alpha5
-        self.ref_diff = ref_diff
-        self.diff_weight = diff_weight
+    def __init__(self, data: ObjectiveData):
+        self.data = data
+        self.targets = data.targets
+        self.T = T = data.targets[0][1].shape[0]
         h = 1.0 / (T - 1)
-        self.c4 = alpha4 * h**-4
-        self.c5 = alpha5 * h**-2
-        self.use_avoid = alpha3 > 0 and len(self.failures) > 0
-        if self.use_avoid and mode == "hinge":
-            F = len(self.failures)
-            self.near = near
-            self.valid = near < F
-            # A constant weight per pair (not a mean over the pairs found): failures far
-            # from X must not dilute the push of the ones it violates.
-            self.pair_w = self.valid / float(near.shape[1])
-            if near_points is None:
-                near_points = self.failures[np.minimum(near, F - 1)]
-            self.near_pts = np.asarray(near_points, float)  # (T, k, Q)
-            # Space-time distance: a failure at the edge of the window counts as d_max
-            # away even at the same place, so the push fades out smoothly with the lag.
-            lag = np.zeros(near.shape) if near_lag is None else np.asarray(near_lag, float)
-            self.lag2 = np.where(self.valid, (d_max * lag) ** 2, 0.0)
+        self.c4 = data.alpha4 * h**-4
+        self.c5 = data.alpha5 * h**-2
+        self.avoid = data.avoid
+
+    @property
+    def use_avoid(self) -> bool:
+        return self.avoid is not None
 
     def quadratic(self) -> BandedQuadratic:
         """The (T-scaled) quadratic part: J_quad = (1/T) [x^T A x - 2 b^T x + c]."""
         a = sum(w for w, _ in self.targets)
-        return BandedQuadratic(self.T, a, self.c5, self.diff_weight, self.c4)
+        return BandedQuadratic(self.T, a, self.c5, self.data.diff_weight, self.c4)
 
     def quadratic_rhs(self):
         """b of :meth:`quadratic` (T, Q)."""
         b = sum(w * m for w, m in self.targets)
-        return b + self.c5 * diff1_T(self.diff_weight[:, None] * self.ref_diff, self.T)
+        return b + self.c5 * diff1_T(self.data.diff_weight[:, None] * self.data.ref_diff, self.T)
 
     def terms(self, X):
         """Dict of the four cost terms at X (T, Q) (for reports and tests)."""
         T = self.T
         out = {"imit": sum(w * np.sum((X - m) ** 2) for w, m in self.targets) / T}
-        out["avoid"] = self._avoid(X)[0]
+        out["avoid"] = self.avoid.value_and_grad(X)[0] if self.use_avoid else 0.0
         out["smooth"] = self.c4 * np.sum(diff2(X) ** 2) / T
-        r = diff1(X) - self.ref_diff
-        out["grad"] = self.c5 * np.sum(self.diff_weight[:, None] * r**2) / T
+        r = diff1(X) - self.data.ref_diff
+        out["grad"] = self.c5 * np.sum(self.data.diff_weight[:, None] * r**2) / T
         return out
-
-    def _avoid(self, X):
-        if not self.use_avoid:
-            return 0.0, np.zeros_like(X)
-        T, dm = self.T, self.d_max
-        if self.mode == "hinge":
-            diff = X[:, None, :] - self.near_pts  # (T, k, Q)
-            d = np.sqrt(np.einsum("tkq,tkq->tk", diff, diff) + self.lag2)
-            v = np.where(self.valid, np.maximum(dm - d, 0.0), 0.0)
-            J = self.alpha3 * np.sum(self.pair_w * v**2) / T
-            coef = -2.0 * self.alpha3 / T * self.pair_w * v / np.maximum(d, 1e-12)
-            G = np.einsum("tk,tkq->tq", coef, diff)
-            return J, G
-        # "paper": every (t, f) pair; the mean over f keeps alpha3 comparable to "hinge".
-        F = len(self.failures)
-        d = cdist(X, self.failures)  # (T, F)
-        r = d - dm
-        J = self.alpha3 * np.sum(r**2) / (T * F)
-        W = 2.0 * self.alpha3 / (T * F) * r / np.maximum(d, 1e-12)  # (T, F)
-        G = W.sum(axis=1)[:, None] * X - W @ self.failures
-        return J, G
 
     def value_and_grad(self, X):
         """J(X) and dJ/dX, both for X of shape (T, Q)."""
@@ -204,12 +161,15 @@ class ProposedObjective:
             J += self.c4 * np.sum(d2 * d2) / T
             G += 2.0 * self.c4 / T * diff2_T(d2, T)
         if self.c5:
-            r = diff1(X) - self.ref_diff
-            wr = self.diff_weight[:, None] * r
+            r = diff1(X) - self.data.ref_diff
+            wr = self.data.diff_weight[:, None] * r
             J += self.c5 * np.sum(wr * r) / T
             G += 2.0 * self.c5 / T * diff1_T(wr, T)
-        Ja, Ga = self._avoid(X)
-        return J + Ja, G + Ga
+        if self.use_avoid:
+            Ja, Ga = self.avoid.value_and_grad(X)
+            J += Ja
+            G += Ga
+        return J, G
 
 
 def optimise(objective: ProposedObjective, max_iter: int, tol: float):
@@ -248,13 +208,21 @@ class ProposedLearner(BaseLearner):
         alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
         grad_smoothing: std, in normalised time, of the Gaussian low-pass applied to
             the demos' mean velocity used by J_grad (default 0.005; 0 = none).
-        d_max: safety margin in data units, or None (default) for half the median
-            distance of failure points from m_s (see module doc).
+        avoid: "side" (default: one-sided half-spaces on the side each failure deviated
+            to, :mod:`ringrail.learners.failures`), "hinge" (the previous distance
+            hinge) or "paper" (the study's printed term).
+        margin: "side" only: how far behind each failure point the reproduction must
+            stay, in data units (for the ring, e.g. the nominal clearance 0.003 m), or
+            None (default) for the data-driven onset depth (see
+            :func:`ringrail.learners.failures.onset_margin`).
+        d_max: "hinge"/"paper" only: their margin in data units, or None for half the
+            median distance of the failure points from the prior.
         epsilon: DMM exploration in [0, 1] (default 1.0).
-        avoid: "hinge" (default) or "paper".
-        time_window: half-width, in normalised time, of "near in time" (default 0.05);
-            the DMM's escape directions use a kernel of std max(time_window, 0.05).
-        n_near: failure points per time step for the hinge (default 32).
+        time_window: half-width, in normalised time, of "near in time" (default 0.01:
+            on a tight bend the danger direction turns within a few percent of the
+            task, 0.05 let constraints of the bend's two ends push the ring off the
+            wire); the DMM's escape directions use a kernel of std max(time_window, 0.05).
+        n_near: failure points per time step for the failure term (default 32).
         max_components, reg_covar, bic_samples: GMM settings for both mixtures
             (defaults 40, 1e-6, 2000).
         n_components: fix K of both mixtures instead of BIC (default None).
@@ -263,10 +231,12 @@ class ProposedLearner(BaseLearner):
         align, n_samples, random_state: see :class:`BaseLearner`.
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised solution, ``m_s_``,
-    ``m_f_`` ((T, Q) in data units or None), ``d_max_`` (data units), ``costs_`` (the
-    four terms at the solution), ``n_iter_``, ``optimize_seconds_``, ``success_gmr_`` (GMR of
-    the prior, standardised units, or None), ``dmm_`` (the fitted DonutMixtureModel, or None
-    without failed demos), ``failure_points_`` (F, Q) data units.
+    ``m_f_`` ((T, Q) in data units or None), ``margin_`` (data units; the margin or
+    d_max in use), ``costs_`` (the four terms at the solution), ``n_iter_``,
+    ``optimize_seconds_``, ``success_gmr_`` (GMR of the prior, standardised units, or
+    None), ``dmm_`` (the fitted DonutMixtureModel, or None without failed demos),
+    ``failure_points_`` (F, Q) data units, ``danger_directions_`` (F, Q) unit vectors
+    ("side"), ``referenced_`` (F,) bool: the direction came from non-failed samples.
     """
 
     def __init__(
@@ -277,10 +247,11 @@ class ProposedLearner(BaseLearner):
         alpha4: float = 1e-8,
         alpha5: float = 1e-3,
         grad_smoothing: float = 0.005,
+        avoid: str = "side",
+        margin=None,
         d_max=None,
         epsilon: float = 1.0,
-        avoid: str = "hinge",
-        time_window: float = 0.05,
+        time_window: float = 0.01,
         n_near: int = 32,
         max_components: int = 40,
         reg_covar: float = 1e-6,
@@ -298,9 +269,10 @@ class ProposedLearner(BaseLearner):
         self.alpha4 = alpha4
         self.alpha5 = alpha5
         self.grad_smoothing = grad_smoothing
+        self.avoid = avoid
+        self.margin = margin
         self.d_max = d_max
         self.epsilon = epsilon
-        self.avoid = avoid
         self.time_window = time_window
         self.n_near = n_near
         self.max_components = max_components
@@ -319,9 +291,10 @@ class ProposedLearner(BaseLearner):
             check_number(getattr(self, name), name)
         if self.alpha1 + self.alpha2 <= 0:
             raise ValueError(f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}")
-        if self.d_max is not None:
-            if check_number(self.d_max, "d_max") <= 0:
-                raise ValueError(f"d_max must be None or > 0, got {self.d_max!r}")
+        for name in ("margin", "d_max"):
+            value = getattr(self, name)
+            if value is not None and check_number(value, name) <= 0:
+                raise ValueError(f"{name} must be None or > 0, got {value!r}")
         if not isinstance(self.avoid, str) or self.avoid not in AVOID_MODES:
             raise ValueError(f"avoid must be one of {AVOID_MODES!r}, got {self.avoid!r}")
         check_donut_params(self.epsilon, (1.0, 0.5), (1.0, 1.0), None, 1)
@@ -335,15 +308,18 @@ class ProposedLearner(BaseLearner):
             raise ValueError(f"tol must be > 0, got {self.tol!r}")
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
-    def _fit_aligned(self, Z, labels, t, rng):
+    def _fit_aligned(self, Z, aligned, rng):
+        labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
         failed = labels.any(axis=1)
         # Failure points: the failed raw samples at their matched times (not the warp's
         # averages, see preprocess.AlignedDemos), standardised like Z.
-        info = self._aligned_info
-        f_t = np.asarray(info.failure_t, float)
-        f_z = (np.asarray(info.failure_x, float) - self.center_) / self.scale_
-
+        fails = FailureSamples(
+            t=np.asarray(aligned.failure_t, float),
+            x=(np.asarray(aligned.failure_x, float).reshape(-1, Q) - self.center_) / self.scale_,
+            demo=np.asarray(aligned.failure_demo, int),
+            index=np.asarray(aligned.failure_index, int),
+        )
         m_s = self._fit_prior(Z, labels, t, rng)
         self.dmm_ = None  # a refit on a set without failures must not keep an old DMM
         m_f = self._fit_dmm(Z, labels, t, rng) if failed.any() else None
@@ -356,16 +332,13 @@ class ProposedLearner(BaseLearner):
             targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
         prior = m_s if m_s is not None else m_f
 
-        d_max = self._margin(f_t, f_z, t, prior)
-        near = near_lag = near_points = None
-        if len(f_z) and self.avoid == "hinge":
-            near, near_lag, near_points = self._hinge_pairs(f_t, f_z, t, prior)
+        self.danger_directions_ = np.zeros((0, Q))
+        self.referenced_ = np.zeros(0, dtype=bool)
+        avoid, margin = None, 0.0
+        if len(fails) and self.alpha3 > 0:
+            avoid, margin = self._avoid_term(fails, Z, labels, t, prior)
         ref_diff, diff_weight = self._grad_reference(Z, labels)
-
-        obj = ProposedObjective(
-            T, targets, self.alpha3, d_max, self.avoid, f_z, near, self.alpha4, self.alpha5, ref_diff, diff_weight,
-            near_lag, near_points,
-        )
+        obj = ProposedObjective(ObjectiveData(targets, self.alpha4, self.alpha5, ref_diff, diff_weight, avoid))
         t0 = time.perf_counter()
         X, res = optimise(obj, self.max_iter, self.tol)
         self.optimize_seconds_ = time.perf_counter() - t0
@@ -376,8 +349,38 @@ class ProposedLearner(BaseLearner):
         self.optimizer_message_ = "quadratic: exact solve" if res is None else str(res.message)
         self.m_s_ = None if m_s is None else self._unscale(m_s)
         self.m_f_ = None if m_f is None else self._unscale(m_f)
-        self.d_max_ = d_max * self.scale_
-        self.failure_points_ = self._unscale(f_z) if len(f_z) else np.zeros((0, Q))
+        self.margin_ = margin * self.scale_
+        self.failure_points_ = self._unscale(fails.x) if len(fails) else np.zeros((0, Q))
+
+    def _avoid_term(self, fails, Z, labels, t, prior):
+        """The failure term of ``self.avoid`` and its margin (standardised units)."""
+        T = len(t)
+        if self.avoid == "paper":
+            d_max = self._d_max(fails, t, prior)
+            return PaperAvoid(fails.x, d_max, self.alpha3 / (T * len(fails))), d_max
+        near = near_in_time(fails.t, t, self.time_window, self.n_near)
+        valid = near < len(fails)
+        safe = np.minimum(near, len(fails) - 1)
+        lag = (t[:, None] - fails.t[safe]) / self.time_window
+        points = transported(fails, near, t, prior)
+        # A constant weight per pair (not a mean over the pairs found): failures far
+        # from X must not dilute the push of the ones it violates.
+        weights = self.alpha3 / T * valid / float(self.n_near)
+        if self.avoid == "hinge":
+            d_max = self._d_max(fails, t, prior)
+            return HingeAvoid(points, lag, weights, d_max), d_max
+        normals, referenced = danger_directions(fails, Z, labels, t, prior)
+        self.danger_directions_ = normals
+        self.referenced_ = referenced
+        if self.margin is not None:
+            margin = float(self.margin) / self.scale_
+        else:
+            margin = onset_margin(fails, normals, referenced, Z, labels, t)
+            if margin is None:  # no stretch edge with a reference: the demos' spread
+                margin = float(np.sqrt(np.mean(Z.var(axis=0))))
+        # The push fades out towards the edge of the time window.
+        weights = weights * np.clip(1.0 - lag**2, 0.0, None)
+        return SideAvoid(points, normals[safe], weights, margin), margin
 
     def _fit_prior(self, Z, labels, t, rng):
         """m_s(t) (T, Q) from the successes (see the module doc), or None."""
@@ -413,26 +416,14 @@ class ProposedLearner(BaseLearner):
         ).fit(np.broadcast_to(t, (N, T))[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
         return self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)
 
-    def _margin(self, f_t, f_z, t, prior) -> float:
-        """d_max in standardised units (explicit, or half the median failure offset)."""
+    def _d_max(self, fails, t, prior) -> float:
+        """d_max of "hinge"/"paper" in standardised units (explicit, or half the median
+        distance of the failure points from the prior)."""
         if self.d_max is not None:
             return float(self.d_max) / self.scale_
-        if not len(f_z):
-            return 0.0
-        at = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(prior.shape[1])], axis=1)
-        d_max = 0.5 * float(np.median(np.linalg.norm(f_z - at, axis=1)))
+        at = np.stack([np.interp(fails.t, t, prior[:, q]) for q in range(prior.shape[1])], axis=1)
+        d_max = 0.5 * float(np.median(np.linalg.norm(fails.x - at, axis=1)))
         return d_max if d_max > 0 else 1e-3  # failures exactly on the prior: a tiny margin
-
-    def _hinge_pairs(self, f_t, f_z, t, prior):
-        """(near, lag, transported points) of the hinge (see ProposedObjective)."""
-        near = _near_in_time(f_t, t, self.time_window, self.n_near)
-        safe = np.minimum(near, len(f_t) - 1)
-        lag = (t[:, None] - f_t[safe]) / self.time_window
-        # Transport: a failure seen at t_f, offset o_f = x_f - prior(t_f) from the prior,
-        # is compared with X_t as the point prior(t) + o_f.
-        prior_at_f = np.stack([np.interp(f_t, t, prior[:, q]) for q in range(prior.shape[1])], axis=1)
-        points = prior[:, None, :] + (f_z - prior_at_f)[safe]
-        return near, lag, points
 
     def _grad_reference(self, Z, labels):
         """J_grad's reference first differences (T-1, Q) and their weights (T-1,)."""

@@ -177,7 +177,8 @@ class TLFSDLearner(BaseLearner):
             raise ValueError(f"max_iter must be an integer >= 1, got {v!r}")
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
 
-    def _fit_aligned(self, Z, labels, t, rng):
+    def _fit_aligned(self, Z, aligned, rng):
+        labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
         failed = labels.any(axis=1)
         succ = ~failed

@@ -137,9 +137,10 @@ def test_band_study_proposed_stays_in_the_band(seed):
     assert np.abs(gmm - g).max() > 0.15
 
 
-def test_explicit_d_max_is_in_data_units():
+@pytest.mark.parametrize("avoid, name", [("side", "margin"), ("hinge", "d_max")])
+def test_explicit_margin_is_in_data_units(avoid, name):
     X, L = _half_circle_set(np.random.default_rng(4), n_succ=2, n_fail=2, T=60)
-    learner = make_learner("proposed", random_state=0, d_max=0.2).fit([10 * x for x in X], L)
-    assert learner.d_max_ == pytest.approx(0.2)
-    auto = make_learner("proposed", random_state=0).fit(X, L)
-    assert 0 < auto.d_max_ < 1.0
+    learner = make_learner("proposed", random_state=0, avoid=avoid, **{name: 0.2}).fit([10 * x for x in X], L)
+    assert learner.margin_ == pytest.approx(0.2)
+    auto = make_learner("proposed", random_state=0, avoid=avoid).fit(X, L)
+    assert 0 < auto.margin_ < 1.0

@@ -1,0 +1,323 @@
+"""Where the failures are: danger directions, the default margin and the avoidance terms.
+
+A failure label says that, at that phase of the task, the state ``x_f`` was within
+reach of the obstacle (for the ring: the wire touched the ring's rim). It does not say
+"stay away from x_f in every direction": the obstacle lies *on the side the demo had
+deviated to*, and the free side is the opposite one. This module turns every failed
+sample into a half-space constraint at its phase::
+
+    n_f . (X_t - p_f(t)) + margin <= 0
+
+with ``n_f`` the unit direction in which the demo deviated when it failed (the danger
+direction), ``p_f(t)`` the failure point transported to phase t along the prior and
+``margin`` how far behind the failure point the reproduction must stay. The constraint
+is one-sided (a failure on the far side of the successes never pulls the reproduction
+towards it), its depth is the failure's own position (a deep failure constrains
+nothing near the successes, whatever its size), and ``margin`` is a distance in the
+data's units (for the ring, e.g. the nominal clearance of 3 mm) that does not scale with
+how far the failures went.
+
+**Danger direction.** Where non-failed samples exist at the failure's phase (from other
+demos, or the same demo just before or after), ``n_f`` points from their local mean (a
+Gaussian kernel in normalised time) to ``x_f``: the failure deviated from what worked.
+Where every demo failed at once there is no such reference: the learner then assumes
+the failures cut the bend (a lagging hand follows the inside of a curve, the novice's
+corner cutting) and takes ``n_f`` as the principal normal of the prior's path, towards
+the centre of its curvature; the free side is outside the bend. For Q = 1 (a signal over
+time, no bend) the reference is the prior itself.
+
+**Default margin** (``margin=None``): the median depth at which the failed stretches
+begin and end, measured from the non-failed reference at the same phase: where a demo
+crosses from success to failure it is at the edge of the safe region, so this is an
+estimate of the safe region's half-width that depends on where failures start, not on
+how deep they go.
+
+Also here: the study's printed term (``avoid="paper"``) and the previous distance hinge
+(``avoid="hinge"``), kept for comparison. Each term is an object with
+``value_and_grad(X) -> (J, dJ/dX)`` in standardised units, summed into the objective.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import lfilter
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+__all__ = [
+    "FailureSamples",
+    "kernel_reference",
+    "danger_directions",
+    "bend_directions",
+    "onset_margin",
+    "near_in_time",
+    "SideAvoid",
+    "HingeAvoid",
+    "PaperAvoid",
+]
+
+
+@dataclass(frozen=True)
+class FailureSamples:
+    """The failed raw samples, standardised like the aligned demos.
+
+    Attributes:
+        t: shape (F,) normalised times they were aligned to.
+        x: shape (F, Q) the samples.
+        demo: shape (F,) index of the demo each comes from.
+        index: shape (F,) index of each sample within its demo.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    demo: np.ndarray
+    index: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def kernel_reference(Z, labels, t, width: float):
+    """Local mean and spread of the non-failed samples, and their share among all samples.
+
+    Args:
+        Z: shape (N, T, Q) aligned demos.
+        labels: shape (N, T) bool.
+        t: shape (T,) the grid.
+        width: Gaussian kernel std in normalised time.
+
+    Returns:
+        (mean (T, Q), spread (T,), support (T,)): the kernel mean of the non-failed
+        samples and their RMS distance from it (NaN where there is none within reach),
+        and the kernel share of non-failed samples.
+    """
+    N, T, Q = Z.shape
+    sigma = max(width * (T - 1), 0.5)
+    ok = (~labels).astype(float)
+
+    def smooth(a):
+        return gaussian_filter1d(a, sigma, axis=0, mode="nearest")
+
+    w_ok = smooth(ok.sum(axis=0))
+    support = w_ok / smooth(np.full(T, float(N)))
+    acc = smooth(np.einsum("nt,ntq->tq", ok, Z))
+    acc2 = smooth(np.einsum("nt,ntq->t", ok, Z * Z))
+    mean = np.full((T, Q), np.nan)
+    spread = np.full(T, np.nan)
+    has = w_ok > 1e-6 * N
+    mean[has] = acc[has] / w_ok[has, None]
+    spread[has] = np.sqrt(np.maximum(acc2[has] / w_ok[has] - np.einsum("tq,tq->t", mean[has], mean[has]), 0.0))
+    return mean, spread, support
+
+
+def _interp_rows(x_t, t, values):
+    """Linear interpolation of (T, Q) ``values`` at times ``x_t`` (F,) -> (F, Q)."""
+    return np.stack([np.interp(x_t, t, values[:, q]) for q in range(values.shape[1])], axis=1)
+
+
+def bend_directions(path, smoothing: float, memory: float):
+    """Unit directions (T, Q) towards the inside of the path's recent bends.
+
+    The curvature vector (towards the centre of curvature, magnitude 1 / radius) of the
+    low-passed path is averaged causally with an exponential memory: a lagging hand is
+    carried inside a bend and stays there for a while after the path has turned the
+    other way, so the side it deviated to follows the curvature it has just been through.
+
+    Args:
+        path: shape (T, Q).
+        smoothing: std, in samples, of the Gaussian low-pass before differentiating.
+        memory: time constant, in samples, of the causal average (0 = none).
+
+    Returns:
+        shape (T, Q); rows are unit vectors (zero where the path is straight).
+    """
+    p = gaussian_filter1d(path, max(smoothing, 0.5), axis=0, mode="nearest")
+    v = np.gradient(p, axis=0)
+    a = np.gradient(v, axis=0)
+    speed2 = np.maximum(np.einsum("tq,tq->t", v, v), 1e-300)
+    curv = (a - (np.einsum("tq,tq->t", a, v) / speed2)[:, None] * v) / speed2[:, None]
+    if memory > 0:
+        decay = np.exp(-1.0 / memory)
+        curv = lfilter([1.0 - decay], [1.0, -decay], curv, axis=0)
+    norm = np.linalg.norm(curv, axis=1)
+    return curv / np.maximum(norm, 1e-300)[:, None]
+
+
+def danger_directions(failures: FailureSamples, Z, labels, t, prior, *, width: float = 0.01,
+                      min_support: float = 0.1, outlier: float = 2.0, memory: float = 0.02):
+    """Unit danger direction of every failure sample (see the module doc).
+
+    Args:
+        failures: the failed samples.
+        Z: shape (N, T, Q) aligned standardised demos.
+        labels: shape (N, T) bool.
+        t: shape (T,) grid.
+        prior: shape (T, Q) the imitation prior (used for Q = 1 and for bends).
+        width: kernel std (normalised time) of the non-failed reference.
+        min_support: share of non-failed samples at a phase below which the reference
+            is not trusted and the bend's inside is taken instead (Q >= 2).
+        outlier: a failure tells its own direction only when it lies farther than
+            ``outlier`` times the non-failed samples' local spread from their mean;
+            one within their spread does not, and the bend's inside is taken (Q >= 2)
+            unless the failure lies outside the bend relative to the reference.
+        memory: time constant (normalised time) of :func:`bend_directions`.
+
+    Returns:
+        (normals (F, Q), referenced (F,) bool: the direction came from non-failed samples).
+    """
+    F, Q = failures.x.shape
+    if F == 0:
+        return np.zeros((0, Q)), np.zeros(0, dtype=bool)
+    ref, spread, support = kernel_reference(Z, labels, t, width)
+    if Q == 1:
+        # A signal over time: deviation from the prior, which is built from what worked.
+        off = failures.x - _interp_rows(failures.t, t, prior)
+        normals = np.where(off >= 0, 1.0, -1.0)
+        return normals, np.ones(F, dtype=bool)
+    sup_f = np.interp(failures.t, t, support)
+    filled = np.where(np.isnan(ref), prior, ref)
+    off = failures.x - _interp_rows(failures.t, t, filled)
+    dist = np.linalg.norm(off, axis=1)
+    spread_f = np.interp(failures.t, t, np.where(np.isnan(spread), np.inf, spread))
+    bend = bend_directions(prior, 0.01 * (len(t) - 1), memory * (len(t) - 1))
+    normals = _interp_rows(failures.t, t, bend)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
+    # The reference decides when the failure clearly left what worked, or when it lies
+    # outside the bend relative to it by more than its spread (then the bend's inside is
+    # not where it went).
+    outside = np.einsum("fq,fq->f", off, normals) < -spread_f
+    referenced = (sup_f >= min_support) & (dist > 1e-9) & ((dist > outlier * spread_f) | outside)
+    normals[referenced] = off[referenced] / dist[referenced, None]
+    return normals, referenced
+
+
+def onset_margin(failures: FailureSamples, normals, referenced, Z, labels, t, *, width: float = 0.01):
+    """The default margin: median depth, along the danger direction, of the first and
+    last sample of every failed stretch, from the non-failed reference at its phase.
+
+    Returns:
+        The margin in standardised units, or None when no stretch edge has a reference.
+    """
+    if len(failures) == 0 or not referenced.any():
+        return None
+    ref = kernel_reference(Z, labels, t, width)[0]
+    # Edges of the stretches: a failed sample whose neighbour in the same demo (in
+    # sample order) is not failed or belongs to another demo.
+    d, i, tt = failures.demo, failures.index, failures.t
+    first = np.r_[True, (d[1:] != d[:-1]) | (np.diff(i) != 1)]
+    last = np.r_[first[1:], True]
+    edge = (first | last) & referenced
+    if not edge.any():
+        return None
+    at = _interp_rows(tt[edge], t, np.where(np.isnan(ref), 0.0, ref))
+    depth = np.einsum("fq,fq->f", failures.x[edge] - at, normals[edge])
+    depth = depth[depth > 0]
+    return float(np.median(depth)) if len(depth) else None
+
+
+def near_in_time(f_t, t, window: float, n_near: int) -> np.ndarray:
+    """(T, n_near) indices of failure samples within ``window`` of each t (F pads).
+
+    The neighbours come from a scipy cKDTree over the failure times. When more than
+    n_near are in the window, an evenly spaced subset (in time order) is kept, so every
+    demo and the whole window stay represented.
+    """
+    F = len(f_t)
+    tree = cKDTree(np.asarray(f_t, float)[:, None])
+    lists = tree.query_ball_point(np.asarray(t, float)[:, None], r=window)
+    near = np.full((len(t), n_near), F, dtype=np.intp)
+    for i, idx in enumerate(lists):
+        if not idx:
+            continue
+        idx = np.asarray(idx, dtype=np.intp)
+        idx = idx[np.argsort(f_t[idx], kind="stable")]
+        if len(idx) > n_near:
+            idx = idx[(np.arange(n_near) * len(idx)) // n_near]
+        near[i, : len(idx)] = idx
+    return near
+
+
+def transported(failures: FailureSamples, near, t, prior):
+    """Failure points as seen from each grid time: p = prior(t) + (x_f - prior(t_f)).
+
+    Args:
+        near: shape (T, k) indices from :func:`near_in_time`.
+
+    Returns:
+        shape (T, k, Q); padded pairs hold an arbitrary failure (their weight is 0).
+    """
+    safe = np.minimum(near, len(failures) - 1)
+    offset = failures.x - _interp_rows(failures.t, t, prior)
+    return prior[:, None, :] + offset[safe]
+
+
+class SideAvoid:
+    """One-sided half-space term ``sum_t sum_k w_tk max(0, n_tk . (X_t - p_tk) + margin)^2``.
+
+    Args:
+        points: shape (T, k, Q) transported failure points.
+        normals: shape (T, k, Q) unit danger directions.
+        weights: shape (T, k) pair weights (0 for padding), including alpha3 / T.
+        margin: standardised units, >= 0.
+    """
+
+    def __init__(self, points, normals, weights, margin: float):
+        self.points = np.asarray(points, float)
+        self.normals = np.asarray(normals, float)
+        self.weights = np.asarray(weights, float)
+        self.margin = float(margin)
+        # n . p is fixed: precompute the offset of each half-space.
+        self._offset = np.einsum("tkq,tkq->tk", self.normals, self.points) - self.margin
+
+    def value_and_grad(self, X):
+        s = np.einsum("tkq,tq->tk", self.normals, X) - self._offset
+        v = np.maximum(s, 0.0)
+        J = float(np.sum(self.weights * v * v))
+        G = np.einsum("tk,tkq->tq", 2.0 * self.weights * v, self.normals)
+        return J, G
+
+
+class HingeAvoid:
+    """The previous default: ``sum_t sum_k w_tk max(0, d_max - d_tk)^2`` with the
+    space-time distance ``d^2 = |X_t - p_tk|^2 + (d_max lag_tk)^2``.
+
+    Args:
+        points: shape (T, k, Q) transported failure points.
+        lag: shape (T, k) time offsets over the window.
+        weights: shape (T, k) pair weights (0 for padding), including alpha3 / T.
+        d_max: standardised units.
+    """
+
+    def __init__(self, points, lag, weights, d_max: float):
+        self.points = np.asarray(points, float)
+        self.weights = np.asarray(weights, float)
+        self.d_max = float(d_max)
+        self.lag2 = np.where(self.weights > 0, (self.d_max * np.asarray(lag, float)) ** 2, 0.0)
+
+    def value_and_grad(self, X):
+        diff = X[:, None, :] - self.points
+        d = np.sqrt(np.einsum("tkq,tkq->tk", diff, diff) + self.lag2)
+        v = np.maximum(self.d_max - d, 0.0)
+        J = float(np.sum(self.weights * v * v))
+        coef = -2.0 * self.weights * v / np.maximum(d, 1e-12)
+        return J, np.einsum("tk,tkq->tq", coef, diff)
+
+
+class PaperAvoid:
+    """The study's printed term: ``c sum_t sum_f (|X_t - x_f| - d_max)^2`` over every
+    failure point (c includes alpha3 / (T F))."""
+
+    def __init__(self, failures, d_max: float, weight: float):
+        self.failures = np.asarray(failures, float)
+        self.d_max = float(d_max)
+        self.weight = float(weight)
+
+    def value_and_grad(self, X):
+        d = cdist(X, self.failures)
+        r = d - self.d_max
+        J = self.weight * float(np.sum(r * r))
+        W = 2.0 * self.weight * r / np.maximum(d, 1e-12)
+        return J, W.sum(axis=1)[:, None] * X - W @ self.failures
