@@ -38,7 +38,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from threadpoolctl import threadpool_limits
 
-from ringrail.errors import NotFittedError
+from ringrail.errors import InvalidParameterError, NotFittedError
 from ringrail.learners import preprocess
 
 __all__ = [
@@ -169,7 +169,8 @@ class BaseLearner(BaseEstimator):
     """Base class: input handling, standardisation and pose conversion.
 
     Subclasses define ``__init__`` (storing hyper-parameters only, including
-    ``align`` ("auto", "dtw" or "linear"), ``n_samples`` and ``random_state``), ``_validate_params``,
+    ``align`` ("auto", "dtw" or "linear"), ``dtw_band`` (fraction of the longer demo,
+    or None for exact DTW), ``n_samples`` and ``random_state``), ``_validate_params``,
     ``_fit_aligned(Z, aligned, rng)`` on standardised data Z (N, T, Q) with the
     :class:`~ringrail.learners.preprocess.AlignedDemos` in data units (labels, grid,
     raw failure samples), and either
@@ -187,9 +188,17 @@ class BaseLearner(BaseEstimator):
         if self.align not in preprocess.ALIGN_METHODS:
             raise ValueError(f"align must be one of {preprocess.ALIGN_METHODS!r}, got {self.align!r}")
         if self.n_samples is not None and (
-            isinstance(self.n_samples, bool) or not isinstance(self.n_samples, numbers.Integral) or self.n_samples < 2
+            isinstance(self.n_samples, bool)
+            or not isinstance(self.n_samples, numbers.Integral)
+            or not 2 <= self.n_samples <= preprocess.MAX_SAMPLES
         ):
-            raise ValueError(f"n_samples must be None or an integer >= 2, got {self.n_samples!r}")
+            raise InvalidParameterError(
+                f"n_samples must be None or an integer in [2, {preprocess.MAX_SAMPLES}] (the common time grid; "
+                f"reproduce(n_steps) interpolates onto any length), got {self.n_samples!r}"
+            )
+        band = getattr(self, "dtw_band", preprocess.DTW_BAND)
+        if band is not None and (isinstance(band, bool) or not isinstance(band, numbers.Real) or not 0 < band <= 1):
+            raise InvalidParameterError(f"dtw_band must be None (exact DTW) or a number in (0, 1], got {band!r}")
         rs = self.random_state
         if not (rs is None or isinstance(rs, np.random.Generator)):
             as_generator(rs)  # raises ValueError on a bad type or value; ints are cheap to check
@@ -218,7 +227,8 @@ class BaseLearner(BaseEstimator):
             self.__dict__.pop(attr, None)  # pose attributes belong to fit_demos only
         rng = as_generator(self.random_state)
         self.is_fitted_ = False  # a fit that fails half-way must not look fitted
-        aligned = preprocess.align_demos(demos, labs, method=self.align, n_samples=self.n_samples)
+        aligned = preprocess.align_demos(demos, labs, method=self.align, n_samples=self.n_samples,
+                                         dtw_band=getattr(self, "dtw_band", preprocess.DTW_BAND))
         Y = aligned.Y
         N, T, Q = Y.shape
         flat = Y.reshape(N * T, Q)

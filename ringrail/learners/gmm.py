@@ -49,6 +49,7 @@ from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
+from ringrail.errors import InvalidParameterError
 from ringrail.learners.base import BaseLearner, check_number, register_learner
 
 __all__ = ["GMR", "fit_time_gmm", "fit_gmr", "GMMLearner"]
@@ -195,7 +196,11 @@ def fit_time_gmm(
     order = np.argsort(data[:, 0], kind="stable")
     stride = max(1, int(np.ceil(n / bic_samples)))
     sub = data[order[::stride]]
-    k_max = max(1, min(int(max_components), len(sub) // max(2, data.shape[1])))
+    # A full covariance in d = Q + 1 dimensions needs about d samples: more components
+    # than that are unidentifiable. The BIC search is capped there (max_components is a
+    # cap, not a request); a fixed n_components above it is refused.
+    k_max_fixed = max(1, len(sub) // max(2, data.shape[1]))
+    k_max = min(int(max_components), k_max_fixed)
     bics: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
 
@@ -226,6 +231,12 @@ def fit_time_gmm(
         warnings.simplefilter("ignore", ConvergenceWarning)
         if n_components is not None:
             best = int(n_components)
+            if best > k_max_fixed:
+                raise InvalidParameterError(
+                    f"n_components={n_components!r} needs at least {best * max(2, data.shape[1])} samples "
+                    f"(each full-covariance component needs about {max(2, data.shape[1])}), but the fit "
+                    f"uses {len(sub)}; choose n_components <= {k_max_fixed} or None (BIC)"
+                )
             evaluate(best)
         else:
             # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap)
@@ -316,7 +327,10 @@ class GMMLearner(BaseLearner):
         n_components: fix K instead of choosing it by BIC (default None).
         align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
             (see :mod:`ringrail.learners.preprocess`).
-        n_samples: length of the common time grid; None = the reference demo's length.
+        dtw_band: Sakoe-Chiba band of the DTW as a fraction of the longer demo (default
+            0.1: memory and time O(T w)); None = exact DTW (memory O(T^2)).
+        n_samples: length of the common time grid (at most 10,000); None = the
+            reference demo's length (capped at 10,000).
         random_state: None, int or numpy Generator.
 
     Fitted attributes (besides :class:`BaseLearner`'s): ``gmr_`` (:class:`GMR` in
@@ -330,6 +344,7 @@ class GMMLearner(BaseLearner):
         bic_samples: int = 2000,
         n_components: int | None = None,
         align: str = "auto",
+        dtw_band: float | None = 0.1,
         n_samples: int | None = None,
         random_state=None,
     ):
@@ -338,6 +353,7 @@ class GMMLearner(BaseLearner):
         self.bic_samples = bic_samples
         self.n_components = n_components
         self.align = align
+        self.dtw_band = dtw_band
         self.n_samples = n_samples
         self.random_state = random_state
 

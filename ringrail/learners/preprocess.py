@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ringrail.errors import RingRailError
+from ringrail.errors import InvalidParameterError, RingRailError
 from ringrail.learners.rotations import as_quaternions, mean_rotation, quat_exp, quat_log, unwrap_rotvec
 
 __all__ = [
@@ -54,6 +54,7 @@ __all__ = [
     "validate_demos",
     "choose_reference",
     "dtw_path",
+    "dtw_window",
     "warp_to_reference",
     "resample",
     "resample_labels",
@@ -67,6 +68,10 @@ __all__ = [
 ]
 
 ALIGN_METHODS = ("auto", "dtw", "linear")
+DTW_BAND = 0.1
+MAX_SAMPLES = 10_000
+"""Largest common time grid: every learner's cost grows with it (GMR, DMM modes and
+failure pairs per grid point) and demonstrations sampled finer carry no more shape."""
 
 
 class DTWBackendError(RingRailError, ImportError):
@@ -145,6 +150,8 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
     demos = []
     n_features = None
     for i, item in enumerate(items):
+        if np.iscomplexobj(item):
+            raise InvalidParameterError(f"{name_X}[{i}] must be real, got complex values: casting would drop the imaginary part")
         try:
             arr = np.array(item, dtype=float)
         except (TypeError, ValueError):
@@ -221,27 +228,41 @@ def choose_reference(demos, labels) -> int:
     return int(candidates[order[(len(order) - 1) // 2]])
 
 
-def dtw_path(reference: np.ndarray, series: np.ndarray):
-    """Exact multivariate DTW path between two series with dtaidistance's C code.
+def dtw_window(n_ref: int, n_series: int, band: float | None) -> int | None:
+    """The Sakoe-Chiba window (in samples) of a banded DTW, or None for exact DTW.
+
+    ``band`` is a fraction of the longer series; the length difference is added, so
+    the band always contains a path from (0, 0) to the last samples.
+    """
+    if band is None:
+        return None
+    return abs(n_ref - n_series) + max(2, int(np.ceil(band * max(n_ref, n_series))))
+
+
+def dtw_path(reference: np.ndarray, series: np.ndarray, band: float | None = DTW_BAND):
+    """Multivariate DTW path between two series with dtaidistance's C code.
 
     Args:
         reference: shape (T_r, Q).
         series: shape (T_s, Q).
+        band: Sakoe-Chiba band as a fraction of the longer series (default 0.1,
+            :func:`dtw_window`): the C code then keeps only the band of the cost matrix,
+            memory and time O(T w) instead of O(T_r T_s); None = exact (unbanded) DTW.
 
     Returns:
         (i, j): int arrays of equal length L, monotone, i indexing ``reference`` and j
         ``series``, from (0, 0) to (T_r - 1, T_s - 1).
     """
     check_dtw_backend()
-    from dtaidistance import dtw, dtw_ndim
+    from dtaidistance import dtw
 
     a = np.ascontiguousarray(reference, dtype=np.double)
     b = np.ascontiguousarray(series, dtype=np.double)
-    # warping_paths(use_c=True) runs the compiled ndim kernel; best_path backtracks in
-    # the returned (T_r + 1, T_s + 1) cumulative-cost matrix. (dtw_ndim.warping_path
-    # alone is ~100x slower on long series.)
-    _, paths = dtw_ndim.warping_paths(a, b, use_c=True)
-    path = np.asarray(dtw.best_path(paths), dtype=int)
+    window = dtw_window(len(a), len(b), band)
+    # warping_path_fast runs the compiled ndim kernel on the compact (banded) cost
+    # matrix and backtracks in C. (dtw_ndim.warping_path is ~100x slower.)
+    kwargs = {} if window is None else {"window": window}
+    path = np.asarray(dtw.warping_path_fast(a, b, **kwargs), dtype=int)
     return path[:, 0], path[:, 1]
 
 
@@ -352,7 +373,8 @@ class AlignedDemos:
     failure_index: np.ndarray
 
 
-def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = None, reference: int | None = None):
+def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = None, reference: int | None = None,
+                dtw_band: float | None = DTW_BAND):
     """Align validated demos onto one time grid.
 
     Args:
@@ -361,7 +383,9 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
         method: "dtw" (exact DTW to the reference, then resampling), "linear" (only
             resampling each demo on normalised time) or "auto" ("dtw" when Q >= 2,
             "linear" when Q = 1; see the module doc).
-        n_samples: points of the output grid T; None uses the reference's length.
+        n_samples: points of the output grid T (at most :data:`MAX_SAMPLES`); None uses
+            the reference's length, capped at :data:`MAX_SAMPLES`.
+        dtw_band: see :func:`dtw_path` (None = exact DTW).
         reference: reference index; None uses :func:`choose_reference`.
 
     Returns:
@@ -374,7 +398,7 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
         method = "dtw" if demos[0].shape[1] >= 2 else "linear"
     ref = choose_reference(demos, labels) if reference is None else int(reference)
     if n_samples is None:
-        n_samples = len(demos[ref])
+        n_samples = min(len(demos[ref]), MAX_SAMPLES)
     if method == "dtw":
         n_ref = len(demos[ref])
         # DTW is run on isotropically scaled data so that its cost is independent of
@@ -389,7 +413,7 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
                 w, wl = d, lab
                 f_times.append(np.flatnonzero(lab) / (n_ref - 1))
             else:
-                i, j = dtw_path(ref_z, (d - centre) / scale)
+                i, j = dtw_path(ref_z, (d - centre) / scale, band=dtw_band)
                 w, wl = warp_to_reference(d, lab, i, j, n_ref)
                 # Mean reference time matched to each demo sample j.
                 t_of_j = np.bincount(j, weights=i, minlength=len(d)) / np.bincount(j, minlength=len(d))

@@ -228,7 +228,7 @@ class ProposedLearner(BaseLearner):
         n_components: fix K of both mixtures instead of BIC (default None).
         max_iter: L-BFGS-B iteration cap (default 500).
         tol: L-BFGS-B relative tolerance on J (default 1e-10).
-        align, n_samples, random_state: see :class:`BaseLearner`.
+        align, dtw_band, n_samples, random_state: see :class:`BaseLearner`.
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised solution, ``m_s_``,
     ``m_f_`` ((T, Q) in data units or None), ``margin_`` (data units; the margin or
@@ -260,6 +260,7 @@ class ProposedLearner(BaseLearner):
         max_iter: int = 500,
         tol: float = 1e-10,
         align: str = "auto",
+        dtw_band: float | None = 0.1,
         n_samples=None,
         random_state=None,
     ):
@@ -282,6 +283,7 @@ class ProposedLearner(BaseLearner):
         self.max_iter = max_iter
         self.tol = tol
         self.align = align
+        self.dtw_band = dtw_band
         self.n_samples = n_samples
         self.random_state = random_state
 

@@ -122,7 +122,7 @@ class TLFSDLearner(BaseLearner):
         max_components, reg_covar, bic_samples: GMM settings (40, 1e-6, 2000).
         n_components: fix K of both mixtures instead of BIC (default None).
         max_iter: optimiser iteration cap (default 1000).
-        align, n_samples, random_state: see :class:`BaseLearner`.
+        align, dtw_band, n_samples, random_state: see :class:`BaseLearner`.
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised, ``mu_s_``, ``mu_f_`` (data
     units or None), ``weights_`` (T,), ``n_iter_``, ``n_evaluations_``,
@@ -142,6 +142,7 @@ class TLFSDLearner(BaseLearner):
         n_components=None,
         max_iter: int = 1000,
         align: str = "auto",
+        dtw_band: float | None = 0.1,
         n_samples=None,
         random_state=None,
     ):
@@ -156,6 +157,7 @@ class TLFSDLearner(BaseLearner):
         self.n_components = n_components
         self.max_iter = max_iter
         self.align = align
+        self.dtw_band = dtw_band
         self.n_samples = n_samples
         self.random_state = random_state
 

@@ -20,19 +20,37 @@ def test_dtw_c_backend_is_used(monkeypatch):
     preprocess.check_dtw_backend()  # raises DTWBackendError without the C library
     from dtaidistance import dtw, dtw_cc
 
-    # dtw_path must fill the cost matrix with the compiled multivariate kernel (the
-    # pure-Python fallback never calls it).
+    # dtw_path must run the compiled multivariate kernel (the pure-Python fallback
+    # never calls it), banded by default and unbanded when asked for exact DTW.
     calls = []
-    kernel = dtw_cc.warping_paths_ndim
+    kernel = dtw_cc.warping_path_ndim
 
     def spy(*args, **kwargs):
-        calls.append(1)
+        calls.append(kwargs.get("window"))
         return kernel(*args, **kwargs)
 
-    monkeypatch.setattr(dtw.dtw_cc, "warping_paths_ndim", spy)
+    monkeypatch.setattr(dtw.dtw_cc, "warping_path_ndim", spy)
     s = np.linspace(0, 1, 40)
     i, j = preprocess.dtw_path(_curve(s), _curve(s[::2]))
-    assert calls == [1] and i[-1] == 39 and j[-1] == 19
+    assert i[-1] == 39 and j[-1] == 19
+    i, j = preprocess.dtw_path(_curve(s), _curve(s[::2]), band=None)
+    assert len(calls) == 2 and calls[0] == preprocess.dtw_window(40, 20, 0.1) == 24
+    assert calls[1] in (None, 0)  # dtaidistance's "no window"
+
+
+def test_banded_dtw_stays_in_its_band_and_matches_exact_on_mild_warps():
+    rng = np.random.default_rng(0)
+    s = np.linspace(0, 1, 300)
+    ref = _curve(s) + 0.01 * rng.standard_normal((300, 3))
+    demo = _curve(np.linspace(0, 1, 280) ** 1.1) + 0.01 * rng.standard_normal((280, 3))
+    exact = preprocess.dtw_path(ref, demo, band=None)
+    banded = preprocess.dtw_path(ref, demo)
+    np.testing.assert_array_equal(banded[0], exact[0])
+    np.testing.assert_array_equal(banded[1], exact[1])
+    # A tight band forces the path to stay within it, whatever the data say.
+    w = preprocess.dtw_window(300, 280, 0.01)
+    i, j = preprocess.dtw_path(ref, demo[::-1].copy(), band=0.01)
+    assert np.abs(i - j).max() <= w and i[-1] == 299 and j[-1] == 279
 
 
 def test_dtw_recovers_known_time_warp():
