@@ -203,6 +203,12 @@ class BaseLearner(BaseEstimator):
         if not (rs is None or isinstance(rs, np.random.Generator)):
             as_generator(rs)  # raises ValueError on a bad type or value; ints are cheap to check
 
+    def gmm_settings(self):
+        """The learner's GMM hyper-parameters as one :class:`~ringrail.learners.gmm.GMMSettings`."""
+        from ringrail.learners.gmm import GMMSettings
+
+        return GMMSettings(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+
     # ----------------------------------------------------------------- fitting
     def fit(self, X, labels=None):
         """Fit on demonstrations.

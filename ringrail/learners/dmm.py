@@ -45,7 +45,8 @@ import numbers
 
 import numpy as np
 
-from ringrail.learners.gmm import GMR, check_gmm_params, fit_time_gmm
+from ringrail._validation import check_random_state
+from ringrail.learners.gmm import GMMSettings, fit_gmr
 
 __all__ = [
     "spread",
@@ -351,6 +352,8 @@ class DonutMixtureModel:
             (:func:`ringrail.learners.gmm.fit_time_gmm`).
         time_window: time-kernel bandwidth (normalised time) used to find the failures
             near t that set the direction of the starts (default 0.05).
+        random_state: None, int, SeedSequence or Generator: the EM seed and the
+            perturbed starts of :meth:`mode_trajectory`.
 
     Fitted attributes: ``gmr_``, ``r_alpha_``, ``r_beta_``, ``gamma_``, ``validity_``.
     """
@@ -368,6 +371,7 @@ class DonutMixtureModel:
         bic_samples: int = 2000,
         n_components=None,
         time_window: float = 0.05,
+        random_state=None,
     ):
         self.epsilon = epsilon
         self.r_alpha = r_alpha
@@ -380,32 +384,25 @@ class DonutMixtureModel:
         self.bic_samples = bic_samples
         self.n_components = n_components
         self.time_window = time_window
+        self.random_state = random_state
 
-    def fit(self, t, Z, seed: int = 0):
+    def fit(self, t, Z):
         """Fit the failed-demo GMM.
 
         Args:
             t: shape (n,) normalised times of the failed demos' samples.
             Z: shape (n, Q) samples.
-            seed: integer seed for scikit-learn's EM.
 
         Returns:
             self.
         """
         ra, rb = check_donut_params(self.epsilon, self.r_alpha, self.r_beta, self.gamma, self.n_starts)
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        settings = GMMSettings(self.max_components, self.reg_covar, self.bic_samples, self.n_components).validate()
+        # One generator per fit, used for the EM seed and then for the ascent's starts.
+        self._rng = check_random_state(self.random_state)
         Z = np.asarray(Z, dtype=float)
         Q = Z.shape[1]
-        gm, info = fit_time_gmm(
-            t,
-            Z,
-            max_components=self.max_components,
-            reg_covar=self.reg_covar,
-            bic_samples=self.bic_samples,
-            n_components=self.n_components,
-            seed=seed,
-        )
-        self.gmr_ = GMR.from_mixture(gm)
+        self.gmr_ = fit_gmr(settings, t, Z, self._rng)[0]
         self.r_alpha_ = spread(self.epsilon, *ra)
         self.r_beta_ = spread(self.epsilon, *rb)
         rho_max = max(rb[0] / ra[0], rb[1] / ra[1])
@@ -432,12 +429,13 @@ class DonutMixtureModel:
             t: shape (T,) normalised times.
             directions: shape (T, Q) preferred escape direction at each t (e.g. from
                 :func:`escape_directions`), or None for random starts.
-            rng: numpy Generator for the perturbations.
+            rng: numpy Generator for the perturbations (default: the one the model was
+                fitted with, from its ``random_state``).
 
         Returns:
             shape (T, Q).
         """
-        rng = np.random.default_rng(0) if rng is None else rng
+        rng = self._rng if rng is None else rng
         t = np.asarray(t, dtype=float)
         mean = self.gmr_.predict(t)
         T, Q = mean.shape

@@ -41,7 +41,10 @@ GMR conditions the joint on time t (``DESIGN.md``, "Method notes")::
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +55,7 @@ from sklearn.mixture import GaussianMixture
 from ringrail.errors import InvalidParameterError
 from ringrail.learners.base import BaseLearner, check_number, register_learner
 
-__all__ = ["GMR", "fit_time_gmm", "fit_gmr", "GMMLearner"]
+__all__ = ["GMR", "GMMSettings", "fit_time_gmm", "fit_gmr", "GMMLearner"]
 
 
 @dataclass(frozen=True)
@@ -276,29 +279,79 @@ def fit_time_gmm(
     return full, {"bic": bics, "n_components": int(full.n_components)}
 
 
-def fit_gmr(estimator, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator) -> tuple[GMR, dict]:
-    """:func:`fit_time_gmm` with a learner's GMM hyper-parameters, seeded from its generator.
+@dataclass(frozen=True)
+class GMMSettings:
+    """The GMM hyper-parameters the learners share (see the module doc).
+
+    Attributes:
+        max_components: cap of the component search.
+        reg_covar: covariance regularisation (standardised units).
+        bic_samples: subsample size of the search.
+        n_components: fixed K, or None to search.
+    """
+
+    max_components: int = 40
+    reg_covar: float = 1e-6
+    bic_samples: int = 2000
+    n_components: int | None = None
+
+    def validate(self) -> "GMMSettings":
+        """Raise ValueError naming the bad setting; returns self."""
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        return self
+
+
+# Identical fits within one process are made once: tlfsd's success mixture is the
+# proposed method's prior, and both fit the same failure mixture, when an evaluation
+# fits the learners one after the other on the same demonstrations. The EM is
+# deterministic (time-sliced initialisation; the seed does not change the result), so
+# the key is the data and the settings.
+_FIT_CACHE: OrderedDict = OrderedDict()
+_FIT_CACHE_SIZE = 8
+
+
+def _cache_key(t, Z, settings: GMMSettings) -> str:
+    h = hashlib.sha1()
+    for a in (np.ascontiguousarray(t, float), np.ascontiguousarray(Z, float)):
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    h.update(repr(settings).encode())
+    return h.hexdigest()
+
+
+def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator) -> tuple[GMR, dict]:
+    """:func:`fit_time_gmm` with the given settings, cached on data + settings.
 
     Args:
-        estimator: object with ``max_components``, ``reg_covar``, ``bic_samples`` and
-            ``n_components`` attributes (the learners' shared GMM settings).
+        settings: the GMM hyper-parameters.
         t: shape (n,) normalised times.
         Z: shape (n, Q) samples.
-        rng: the fit's generator; one integer is drawn from it for scikit-learn.
+        rng: the fit's generator; one integer is drawn from it for scikit-learn (drawn
+            on a cache hit too, so later draws do not depend on the cache).
 
     Returns:
         (gmr, info): the :class:`GMR` of the fitted mixture and ``fit_time_gmm``'s info.
     """
+    seed = int(rng.integers(2**31 - 1))
+    key = _cache_key(t, Z, settings)
+    if key in _FIT_CACHE:
+        _FIT_CACHE.move_to_end(key)
+        gmr, info = _FIT_CACHE[key]
+        return gmr, copy.deepcopy(info)
     gm, info = fit_time_gmm(
         t,
         Z,
-        max_components=estimator.max_components,
-        reg_covar=estimator.reg_covar,
-        bic_samples=estimator.bic_samples,
-        n_components=estimator.n_components,
-        seed=int(rng.integers(2**31 - 1)),
+        max_components=settings.max_components,
+        reg_covar=settings.reg_covar,
+        bic_samples=settings.bic_samples,
+        n_components=settings.n_components,
+        seed=seed,
     )
-    return GMR.from_mixture(gm), info
+    gmr = GMR.from_mixture(gm)
+    _FIT_CACHE[key] = (gmr, copy.deepcopy(info))
+    while len(_FIT_CACHE) > _FIT_CACHE_SIZE:
+        _FIT_CACHE.popitem(last=False)
+    return gmr, info
 
 
 def _check_int(value, name: str, low: int):
@@ -359,12 +412,12 @@ class GMMLearner(BaseLearner):
 
     def _validate_params(self):
         super()._validate_params()
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        self.gmm_settings().validate()
 
     def _fit_aligned(self, Z, aligned, rng):
         labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
-        self.gmr_, info = fit_gmr(self, np.tile(t, N), Z.reshape(N * T, Q), rng)
+        self.gmr_, info = fit_gmr(self.gmm_settings(), np.tile(t, N), Z.reshape(N * T, Q), rng)
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
 

@@ -78,7 +78,7 @@ from ringrail.learners.failures import (
     onset_margin,
     transported,
 )
-from ringrail.learners.gmm import check_gmm_params, fit_gmr
+from ringrail.learners.gmm import fit_gmr
 from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
 
 __all__ = ["ProposedLearner", "ProposedObjective", "ObjectiveData"]
@@ -308,7 +308,7 @@ class ProposedLearner(BaseLearner):
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
         if check_number(self.tol, "tol") <= 0:
             raise ValueError(f"tol must be > 0, got {self.tol!r}")
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        self.gmm_settings().validate()
 
     def _fit_aligned(self, Z, aligned, rng):
         labels, t = aligned.labels, aligned.t
@@ -391,7 +391,7 @@ class ProposedLearner(BaseLearner):
         tt = np.broadcast_to(t, (N, T))
         self.success_gmr_ = None
         if succ.any():
-            self.success_gmr_ = fit_gmr(self, tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)[0]
+            self.success_gmr_ = fit_gmr(self.gmm_settings(), tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)[0]
         elif (~labels).sum() >= 2 * (Q + 1):
             # No successful demo: the failed demos' non-failed steps. Where every demo
             # failed at once, the GMR would extrapolate its local linear pieces across
@@ -399,7 +399,7 @@ class ProposedLearner(BaseLearner):
             # contribute all their samples: the failures' spread, centred near the path.
             ok = ~labels
             ok[:, ~ok.any(axis=0)] = True
-            self.success_gmr_ = fit_gmr(self, tt[ok], Z[ok], rng)[0]
+            self.success_gmr_ = fit_gmr(self.gmm_settings(), tt[ok], Z[ok], rng)[0]
         return None if self.success_gmr_ is None else self.success_gmr_.predict(t)
 
     def _fit_dmm(self, Z, labels, t, rng):
@@ -415,8 +415,9 @@ class ProposedLearner(BaseLearner):
             # The escape direction is a kernel average of samples near t: a floor on its
             # width keeps a narrow hinge window from making it rest on a few samples.
             time_window=max(self.time_window, 0.05),
-        ).fit(np.broadcast_to(t, (N, T))[failed].ravel(), Z[failed].reshape(-1, Q), seed=int(rng.integers(2**31 - 1)))
-        return self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window), rng=rng)
+            random_state=rng,
+        ).fit(np.broadcast_to(t, (N, T))[failed].ravel(), Z[failed].reshape(-1, Q))
+        return self.dmm_.mode_trajectory(t, escape_directions(Z, labels, self.dmm_.time_window))
 
     def _d_max(self, fails, t, prior) -> float:
         """d_max of "hinge"/"paper" in standardised units (explicit, or half the median

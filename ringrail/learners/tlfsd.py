@@ -45,7 +45,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ringrail.learners.base import BaseLearner, check_number, register_learner
-from ringrail.learners.gmm import check_gmm_params, fit_gmr
+from ringrail.learners.gmm import fit_gmr
 from ringrail.learners.objective import diff1, diff1_T
 
 __all__ = ["TLFSDLearner", "TLFSDObjective"]
@@ -177,7 +177,7 @@ class TLFSDLearner(BaseLearner):
         v = self.max_iter
         if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
             raise ValueError(f"max_iter must be an integer >= 1, got {v!r}")
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        self.gmm_settings().validate()
 
     def _fit_aligned(self, Z, aligned, rng):
         labels, t = aligned.labels, aligned.t
@@ -188,9 +188,10 @@ class TLFSDLearner(BaseLearner):
         ends_from = Z[succ] if succ.any() else Z
         start, end = ends_from[:, 0].mean(axis=0), ends_from[:, -1].mean(axis=0)
         eye = np.eye(Q)
+        settings = self.gmm_settings()
 
         def gmr_at_t(rows):
-            return fit_gmr(self, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(t, return_cov=True)
+            return fit_gmr(settings, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(t, return_cov=True)
 
         mu_f = cov_f = None
         if failed.any():

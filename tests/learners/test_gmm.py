@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from ringrail.learners import make_learner
 from ringrail.learners.gmm import GMR, fit_time_gmm
 
 
@@ -80,3 +81,33 @@ def test_gmm_learner_conditional_mean_tracks_the_data():
         make_learner("gmm", max_components=0).fit(X)
     with pytest.raises(ValueError, match="reg_covar"):
         make_learner("gmm", reg_covar=-1.0).fit(X)
+
+
+def test_identical_gmm_fits_are_made_once(monkeypatch):
+    # tlfsd's success mixture is proposed's prior and both fit the same failure mixture:
+    # fitted one after the other on the same demos, the second makes no EM fit at all.
+    from ringrail.learners import gmm as gmm_module
+
+    from ._data import wave_demos
+
+    X, L = wave_demos(np.random.default_rng(7))
+    gmm_module._FIT_CACHE.clear()
+    calls = []
+    real = gmm_module.fit_time_gmm
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(gmm_module, "fit_time_gmm", counting)
+    make_learner("proposed", random_state=0).fit(X, L)
+    assert len(calls) == 2  # successes, failures
+    cached = make_learner("tlfsd", random_state=1).fit(X, L)
+    assert len(calls) == 2
+    gmm_module._FIT_CACHE.clear()
+    fresh = make_learner("tlfsd", random_state=1).fit(X, L)
+    assert len(calls) == 4
+    np.testing.assert_array_equal(cached.trajectory_, fresh.trajectory_)
+    # Other settings are another fit.
+    make_learner("tlfsd", random_state=1, n_components=3).fit(X, L)
+    assert len(calls) == 6
