@@ -207,7 +207,8 @@ class BaseLearner(BaseEstimator):
         """The learner's GMM hyper-parameters as one :class:`~ringrail.learners.gmm.GMMSettings`."""
         from ringrail.learners.gmm import GMMSettings
 
-        return GMMSettings(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        return GMMSettings(self.max_components, self.reg_covar, self.bic_samples, self.n_components,
+                           getattr(self, "selection", "bic"))
 
     # ----------------------------------------------------------------- fitting
     def fit(self, X, labels=None):

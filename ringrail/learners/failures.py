@@ -26,11 +26,15 @@ corner cutting) and takes ``n_f`` as the principal normal of the prior's path, t
 the centre of its curvature; the free side is outside the bend. For Q = 1 (a signal over
 time, no bend) the reference is the prior itself.
 
-**Default margin** (``margin=None``): the median depth at which the failed stretches
-begin and end, measured from the non-failed reference at the same phase: where a demo
-crosses from success to failure it is at the edge of the safe region, so this is an
-estimate of the safe region's half-width that depends on where failures start, not on
-how deep they go.
+**Default margin** (``margin=None``, :func:`default_margin`): half the median depth at
+which the failed stretches begin and end, measured from the non-failed reference at the
+same phase: where a demo crosses from success to failure it is at the edge of the safe
+region, so this depends on where failures start, not on how deep they go. When the
+failures lie within the spread of what worked (the ring's near misses in the bends) or
+every demo failed at once, there is no such edge and the margin is the demos'
+median spread across the path; the data then cannot tell how wide the free side is, and
+a margin in physical units (``margin=``) is the better choice (for the ring, about two
+thirds of the 3 mm radial clearance).
 
 Also here: the study's printed term (``avoid="paper"``) and the previous distance hinge
 (``avoid="hinge"``), kept for comparison. Each term is an object with
@@ -52,7 +56,7 @@ __all__ = [
     "kernel_reference",
     "danger_directions",
     "bend_directions",
-    "onset_margin",
+    "default_margin",
     "near_in_time",
     "SideAvoid",
     "HingeAvoid",
@@ -194,28 +198,34 @@ def danger_directions(failures: FailureSamples, Z, labels, t, prior, *, width: f
     return normals, referenced
 
 
-def onset_margin(failures: FailureSamples, normals, referenced, Z, labels, t, *, width: float = 0.01):
-    """The default margin: median depth, along the danger direction, of the first and
-    last sample of every failed stretch, from the non-failed reference at its phase.
+def default_margin(failures: FailureSamples, normals, referenced, Z, labels, t, *, width: float = 0.01,
+                   min_edges: int = 5) -> float:
+    """The data-driven margin (standardised units, see the module doc).
 
-    Returns:
-        The margin in standardised units, or None when no stretch edge has a reference.
+    Half the median depth, along the danger direction and from the non-failed reference
+    at the same phase, of the first and last sample of every failed stretch whose
+    direction came from that reference: a demo crossing from success to failure is at
+    the edge of the safe region, so this is the middle of the band between what worked
+    and where failure began, whatever depth the failures reached. With fewer than
+    ``min_edges`` such edges (failures inside the spread of what worked, or every demo
+    failing at once) it is twice the demos' median spread across the path.
     """
-    if len(failures) == 0 or not referenced.any():
-        return None
-    ref = kernel_reference(Z, labels, t, width)[0]
-    # Edges of the stretches: a failed sample whose neighbour in the same demo (in
-    # sample order) is not failed or belongs to another demo.
-    d, i, tt = failures.demo, failures.index, failures.t
-    first = np.r_[True, (d[1:] != d[:-1]) | (np.diff(i) != 1)]
-    last = np.r_[first[1:], True]
-    edge = (first | last) & referenced
-    if not edge.any():
-        return None
-    at = _interp_rows(tt[edge], t, np.where(np.isnan(ref), 0.0, ref))
-    depth = np.einsum("fq,fq->f", failures.x[edge] - at, normals[edge])
-    depth = depth[depth > 0]
-    return float(np.median(depth)) if len(depth) else None
+    ref, spread, _ = kernel_reference(Z, labels, t, width)
+    depth = np.zeros(0)
+    if len(failures) and referenced.any():
+        # Edges of the stretches: the first and the last failed sample of every run of
+        # consecutive failed samples of one demo.
+        d, i = failures.demo, failures.index
+        first = np.r_[True, (d[1:] != d[:-1]) | (np.diff(i) != 1)]
+        last = np.r_[first[1:], True]
+        edge = (first | last) & referenced
+        at = _interp_rows(failures.t[edge], t, np.where(np.isnan(ref), 0.0, ref))
+        depth = np.einsum("fq,fq->f", failures.x[edge] - at, normals[edge])
+        depth = depth[depth > 0]
+    if len(depth) >= min_edges:
+        return 0.5 * float(np.median(depth))
+    across = np.sqrt(np.mean(np.sum((Z - Z.mean(axis=0)) ** 2, axis=2), axis=0))
+    return float(np.median(across))
 
 
 def near_in_time(f_t, t, window: float, n_near: int) -> np.ndarray:

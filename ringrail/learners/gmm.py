@@ -175,8 +175,11 @@ def fit_time_gmm(
     seed: int = 0,
     max_iter: int = 100,
     max_fit_samples: int = 4000,
+    selection: str = "bic",
+    groups: np.ndarray | None = None,
 ) -> tuple[GaussianMixture, dict]:
-    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC.
+    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC or by
+    held-out likelihood.
 
     Args:
         t: shape (n,) inputs (normalised time).
@@ -190,15 +193,35 @@ def fit_time_gmm(
         max_fit_samples: the final refit uses at most this many samples (evenly
             strided in time order; neighbouring samples of a trajectory carry almost
             the same information).
+        selection: "bic" or "heldout": minus the log-likelihood of held-out
+            demonstrations, two folds of alternating demos (``groups``), each scored
+            by a mixture fitted on the other fold. Neighbouring samples of one demo are
+            nearly copies of each other, so only whole demos held out measure how well
+            K generalises; BIC counts every sample as independent evidence and, on the
+            subsample, under-fits long winding paths. Needs >= 2 groups, else BIC.
+        groups: shape (n,) demo index of each sample (for "heldout").
 
     Returns:
-        (mixture, info) where info has "bic" {K: value} and "n_components".
+        (mixture, info) where info has "bic" {K: score} (the selection score, lower
+        is better), "selection" and "n_components".
     """
+    if selection not in SELECTIONS:
+        raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {selection!r}")
     data = np.column_stack([np.asarray(t, float), np.asarray(Z, float)])
     n = len(data)
     order = np.argsort(data[:, 0], kind="stable")
     stride = max(1, int(np.ceil(n / bic_samples)))
     sub = data[order[::stride]]
+    folds = None
+    if selection == "heldout" and groups is not None:
+        g = np.asarray(groups)[order[::stride]]
+        ids = np.unique(g)
+        if len(ids) >= 2:
+            fold_of = {k: i % 2 for i, k in enumerate(ids)}
+            f = np.array([fold_of[k] for k in g])
+            folds = [(f != i, f == i) for i in (0, 1)]
+    if folds is None:
+        selection = "bic"
     # A full covariance in d = Q + 1 dimensions needs about d samples: more components
     # than that are unidentifiable. The BIC search is capped there (max_components is a
     # cap, not a request); a fixed n_components above it is refused.
@@ -207,23 +230,28 @@ def fit_time_gmm(
     bics: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
 
+    def em(rows, k):
+        k_eff = min(k, len(rows))
+        w0, m0, p0 = _time_binned_init(rows, k_eff, reg_covar)
+        return GaussianMixture(
+            n_components=k_eff,
+            covariance_type="full",
+            reg_covar=reg_covar,
+            max_iter=search_iter,
+            tol=search_tol,
+            weights_init=w0,
+            means_init=m0,
+            precisions_init=p0,
+            random_state=seed,
+        ).fit(rows)
+
     def evaluate(k: int) -> float:
         if k not in bics:
-            k_eff = min(k, len(sub))
-            w0, m0, p0 = _time_binned_init(sub, k_eff, reg_covar)
-            gm = GaussianMixture(
-                n_components=k_eff,
-                covariance_type="full",
-                reg_covar=reg_covar,
-                max_iter=search_iter,
-                tol=search_tol,
-                weights_init=w0,
-                means_init=m0,
-                precisions_init=p0,
-                random_state=seed,
-            ).fit(sub)
-            fits[k] = gm
-            bics[k] = float(gm.bic(sub))
+            fits[k] = gm = em(sub, k)
+            if folds is None:
+                bics[k] = float(gm.bic(sub))
+            else:
+                bics[k] = -sum(float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in folds)
         return bics[k]
 
     search_iter = min(max_iter, 50)
@@ -276,7 +304,7 @@ def fit_time_gmm(
             ).fit(data[order[::fit_stride]])
         else:
             full = start
-    return full, {"bic": bics, "n_components": int(full.n_components)}
+    return full, {"bic": bics, "selection": selection, "n_components": int(full.n_components)}
 
 
 @dataclass(frozen=True)
@@ -288,16 +316,20 @@ class GMMSettings:
         reg_covar: covariance regularisation (standardised units).
         bic_samples: subsample size of the search.
         n_components: fixed K, or None to search.
+        selection: how the search scores K, "bic" or "heldout" (:func:`fit_time_gmm`).
     """
 
     max_components: int = 40
     reg_covar: float = 1e-6
     bic_samples: int = 2000
     n_components: int | None = None
+    selection: str = "bic"
 
     def validate(self) -> "GMMSettings":
         """Raise ValueError naming the bad setting; returns self."""
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        if not isinstance(self.selection, str) or self.selection not in SELECTIONS:
+            raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {self.selection!r}")
         return self
 
 
@@ -310,16 +342,17 @@ _FIT_CACHE: OrderedDict = OrderedDict()
 _FIT_CACHE_SIZE = 8
 
 
-def _cache_key(t, Z, settings: GMMSettings) -> str:
+def _cache_key(t, Z, settings: GMMSettings, groups) -> str:
     h = hashlib.sha1()
-    for a in (np.ascontiguousarray(t, float), np.ascontiguousarray(Z, float)):
+    for a in (np.ascontiguousarray(t, float), np.ascontiguousarray(Z, float), np.asarray(groups, float)):
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
     h.update(repr(settings).encode())
     return h.hexdigest()
 
 
-def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator) -> tuple[GMR, dict]:
+def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator,
+            groups: np.ndarray | None = None) -> tuple[GMR, dict]:
     """:func:`fit_time_gmm` with the given settings, cached on data + settings.
 
     Args:
@@ -328,12 +361,13 @@ def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.
         Z: shape (n, Q) samples.
         rng: the fit's generator; one integer is drawn from it for scikit-learn (drawn
             on a cache hit too, so later draws do not depend on the cache).
+        groups: shape (n,) demo index of each sample (``selection="heldout"``).
 
     Returns:
         (gmr, info): the :class:`GMR` of the fitted mixture and ``fit_time_gmm``'s info.
     """
     seed = int(rng.integers(2**31 - 1))
-    key = _cache_key(t, Z, settings)
+    key = _cache_key(t, Z, settings, () if groups is None else groups)
     if key in _FIT_CACHE:
         _FIT_CACHE.move_to_end(key)
         gmr, info = _FIT_CACHE[key]
@@ -346,12 +380,17 @@ def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.
         bic_samples=settings.bic_samples,
         n_components=settings.n_components,
         seed=seed,
+        selection=settings.selection,
+        groups=groups,
     )
     gmr = GMR.from_mixture(gm)
     _FIT_CACHE[key] = (gmr, copy.deepcopy(info))
     while len(_FIT_CACHE) > _FIT_CACHE_SIZE:
         _FIT_CACHE.popitem(last=False)
     return gmr, info
+
+
+SELECTIONS = ("bic", "heldout")
 
 
 def _check_int(value, name: str, low: int):
@@ -377,7 +416,9 @@ class GMMLearner(BaseLearner):
         max_components: cap of the BIC search over K (default 40).
         reg_covar: covariance regularisation in standardised units (default 1e-6).
         bic_samples: subsample size for the BIC search (default 2000).
-        n_components: fix K instead of choosing it by BIC (default None).
+        n_components: fix K instead of choosing it (default None).
+        selection: how K is chosen: "bic" (default) or "heldout" (likelihood of
+            held-out demonstrations, :func:`fit_time_gmm`).
         align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
             (see :mod:`ringrail.learners.preprocess`).
         dtw_band: Sakoe-Chiba band of the DTW as a fraction of the longer demo (default
@@ -396,11 +437,13 @@ class GMMLearner(BaseLearner):
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
         n_components: int | None = None,
+        selection: str = "bic",
         align: str = "auto",
         dtw_band: float | None = 0.1,
         n_samples: int | None = None,
         random_state=None,
     ):
+        self.selection = selection
         self.max_components = max_components
         self.reg_covar = reg_covar
         self.bic_samples = bic_samples
@@ -417,7 +460,8 @@ class GMMLearner(BaseLearner):
     def _fit_aligned(self, Z, aligned, rng):
         labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
-        self.gmr_, info = fit_gmr(self.gmm_settings(), np.tile(t, N), Z.reshape(N * T, Q), rng)
+        self.gmr_, info = fit_gmr(self.gmm_settings(), np.tile(t, N), Z.reshape(N * T, Q), rng,
+                                  groups=np.repeat(np.arange(N), T))
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
 

@@ -70,12 +70,13 @@ from ringrail.learners.base import BaseLearner, check_number, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
 from ringrail.learners.failures import (
     FailureSamples,
+    kernel_reference,
     HingeAvoid,
     PaperAvoid,
     SideAvoid,
     danger_directions,
     near_in_time,
-    onset_margin,
+    default_margin,
     transported,
 )
 from ringrail.learners.gmm import fit_gmr
@@ -91,7 +92,8 @@ class ObjectiveData:
     """Everything J needs, in standardised units (see the module doc).
 
     Attributes:
-        targets: (weight, target of shape (T, Q)) pairs of the imitation terms.
+        targets: (weight, target) pairs of the imitation terms: weight a number or shape
+            (T,) (per time step), target shape (T, Q).
         alpha4: smoothness weight.
         alpha5: gradient-alignment weight.
         ref_diff: shape (T-1, Q) reference first differences for J_grad.
@@ -116,8 +118,9 @@ class ProposedObjective:
 
     def __init__(self, data: ObjectiveData):
         self.data = data
-        self.targets = data.targets
         self.T = T = data.targets[0][1].shape[0]
+        # Per-step weights (T, 1), so that every term below broadcasts the same way.
+        self.targets = [(np.broadcast_to(np.asarray(w, float), (T,))[:, None], m) for w, m in data.targets]
         h = 1.0 / (T - 1)
         self.c4 = data.alpha4 * h**-4
         self.c5 = data.alpha5 * h**-2
@@ -129,7 +132,7 @@ class ProposedObjective:
 
     def quadratic(self) -> BandedQuadratic:
         """The (T-scaled) quadratic part: J_quad = (1/T) [x^T A x - 2 b^T x + c]."""
-        a = sum(w for w, _ in self.targets)
+        a = sum(w[:, 0] for w, _ in self.targets)
         return BandedQuadratic(self.T, a, self.c5, self.data.diff_weight, self.c4)
 
     def quadratic_rhs(self):
@@ -140,7 +143,7 @@ class ProposedObjective:
     def terms(self, X):
         """Dict of the four cost terms at X (T, Q) (for reports and tests)."""
         T = self.T
-        out = {"imit": sum(w * np.sum((X - m) ** 2) for w, m in self.targets) / T}
+        out = {"imit": sum(np.sum(w * (X - m) ** 2) for w, m in self.targets) / T}
         out["avoid"] = self.avoid.value_and_grad(X)[0] if self.use_avoid else 0.0
         out["smooth"] = self.c4 * np.sum(diff2(X) ** 2) / T
         r = diff1(X) - self.data.ref_diff
@@ -153,9 +156,9 @@ class ProposedObjective:
         J = 0.0
         G = np.zeros_like(X)
         for w, m in self.targets:
-            r = X - m
-            J += w * np.sum(r * r) / T
-            G += 2.0 * w / T * r
+            wr = w * (X - m)
+            J += np.sum(wr * (X - m)) / T
+            G += 2.0 / T * wr
         if self.c4:
             d2 = diff2(X)
             J += self.c4 * np.sum(d2 * d2) / T
@@ -213,8 +216,8 @@ class ProposedLearner(BaseLearner):
             hinge) or "paper" (the study's printed term).
         margin: "side" only: how far behind each failure point the reproduction must
             stay, in data units (for the ring, e.g. the nominal clearance 0.003 m), or
-            None (default) for the data-driven onset depth (see
-            :func:`ringrail.learners.failures.onset_margin`).
+            None (default) for the data-driven margin
+            (:func:`ringrail.learners.failures.default_margin`).
         d_max: "hinge"/"paper" only: their margin in data units, or None for half the
             median distance of the failure points from the prior.
         epsilon: DMM exploration in [0, 1] (default 1.0).
@@ -329,7 +332,13 @@ class ProposedLearner(BaseLearner):
         if m_s is not None and self.alpha1 > 0:
             targets.append((self.alpha1, m_s))
         if m_f is not None and self.alpha2 > 0:
-            targets.append((self.alpha2, m_f))
+            # The DMM mode is evidence of a good state only where the failed demos did
+            # not fail: weighting it by their local share of non-failed samples stops it
+            # pulling the reproduction towards the failures (on the 2-D study's crest,
+            # by ~alpha2 / (alpha1 + alpha2) of the bump).
+            share = kernel_reference(Z[failed], labels[failed], t, self.time_window)[2]
+            w2 = self.alpha2 * share if m_s is not None else np.full(T, float(self.alpha2))
+            targets.append((w2, m_f))
         if not targets:  # e.g. alpha2 = 0 and every step failed: imitate the DMM mode anyway
             targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
         prior = m_s if m_s is not None else m_f
@@ -377,9 +386,7 @@ class ProposedLearner(BaseLearner):
         if self.margin is not None:
             margin = float(self.margin) / self.scale_
         else:
-            margin = onset_margin(fails, normals, referenced, Z, labels, t)
-            if margin is None:  # no stretch edge with a reference: the demos' spread
-                margin = float(np.sqrt(np.mean(Z.var(axis=0))))
+            margin = default_margin(fails, normals, referenced, Z, labels, t)
         # The push fades out towards the edge of the time window.
         weights = weights * np.clip(1.0 - lag**2, 0.0, None)
         return SideAvoid(points, normals[safe], weights, margin), margin
