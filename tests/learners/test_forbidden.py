@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.ndimage import gaussian_filter1d
 
 from ringrail.learners import make_learner
 
@@ -144,3 +145,68 @@ def test_explicit_margin_is_in_data_units(avoid, name):
     assert learner.margin_ == pytest.approx(0.2)
     auto = make_learner("proposed", random_state=0, avoid=avoid).fit(X, L)
     assert 0 < auto.margin_ < 1.0
+
+
+def _corner_cut_set(rng, n=5, T=300, clearance=0.06):
+    """Every demo cuts the same corner into an obstacle (no successful demo).
+
+    The path runs up x = 1, round a quarter circle of radius 1 about the origin and
+    along y = 1; each demo is the path low-passed (zero-phase Gaussian, std 12-15 % of
+    the run), which cuts the corner by up to ~0.11. The obstacle is the inside of the
+    corner, radius < 1 - clearance; a step is failed inside it.
+    """
+    u = np.linspace(0.0, 2.0 + np.pi / 2, T)
+    th = np.clip(u - 1.0, 0.0, np.pi / 2)
+    path = np.c_[np.cos(th), np.sin(th)]
+    path[u < 1.0, 1] = u[u < 1.0] - 1.0
+    out = u > 1.0 + np.pi / 2
+    path[out, 0] = -(u[out] - 1.0 - np.pi / 2)
+    X, L = [], []
+    for _ in range(n):
+        y = gaussian_filter1d(path, T * rng.uniform(0.12, 0.15), axis=0, mode="nearest")
+        y = y + 0.005 * rng.standard_normal((T, 2))
+        r = np.linalg.norm(y, axis=1)
+        X.append(y)
+        L.append((r < 1.0 - clearance) & (y[:, 0] > 0) & (y[:, 1] > 0))
+    return X, L
+
+
+def _corner_radius(Y):
+    q = (Y[:, 0] > 0) & (Y[:, 1] > 0)
+    return float(np.linalg.norm(Y[q], axis=1).min())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_every_demo_cuts_the_corner_and_the_reproduction_clears_it(seed):
+    X, L = _corner_cut_set(np.random.default_rng(seed))
+    assert all(lab.any() for lab in L) and min(_corner_radius(x) for x in X) < 0.9
+    # The labels say the obstacle lies inside the bend the demos cut: the half-spaces
+    # move the reproduction out of it by the margin (here in data units: the depth the
+    # demos reached, ~0.1). The data alone cannot tell how wide the free side is: with
+    # the data-driven margin (the demos' spread, ~0.01) it moves out only a little.
+    prop = make_learner("proposed", random_state=0, margin=0.1).fit(X, L)
+    assert _corner_radius(prop.reproduce(300)) > 0.94
+    assert prop.referenced_.mean() < 0.05  # the bend, not a reference, gave the side
+    for name, kw in (("gmm", {}), ("tlfsd", {}), ("proposed", {"avoid": "hinge", "d_max": 0.1})):
+        assert _corner_radius(make_learner(name, random_state=0, **kw).fit(X, L).reproduce(300)) < 0.94
+    default = make_learner("proposed", random_state=0).fit(X, L).reproduce(300)
+    gmm = make_learner("gmm", random_state=0).fit(X, L).reproduce(300)
+    assert _corner_radius(default) > _corner_radius(gmm)  # the right side, too little
+
+
+def test_a_failure_on_the_far_side_does_not_move_the_reproduction():
+    # Successes along y = 0; one failed demo far above them (its whole bump labelled).
+    # Its half-spaces start margin behind its own samples, far from the successes: the
+    # reproduction is the one without that failure, exactly.
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 1, 100)
+    X = [np.c_[t, 0.01 * rng.standard_normal(100)] for _ in range(3)]
+    bad = np.c_[t, 0.01 * rng.standard_normal(100)]
+    bump = np.exp(-0.5 * ((t - 0.5) / 0.05) ** 2)
+    bad[:, 1] += 2.0 * bump
+    lab = bump > 0.5  # only the far part is failed
+    with_f = make_learner("proposed", random_state=0, alpha2=0.0).fit(X + [bad], [np.zeros(100, bool)] * 3 + [lab])
+    assert with_f.costs_["avoid"] == 0.0
+    without = make_learner("proposed", random_state=0, alpha2=0.0).fit(X, None)
+    np.testing.assert_allclose(with_f.m_s_, without.m_s_, atol=1e-9)
+    np.testing.assert_allclose(with_f.reproduce(100), without.reproduce(100), atol=1e-9)

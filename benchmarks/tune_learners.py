@@ -1,0 +1,89 @@
+"""Same-budget tuning of each learner's main hyper-parameters on development data.
+
+Every learner gets the same number of candidate settings (its defaults plus
+``budget - 1`` alternatives of its main hyper-parameters, listed in ``CANDIDATES``) and
+each is scored on the same development seeds and rails, by rollout on the simulated PSM
+(successes; ties broken by the median minimum clearance). The best setting per learner
+is printed beside its defaults; report the test-split figures of both
+(``bench_failures.py --learner ...``), never the development score.
+
+Usage::
+
+    python benchmarks/tune_learners.py --seeds 6 --jobs 2          # seeds 0-5 (development)
+    python benchmarks/tune_learners.py --seeds 4 --scenarios novice mix5 --rails 3 7
+
+Development split (see docs/learners.md, "Protocol"): seeds 0-999, the default rail and
+the generated rails 3 and 7.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from _ring_cache import RingScenario  # noqa: E402
+from bench_failures import SCENARIOS, run  # noqa: E402
+
+# Defaults first; the same number of candidates for every learner.
+CANDIDATES = {
+    "gmm": [{}, {"selection": "heldout"}, {"n_components": 30}, {"n_components": 40}],
+    "tlfsd": [{}, {"k_elastic": 1e-3}, {"k_elastic": 1e-1}, {"max_repulsion": 0.5}],
+    "proposed": [{}, {"margin": 0.001}, {"margin": 0.002}, {"alpha3": 100.0}],
+}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument("--seeds", type=int, default=6)
+    p.add_argument("--scenarios", nargs="+", default=["study", "mix5", "novice"], choices=sorted(SCENARIOS))
+    p.add_argument("--rails", nargs="+", type=int, default=None,
+                   help="RailSpec.random seeds; default rail when omitted")
+    p.add_argument("--budget", type=int, default=4, help="settings per learner (defaults included)")
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache"))
+    p.add_argument("--json", default=None)
+    args = p.parse_args(argv)
+    if args.first_seed + args.seeds > 1000:
+        p.error("tuning uses development seeds only (0-999)")
+    if not 1 <= args.budget <= min(len(c) for c in CANDIDATES.values()):
+        p.error(f"--budget must be in 1..{min(len(c) for c in CANDIDATES.values())}")
+    learners = {}
+    for name, cands in CANDIDATES.items():
+        for i, kw in enumerate(cands[: args.budget]):
+            learners[f"{name}#{i}"] = {"name": name, "kwargs": kw}
+    rails = args.rails or [None]
+    scenarios = [RingScenario(**SCENARIOS[s], rail_seed=r) for r in rails for s in args.scenarios]
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    t0 = time.perf_counter()
+    records = run(scenarios, seeds, learners, args.cache, args.jobs)
+    print(f"development seeds {seeds[0]}-{seeds[-1]}, scenarios {[s.label for s in scenarios]}, "
+          f"budget {args.budget} settings per learner, wall {time.perf_counter() - t0:.0f} s")
+    best = {}
+    for label, spec in learners.items():
+        rs = [r for r in records if r["label"] == label]
+        ok = sum(r["success"] for r in rs)
+        clr = sorted(r["min_clearance"] for r in rs)
+        score = (ok, clr[len(clr) // 2])
+        print(f"  {label:12s} {json.dumps(spec['kwargs']):32s} {ok:.0f}/{len(rs)}  "
+              f"median min clearance {1e3 * score[1]:.2f} mm")
+        name = spec["name"]
+        if name not in best or score > best[name][0]:
+            best[name] = (score, spec["kwargs"])
+    print("defaults vs tuned (development score):")
+    for name, (score, kw) in best.items():
+        print(f"  {name}: tuned {json.dumps(kw)} ({score[0]:.0f} successes)")
+    if args.json:
+        from ringrail._atomic import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps({"records": records, "best": {k: v[1] for k, v in best.items()}}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
