@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
@@ -43,13 +44,20 @@ def _one(task):
     return score(scenario, seed, learners, cache)
 
 
+def _terminate(signum, frame):
+    raise SystemExit(128 + signum)
+
+
 def run(scenarios, seeds, learners, cache, jobs=1):
     """Score every (scenario, seed); returns the flat list of records."""
     tasks = [(sc, s, learners, cache) for sc in scenarios for s in seeds]
     if jobs == 1:
         return [r for t in tasks for r in _one(t)]
-    with ProcessPoolExecutor(jobs) as ex:  # workers die with the pool (context manager)
-        return [r for rs in ex.map(_one, tasks) for r in rs]
+    # SIGTERM becomes SystemExit, and leaving the pool's context terminates its workers:
+    # they die with this process instead of running on.
+    signal.signal(signal.SIGTERM, _terminate)
+    with multiprocessing.Pool(jobs) as pool:
+        return [r for rs in pool.imap(_one, tasks) for r in rs]
 
 
 def summary_lines(records, scenarios, labels):

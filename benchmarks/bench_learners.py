@@ -46,6 +46,15 @@ def make_demos(T: int, rng: np.random.Generator, n_demos: int = 5, n_failed: int
     return X, L
 
 
+def fresh_fit(name, X, L, **kwargs):
+    """A fit that makes its GMM fits (identical fits are cached across learners within
+    a process, which would turn every repeat after the first into a cache hit)."""
+    from ringrail.learners import gmm, make_learner
+
+    gmm._FIT_CACHE.clear()
+    return make_learner(name, random_state=0, **kwargs).fit(X, L)
+
+
 def best_of(fn, repeats: int, cpu: dict | None = None) -> float:
     """Best wall time of ``repeats`` runs; the process CPU time of that run goes to
     ``cpu["s"]`` (less sensitive than wall time to other jobs on a shared machine)."""
@@ -154,7 +163,7 @@ def main(argv=None) -> int:
         dtw_cpu = c["s"]
         row, row_cpu = {}, {}
         for name in names:
-            row[name] = best_of(lambda: make_learner(name, random_state=0).fit(X, L).reproduce(T), args.repeats, c)
+            row[name] = best_of(lambda: fresh_fit(name, X, L).reproduce(T), args.repeats, c)
             row_cpu[name] = c["s"]
         out["fit_reproduce_s"][T] = row
         out["fit_reproduce_cpu_s"][T] = row_cpu
@@ -179,7 +188,7 @@ def main(argv=None) -> int:
         holder = {}
 
         def run():
-            holder["m"] = make_learner("tlfsd", random_state=0, gradient=grad, max_iter=100000).fit(X, L)
+            holder["m"] = fresh_fit("tlfsd", X, L, gradient=grad, max_iter=100000)
 
         res[grad] = {"fit_s": best_of(run, reps)}
         m = holder["m"]
