@@ -45,7 +45,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ringrail.learners.base import BaseLearner, check_number, register_learner
-from ringrail.learners.gmm import check_gmm_params, fit_gmr
+from ringrail.learners.gmm import fit_gmr
 from ringrail.learners.objective import diff1, diff1_T
 
 __all__ = ["TLFSDLearner", "TLFSDObjective"]
@@ -122,7 +122,7 @@ class TLFSDLearner(BaseLearner):
         max_components, reg_covar, bic_samples: GMM settings (40, 1e-6, 2000).
         n_components: fix K of both mixtures instead of BIC (default None).
         max_iter: optimiser iteration cap (default 1000).
-        align, n_samples, random_state: see :class:`BaseLearner`.
+        align, dtw_band, n_samples, random_state: see :class:`BaseLearner`.
 
     Fitted attributes: ``trajectory_`` (T, Q) standardised, ``mu_s_``, ``mu_f_`` (data
     units or None), ``weights_`` (T,), ``n_iter_``, ``n_evaluations_``,
@@ -142,6 +142,7 @@ class TLFSDLearner(BaseLearner):
         n_components=None,
         max_iter: int = 1000,
         align: str = "auto",
+        dtw_band: float | None = 0.1,
         n_samples=None,
         random_state=None,
     ):
@@ -156,6 +157,7 @@ class TLFSDLearner(BaseLearner):
         self.n_components = n_components
         self.max_iter = max_iter
         self.align = align
+        self.dtw_band = dtw_band
         self.n_samples = n_samples
         self.random_state = random_state
 
@@ -175,9 +177,10 @@ class TLFSDLearner(BaseLearner):
         v = self.max_iter
         if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
             raise ValueError(f"max_iter must be an integer >= 1, got {v!r}")
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        self.gmm_settings().validate()
 
-    def _fit_aligned(self, Z, labels, t, rng):
+    def _fit_aligned(self, Z, aligned, rng):
+        labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
         failed = labels.any(axis=1)
         succ = ~failed
@@ -185,9 +188,10 @@ class TLFSDLearner(BaseLearner):
         ends_from = Z[succ] if succ.any() else Z
         start, end = ends_from[:, 0].mean(axis=0), ends_from[:, -1].mean(axis=0)
         eye = np.eye(Q)
+        settings = self.gmm_settings()
 
         def gmr_at_t(rows):
-            return fit_gmr(self, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(t, return_cov=True)
+            return fit_gmr(settings, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(t, return_cov=True)
 
         mu_f = cov_f = None
         if failed.any():
