@@ -48,3 +48,15 @@ class TerminationRequested(KeyboardInterrupt):
 
     The ``ringrail`` command turns it into exit status 143 (Ctrl-C: 130).
     """
+
+
+class MixError(RingRailError, RuntimeError):
+    """Neither the operator nor the fallback produced the demonstrations a demo mix needs."""
+
+
+class WorkerStartError(RingRailError, RuntimeError):
+    """Worker processes could not start (typically a script without a ``__main__`` guard)."""
+
+
+class GridFileError(RingRailError, ValueError):
+    """A grid file (``--grid``) cannot be read or does not describe a valid grid; names the file."""

@@ -13,13 +13,15 @@ progress and tracking error, and optionally renders frames for a video.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
 from ringrail.eval.metrics import rollout_metrics
 
-__all__ = ["Rollout", "reproduction_steps", "rollout_learner", "render_rollout"]
+__all__ = ["Rollout", "iter_rollout_frames", "render_rollout", "reproduction_steps", "rollout_learner"]
 
 
 @dataclass
@@ -68,21 +70,21 @@ class Rollout:
 def reproduction_steps(duration: float, dt: float) -> int:
     """Number of control steps that spans ``duration`` seconds (at least 2)."""
     if not np.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        raise InvalidParameterError(f"duration must be a positive number of seconds, got {duration!r}")
     if not np.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be positive, got {dt!r}")
+        raise InvalidParameterError(f"dt must be positive, got {dt!r}")
     return max(2, int(round(duration / dt)))
 
 
 def _check_trajectory(traj, n: int, name: str) -> np.ndarray:
     arr = np.array(traj, dtype=float)
     if arr.shape != (n, 7):
-        raise ValueError(f"{name}.reproduce_poses({n}) must return shape ({n}, 7), got {arr.shape!r}")
+        raise InvalidParameterError(f"{name}.reproduce_poses({n}) must return shape ({n}, 7), got {arr.shape!r}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}.reproduce_poses({n}) returned non-finite values")
+        raise InvalidParameterError(f"{name}.reproduce_poses({n}) returned non-finite values")
     norms = np.linalg.norm(arr[:, 3:], axis=1)
     if np.any(norms < 1e-9):
-        raise ValueError(f"{name}.reproduce_poses({n}) returned a zero quaternion")
+        raise InvalidParameterError(f"{name}.reproduce_poses({n}) returned a zero quaternion")
     arr[:, 3:] /= norms[:, None]  # tolerate round-off, the contract says unit quaternions
     return arr
 
@@ -107,7 +109,7 @@ def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learn
     n = reproduction_steps(float(learner.duration_), dt)
     traj = _check_trajectory(learner.reproduce_poses(n), n, name)
     if not np.isfinite(settle_time) or settle_time < 0:
-        raise ValueError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
+        raise InvalidParameterError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
     n_settle = int(round(settle_time / dt))
     if n_settle:
         traj = np.vstack([traj, np.repeat(traj[-1:], n_settle, axis=0)])
@@ -133,40 +135,64 @@ def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learn
     )
 
 
-def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = "") -> list[np.ndarray]:
-    """Frames of a recorded rollout, replayed from its joint positions.
+def iter_rollout_frames(env, rollout: Rollout, frame_stride: int = 1, label: str = "",
+                        close_up: bool = True) -> Iterator[np.ndarray]:
+    """Frames of a recorded rollout, replayed from its joint positions, one at a time.
 
     Replaying the recorded ``qpos`` (kinematically, ``mj_forward``) rather than
     re-simulating guarantees that the video shows exactly the rollout that was scored.
-    The contact LED and a caption are painted on every frame.
+    The contact LED and a caption are painted on every frame; with ``close_up`` a second
+    camera that follows the ring (centred on the ring, 4 cm away) is shown as an inset
+    in the bottom-right corner, its border red while the ring touches the wire.
 
     Args:
         env: the environment the rollout ran in, with ``render_mode="rgb_array"``.
         rollout: the record to show.
         frame_stride: render every k-th control step (k >= 1); the last step is always shown.
         label: caption (e.g. the learner's name).
+        close_up: add the inset.
 
-    Returns:
-        list of (H, W, 3) uint8 frames.
+    Yields:
+        (H, W, 3) uint8 frames.
     """
     import mujoco
 
-    from ringrail.eval.video import annotate_frame
+    from ringrail.eval.video import annotate_frame, inset
 
-    if not isinstance(frame_stride, (int, np.integer)) or frame_stride < 1:
-        raise ValueError(f"frame_stride must be a positive integer, got {frame_stride!r}")
+    if isinstance(frame_stride, bool) or not isinstance(frame_stride, (int, np.integer)) or frame_stride < 1:
+        raise InvalidParameterError(f"frame_stride must be a positive integer, got {frame_stride!r}")
     u = env.unwrapped
     idx = list(range(0, len(rollout.t), frame_stride))
     if idx[-1] != len(rollout.t) - 1:
         idx.append(len(rollout.t) - 1)
     qadr = np.asarray(u.qpos_adr, dtype=int)
-    frames = []
-    for k in idx:
-        u.set_led(bool(rollout.contact[k]))  # the scene's own LED geom, seen by the camera
-        u.data.qpos[qadr] = rollout.qpos[k]
-        u.data.qvel[:] = 0.0
-        mujoco.mj_forward(u.model, u.data)
-        frame = env.render()
-        frames.append(annotate_frame(np.asarray(frame, dtype=np.uint8), bool(rollout.contact[k]), label,
-                                     float(rollout.t[k])))
-    return frames
+    renderer = camera = None
+    try:
+        for k in idx:
+            contact = bool(rollout.contact[k])
+            u.set_led(contact)  # the scene's own LED geom, seen by the overview camera
+            u.data.qpos[qadr] = rollout.qpos[k]
+            u.data.qvel[:] = 0.0
+            mujoco.mj_forward(u.model, u.data)
+            frame = np.asarray(env.render(), dtype=np.uint8)
+            if close_up:
+                if renderer is None:
+                    h, w = frame.shape[:2]
+                    renderer = mujoco.Renderer(u.model, height=max(8, (h * 2 // 5) // 2 * 2),
+                                               width=max(8, (w * 2 // 5) // 2 * 2))
+                    camera = mujoco.MjvCamera()
+                    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+                    camera.distance, camera.azimuth, camera.elevation = 0.04, 90.0, -35.0
+                camera.lookat[:] = rollout.pose[k, :3]
+                renderer.update_scene(u.data, camera=camera)
+                frame = inset(frame, renderer.render(), contact)
+            yield annotate_frame(frame, contact, label, float(rollout.t[k]))
+    finally:
+        if renderer is not None:
+            renderer.close()
+
+
+def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = "",
+                   close_up: bool = True) -> list[np.ndarray]:
+    """All frames of :func:`iter_rollout_frames` as a list (for short clips and tests)."""
+    return list(iter_rollout_frames(env, rollout, frame_stride, label, close_up))

@@ -22,98 +22,21 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from ringrail.eval.evaluate import EvalConfig, collect_results, machine_description, run_tasks, subseed
-from ringrail.errors import RingRailError
+from ringrail._atomic import atomic_write_text
+from ringrail.errors import InvalidParameterError, MixError
+from ringrail.eval.demosets import FALLBACK_FAILED, FALLBACK_SUCCESS, mixed_demo_set
+from ringrail.eval.evaluate import EvalConfig, SeedTask, check_inputs, collect_results, config_from_dict
+from ringrail.eval.machine import machine_description
 from ringrail.eval.metrics import METRIC_NAMES
 
-__all__ = ["MixError", "mixed_demo_set", "sweep_scenarios", "run_sweep", "FALLBACK_SUCCESS", "FALLBACK_FAILED"]
-
-class MixError(RingRailError, RuntimeError):
-    """Neither the operator nor the fallback produced the demonstrations a mix needs."""
-
-
-FALLBACK_SUCCESS = "expert"
-FALLBACK_FAILED = "novice"
-
-
-def _collect_until(env, operator, want_succ: int, want_fail: int, max_pool: int, seed: int,
-                   succ: list, fail: list, start_index: int) -> int:
-    from ringrail.eval import evaluate
-
-    i = 0
-    while (len(succ) < want_succ or len(fail) < want_fail) and i < max_pool:
-        (demo,) = list(evaluate.collect(env, operator, 1, seed=subseed(seed, "pool", start_index + i)))
-        (fail if demo.failed else succ).append((start_index + i, demo))
-        i += 1
-    return i
-
-
-def mixed_demo_set(env, operator: str, n: int, n_failed: int, seed: int, max_pool: int | None = None):
-    """A demonstration set with exactly ``n_failed`` failed demonstrations of ``n``.
-
-    Args:
-        env: the environment to collect in.
-        operator: teleoperator preset for the pool.
-        n: set size.
-        n_failed: failed demonstrations wanted, 0..n.
-        seed: seed of the pool (operator and resets).
-        max_pool: demonstrations collected with ``operator`` at most (default 6 n).
-
-    Returns:
-        (DemoSet, info) where info records the pool size and how many demonstrations came
-        from the fallback presets.
-    """
-    from ringrail.demos import DemoSet, ScriptedTeleoperator
-
-    if not 0 <= n_failed <= n:
-        raise ValueError(f"n_failed must be in [0, {n}], got {n_failed!r}")
-    max_pool = 6 * n if max_pool is None else max_pool
-    want_succ, want_fail = n - n_failed, n_failed
-    succ: list = []
-    fail: list = []
-    op = ScriptedTeleoperator.from_preset(operator, random_state=subseed(seed, "demos"))
-    pool = _collect_until(env, op, want_succ, want_fail, max_pool, seed, succ, fail, 0)
-    info = {"n_failed": n_failed, "operator": operator, "pool": pool, "pool_failed": len(fail),
-            "fallback_success": 0, "fallback_failed": 0}
-    if len(succ) < want_succ:
-        before = len(succ)
-        # The expert is used only for what the operator could not supply; a separate list
-        # keeps these behind every demonstration of the requested operator.
-        extra_s: list = []
-        fb = ScriptedTeleoperator.from_preset(FALLBACK_SUCCESS, random_state=subseed(seed, "demos", 1))
-        _collect_until(env, fb, want_succ - before, 0, 6 * n, seed, extra_s, [], 10_000)
-        succ += extra_s
-        info["fallback_success"] = min(len(extra_s), want_succ - before)
-    if len(fail) < want_fail:
-        before = len(fail)
-        extra_f: list = []
-        fb = ScriptedTeleoperator.from_preset(FALLBACK_FAILED, random_state=subseed(seed, "demos", 2))
-        _collect_until(env, fb, 0, want_fail - before, 6 * n, seed, [], extra_f, 20_000)
-        fail += extra_f
-        info["fallback_failed"] = min(len(extra_f), want_fail - before)
-    chosen = succ[:want_succ] + fail[:want_fail]
-    if len(chosen) < n:
-        raise MixError(f"could not assemble {n_failed}/{n} failed demonstrations (seed {seed}): "
-                           f"{len(succ)} successful, {len(fail)} failed collected")
-    chosen.sort(key=lambda item: item[0])
-    demos = [d for _, d in chosen]
-    return DemoSet(demos, meta=_set_meta(env, operator, seed, info)), info
-
-
-def _set_meta(env, operator, seed, info) -> dict:
-    u = env.unwrapped
-    meta = {"env_id": "ringrail/RingRail-v0", "operator": operator, "seed": int(seed), "mix": info}
-    spec = getattr(u, "rail_spec", None)
-    if spec is not None and hasattr(spec, "to_dict"):
-        meta["rail_spec"] = spec.to_dict()
-    return meta
-
+__all__ = ["FALLBACK_FAILED", "FALLBACK_SUCCESS", "MixError", "mixed_demo_set", "run_sweep", "sweep_scenarios",
+           "write_sweep"]
 
 def sweep_scenarios(base: EvalConfig, mixes: Sequence[int] | None = None,
                     operators: Sequence[str] | None = None) -> list[EvalConfig]:
@@ -143,40 +66,90 @@ def _sweep_table(scen_results: Sequence[dict], learners: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def run_sweep(base: EvalConfig, seeds: Sequence[int], out_dir: str | os.PathLike, *, jobs: int = 1,
+def run_sweep(base: EvalConfig, seeds: Sequence[int], out_dir: str | os.PathLike, *, jobs: int | None = None,
               mixes: Sequence[int] | None = None, operators: Sequence[str] | None = None,
-              progress: bool = True, log: Callable[[str], None] | None = None) -> dict:
+              scenarios: Sequence[EvalConfig] | None = None, backend: str = "local",
+              address: str | None = None, resume: bool = False, progress: bool = True,
+              log: Callable[[str], None] | None = None) -> dict:
     """Evaluate every sweep scenario over ``seeds`` and write the sweep table.
 
-    Returns:
-        dict with ``scenarios`` (each a results dict like ``results.json``) and ``timing``.
-    """
-    from ringrail.eval import report
-    from ringrail.eval.evaluate import _validate_seeds, check_inputs
-    from ringrail.eval.fileio import atomic_write_text
+    Args:
+        base: the configuration the scenarios vary.
+        seeds: distinct non-negative seeds, the same for every scenario.
+        out_dir: output directory (committed together at the end, as for
+            :func:`~ringrail.eval.evaluate.run_evaluation`).
+        jobs, backend, address, resume, progress: as for ``run_evaluation``.
+        mixes, operators: the default scenarios (:func:`sweep_scenarios`).
+        scenarios: explicit scenarios instead (e.g. from a grid file); each is checked
+            with :func:`~ringrail.eval.evaluate.check_inputs` before any task runs.
 
-    seeds = _validate_seeds(seeds)
-    if base.demos is not None:
-        raise ValueError("a sweep collects its own demonstrations; do not pass demos")
-    check_inputs(base)
-    scenarios = sweep_scenarios(base, mixes, operators)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    tasks = [(cfg, s, {}) for cfg in scenarios for s in seeds]
-    t0 = time.perf_counter()
-    flat = run_tasks(tasks, jobs=jobs, progress=progress, desc="sweep")
-    wall = time.perf_counter() - t0
+    Returns:
+        dict with ``scenarios`` (each a results dict like ``results.json``), ``table`` and
+        ``timing``.
+    """
+    from ringrail.eval.evaluate import validate_seeds
+    from ringrail.eval.runner import resolve_jobs, run_tasks
+    from ringrail.eval.store import RunDirectory
+
+    seeds = validate_seeds(seeds)
+    if scenarios is None:
+        if base.demos is not None:
+            raise InvalidParameterError("a sweep collects its own demonstrations; do not pass demos")
+        scenarios = sweep_scenarios(base, mixes, operators)
+    scenarios = list(scenarios)
+    labels = [c.scenario for c in scenarios]
+    if not scenarios or len(set(labels)) != len(labels):
+        raise InvalidParameterError(f"scenarios must be a non-empty list with distinct labels, got {labels!r}")
+    for cfg in scenarios:
+        check_inputs(cfg)
+    jobs = resolve_jobs(jobs)
+    tasks = [SeedTask(cfg, s) for cfg in scenarios for s in seeds]
+    run = {"command": "sweep", "base": base.to_dict(), "scenarios": [c.to_dict() for c in scenarios],
+           "seeds": seeds, "tasks": [t.key for t in tasks]}
+    run_dir = RunDirectory(out_dir, resume=resume).open(run)
+    try:
+        t0 = time.perf_counter()
+        flat = run_tasks(tasks, backend=backend, jobs=jobs, address=address, store=run_dir.store,
+                         progress=progress, desc="sweep")
+        run["timing"] = {"wall_time": time.perf_counter() - t0, "jobs": jobs, "backend": backend,
+                         "machine": machine_description()}
+        out = write_sweep(run_dir.path, run, flat)
+        run_dir.commit()
+    finally:
+        run_dir.close()
+    if log:
+        log(f"wrote {Path(out_dir) / 'sweep.md'}, sweep.json, sweep.csv, fig_sweep_mix.png")
+    return out
+
+
+def write_sweep(out: str | os.PathLike, run: dict, flat: Sequence) -> dict:
+    """Write ``sweep.json``, ``sweep.csv``, ``sweep.md``, ``report.html`` and the figure from
+    ``run`` (``run.json``) and the records of its tasks, in task order."""
+    from ringrail.eval import report
+    from ringrail.eval.html import write_html_report
+    from ringrail.eval.store import write_run_json
+
+    out = Path(out)
+    base = config_from_dict(run["base"])
+    scenarios = [config_from_dict(d) for d in run["scenarios"]]
+    seeds = list(run["seeds"])
+    timing = run.get("timing", {})
     per = len(seeds)
-    scen_results = [collect_results(cfg, flat[i * per:(i + 1) * per], jobs, float("nan"))
+    scen_results = [collect_results(cfg, flat[i * per:(i + 1) * per], jobs=timing.get("jobs"),
+                                    backend=timing.get("backend", "local"), machine=timing.get("machine"))
                     for i, cfg in enumerate(scenarios)]
     records = [r for res in scen_results for r in res["records"]]
     data = {"schema": report.SCHEMA, "kind": "sweep", "seeds": seeds, "base": base.to_dict(),
             "scenarios": [{k: v for k, v in res.items() if k != "timing"} for res in scen_results],
-            "timing": {"jobs": jobs, "wall_time": wall, "machine": machine_description()}}
+            "timing": {"jobs": timing.get("jobs"), "backend": timing.get("backend", "local"),
+                       "wall_time": timing.get("wall_time", float("nan")),
+                       "machine": timing.get("machine") or machine_description()}}
+    write_run_json(out, run)
     report.write_json(out / "sweep.json", data)
     report.write_csv(out / "sweep.csv", records, METRIC_NAMES)
     table = _sweep_table(scen_results, base.learners)
-    _plot_mix(out / "fig_sweep_mix.png", scen_results, base.learners)
+    has_fig = _plot_mix(out / "fig_sweep_mix.png", scen_results, base.learners)
+    wall = data["timing"]["wall_time"]
     text = [
         "# ringrail scenario sweep", "",
         f"{len(seeds)} seeds per scenario, {base.n_demos} demonstrations per seed, learners "
@@ -184,12 +157,12 @@ def run_sweep(base: EvalConfig, seeds: Sequence[int], out_dir: str | os.PathLike
         f"(fallback presets `{FALLBACK_SUCCESS}`/`{FALLBACK_FAILED}` only for a shortfall: "
         f"{_fallback_note(scen_results)}).", "",
         table, "",
-        "![success rate against failed demonstrations](fig_sweep_mix.png)", "",
-        f"{jobs} job(s), wall time {wall:.1f} s, {machine_description()}.", "",
+        *(["![success rate against failed demonstrations](fig_sweep_mix.png)", ""] if has_fig else []),
+        f"{data['timing']['jobs']} job(s) on the {data['timing']['backend']} backend, wall time "
+        f"{wall:.1f} s, {data['timing']['machine']}.", "",
     ]
     atomic_write_text(out / "sweep.md", "\n".join(text))
-    if log:
-        log(f"wrote {out / 'sweep.md'}, sweep.json, sweep.csv, fig_sweep_mix.png")
+    write_html_report(out / "report.html", out / "sweep.md")
     return {"scenarios": scen_results, "table": table, "timing": data["timing"]}
 
 
@@ -199,12 +172,12 @@ def _fallback_note(scen_results) -> str:
     return f"{fs} successful and {ff} failed demonstrations came from a fallback"
 
 
-def _plot_mix(path, scen_results, learners) -> None:
+def _plot_mix(path, scen_results, learners) -> bool:
     from ringrail.eval.plots import _colour, _pyplot, _save
 
     mixes = [r for r in scen_results if r["config"].get("n_failed") is not None]
     if not mixes:
-        return
+        return False
     plt = _pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4))
     k = np.array([r["config"]["n_failed"] for r in mixes])
@@ -234,3 +207,4 @@ def _plot_mix(path, scen_results, learners) -> None:
     bx.set_ylabel("contact steps per rollout (symlog)")
     bx.set_title("Contact steps (mean, 95 % t-CI)")
     _save(fig, path)
+    return True

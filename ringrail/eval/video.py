@@ -1,32 +1,45 @@
-"""MP4 videos of rollouts: the contact LED drawn on every frame, side-by-side montages.
+"""MP4 videos of rollouts, streamed frame by frame into ffmpeg.
 
-Frames are (H, W, 3) uint8 RGB arrays (``env.render()`` in ``rgb_array`` mode). The
-simulated LED (the real trainer's contact indicator seen by the overhead camera) is
-painted in a corner of each frame from the step's contact flag, so it is visible whatever
-the camera sees. Encoding is H.264 through imageio's ffmpeg plugin; files are written
-atomically.
+Frames are (H, W, 3) uint8 RGB arrays. Nothing holds a whole video in memory: each
+frame goes to the encoder (H.264, x264 preset ``veryfast``) as soon as it is rendered,
+and the side-by-side comparison is assembled by ffmpeg's ``hstack`` filter from the
+per-learner files, without rendering again. The ffmpeg child writes to a hidden
+temporary (renamed into place only after it exits cleanly) and is killed with its parent,
+so ``kill -9`` leaves neither a growing file nor an orphaned encoder.
+
+:func:`annotate_frame` paints the simulated LED (the real trainer's contact indicator) in
+a corner of each frame from the step's contact flag, and :func:`inset` places a close-up
+view that follows the ring in the bottom-right corner, where a touch can be seen.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Sequence
+import subprocess
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from ringrail.eval.fileio import atomic_path
+from ringrail._atomic import atomic_path
+from ringrail.errors import InvalidParameterError, OutputPathError
+from ringrail.eval._procs import die_with_parent
 
-__all__ = ["annotate_frame", "side_by_side", "write_video"]
+__all__ = ["VideoWriter", "annotate_frame", "hstack_videos", "inset", "write_rollout_videos", "write_video"]
 
 _LED_ON = np.array([255, 30, 30], np.uint8)
 _LED_OFF = np.array([60, 60, 60], np.uint8)
+#: x264 settings: ``veryfast`` encodes ~3x faster than the default ``medium`` at a few
+#: per cent larger files, which are small anyway (tens of kB per second of video).
+X264_ARGS = ("-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p")
 
 
 def _check_frame(frame) -> np.ndarray:
     f = np.asarray(frame)
     if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
-        raise ValueError(f"frame must be an (H, W, 3) uint8 array, got shape {f.shape!r} dtype {f.dtype!r}")
+        raise InvalidParameterError(f"frame must be an (H, W, 3) uint8 array, got shape {f.shape!r} "
+                                    f"dtype {f.dtype!r}")
     return f
 
 
@@ -60,67 +73,181 @@ def annotate_frame(frame, contact: bool, label: str = "", time_s: float | None =
     return np.asarray(img)
 
 
-def side_by_side(streams: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
-    """Montage several frame sequences left to right.
+def inset(frame: np.ndarray, close_up: np.ndarray, contact: bool = False) -> np.ndarray:
+    """Place ``close_up`` in the bottom-right corner of ``frame`` with a 2-pixel border.
 
-    Shorter sequences hold their last frame so that every stream is shown to its end;
-    frames of different heights are padded with black at the bottom.
+    The border is red while the ring touches the wire, so the close-up shows the LED too.
 
     Args:
-        streams: one sequence of (H_i, W_i, 3) uint8 frames per panel, each non-empty.
+        frame: shape (H, W, 3) uint8.
+        close_up: shape (h, w, 3) uint8 with h <= H - 4 and w <= W - 4.
+        contact: the step's contact flag.
 
     Returns:
-        list of (max H, sum W, 3) uint8 frames, as many as the longest stream.
+        A new (H, W, 3) uint8 frame.
     """
-    if not streams or any(len(s) == 0 for s in streams):
-        raise ValueError(f"streams must be a non-empty list of non-empty frame lists, got lengths "
-                         f"{[len(s) for s in streams]!r}")
-    n = max(len(s) for s in streams)
-    height = max(_check_frame(s[0]).shape[0] for s in streams)
-    out = []
-    for i in range(n):
-        panels = []
-        for s in streams:
-            f = _check_frame(s[min(i, len(s) - 1)])
-            if f.shape[0] < height:
-                f = np.pad(f, ((0, height - f.shape[0]), (0, 0), (0, 0)))
-            panels.append(f)
-        out.append(np.concatenate(panels, axis=1))
-    return out
+    f, c = _check_frame(frame).copy(), _check_frame(close_up)
+    (H, W), (h, w) = f.shape[:2], c.shape[:2]
+    if h > H - 4 or w > W - 4:
+        raise InvalidParameterError(f"close_up of shape {c.shape!r} does not fit in a frame of shape {f.shape!r}")
+    f[H - h - 4:H, W - w - 4:W] = _LED_ON if contact else (255, 255, 255)
+    f[H - h - 2:H - 2, W - w - 2:W - 2] = c
+    return f
 
 
-def write_video(path: str | os.PathLike, frames: Sequence[np.ndarray], fps: float) -> Path:
-    """Encode frames as an H.264 MP4, atomically.
+class VideoWriter:
+    """Stream frames into an H.264 MP4, written atomically.
 
+    Use as a context manager; the file appears only if the block ends without an error.
     Odd frame sizes are padded by one black row/column (yuv420p needs even sizes) instead
     of being rescaled, so a decoded frame has the rendered pixels.
 
     Args:
         path: the ``.mp4`` to write.
-        frames: (H, W, 3) uint8 frames of one size, at least one.
         fps: frames per second, > 0.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float):
+        if not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
+            raise InvalidParameterError(f"fps must be positive, got {fps!r}")
+        self.path, self.fps = Path(path), float(fps)
+        self.n_frames = 0
+        self._proc: subprocess.Popen | None = None
+        self._shape: tuple[int, ...] | None = None
+        self._atomic = None
+        self._tmp: Path | None = None
+
+    def __enter__(self) -> VideoWriter:
+        self._atomic = atomic_path(self.path)
+        self._tmp = self._atomic.__enter__()
+        return self
+
+    def _start(self, shape: tuple[int, ...]) -> None:
+        import imageio_ffmpeg
+
+        h, w = shape[0] + shape[0] % 2, shape[1] + shape[1] % 2
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y",
+               "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{self.fps}", "-i", "-",
+               "-an", *X264_ARGS, "-f", "mp4", os.fspath(self._tmp)]
+        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.PIPE, preexec_fn=die_with_parent)
+        self._shape = shape
+
+    def append(self, frame) -> None:
+        """Encode one (H, W, 3) uint8 frame (all frames must have the first one's shape)."""
+        f = _check_frame(frame)
+        if self._proc is None:
+            self._start(f.shape)
+        elif f.shape != self._shape:
+            raise InvalidParameterError(f"frame {self.n_frames} has shape {f.shape!r}, expected {self._shape!r}")
+        if f.shape[0] % 2 or f.shape[1] % 2:
+            f = np.pad(f, ((0, f.shape[0] % 2), (0, f.shape[1] % 2), (0, 0)))
+        try:
+            self._proc.stdin.write(np.ascontiguousarray(f).tobytes())
+        except BrokenPipeError:
+            raise OutputPathError(f"{os.fspath(self.path)!r}: the video encoder stopped: "
+                                  f"{self._stderr()}") from None
+        self.n_frames += 1
+
+    def _stderr(self) -> str:
+        with contextlib.suppress(Exception):
+            self._proc.wait(timeout=5)
+            return self._proc.stderr.read().decode(errors="replace").strip()[-500:]
+        return "no message"
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        proc = self._proc
+        try:
+            if exc_type is None and proc is None:
+                raise InvalidParameterError(f"{os.fspath(self.path)!r}: no frames were written")
+            if proc is not None:
+                if exc_type is None:
+                    proc.stdin.close()
+                    if proc.wait() != 0:
+                        raise OutputPathError(f"{os.fspath(self.path)!r}: ffmpeg failed: {self._stderr()}")
+                else:
+                    proc.kill()
+                    proc.wait()
+        except BaseException as err:
+            self._atomic.__exit__(type(err), err, err.__traceback__)
+            raise
+        finally:
+            if proc is not None:
+                for stream in (proc.stdin, proc.stderr):
+                    with contextlib.suppress(Exception):
+                        stream.close()
+        self._atomic.__exit__(exc_type, exc, tb)
+
+
+def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float) -> Path:
+    """Encode frames (any iterable, consumed one at a time) as an H.264 MP4, atomically.
 
     Returns:
         The path written.
     """
-    import imageio.v2 as imageio
-
-    if not frames:
-        raise ValueError("frames must not be empty")
-    if not np.isfinite(fps) or fps <= 0:
-        raise ValueError(f"fps must be positive, got {fps!r}")
-    shape = _check_frame(frames[0]).shape
-    pad = ((0, shape[0] % 2), (0, shape[1] % 2), (0, 0))
-    with atomic_path(path) as tmp:
-        writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=float(fps), codec="libx264",
-                                    macro_block_size=1, pixelformat="yuv420p", quality=7,
-                                    ffmpeg_log_level="error")
-        try:
-            for i, f in enumerate(frames):
-                f = _check_frame(f)
-                if f.shape != shape:
-                    raise ValueError(f"frames[{i}] has shape {f.shape!r}, expected {shape!r}")
-                writer.append_data(np.pad(f, pad) if any(p[1] for p in pad) else f)
-        finally:
-            writer.close()
+    with VideoWriter(path, fps) as writer:
+        for f in frames:
+            writer.append(f)
     return Path(path)
+
+
+def hstack_videos(inputs: Sequence[str | os.PathLike], path: str | os.PathLike) -> Path:
+    """Montage videos of one height left to right (shorter ones hold their last frame).
+
+    Decodes and re-encodes the given files with ffmpeg's ``hstack``; nothing is rendered.
+
+    Returns:
+        The path written.
+    """
+    import imageio_ffmpeg
+
+    if len(inputs) < 2:
+        raise InvalidParameterError(f"inputs must name at least two videos, got {list(inputs)!r}")
+    with atomic_path(path) as tmp:
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y"]
+        for p in inputs:
+            cmd += ["-i", os.fspath(p)]
+        # tpad clones each stream's last frame so every panel is shown to the longest's end.
+        chains = "".join(f"[{i}:v]tpad=stop=-1:stop_mode=clone[v{i}];" for i in range(len(inputs)))
+        pads = "".join(f"[v{i}]" for i in range(len(inputs)))
+        cmd += ["-filter_complex", f"{chains}{pads}hstack=inputs={len(inputs)}:shortest=1[out]",
+                "-map", "[out]", "-an", *X264_ARGS, "-f", "mp4", os.fspath(tmp)]
+        longest = max(_n_frames(p) for p in inputs)
+        cmd[-3:-3] = ["-frames:v", str(longest)]
+        done = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, preexec_fn=die_with_parent)
+        if done.returncode != 0:
+            raise OutputPathError(f"{os.fspath(path)!r}: ffmpeg failed: "
+                                  f"{done.stderr.decode(errors='replace').strip()[-500:]}")
+    return Path(path)
+
+
+def _n_frames(path) -> int:
+    import imageio_ffmpeg
+
+    return int(imageio_ffmpeg.count_frames_and_secs(os.fspath(path))[0])
+
+
+def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[str]:
+    """One video per learner (overview with the close-up inset) and ``comparison.mp4``.
+
+    Args:
+        env: the environment the rollouts ran in (``render_mode="rgb_array"``).
+        rollouts: learner name → :class:`~ringrail.eval.rollout.Rollout`.
+        video_dir: the directory to write into.
+        config: an :class:`~ringrail.eval.evaluate.EvalConfig` (``frame_stride``,
+            ``video_fps``).
+
+    Returns:
+        The file names written, relative to ``video_dir``.
+    """
+    from ringrail.eval.rollout import iter_rollout_frames
+
+    fps = config.video_fps or 1.0 / (env.unwrapped.dt * config.frame_stride)
+    names = []
+    for name, ro in rollouts.items():
+        write_video(video_dir / f"{name}.mp4", iter_rollout_frames(env, ro, config.frame_stride, name), fps)
+        names.append(f"{name}.mp4")
+    if len(names) > 1:
+        hstack_videos([video_dir / n for n in names], video_dir / "comparison.mp4")
+        names.append("comparison.mp4")
+    return names

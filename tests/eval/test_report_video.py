@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ringrail.eval import report
-from ringrail.eval.video import annotate_frame, side_by_side, write_video
+from ringrail.eval.video import VideoWriter, annotate_frame, hstack_videos, inset, write_video
 
 
 def _results():
@@ -69,16 +69,47 @@ def test_led_overlay_colours():
 
 def test_video_decodes_with_expected_count_and_size(tmp_path):
     frames = [annotate_frame(np.full((37, 50, 3), 10 * i, np.uint8), i % 2 == 0) for i in range(9)]
-    both = side_by_side([frames, frames[:4]])
-    assert len(both) == 9 and both[0].shape == (37, 100, 3)
-    # the shorter stream holds its last frame
-    assert np.array_equal(both[8][:, 50:], frames[3])
-    write_video(tmp_path / "v.mp4", both, fps=10)
+    write_video(tmp_path / "v.mp4", iter(frames), fps=10)  # any iterable, streamed
     video = iio.imread(tmp_path / "v.mp4")
     # odd heights are padded by one row, never rescaled
-    assert video.shape == (9, 38, 100, 3)
-    with pytest.raises(ValueError, match="frames"):
+    assert video.shape == (9, 38, 50, 3)
+    assert abs(float(video[4, :37].mean()) - 40.0) < 6.0  # the frame's own grey level
+    with pytest.raises(ValueError, match="no frames"):
         write_video(tmp_path / "e.mp4", [], fps=10)
     with pytest.raises(ValueError, match="fps"):
         write_video(tmp_path / "e.mp4", frames, fps=0)
+    with pytest.raises(ValueError, match="shape"):
+        write_video(tmp_path / "e.mp4", [frames[0], np.zeros((20, 20, 3), np.uint8)], fps=10)
+    assert not (tmp_path / "e.mp4").exists() and not list(tmp_path.glob(".*"))  # nothing half-written
     assert math.isclose(iio.immeta(tmp_path / "v.mp4")["fps"], 10.0)
+
+
+def test_hstack_holds_the_shorter_video_and_does_not_rescale(tmp_path):
+    dark = [np.full((40, 48, 3), 20, np.uint8)] * 9
+    light = [np.full((40, 32, 3), 220, np.uint8)] * 4
+    write_video(tmp_path / "a.mp4", dark, fps=10)
+    write_video(tmp_path / "b.mp4", light, fps=10)
+    hstack_videos([tmp_path / "a.mp4", tmp_path / "b.mp4"], tmp_path / "ab.mp4")
+    both = iio.imread(tmp_path / "ab.mp4")
+    assert both.shape == (9, 40, 80, 3)
+    assert both[8, :, 48:].mean() > 200 and both[8, :, :48].mean() < 40  # last frame held
+    with pytest.raises(ValueError, match="at least two"):
+        hstack_videos([tmp_path / "a.mp4"], tmp_path / "x.mp4")
+
+
+def test_inset_border_shows_contact():
+    frame = np.zeros((60, 80, 3), np.uint8)
+    close = np.full((20, 30, 3), 7, np.uint8)
+    touching, clear = inset(frame, close, True), inset(frame, close, False)
+    assert tuple(touching[-1, -1]) == (255, 30, 30) and tuple(clear[-1, -1]) == (255, 255, 255)
+    assert (touching[-22:-2, -32:-2] == 7).all() and (touching[:30, :40] == 0).all()
+    with pytest.raises(ValueError, match="does not fit"):
+        inset(close, frame)
+
+
+def test_writer_error_inside_block_leaves_no_file(tmp_path):
+    with pytest.raises(RuntimeError, match="boom"):
+        with VideoWriter(tmp_path / "v.mp4", fps=5) as w:
+            w.append(np.zeros((16, 16, 3), np.uint8))
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []

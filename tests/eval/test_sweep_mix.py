@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ringrail.demos import Demonstration, DemoSet
-from ringrail.eval import evaluate, sweep
+from ringrail.eval import demosets, sweep
 
 
 def _demo(failed: bool, tag: float) -> Demonstration:
@@ -40,7 +40,7 @@ def _fake_collect(outcomes_by_operator):
 
 def test_mix_picks_first_of_each_kind_in_collection_order(monkeypatch):
     # study: F S F F S S ...
-    monkeypatch.setattr(evaluate, "collect", _fake_collect({"study": [True, False, True, True, False, False]}))
+    monkeypatch.setattr(demosets, "collect", _fake_collect({"study": [True, False, True, True, False, False]}))
     ds, info = sweep.mixed_demo_set(_FakeEnv(), "study", 5, 2, seed=0)
     tags = [float(d.pose[0, 0]) - 5000 for d in ds]
     assert [d.failed for d in ds] == [True, False, True, False, False]
@@ -50,7 +50,7 @@ def test_mix_picks_first_of_each_kind_in_collection_order(monkeypatch):
 
 
 def test_mix_tops_up_from_fallback_and_says_so(monkeypatch):
-    monkeypatch.setattr(evaluate, "collect", _fake_collect({"study": [True], "expert": [False]}))
+    monkeypatch.setattr(demosets, "collect", _fake_collect({"study": [True], "expert": [False]}))
     ds, info = sweep.mixed_demo_set(_FakeEnv(), "study", 3, 1, seed=0, max_pool=4)
     assert sum(d.failed for d in ds) == 1 and len(ds) == 3
     assert info["pool"] == 4 and info["fallback_success"] == 2 and info["fallback_failed"] == 0

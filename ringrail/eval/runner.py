@@ -1,0 +1,246 @@
+"""The one experiment runner: tasks in, typed records out, on a local pool or on Ray.
+
+A **task** is any picklable object with a ``key`` (a unique, file-name-safe string,
+:func:`ringrail.eval.store.task_key`) and a ``run()`` method returning a record of
+:mod:`ringrail.eval.records`. ``evaluate``, ``sweep``, ``study2d`` and ``tune`` build
+their tasks and call :func:`run_tasks`; nothing else in ``ringrail.eval`` starts
+processes.
+
+Backends:
+
+* ``"local"`` (default): ``jobs`` worker processes (default: every usable core,
+  ``len(os.sched_getaffinity(0))``) from a ``forkserver`` (a fresh interpreter, no MuJoCo
+  or GL state inherited; the heavy modules are imported once in the server). ``jobs=1``
+  runs in this process.
+* ``"ray"`` (``pip install "ringrail[ray]"``): one Ray task per task on the cluster at
+  ``address`` (``ray.init(address=...)``), or on a local Ray instance started for the run.
+
+Results do not depend on the backend or the number of jobs: each task builds its own
+environment and random streams from its own seed, workers use one BLAS thread, and every
+record returned passes through the same ``to_dict``/``from_dict`` round trip as a stored
+one.
+
+Interrupts: the first Ctrl-C or SIGTERM cancels queued tasks, waits at most ``grace``
+seconds for running ones (storing those that finish), stops the workers, prints one line
+and re-raises (the ``ringrail`` command exits 130 or 143); a second one exits at once.
+Every child process dies with its parent, also on ``kill -9``
+(:mod:`ringrail.eval._procs`).
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+from ringrail._validation import check_scalar
+from ringrail.errors import InvalidParameterError, WorkerStartError
+from ringrail.eval._procs import init_worker, interrupt_handling, restore_default_signals
+from ringrail.eval.machine import usable_cores
+
+__all__ = ["BACKENDS", "Task", "WorkerStartError", "resolve_jobs", "run_tasks"]
+
+BACKENDS = ("local", "ray")
+
+# Imported once in the fork server, so that each worker starts in a fraction of a second.
+# The guard comes first: it makes the fork server die with this process.
+_PRELOAD = ("ringrail.eval._forkserver_guard", "ringrail.eval.evaluate", "ringrail.eval.rollout",
+            "ringrail.envs", "ringrail.demos", "ringrail.learners", "gymnasium", "sklearn.mixture",
+            "scipy.optimize", "threadpoolctl")
+
+
+class Task(Protocol):
+    """What the runner executes."""
+
+    key: str
+
+    def run(self) -> Any:  # pragma: no cover - protocol
+        """Compute the task's record."""
+
+
+def resolve_jobs(jobs: int | None) -> int:
+    """``jobs`` checked, or every usable core when None."""
+    if jobs is None:
+        return usable_cores()
+    return check_scalar(jobs, "jobs", target_type=numbers.Integral, min_val=1)
+
+
+def _roundtrip(record):
+    """The record as the store would give it back (identical for every backend)."""
+    from ringrail.eval.records import record_from_dict
+
+    return record_from_dict(record.to_dict(), getattr(record, "arrays", None))
+
+
+def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None = None,
+              address: str | None = None, store=None, progress: bool = True, desc: str = "tasks",
+              grace: float = 5.0, log: Callable[[str], None] | None = None) -> list:
+    """Run every task (skipping those already in ``store``) and return their records.
+
+    Args:
+        tasks: objects with ``key`` and ``run()``; keys must be unique.
+        backend: ``"local"`` or ``"ray"``.
+        jobs: local worker processes (default: every usable core); ignored by Ray, whose
+            cluster decides.
+        address: Ray cluster address (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``);
+            None starts a local Ray instance. Only with ``backend="ray"``.
+        store: a :class:`~ringrail.eval.store.ResultStore`; finished tasks found there are
+            not run again, and each new record is saved the moment it arrives.
+        progress: one progress bar over all tasks (stderr).
+        desc: the bar's label.
+        grace: seconds to wait for running tasks after an interrupt.
+        log: where the one-line interrupt message goes (default: stderr).
+
+    Returns:
+        The records, in the order of ``tasks``.
+
+    Raises:
+        InvalidParameterError: a bad argument, before any task runs.
+        WorkerStartError: local workers could not start.
+        KeyboardInterrupt: after an interrupt (``TerminationRequested`` for SIGTERM), once
+            finished tasks are stored.
+    """
+    from ringrail.eval.progress import Progress
+
+    tasks = list(tasks)
+    if backend not in BACKENDS:
+        raise InvalidParameterError(f"backend must be one of {BACKENDS!r}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise InvalidParameterError(f"address={address!r} needs backend='ray', got {backend!r}")
+    jobs = resolve_jobs(jobs)
+    keys = [t.key for t in tasks]
+    if len(set(keys)) != len(keys):
+        dup = sorted({k for k in keys if keys.count(k) > 1})
+        raise InvalidParameterError(f"task keys must be unique, repeated: {dup[:3]!r}")
+    results: list = [None] * len(tasks)
+    todo = []
+    for i, t in enumerate(tasks):
+        done = store.load(t.key) if store is not None else None
+        if done is not None:
+            results[i] = done
+        else:
+            todo.append(i)
+    bar = Progress(len(tasks), desc=desc, enabled=progress, initial=len(tasks) - len(todo))
+
+    def finish(i: int, record) -> None:
+        record = _roundtrip(record)
+        if store is not None:
+            store.save(tasks[i].key, record)
+        results[i] = record
+        bar.update()
+
+    try:
+        with interrupt_handling():
+            try:
+                if todo and backend == "ray":
+                    from ringrail.eval.ray_backend import run_on_ray
+
+                    run_on_ray([(i, tasks[i]) for i in todo], finish, address=address, grace=grace)
+                elif jobs == 1 or len(todo) == 1:
+                    _run_here([(i, tasks[i]) for i in todo], finish)
+                else:
+                    _run_pool([(i, tasks[i]) for i in todo], finish, jobs, grace)
+            except KeyboardInterrupt as exc:
+                bar.close()
+                n_done = sum(r is not None for r in results)
+                kind = "terminated" if type(exc).__name__ == "TerminationRequested" else "interrupted"
+                where = f" (kept in {os.fspath(store.root)!r}; rerun with --resume)" if store else ""
+                (log or _stderr)(f"{desc}: {kind}; {n_done} of {len(tasks)} tasks finished{where}")
+                raise
+    finally:
+        bar.close()
+    return results
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _run_here(items: list[tuple[int, Task]], finish) -> None:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        for i, task in items:
+            record = task.run()
+            finish(i, record)
+
+
+def _check_not_bootstrapping() -> None:
+    """Inside a worker that is re-running an unguarded script: say what to do."""
+    import multiprocessing as mp
+
+    if mp.parent_process() is not None and getattr(sys.modules.get("__main__"), "__name__", "") == "__mp_main__":
+        raise WorkerStartError(_GUARD_HINT)
+
+
+_GUARD_HINT = ("worker processes re-run the main script when they start; put the call under "
+               "`if __name__ == \"__main__\":` in your script, or pass jobs=1")
+
+
+def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    _check_not_bootstrapping()
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    ctx = mp.get_context(method)
+    if method == "forkserver":
+        # The guard reads this to know that its process is our fork server.
+        os.environ["RINGRAIL_FORKSERVER_PARENT"] = str(os.getpid())
+        ctx.set_forkserver_preload(list(_PRELOAD))
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker)
+    futures = {pool.submit(_run_task, task): i for i, task in items}
+    pending = set(futures)
+    try:
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                finish(futures[fut], fut.result())
+    except BrokenProcessPool as exc:
+        _stop_pool(pool, pending, futures, finish, 0.0)
+        raise WorkerStartError(f"a worker process died ({exc}); if this was called from a script, "
+                               f"{_GUARD_HINT}") from None
+    except KeyboardInterrupt:
+        restore_default_signals()
+        _stop_pool(pool, pending, futures, finish, grace)
+        raise
+    except BaseException:
+        _stop_pool(pool, pending, futures, finish, 0.0)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _run_task(task: Task):
+    return task.run()
+
+
+def _stop_pool(pool, pending, futures, finish, grace: float) -> None:
+    """Cancel queued tasks, keep what finishes within ``grace`` s, then kill the workers."""
+    from concurrent.futures import wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    for fut in pending:
+        fut.cancel()
+    running = [f for f in pending if not f.cancelled()]
+    if running and grace > 0:
+        deadline = time.monotonic() + grace
+        left = set(running)
+        while left and time.monotonic() < deadline:
+            done, left = wait(left, timeout=max(0.0, deadline - time.monotonic()))
+            for fut in done:
+                try:
+                    finish(futures[fut], fut.result())
+                except (BrokenProcessPool, Exception):  # noqa: BLE001 - a dying task is not kept
+                    pass
+    # Kill rather than wait: a task may take minutes, and the user asked to stop.
+    processes = list(getattr(pool, "_processes", {}).values())
+    for p in processes:
+        if p.is_alive():
+            p.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.join(timeout=2.0)
