@@ -516,7 +516,7 @@ def run_evaluation(config: EvalConfig, seeds: Sequence[int], out_dir: str | os.P
         run["timing"] = {"wall_time": time.perf_counter() - t0, "jobs": jobs, "backend": backend,
                          "machine": machine_description()}
         results = write_evaluation(run_dir.path, run, seed_results)
-        run_dir.commit()
+        run_dir.commit(run["tasks"])
     finally:
         run_dir.close()
     if log:

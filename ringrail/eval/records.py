@@ -160,10 +160,13 @@ def flatten_arrays(tree: Any, prefix: str = "") -> dict[str, np.ndarray]:
 
     List positions are written as ``#i`` and dict keys as themselves, so that
     :func:`unflatten_arrays` can rebuild lists and dicts exactly. ``None`` leaves are
-    stored as an empty float array marked ``~none``.
+    stored as an empty float array marked ``~none``, empty lists and dicts as ``~emptylist``
+    and ``~emptydict``.
     """
     out: dict[str, np.ndarray] = {}
     if isinstance(tree, Mapping):
+        if not tree:
+            out[f"{prefix}~emptydict"] = np.zeros(0)
         for k, v in tree.items():
             if "/" in str(k) or str(k).startswith(("#", "~")):
                 raise ValueError(f"array key {k!r} must not contain '/' or start with '#'/'~'")
@@ -204,6 +207,8 @@ def _rebuild(node: Any) -> Any:
         return None
     if "~emptylist" in node:
         return []
+    if "~emptydict" in node:
+        return {}
     if node and all(k.startswith("#") for k in node):
         return [_rebuild(node[k]) for k in sorted(node, key=lambda k: int(k[1:]))]
     return {k: _rebuild(v) for k, v in node.items()}

@@ -33,7 +33,7 @@ import json
 import os
 import shutil
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -176,13 +176,22 @@ class RunDirectory:
                                   f"({exc.strerror or exc})") from None
         return self
 
-    def commit(self) -> Path:
+    def commit(self, keys: Sequence[str] | None = None) -> Path:
         """Make the staged run the content of ``out`` (atomically where the OS allows).
+
+        Args:
+            keys: the run's task keys; stored tasks of other runs (left by a ``--resume``
+                with different settings) are removed first.
 
         Returns:
             ``out``.
         """
         final, staging = self.final, self.staging
+        if keys is not None:
+            wanted = set(keys)
+            for path in self.store.tasks.glob("*"):
+                if path.name.split(".")[0] not in wanted:
+                    path.unlink()
         try:
             if final.exists():
                 if not _exchange(staging, final):
@@ -206,6 +215,7 @@ class RunDirectory:
         """Release the lock (the staging directory stays for ``--resume``)."""
         if self._lock is not None:
             with contextlib.suppress(OSError):
+                os.unlink(self._lock.name)  # others take the lock without waiting: no race
                 self._lock.close()
             self._lock = None
 

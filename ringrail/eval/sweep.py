@@ -114,7 +114,7 @@ def run_sweep(base: EvalConfig, seeds: Sequence[int], out_dir: str | os.PathLike
         run["timing"] = {"wall_time": time.perf_counter() - t0, "jobs": jobs, "backend": backend,
                          "machine": machine_description()}
         out = write_sweep(run_dir.path, run, flat)
-        run_dir.commit()
+        run_dir.commit(run["tasks"])
     finally:
         run_dir.close()
     if log:

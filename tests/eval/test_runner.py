@@ -1,0 +1,307 @@
+"""The runner: result store and --resume, staged commits, interrupts, kill -9, config errors.
+
+Real tasks on a 7 cm rail (a seed takes about a second); subprocess tests drive the
+``ringrail`` command or a small script and send it real signals. Timeouts here only
+guard against hangs; no test asserts on wall-clock time.
+"""
+
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ringrail.cli import main
+from ringrail.errors import InvalidParameterError, OutputPathError
+from ringrail.eval.evaluate import EvalConfig, SeedTask, run_evaluation
+from ringrail.eval.progress import Progress
+from ringrail.eval.records import (CellResult, LearnerRecord, SeedResult, flatten_arrays, record_from_dict,
+                                   unflatten_arrays)
+from ringrail.eval.report import deterministic_part, load_results
+from ringrail.eval.runner import run_tasks
+from ringrail.eval.store import ResultStore, RunDirectory
+from ringrail.geometry import RailSpec
+
+SHORT = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
+                                 (0.03, 0, 0.03)), name="short")
+FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm", "proposed"), n_demos=3)
+
+
+@pytest.fixture(scope="module")
+def rail_json(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rail") / "short.json"
+    path.write_text(json.dumps(SHORT.to_dict()))
+    return path
+
+
+def _cli(rail_json, out, *extra):
+    return [sys.executable, "-m", "ringrail.cli", "evaluate", "--out", str(out), "--rail", str(rail_json),
+            "--learners", "gmm", "proposed", "--n-demos", "3", "--no-video", "--no-figures", *extra]
+
+
+def _wait_for(predicate, timeout=120.0, what="condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _stored(out: Path) -> int:
+    tasks = out.parent / f".{out.name}.partial" / "tasks"
+    return len(list(tasks.glob("*.json"))) if tasks.is_dir() else 0
+
+
+def _group(pgid: int) -> list[str]:
+    """Live (non-zombie) processes of a process group."""
+    done = subprocess.run(["ps", "-o", "stat=,cmd=", "-g", str(pgid)], capture_output=True, text=True)
+    return [line for line in done.stdout.splitlines() if line.strip() and not line.strip().startswith("Z")]
+
+
+# ------------------------------------------------------------------------ records
+
+def test_records_round_trip_exactly_with_nan_and_arrays(tmp_path):
+    rec = SeedResult(scenario="s", seed=3, n_demos=2, n_failed_demos=1, completion_threshold=0.99,
+                     records=(LearnerRecord("gmm", {"success": 1.0, "rmse_demo": float("nan")}, fit_time=0.5),
+                              LearnerRecord("x", {"success": 0.0}, error="ValueError: no")),
+                     mix={"pool": 4}, videos=("gmm.mp4",),
+                     arrays={"demos": [{"t": np.arange(3.0)}], "rollouts": {}, "w": 0.25, "none": None})
+    store = ResultStore(tmp_path)
+    store.save("k", rec)
+    back = store.load("k")
+    assert json.dumps(back.to_dict()) == json.dumps(rec.to_dict())  # NaN compares unequal to itself
+    assert math.isnan(back.records[0].metrics["rmse_demo"]) and back.records[1].error == "ValueError: no"
+    assert np.array_equal(back.arrays["demos"][0]["t"], np.arange(3.0))
+    assert back.arrays["w"] == 0.25 and back.arrays["none"] is None and back.arrays["rollouts"] == {}
+    assert store.load("missing") is None
+    cell = CellResult({"rmse": 0.1}, seconds=2.0)
+    assert record_from_dict(cell.to_dict()) == cell
+    with pytest.raises(ValueError, match="kind"):
+        record_from_dict({"kind": "bogus"})
+    flat = flatten_arrays({"a": [np.ones(2), {"b": 3}]})
+    assert set(flat) == {"a/#0", "a/#1/b"} and unflatten_arrays(flat)["a"][1]["b"] == 3
+
+
+def test_progress_without_a_terminal_prints_lines_not_carriage_returns():
+    stream = io.StringIO()
+    bar = Progress(4, desc="sweep", stream=stream, interval=0.0)
+    for _ in range(4):
+        bar.update()
+    bar.close()
+    text = stream.getvalue()
+    assert "\r" not in text and "sweep: 4/4 tasks" in text and "ETA" in text
+    quiet = io.StringIO()
+    Progress(4, stream=quiet, enabled=False).update()
+    assert quiet.getvalue() == ""
+
+
+def test_run_tasks_refuses_bad_arguments_before_running():
+    tasks = [SeedTask(FAST, 0), SeedTask(FAST, 0)]
+    with pytest.raises(InvalidParameterError, match="unique"):
+        run_tasks(tasks, progress=False)
+    with pytest.raises(InvalidParameterError, match="backend"):
+        run_tasks(tasks[:1], backend="slurm", progress=False)
+    with pytest.raises(InvalidParameterError, match="address"):
+        run_tasks(tasks[:1], address="auto", progress=False)
+    with pytest.raises(InvalidParameterError, match="jobs"):
+        run_tasks(tasks[:1], jobs=0, progress=False)
+
+
+# ------------------------------------------------------------------ store, resume, commit
+
+def test_resume_reuses_stored_tasks_and_report_rebuilds_from_the_store(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    first = run_evaluation(FAST, [0, 1], out, jobs=1, video=False, figures=True, progress=False)
+    stored = sorted((out / "tasks").glob("*.json"))
+    assert len(stored) == 2 and (out / "run.json").is_file() and (out / "report.html").is_file()
+
+    # --resume with one more seed: the two stored seeds are not run again.
+    from ringrail.eval import evaluate
+
+    ran = []
+    real = evaluate.evaluate_seed
+    monkeypatch.setattr(evaluate, "evaluate_seed", lambda c, s, **kw: ran.append(s) or real(c, s, **kw))
+    again = run_evaluation(FAST, [0, 1, 2], out, jobs=1, video=False, figures=True, progress=False, resume=True)
+    assert ran == [2]
+    assert again["records"][:4] == first["records"]
+
+    # The report is rebuilt from run.json + tasks/ alone, identically.
+    before = deterministic_part(load_results(out / "results.json"))
+    for name in ("results.json", "results.csv", "report.md", "report.html", "fig_paths.png"):
+        (out / name).unlink()
+    assert main(["report", str(out)]) == 0
+    assert deterministic_part(load_results(out / "results.json")) == before
+    assert (out / "fig_paths.png").is_file() and "<table>" in (out / "report.html").read_text()
+
+
+def test_failed_run_leaves_the_earlier_complete_out_untouched(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    run_evaluation(FAST, [0], out, jobs=1, video=False, figures=False, progress=False)
+    snapshot = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+
+    from ringrail.eval import report
+
+    def full_disk(path, *args, **kwargs):
+        raise OutputPathError(f"{os.fspath(path)!r}: No space left on device")
+
+    monkeypatch.setattr(report, "write_report", full_disk)
+    with pytest.raises(OutputPathError, match="No space left"):
+        run_evaluation(FAST, [0, 1], out, jobs=1, video=False, figures=False, progress=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == snapshot
+    assert len(list((out / "tasks").glob("*.json"))) == 1
+    # the new run's finished tasks wait in the staging directory for --resume
+    assert _stored(out) == 2
+
+
+def test_out_problems_are_found_before_any_task(tmp_path, monkeypatch):
+    from ringrail.eval import evaluate
+
+    monkeypatch.setattr(evaluate, "evaluate_seed", lambda *a, **k: pytest.fail("a task ran"))
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    with pytest.raises(OutputPathError, match="not a directory"):
+        run_evaluation(FAST, [0], a_file, progress=False)
+    with pytest.raises(OutputPathError, match="cannot be"):
+        run_evaluation(FAST, [0], a_file / "sub", progress=False)
+    foreign = tmp_path / "home"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("x")
+    with pytest.raises(OutputPathError, match="not a ringrail run"):
+        run_evaluation(FAST, [0], foreign, progress=False)
+    assert (foreign / "thesis.tex").read_text() == "x"
+    held = RunDirectory(tmp_path / "busy").open({"command": "evaluate"})
+    try:
+        with pytest.raises(OutputPathError, match="another ringrail run"):
+            run_evaluation(FAST, [0], tmp_path / "busy", progress=False)
+    finally:
+        held.close()
+
+
+def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["evaluate", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"n_components": -1}}',
+                 "--out", str(out), "--no-progress"])
+    assert code != 0 and "n_components" in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / ".out.partial").exists()
+
+    from ringrail.demos import Demonstration, DemoSet, save_demos
+
+    one = Demonstration(t=np.array([0.02]), pose=np.array([[0.0, 0, 0.03, 1, 0, 0, 0]]), qpos=np.zeros((1, 6)),
+                        action=np.zeros((1, 7)), contact=np.zeros(1, bool), clearance=np.full(1, 1e-3),
+                        progress=np.zeros(1))
+    path = save_demos(DemoSet([one, one]), tmp_path / "one_step.h5")
+    code = main(["evaluate", "--demos", str(path), "--learners", "gmm", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code != 0 and "one_step.h5" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------------ signals
+
+def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json):
+    out = tmp_path / "run"
+    driver = tmp_path / "driver.py"
+    # The library API under a __main__ guard; the exit status is the script's own.
+    driver.write_text(textwrap.dedent(f"""
+        import sys
+        from ringrail.eval.evaluate import EvalConfig, run_evaluation
+        from ringrail.geometry import RailSpec
+        import json
+        if __name__ == "__main__":
+            config = EvalConfig(rail=json.load(open({str(rail_json)!r})), learners=("gmm", "proposed"), n_demos=3)
+            try:
+                run_evaluation(config, range(12), {str(out)!r}, jobs=2, video=False, figures=False)
+            except KeyboardInterrupt:
+                sys.exit(130)
+    """))
+    proc = subprocess.Popen([sys.executable, str(driver)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        proc.send_signal(signal.SIGINT)  # to the parent only, as a supervisor would
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    lines = [line for line in err.splitlines() if "interrupted" in line]
+    assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err
+    kept = _stored(out)
+    assert 1 <= kept < 12 and not out.exists()  # queued tasks cancelled; nothing committed
+    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+
+
+def test_second_sigint_exits_at_once(tmp_path, rail_json):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cli(rail_json, out, "--seeds", "12", "--jobs", "2"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _wait_for(lambda: len(_group(proc.pid)) >= 4, what="the workers to start")  # parent, tracker, server, worker
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode in (-signal.SIGINT, 130)
+    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+
+
+def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cli(rail_json, out, "--seeds", "12", "--jobs", "2"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode != 0
+    assert "terminated" in err and "--resume" in err
+    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+
+
+def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_json):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cli(rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        assert len(_group(proc.pid)) >= 3  # parent, fork server, workers (and maybe ffmpeg)
+        proc.kill()
+        proc.wait(timeout=10)
+    finally:
+        proc.kill()
+    # every child (workers, fork server, resource tracker, ffmpeg) dies with the parent
+    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the children to die")
+    kept = _stored(out)
+    assert not out.exists() and kept >= 1
+    resume = _cli(rail_json, out, "--seeds", "4", "--jobs", "1", "--video", "--video-size", "64x48", "--resume",
+                  "--no-progress")
+    assert main(resume[3:]) == 0
+    res = load_results(out / "results.json")
+    assert res["seeds"] == [0, 1, 2, 3] and len(list((out / "tasks").glob("*.json"))) == 4
+    assert not list(out.rglob(".*"))  # no partial video or temporary left
+
+
+def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, rail_json):
+    script = tmp_path / "plain.py"
+    script.write_text(textwrap.dedent(f"""
+        import json
+        from ringrail.eval.evaluate import EvalConfig, run_evaluation
+        config = EvalConfig(rail=json.load(open({str(rail_json)!r})), learners=("gmm",), n_demos=2)
+        run_evaluation(config, [0, 1], {str(tmp_path / "out")!r}, jobs=2, video=False, figures=False,
+                       progress=False)
+    """))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
+    assert done.returncode != 0
+    assert 'if __name__ == "__main__":' in done.stderr and "WorkerStartError" in done.stderr
