@@ -17,7 +17,9 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["summarise", "wilson_interval", "success_rate", "aggregate_records", "paired_success"]
+from ringrail.errors import InvalidParameterError
+
+__all__ = ["aggregate_records", "describe", "paired_success", "success_rate", "summarise", "wilson_interval"]
 
 
 def summarise(values: Iterable[float], confidence: float = 0.95) -> dict[str, float]:
@@ -32,7 +34,7 @@ def summarise(values: Iterable[float], confidence: float = 0.95) -> dict[str, fl
         finite value everything but ``n`` is NaN; with one, std and the CI are NaN.
     """
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+        raise InvalidParameterError(f"confidence must be in (0, 1), got {confidence!r}")
     x = np.asarray(list(values), dtype=float).ravel()
     x = x[np.isfinite(x)]
     n = int(x.size)
@@ -47,6 +49,27 @@ def summarise(values: Iterable[float], confidence: float = 0.95) -> dict[str, fl
     return {"n": n, "mean": mean, "std": std, "ci_low": mean - half, "ci_high": mean + half, "ci_half": half}
 
 
+def describe(values: Iterable[float]) -> dict[str, float | int]:
+    """Mean, sample std (ddof = 1; NaN for one value), min, max and count of the finite values.
+
+    Non-finite values (a learner that raised) are counted in ``n_failed_runs``. The 2-D
+    study's tables use this; :func:`summarise` adds the confidence interval instead.
+    """
+    arr = np.asarray(list(values), dtype=float)
+    ok = arr[np.isfinite(arr)]
+    if ok.size == 0:
+        return {"mean": float("nan"), "std": float("nan"), "min": float("nan"), "max": float("nan"),
+                "n": 0, "n_failed_runs": int(arr.size)}
+    return {
+        "mean": float(ok.mean()),
+        "std": float(ok.std(ddof=1)) if ok.size > 1 else float("nan"),
+        "min": float(ok.min()),
+        "max": float(ok.max()),
+        "n": int(ok.size),
+        "n_failed_runs": int(arr.size - ok.size),
+    }
+
+
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion.
 
@@ -59,11 +82,11 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
         (low, high), both in [0, 1].
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
+        raise InvalidParameterError(f"n must be a positive integer, got {n!r}")
     if not isinstance(successes, (int, np.integer)) or not 0 <= successes <= n:
-        raise ValueError(f"successes must be an integer in [0, {n}], got {successes!r}")
+        raise InvalidParameterError(f"successes must be an integer in [0, {n}], got {successes!r}")
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+        raise InvalidParameterError(f"confidence must be in (0, 1), got {confidence!r}")
     z = float(stats.norm.ppf(0.5 + confidence / 2.0))
     p = successes / n
     denom = 1.0 + z * z / n
@@ -85,9 +108,9 @@ def success_rate(flags: Sequence[float], confidence: float = 0.95) -> dict[str, 
     """
     f = np.asarray(flags, dtype=float).ravel()
     if f.size == 0:
-        raise ValueError("flags must not be empty")
+        raise InvalidParameterError("flags must not be empty")
     if not np.all((f == 0) | (f == 1)):
-        raise ValueError(f"flags must be 0/1, got {f[(f != 0) & (f != 1)][:3]!r}")
+        raise InvalidParameterError(f"flags must be 0/1, got {f[(f != 0) & (f != 1)][:3]!r}")
     k, n = int(f.sum()), int(f.size)
     lo, hi = wilson_interval(k, n, confidence)
     return {"n": n, "successes": k, "rate": k / n, "ci_low": lo, "ci_high": hi}
@@ -141,7 +164,7 @@ def paired_success(records: Sequence[Mapping], a: str, b: str) -> dict[str, floa
     keys = sorted({(sc, sd) for sc, sd, _ in by}, key=str)
     pairs = [(by[(sc, sd, a)], by[(sc, sd, b)]) for sc, sd in keys if (sc, sd, a) in by and (sc, sd, b) in by]
     if not pairs:
-        raise ValueError(f"no seed has both learners {a!r} and {b!r}")
+        raise InvalidParameterError(f"no seed has both learners {a!r} and {b!r}")
     a_only = sum(x and not y for x, y in pairs)
     b_only = sum(y and not x for x, y in pairs)
     both = sum(x and y for x, y in pairs)

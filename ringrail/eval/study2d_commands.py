@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from typing import Any
+
+from ringrail.errors import InvalidParameterError
 
 
 def _kwargs(text: str) -> dict[str, Any]:
@@ -24,7 +25,7 @@ def _scenario_fields(fields: dict[str, Any] | None) -> dict[str, Any]:
     out = dict(fields or {})
     for key in ("pattern", "n_steps", "n_failed"):
         if key in out:
-            raise ValueError(f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed")
+            raise InvalidParameterError(f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed")
     for key, value in out.items():
         if isinstance(value, list):
             out[key] = tuple(value)
@@ -60,7 +61,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="quick look: n_steps 100 and at most 3 seeds for the sweep and the ablation",
     )
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    from ringrail.eval.commands import run_options
+
+    run_options(p)
+    p.add_argument("--resume", action="store_true", help="keep the finished cells of an interrupted run")
     for m in ("gmm", "tlfsd", "proposed"):
         p.add_argument(
             f"--{m}-kwargs",
@@ -76,7 +80,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="JSON",
         help='ScenarioConfig fields to change for both patterns, e.g. \'{"band": 0.1, "failure_direction": "in"}\'',
     )
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (as --no-progress)")
     p.set_defaults(func=_handle)
 
 
@@ -106,8 +110,11 @@ def _handle(args: argparse.Namespace) -> int:
         ablation_seeds=abl_seeds,
         scenario=_scenario_fields(args.scenario),
     )
-    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    out = run_study(config, args.out, jobs=args.jobs, progress=progress)
+    from ringrail.eval.commands import _run_kwargs
+
+    kw = _run_kwargs(args)
+    kw["progress"] = kw["progress"] and not args.quiet
+    out = run_study(config, args.out, resume=args.resume, **kw)
     from ringrail.eval.study2d_report import results_markdown
 
     print(results_markdown(out["results"]))

@@ -1,6 +1,6 @@
 """Tables, figures and files of the 2-D study (:mod:`ringrail.eval.study2d`).
 
-:func:`write_outputs` writes what :func:`ringrail.eval.study2d.run_study` produced into a
+:func:`write_outputs` writes what :func:`ringrail.eval.study2d_run.run_study` produced into a
 directory, all atomically: ``study2d_figure.png`` (the study's Fig. 3 re-made for the
 study-like seed), ``table.md`` / ``results.json``, ``sensitivity.md`` / ``.json`` with
 ``study2d_sensitivity.png``, and ``ablation.md`` / ``.json``. The Markdown builders and
@@ -20,7 +20,8 @@ import numpy as np
 from ringrail.eval.fileio import atomic_write_bytes, atomic_write_text
 from ringrail.eval.plots import LEARNER_COLOURS
 from ringrail.eval.report import write_json
-from ringrail.eval.study2d import STUDY_RMSE, Scenario, StudyConfig, generate_scenario
+from ringrail.eval.study2d_run import STUDY_RMSE, StudyConfig
+from ringrail.eval.study2d_scenario import Scenario, generate_scenario
 
 __all__ = [
     "ablation_markdown",

@@ -26,6 +26,9 @@ EXPECTED_FILES = {
     "sensitivity.json",
     "ablation.md",
     "ablation.json",
+    "report.html",
+    "run.json",
+    "tasks",
 }
 
 
@@ -137,15 +140,15 @@ def test_metrics_known_answers():
 
 def test_bad_arguments_raise_value_error_naming_them(tmp_path):
     with pytest.raises(ValueError, match="seeds.*0"):
-        run_study(seeds=0, learner_factory=_MeanOfSuccesses)
+        run_study(seeds=0, learner_factory=_MeanOfSuccesses, jobs=1)
     with pytest.raises(ValueError, match="pattern.*'tan'"):
-        run_study(seeds=1, patterns=("sine", "tan"), learner_factory=_MeanOfSuccesses)
+        run_study(seeds=1, patterns=("sine", "tan"), learner_factory=_MeanOfSuccesses, jobs=1)
     with pytest.raises(ValueError, match="pattern.*'tan'"):
         generate_scenario("tan", random_state=0)
     with pytest.raises(ValueError, match="n_failed.*7"):
         generate_scenario("sine", random_state=0, n_failed=7)
     with pytest.raises(ValueError, match="n_failed.*9"):
-        run_study(seeds=2, n_failed=9, learner_factory=_MeanOfSuccesses)
+        run_study(seeds=2, n_failed=9, learner_factory=_MeanOfSuccesses, jobs=1)
     with pytest.raises(ValueError, match="random_state"):
         generate_scenario("sine", random_state=-1)
     with pytest.raises(ValueError, match="band"):
@@ -173,7 +176,7 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     out = run_study(
         StudyConfig(seeds=2, n_steps=40, sensitivity_seeds=1, ablation_seeds=1),
         tmp_path / "run",
-        learner_factory=_MeanOfSuccesses,
+        learner_factory=_MeanOfSuccesses, jobs=1,
     )
     assert {p.name for p in (tmp_path / "run").iterdir()} == EXPECTED_FILES
     res = json.loads((tmp_path / "run" / "results.json").read_text())
@@ -276,12 +279,12 @@ def test_worker_processes_give_the_same_numbers():
 def test_scenario_overrides_reach_the_generator_and_the_table(tmp_path):
     out = run_study(seeds=1, patterns=("cosine",), methods=("gmm",), n_steps=30, sensitivity=False,
                     ablation=False, scenario={"band": 0.3, "failure_direction": "out"},
-                    learner_factory=_MeanOfSuccesses, out=tmp_path)
+                    learner_factory=_MeanOfSuccesses, jobs=1, out=tmp_path)
     table = (tmp_path / "table.md").read_text()
     assert "band=0.3" in table and "failure_direction='out'" in table
     assert out["results"]["config"]["scenario_defaults"]["cosine"]["band"] == 0.3
     with pytest.raises(ValueError, match="scenario.*'bandd'"):
-        run_study(seeds=1, scenario={"bandd": 0.3}, learner_factory=_MeanOfSuccesses)
+        run_study(seeds=1, scenario={"bandd": 0.3}, learner_factory=_MeanOfSuccesses, jobs=1)
 
 
 def test_time_warp_and_lengths_are_opt_in_and_labelled_in_task_phase():
