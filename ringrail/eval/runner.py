@@ -83,8 +83,8 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None
     Args:
         tasks: objects with ``key`` and ``run()``; keys must be unique.
         backend: ``"local"`` or ``"ray"``.
-        jobs: local worker processes (default: every usable core); ignored by Ray, whose
-            cluster decides.
+        jobs: local worker processes (default: every usable core); with Ray, the CPUs of
+            the local instance it starts (a joined cluster has its own).
         address: Ray cluster address (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``);
             None starts a local Ray instance. Only with ``backend="ray"``.
         store: a :class:`~ringrail.eval.store.ResultStore`; finished tasks found there are
@@ -138,7 +138,7 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None
                 if todo and backend == "ray":
                     from ringrail.eval.ray_backend import run_on_ray
 
-                    run_on_ray([(i, tasks[i]) for i in todo], finish, address=address, grace=grace)
+                    run_on_ray([(i, tasks[i]) for i in todo], finish, address=address, jobs=jobs, grace=grace)
                 elif jobs == 1 or len(todo) == 1:
                     _run_here([(i, tasks[i]) for i in todo], finish)
                 else:
