@@ -257,7 +257,7 @@ def _sweep(args) -> int:
         if args.mixes is not None or args.operators is not None:
             raise InvalidParameterError("--grid describes the scenarios; do not combine it with --mixes/--operators")
         grid = load_grid(args.grid, config)
-        scenarios = grid.scenarios
+        config, scenarios = grid.base, grid.scenarios
         seeds = grid.seeds if grid.seeds is not None else seeds
     elif args.mixes is not None:
         bad = [k for k in args.mixes if k > args.n_demos]

@@ -347,10 +347,14 @@ def check_inputs(config: EvalConfig) -> None:
         if not isinstance(kwargs, dict):
             raise InvalidParameterError(f"learner_kwargs[{name!r}] must be a dict, got {kwargs!r}")
         try:
-            learner = make_learner(name, random_state=0, **kwargs)  # ValueError for an unknown name
+            learner = make_learner(name, random_state=0, **kwargs)
         except TypeError as exc:
             raise InvalidParameterError(f"learner_kwargs[{name!r}] = {kwargs!r} is not accepted by "
                                         f"{name!r}: {exc}") from None
+        except ValueError as exc:  # an unknown name; the message lists the available ones
+            if isinstance(exc, InvalidParameterError):
+                raise
+            raise InvalidParameterError(str(exc)) from None
         validate = getattr(learner, "_validate_params", None)  # the check ``fit`` starts with
         if validate is not None:
             try:
