@@ -1,80 +1,140 @@
-"""Benchmark of the evaluation protocol (``ringrail evaluate``'s default).
+"""Benchmark of ``ringrail evaluate``'s default run: video cost and peak memory.
 
-Prints seconds per seed without video (``--jobs 1`` and ``--jobs 2``), the extra cost of
-the videos of one seed, the speed-up of ``--jobs 2`` over ``--jobs 1``, the projected
-time of a 20-seed run, and checks that both job counts give identical results. The
-one-minute load average before and after is printed: on a shared machine other work
-inflates the figures (and depresses the speed-up), so quote it with them.
+1. The cost of the videos of seed 0: ``evaluate_seed`` on the default configuration with
+   and without ``video_dir`` in this process (the difference is rendering, encoding and
+   the side-by-side montage), ``--repeats`` times each, medians printed.
+2. The peak memory of the default command with videos (``ringrail evaluate --seeds N``,
+   every usable core): the summed proportional set size (PSS, shared pages divided
+   among the processes sharing them) of the command's whole process tree — parent, fork
+   server, workers, ffmpeg — sampled every 0.2 s; the summed RSS (an upper bound that
+   counts shared pages once per process) is printed too.
 
-    python benchmarks/bench_evaluate.py --seeds 8
+The machine is shared: the load average before and after is printed; quote it.
 
-Targets (issue 6): 20 seeds without video in <= 5 min on 2 cores; --jobs 2 >= 1.7x.
+    python benchmarks/bench_evaluate.py               # the default run: 20 seeds
+    python benchmarks/bench_evaluate.py --seeds 4     # quicker, same per-seed memory
+
+Targets (issue 12): peak memory of the default run with videos <= 400 MB; video cost for
+seed 0 <= 10 s.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 
 def _load() -> str:
-    try:
-        return " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:  # pragma: no cover
-        return "?"
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _group_memory(pgid: int) -> tuple[int, int]:
+    """(PSS, RSS) in bytes summed over the live processes of process group ``pgid``."""
+    pss = rss = 0
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = Path(entry.path, "stat").read_text()
+            if int(stat.rsplit(")", 1)[1].split()[2]) != pgid:
+                continue
+            for line in Path(entry.path, "smaps_rollup").read_text().splitlines():
+                if line.startswith("Pss:"):
+                    pss += int(line.split()[1]) * 1024
+                elif line.startswith("Rss:"):
+                    rss += int(line.split()[1]) * 1024
+        except (OSError, IndexError, ValueError):
+            continue  # the process ended meanwhile
+    return pss, rss
+
+
+def video_cost(repeats: int) -> None:
+    from ringrail.eval.evaluate import EvalConfig, evaluate_seed
+
+    config = EvalConfig()
+    evaluate_seed(config, 0)  # warm-up: imports, model compilation, EGL
+    with_video, without = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        evaluate_seed(config, 0)
+        without.append(time.perf_counter() - t0)
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = evaluate_seed(config, 0, video_dir=tmp)
+            with_video.append(time.perf_counter() - t0)
+            sizes = {v: os.path.getsize(os.path.join(tmp, v)) for v in res.videos}
+    a, b = statistics.median(with_video), statistics.median(without)
+    print(
+        f"seed 0 without video: {b:.1f} s, with video "
+        f"({config.video_width}x{config.video_height}, stride "
+        f"{config.frame_stride}, close-up inset): {a:.1f} s; video cost {a - b:.1f} s "
+        f"(median of {repeats}; target <= 10 s)"
+    )
+    print("video sizes: " + ", ".join(f"{k} {v / 1e3:.0f} kB" for k, v in sizes.items()))
+
+
+def peak_memory(seeds: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [
+            sys.executable,
+            "-m",
+            "ringrail.cli",
+            "evaluate",
+            "--seeds",
+            str(seeds),
+            "--out",
+            os.path.join(tmp, "run"),
+            "--no-progress",
+        ]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        )
+        peak_pss = peak_rss = 0
+        while proc.poll() is None:
+            pss, rss = _group_memory(proc.pid)
+            peak_pss, peak_rss = max(peak_pss, pss), max(peak_rss, rss)
+            time.sleep(0.2)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            print(proc.stderr.read().decode()[-2000:])
+            raise SystemExit(f"ringrail evaluate failed with exit status {proc.returncode}")
+    print(
+        f"`ringrail evaluate --seeds {seeds}` (videos on, every core): {wall:.0f} s; peak memory "
+        "of the "
+        f"process tree: PSS {peak_pss / 2**20:.0f} MB (target <= 400 MB), summed RSS "
+        f"{peak_rss / 2**20:.0f} MB"
+    )
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=8, help="seeds per measurement (default 8)")
-    parser.add_argument("--no-video", action="store_true", help="skip the video measurement")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=20,
+        help="seeds of the memory run (default 20, the default run)",
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=2, help="repeats of the video-cost measurement (default 2)"
+    )
+    parser.add_argument("--no-memory", action="store_true", help="skip the memory run")
     args = parser.parse_args(argv)
+    from ringrail.eval.machine import machine_description
 
-    from ringrail.eval.evaluate import EvalConfig, machine_description, run_tasks
-    from ringrail.eval.report import _clean
-
-    config = EvalConfig()
-    seeds = list(range(args.seeds))
     print(f"machine: {machine_description()}")
     print(f"load average before: {_load()}")
-    # Warm-up outside the timings: imports, MuJoCo model compilation caches, EGL.
-    t0 = time.perf_counter()
-    run_tasks([(config, 1000, {})], jobs=1, progress=False)
-    print(f"warm-up seed (imports included): {time.perf_counter() - t0:.1f} s")
-
-    timings = {}
-    outputs = {}
-    for jobs in (1, 2):
-        t0 = time.perf_counter()
-        res = run_tasks([(config, s, {}) for s in seeds], jobs=jobs, progress=False)
-        timings[jobs] = time.perf_counter() - t0
-        outputs[jobs] = json.dumps(_clean([{k: v for k, v in r.items() if k != "timing"} for r in res]),
-                                   sort_keys=True)
-        print(f"--jobs {jobs}: {timings[jobs]:.1f} s for {len(seeds)} seeds = "
-              f"{timings[jobs] / len(seeds):.2f} s/seed (no video)")
-    per_seed_fit = {}
-    for r in res:
-        for t in r["timing"]["learners"]:
-            per_seed_fit.setdefault(t["learner"], []).append(t["fit_time"])
-    print("fit time per seed: " + ", ".join(f"{k} {sum(v) / len(v):.2f} s" for k, v in per_seed_fit.items()))
-    cpu = [r["timing"]["cpu"] for r in res]
-    print(f"CPU time per seed (this process only, load-independent): {sum(cpu) / len(cpu):.2f} s")
-    speedup = timings[1] / timings[2]
-    print(f"speed-up --jobs 2 over --jobs 1: {speedup:.2f}x (target >= 1.7x)")
-    print(f"identical results for --jobs 1 and 2: {outputs[1] == outputs[2]}")
-    print(f"projected 20 seeds, no video, --jobs 2: {20 * timings[2] / len(seeds) / 60:.1f} min (target <= 5 min)")
-
-    if not args.no_video:
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            run_tasks([(config, seeds[0], {"video_dir": tmp})], jobs=1, progress=False)
-            tv = time.perf_counter() - t0
-        t_no = timings[1] / len(seeds)
-        print(f"one seed with video ({config.video_width}x{config.video_height}, stride {config.frame_stride}): "
-              f"{tv:.1f} s (video adds {tv - t_no:.1f} s over {t_no:.1f} s)")
+    video_cost(args.repeats)
+    if not args.no_memory:
+        peak_memory(args.seeds)
     print(f"load average after: {_load()}")
     return 0
 

@@ -2,18 +2,28 @@
 
 Modules (one job each; import them directly, nothing heavy is imported here):
 
+* :mod:`ringrail.eval.runner` — the one runner: tasks → typed records on a local process
+  pool or on Ray (:mod:`ringrail.eval.ray_backend`), with interrupts handled;
+* :mod:`ringrail.eval.records` — the typed records (``SeedResult``, ``LearnerRecord``,
+  ``CellResult``); :mod:`ringrail.eval.store` — the result store and the staged run
+  directory; :mod:`ringrail.eval.rebuild` — ``ringrail report DIR``;
+* :mod:`ringrail.eval.machine` — the machine description; :mod:`ringrail.eval.progress`
+  — the progress display; :mod:`ringrail.eval.aggregate` — statistics over seeds;
 * :mod:`ringrail.eval.metrics` — per-rollout metrics on plain arrays;
-* :mod:`ringrail.eval.aggregate` — statistics over seeds (t and Wilson intervals);
 * :mod:`ringrail.eval.rollout` — execute a learner's reproduction on the simulated PSM;
-* :mod:`ringrail.eval.evaluate` — the protocol per seed, the seed-parallel runner and
+* :mod:`ringrail.eval.demosets` — the demonstrations of one seed (collected or mixed);
+* :mod:`ringrail.eval.evaluate` — the protocol per seed (``SeedTask``) and
   :func:`~ringrail.eval.evaluate.run_evaluation` (``ringrail evaluate``);
-* :mod:`ringrail.eval.sweep` — demo-mix and teleoperator sweep (``ringrail sweep``);
+* :mod:`ringrail.eval.sweep` — demo-mix, teleoperator and grid sweeps (``ringrail sweep``),
+  :mod:`ringrail.eval.grid` — grid files, :mod:`ringrail.eval.tune` — ``ringrail tune``;
 * :mod:`ringrail.eval.plots`, :mod:`ringrail.eval.video`, :mod:`ringrail.eval.report`,
-  :mod:`ringrail.eval.fileio` — figures, MP4 videos, result files, atomic writes;
-* :mod:`ringrail.eval.study2d` — the study's 2-D sine/cosine experiment, and
-  :mod:`ringrail.eval.study2d_report` — its tables, figures and files.
+  :mod:`ringrail.eval.html` — figures, MP4 videos, result files, ``report.html``;
+* :mod:`ringrail.eval.study2d` — the study's 2-D sine/cosine experiment
+  (:mod:`~ringrail.eval.study2d_scenario`, :mod:`~ringrail.eval.study2d_run`,
+  :mod:`~ringrail.eval.study2d_report`).
 
-``EvalConfig``, ``run_evaluation`` and ``run_sweep`` are also reachable from here; they
+``EvalConfig``, ``run_evaluation``, ``run_sweep``, ``run_study`` and ``run_tasks`` are also
+reachable from here; they
 are imported on first access so that ``import ringrail.eval`` stays cheap.
 """
 
@@ -22,6 +32,8 @@ _LAZY = {
     "run_evaluation": "ringrail.eval.evaluate",
     "evaluate_seed": "ringrail.eval.evaluate",
     "run_sweep": "ringrail.eval.sweep",
+    "run_study": "ringrail.eval.study2d_run",
+    "run_tasks": "ringrail.eval.runner",
     "rollout_metrics": "ringrail.eval.metrics",
 }
 

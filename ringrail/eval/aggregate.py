@@ -19,7 +19,14 @@ from scipy import stats
 
 from ringrail.errors import InvalidParameterError
 
-__all__ = ["aggregate_records", "describe", "paired_success", "success_rate", "summarise", "wilson_interval"]
+__all__ = [
+    "aggregate_records",
+    "describe",
+    "paired_success",
+    "success_rate",
+    "summarise",
+    "wilson_interval",
+]
 
 
 def summarise(values: Iterable[float], confidence: float = 0.95) -> dict[str, float]:
@@ -46,7 +53,14 @@ def summarise(values: Iterable[float], confidence: float = 0.95) -> dict[str, fl
         return {"n": 1, "mean": mean, "std": nan, "ci_low": nan, "ci_high": nan, "ci_half": nan}
     std = float(x.std(ddof=1))
     half = float(stats.t.ppf(0.5 + confidence / 2.0, n - 1) * std / math.sqrt(n))
-    return {"n": n, "mean": mean, "std": std, "ci_low": mean - half, "ci_high": mean + half, "ci_half": half}
+    return {
+        "n": n,
+        "mean": mean,
+        "std": std,
+        "ci_low": mean - half,
+        "ci_high": mean + half,
+        "ci_half": half,
+    }
 
 
 def describe(values: Iterable[float]) -> dict[str, float | int]:
@@ -58,8 +72,14 @@ def describe(values: Iterable[float]) -> dict[str, float | int]:
     arr = np.asarray(list(values), dtype=float)
     ok = arr[np.isfinite(arr)]
     if ok.size == 0:
-        return {"mean": float("nan"), "std": float("nan"), "min": float("nan"), "max": float("nan"),
-                "n": 0, "n_failed_runs": int(arr.size)}
+        return {
+            "mean": float("nan"),
+            "std": float("nan"),
+            "min": float("nan"),
+            "max": float("nan"),
+            "n": 0,
+            "n_failed_runs": int(arr.size),
+        }
     return {
         "mean": float(ok.mean()),
         "std": float(ok.std(ddof=1)) if ok.size > 1 else float("nan"),
@@ -162,12 +182,26 @@ def paired_success(records: Sequence[Mapping], a: str, b: str) -> dict[str, floa
     for r in records:
         by[(r.get("scenario"), r["seed"], r["learner"])] = bool(r["metrics"]["success"])
     keys = sorted({(sc, sd) for sc, sd, _ in by}, key=str)
-    pairs = [(by[(sc, sd, a)], by[(sc, sd, b)]) for sc, sd in keys if (sc, sd, a) in by and (sc, sd, b) in by]
+    pairs = [
+        (by[(sc, sd, a)], by[(sc, sd, b)])
+        for sc, sd in keys
+        if (sc, sd, a) in by and (sc, sd, b) in by
+    ]
     if not pairs:
         raise InvalidParameterError(f"no seed has both learners {a!r} and {b!r}")
     a_only = sum(x and not y for x, y in pairs)
     b_only = sum(y and not x for x, y in pairs)
     both = sum(x and y for x, y in pairs)
-    p = float(stats.binomtest(a_only, a_only + b_only, 0.5).pvalue) if a_only + b_only else float("nan")
-    return {"n_pairs": len(pairs), "a_only": a_only, "b_only": b_only, "both": both,
-            "neither": len(pairs) - a_only - b_only - both, "p_value": p}
+    p = (
+        float(stats.binomtest(a_only, a_only + b_only, 0.5).pvalue)
+        if a_only + b_only
+        else float("nan")
+    )
+    return {
+        "n_pairs": len(pairs),
+        "a_only": a_only,
+        "b_only": b_only,
+        "both": both,
+        "neither": len(pairs) - a_only - b_only - both,
+        "p_value": p,
+    }

@@ -12,7 +12,14 @@ import numpy as np
 
 from ringrail.errors import InvalidParameterError, MixError
 
-__all__ = ["FALLBACK_FAILED", "FALLBACK_SUCCESS", "MixError", "collect", "mixed_demo_set", "subseed"]
+__all__ = [
+    "FALLBACK_FAILED",
+    "FALLBACK_SUCCESS",
+    "MixError",
+    "collect",
+    "mixed_demo_set",
+    "subseed",
+]
 
 _TAGS = {"demos": 1, "env": 2, "learner": 3, "pool": 4}
 
@@ -35,7 +42,9 @@ def collect(env, operator, n: int, seed: int):
     from ringrail.demos import collect_demos
 
     u = env.unwrapped
-    budget = operator.suggested_steps(u.rail, u.dt) if hasattr(operator, "suggested_steps") else None
+    budget = (
+        operator.suggested_steps(u.rail, u.dt) if hasattr(operator, "suggested_steps") else None
+    )
     return collect_demos(env, operator, n, seed=seed, max_steps=budget)
 
 
@@ -43,8 +52,17 @@ FALLBACK_SUCCESS = "expert"
 FALLBACK_FAILED = "novice"
 
 
-def _collect_until(env, operator, want_succ: int, want_fail: int, max_pool: int, seed: int,
-                   succ: list, fail: list, start_index: int) -> int:
+def _collect_until(
+    env,
+    operator,
+    want_succ: int,
+    want_fail: int,
+    max_pool: int,
+    seed: int,
+    succ: list,
+    fail: list,
+    start_index: int,
+) -> int:
     i = 0
     while (len(succ) < want_succ or len(fail) < want_fail) and i < max_pool:
         (demo,) = list(collect(env, operator, 1, seed=subseed(seed, "pool", start_index + i)))
@@ -53,7 +71,9 @@ def _collect_until(env, operator, want_succ: int, want_fail: int, max_pool: int,
     return i
 
 
-def mixed_demo_set(env, operator: str, n: int, n_failed: int, seed: int, max_pool: int | None = None):
+def mixed_demo_set(
+    env, operator: str, n: int, n_failed: int, seed: int, max_pool: int | None = None
+):
     """A demonstration set with exactly ``n_failed`` failed demonstrations of ``n``.
 
     Args:
@@ -78,28 +98,40 @@ def mixed_demo_set(env, operator: str, n: int, n_failed: int, seed: int, max_poo
     fail: list = []
     op = ScriptedTeleoperator.from_preset(operator, random_state=subseed(seed, "demos"))
     pool = _collect_until(env, op, want_succ, want_fail, max_pool, seed, succ, fail, 0)
-    info = {"n_failed": n_failed, "operator": operator, "pool": pool, "pool_failed": len(fail),
-            "fallback_success": 0, "fallback_failed": 0}
+    info = {
+        "n_failed": n_failed,
+        "operator": operator,
+        "pool": pool,
+        "pool_failed": len(fail),
+        "fallback_success": 0,
+        "fallback_failed": 0,
+    }
     if len(succ) < want_succ:
         before = len(succ)
         # The expert is used only for what the operator could not supply; a separate list
         # keeps these behind every demonstration of the requested operator.
         extra_s: list = []
-        fb = ScriptedTeleoperator.from_preset(FALLBACK_SUCCESS, random_state=subseed(seed, "demos", 1))
+        fb = ScriptedTeleoperator.from_preset(
+            FALLBACK_SUCCESS, random_state=subseed(seed, "demos", 1)
+        )
         _collect_until(env, fb, want_succ - before, 0, 6 * n, seed, extra_s, [], 10_000)
         succ += extra_s
         info["fallback_success"] = min(len(extra_s), want_succ - before)
     if len(fail) < want_fail:
         before = len(fail)
         extra_f: list = []
-        fb = ScriptedTeleoperator.from_preset(FALLBACK_FAILED, random_state=subseed(seed, "demos", 2))
+        fb = ScriptedTeleoperator.from_preset(
+            FALLBACK_FAILED, random_state=subseed(seed, "demos", 2)
+        )
         _collect_until(env, fb, 0, want_fail - before, 6 * n, seed, [], extra_f, 20_000)
         fail += extra_f
         info["fallback_failed"] = min(len(extra_f), want_fail - before)
     chosen = succ[:want_succ] + fail[:want_fail]
     if len(chosen) < n:
-        raise MixError(f"could not assemble {n_failed}/{n} failed demonstrations (seed {seed}): "
-                           f"{len(succ)} successful, {len(fail)} failed collected")
+        raise MixError(
+            f"could not assemble {n_failed}/{n} failed demonstrations (seed {seed}): "
+            f"{len(succ)} successful, {len(fail)} failed collected"
+        )
     chosen.sort(key=lambda item: item[0])
     demos = [d for _, d in chosen]
     return DemoSet(demos, meta=_set_meta(env, operator, seed, info)), info

@@ -22,7 +22,6 @@ import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -97,28 +96,43 @@ class EvalConfig:
 
     def __post_init__(self):
         if not self.learners or not all(isinstance(n, str) and n for n in self.learners):
-            raise InvalidParameterError(f"learners must be a non-empty sequence of names, got {self.learners!r}")
+            raise InvalidParameterError(
+                f"learners must be a non-empty sequence of names, got {self.learners!r}"
+            )
         if len(set(self.learners)) != len(self.learners):
             raise InvalidParameterError(f"learners must not repeat, got {self.learners!r}")
         object.__setattr__(self, "learners", tuple(self.learners))
         if not isinstance(self.n_demos, int) or self.n_demos < 1:
             raise InvalidParameterError(f"n_demos must be a positive integer, got {self.n_demos!r}")
-        if self.n_failed is not None and (not isinstance(self.n_failed, int) or not 0 <= self.n_failed <= self.n_demos):
-            raise InvalidParameterError(f"n_failed must be an integer in [0, n_demos={self.n_demos}], got {self.n_failed!r}")
+        if self.n_failed is not None and (
+            not isinstance(self.n_failed, int) or not 0 <= self.n_failed <= self.n_demos
+        ):
+            raise InvalidParameterError(
+                f"n_failed must be an integer in [0, n_demos={self.n_demos}], got {self.n_failed!r}"
+            )
         if self.completion_threshold is not None and not 0 < self.completion_threshold <= 1:
-            raise InvalidParameterError(f"completion_threshold must be None or in (0, 1], got {self.completion_threshold!r}")
+            raise InvalidParameterError(
+                f"completion_threshold must be None or in (0, 1], got {self.completion_threshold!r}"
+            )
         if not isinstance(self.end_tolerance, (int, float)) or not 0 <= self.end_tolerance < 0.1:
-            raise InvalidParameterError(f"end_tolerance must be in [0, 0.1) m, got {self.end_tolerance!r}")
+            raise InvalidParameterError(
+                f"end_tolerance must be in [0, 0.1) m, got {self.end_tolerance!r}"
+            )
         for name in ("video_width", "video_height", "frame_stride"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise InvalidParameterError(f"{name} must be a positive integer, got {v!r}")
         if self.demos is not None and self.n_failed is not None:
-            raise InvalidParameterError("demos and n_failed cannot be combined: a loaded file fixes the mix")
+            raise InvalidParameterError(
+                "demos and n_failed cannot be combined: a loaded file fixes the mix"
+            )
         if self.demos is not None and self.rail is not None:
             # The file's own rail_spec is used (the demos were recorded on it); a second
             # rail would be silently ignored.
-            raise InvalidParameterError(f"demos and rail cannot be combined: {self.demos!r} fixes the rail it was recorded on")
+            raise InvalidParameterError(
+                f"demos and rail cannot be combined: {self.demos!r} fixes the rail it was "
+                "recorded on"
+            )
 
     def to_dict(self) -> dict:
         """JSON-able form (for results.json)."""
@@ -128,6 +142,7 @@ class EvalConfig:
 
 
 # ---------------------------------------------------------------------------- one seed
+
 
 def _rail_spec(config: EvalConfig, demo_meta: dict | None = None):
     from ringrail.geometry import RailSpec, as_rail_spec
@@ -149,8 +164,12 @@ def _make_env(config: EvalConfig, spec, render: bool, demo_meta: dict | None = N
     kwargs.setdefault("action_mode", "pose")
     kwargs.update(config.env_kwargs)
     if render:
-        kwargs.update(render_mode="rgb_array", width=config.video_width, height=config.video_height,
-                      camera=config.video_camera)
+        kwargs.update(
+            render_mode="rgb_array",
+            width=config.video_width,
+            height=config.video_height,
+            camera=config.video_camera,
+        )
     env_id = (demo_meta or {}).get("env_id") or "ringrail/RingRail-v0"
     # The registered 1000-step limit (20 s) is shorter than a careful operator's run of
     # the default rail; collect_demos gets an explicit per-operator budget instead.
@@ -161,12 +180,22 @@ _STEP_CAP = 1_000_000
 
 
 def _demo_arrays(d) -> dict:
-    return {"t": np.asarray(d.t), "pose": np.asarray(d.pose), "contact": np.asarray(d.contact),
-            "clearance": np.asarray(d.clearance)}
+    return {
+        "t": np.asarray(d.t),
+        "pose": np.asarray(d.pose),
+        "contact": np.asarray(d.contact),
+        "clearance": np.asarray(d.clearance),
+    }
 
 
 def _rollout_arrays(r) -> dict:
-    return {"t": r.t, "pose": r.pose, "contact": r.contact, "clearance": r.clearance, "command": r.command}
+    return {
+        "t": r.t,
+        "pose": r.pose,
+        "contact": r.contact,
+        "clearance": r.clearance,
+        "command": r.command,
+    }
 
 
 def _nan_metrics() -> dict:
@@ -175,8 +204,9 @@ def _nan_metrics() -> dict:
     return m
 
 
-def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
-                  video_dir: str | None = None) -> SeedResult:
+def evaluate_seed(
+    config: EvalConfig, seed: int, *, keep_arrays: bool = False, video_dir: str | None = None
+) -> SeedResult:
     """Run the protocol for one seed: demonstrations, fits, rollouts, metrics.
 
     Args:
@@ -209,13 +239,20 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         mix_info = None
         if config.demos is None:
             if config.n_failed is None:
-                operator = ScriptedTeleoperator.from_preset(config.operator, random_state=subseed(seed, "demos"))
+                operator = ScriptedTeleoperator.from_preset(
+                    config.operator, random_state=subseed(seed, "demos")
+                )
                 demo_set = collect(env, operator, config.n_demos, seed=subseed(seed, "demos", 1))
             else:
                 from ringrail.eval.demosets import mixed_demo_set
 
-                demo_set, mix_info = mixed_demo_set(env, config.operator, config.n_demos, config.n_failed,
-                                                    seed=subseed(seed, "pool"))
+                demo_set, mix_info = mixed_demo_set(
+                    env,
+                    config.operator,
+                    config.n_demos,
+                    config.n_failed,
+                    seed=subseed(seed, "pool"),
+                )
         demo_time = time.perf_counter() - t0
         demos = list(demo_set)
         threshold = completion_threshold(config, env.unwrapped.rail)
@@ -224,21 +261,38 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
         for i, name in enumerate(config.learners):
             fit_time = rollout_time = float("nan")
             try:
-                learner = make_learner(name, random_state=subseed(seed, "learner", i),
-                                       **dict(config.learner_kwargs.get(name, {})))
+                learner = make_learner(
+                    name,
+                    random_state=subseed(seed, "learner", i),
+                    **dict(config.learner_kwargs.get(name, {})),
+                )
                 t0 = time.perf_counter()
                 learner.fit_demos(demo_set)
                 fit_time = time.perf_counter() - t0
-                ro = rollout_learner(env, learner, seed=subseed(seed, "env"), name=name,
-                                     settle_time=config.settle_time)
+                ro = rollout_learner(
+                    env,
+                    learner,
+                    seed=subseed(seed, "env"),
+                    name=name,
+                    settle_time=config.settle_time,
+                )
                 rollout_time = ro.rollout_time
-                rec = LearnerRecord(name, ro.metrics(success_pos, threshold), fit_time=fit_time,
-                                    rollout_time=rollout_time)
+                rec = LearnerRecord(
+                    name,
+                    ro.metrics(success_pos, threshold),
+                    fit_time=fit_time,
+                    rollout_time=rollout_time,
+                )
                 rollouts[name] = ro
             except Exception as exc:  # noqa: BLE001 - a failing learner is a result, not a crash
-                rec = LearnerRecord(name, _nan_metrics(), error=f"{type(exc).__name__}: {exc}",
-                                    traceback=traceback.format_exc(limit=6), fit_time=fit_time,
-                                    rollout_time=rollout_time)
+                rec = LearnerRecord(
+                    name,
+                    _nan_metrics(),
+                    error=f"{type(exc).__name__}: {exc}",
+                    traceback=traceback.format_exc(limit=6),
+                    fit_time=fit_time,
+                    rollout_time=rollout_time,
+                )
             records.append(rec)
         arrays = None
         if keep_arrays:
@@ -255,11 +309,20 @@ def evaluate_seed(config: EvalConfig, seed: int, *, keep_arrays: bool = False,
             from ringrail.eval.video import write_rollout_videos
 
             videos = write_rollout_videos(env, rollouts, Path(video_dir), config)
-        return SeedResult(scenario=config.scenario, seed=seed, n_demos=len(demos),
-                          n_failed_demos=int(sum(bool(d.failed) for d in demos)),
-                          completion_threshold=threshold, records=tuple(records), mix=mix_info,
-                          demo_time=demo_time, total_time=time.perf_counter() - t_start,
-                          cpu_time=time.process_time() - cpu_start, videos=tuple(videos), arrays=arrays)
+        return SeedResult(
+            scenario=config.scenario,
+            seed=seed,
+            n_demos=len(demos),
+            n_failed_demos=int(sum(bool(d.failed) for d in demos)),
+            completion_threshold=threshold,
+            records=tuple(records),
+            mix=mix_info,
+            demo_time=demo_time,
+            total_time=time.perf_counter() - t_start,
+            cpu_time=time.process_time() - cpu_start,
+            videos=tuple(videos),
+            arrays=arrays,
+        )
     finally:
         env.close()
 
@@ -300,15 +363,22 @@ class SeedTask:
     def key(self) -> str:
         from ringrail.eval.store import task_key
 
-        spec = {"config": self.config.to_dict(), "seed": self.seed, "arrays": self.keep_arrays,
-                "video": self.video_dir is not None}
+        spec = {
+            "config": self.config.to_dict(),
+            "seed": self.seed,
+            "arrays": self.keep_arrays,
+            "video": self.video_dir is not None,
+        }
         return task_key(f"seed{self.seed:05d}", spec)
 
     def run(self) -> SeedResult:
-        return evaluate_seed(self.config, self.seed, keep_arrays=self.keep_arrays, video_dir=self.video_dir)
+        return evaluate_seed(
+            self.config, self.seed, keep_arrays=self.keep_arrays, video_dir=self.video_dir
+        )
 
 
 # ---------------------------------------------------------------------------- many seeds
+
 
 def validate_seeds(seeds: Sequence[int]) -> list[int]:
     """``seeds`` as a list of distinct non-negative ints (``InvalidParameterError`` if not)."""
@@ -341,7 +411,9 @@ def check_inputs(config: EvalConfig) -> None:
 
     unknown = sorted(set(config.learner_kwargs) - set(config.learners))
     if unknown:
-        raise InvalidParameterError(f"learner_kwargs names learners that are not evaluated: {unknown!r}")
+        raise InvalidParameterError(
+            f"learner_kwargs names learners that are not evaluated: {unknown!r}"
+        )
     for name in config.learners:
         kwargs = config.learner_kwargs.get(name, {})
         if not isinstance(kwargs, dict):
@@ -349,8 +421,9 @@ def check_inputs(config: EvalConfig) -> None:
         try:
             learner = make_learner(name, random_state=0, **kwargs)
         except TypeError as exc:
-            raise InvalidParameterError(f"learner_kwargs[{name!r}] = {kwargs!r} is not accepted by "
-                                        f"{name!r}: {exc}") from None
+            raise InvalidParameterError(
+                f"learner_kwargs[{name!r}] = {kwargs!r} is not accepted by {name!r}: {exc}"
+            ) from None
         except ValueError as exc:  # an unknown name; the message lists the available ones
             if isinstance(exc, InvalidParameterError):
                 raise
@@ -360,10 +433,13 @@ def check_inputs(config: EvalConfig) -> None:
             try:
                 validate()
             except (ValueError, TypeError) as exc:
-                raise InvalidParameterError(f"learner_kwargs[{name!r}] = {kwargs!r}: {exc}") from None
+                raise InvalidParameterError(
+                    f"learner_kwargs[{name!r}] = {kwargs!r}: {exc}"
+                ) from None
     if config.demos is None and config.operator not in OPERATOR_PRESETS:
-        raise InvalidParameterError(f"operator must be one of {sorted(OPERATOR_PRESETS)!r}, "
-                                    f"got {config.operator!r}")
+        raise InvalidParameterError(
+            f"operator must be one of {sorted(OPERATOR_PRESETS)!r}, got {config.operator!r}"
+        )
     if config.rail is not None:
         from ringrail.geometry import as_rail_spec
 
@@ -380,15 +456,27 @@ def _check_demos_file(path) -> None:
         raise FileNotFoundError(f"demos file {os.fspath(path)!r} does not exist")
     demos = list(load_demos(path))
     try:
-        validate_demos([np.asarray(d.pose) for d in demos], [np.asarray(d.contact) for d in demos],
-                       name_X="demonstrations", name_labels="contact labels")
+        validate_demos(
+            [np.asarray(d.pose) for d in demos],
+            [np.asarray(d.contact) for d in demos],
+            name_X="demonstrations",
+            name_labels="contact labels",
+        )
     except ValueError as exc:
-        raise InvalidParameterError(f"demos file {os.fspath(path)!r} cannot be learned from: {exc}") from None
+        raise InvalidParameterError(
+            f"demos file {os.fspath(path)!r} cannot be learned from: {exc}"
+        ) from None
 
 
-def collect_results(config: EvalConfig, seed_results: Sequence[SeedResult], *, jobs: int | None = None,
-                    wall_time: float = float("nan"), backend: str = "local",
-                    machine: str | None = None) -> dict:
+def collect_results(
+    config: EvalConfig,
+    seed_results: Sequence[SeedResult],
+    *,
+    jobs: int | None = None,
+    wall_time: float = float("nan"),
+    backend: str = "local",
+    machine: str | None = None,
+) -> dict:
     """Assemble the ``results.json`` dict from per-seed records."""
     import ringrail
     from ringrail.eval.aggregate import aggregate_records, paired_success, summarise
@@ -397,13 +485,25 @@ def collect_results(config: EvalConfig, seed_results: Sequence[SeedResult], *, j
     records, timing_rows, mixes = [], [], []
     for sr in seed_results:
         for rec in sr.records:
-            row = {"scenario": sr.scenario, "seed": sr.seed, "learner": rec.learner, "n_demos": sr.n_demos,
-                   "n_failed_demos": sr.n_failed_demos, "metrics": dict(rec.metrics)}
+            row = {
+                "scenario": sr.scenario,
+                "seed": sr.seed,
+                "learner": rec.learner,
+                "n_demos": sr.n_demos,
+                "n_failed_demos": sr.n_failed_demos,
+                "metrics": dict(rec.metrics),
+            }
             if rec.error:
                 row["error"] = rec.error
             records.append(row)
-            timing_rows.append({"seed": sr.seed, "learner": rec.learner, "fit_time": rec.fit_time,
-                                "rollout_time": rec.rollout_time})
+            timing_rows.append(
+                {
+                    "seed": sr.seed,
+                    "learner": rec.learner,
+                    "fit_time": rec.fit_time,
+                    "rollout_time": rec.rollout_time,
+                }
+            )
         if sr.mix:
             mixes.append({"seed": sr.seed, **sr.mix})
     summary = aggregate_records(records, METRIC_NAMES)
@@ -418,10 +518,19 @@ def collect_results(config: EvalConfig, seed_results: Sequence[SeedResult], *, j
         ref = "proposed" if "proposed" in learners else learners[-1]
         for other in learners:
             if other != ref:
-                paired[f"{ref} vs {other}"] = {"a": ref, "b": other, **paired_success(records, ref, other)}
-    fit_time = {name: summarise(t["fit_time"] for t in timing_rows if t["learner"] == name) for name in summary}
-    roll_time = {name: summarise(t["rollout_time"] for t in timing_rows if t["learner"] == name)
-                 for name in summary}
+                paired[f"{ref} vs {other}"] = {
+                    "a": ref,
+                    "b": other,
+                    **paired_success(records, ref, other),
+                }
+    fit_time = {
+        name: summarise(t["fit_time"] for t in timing_rows if t["learner"] == name)
+        for name in summary
+    }
+    roll_time = {
+        name: summarise(t["rollout_time"] for t in timing_rows if t["learner"] == name)
+        for name in summary
+    }
     results = {
         "schema": SCHEMA,
         "ringrail_version": ringrail.__version__,
@@ -465,10 +574,20 @@ def config_from_dict(d: dict) -> EvalConfig:
     return EvalConfig(**{k: v for k, v in d.items() if k in names})
 
 
-def run_evaluation(config: EvalConfig, seeds: Sequence[int], out_dir: str | os.PathLike, *,
-                   jobs: int | None = None, backend: str = "local", address: str | None = None,
-                   resume: bool = False, video: bool = True, figures: bool = True, progress: bool = True,
-                   log: Callable[[str], None] | None = None) -> dict:
+def run_evaluation(
+    config: EvalConfig,
+    seeds: Sequence[int],
+    out_dir: str | os.PathLike,
+    *,
+    jobs: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    resume: bool = False,
+    video: bool = True,
+    figures: bool = True,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> dict:
     """Evaluate ``config`` over ``seeds`` and write every artefact into ``out_dir``.
 
     The run's files appear in ``out_dir`` together, once everything is written
@@ -508,17 +627,36 @@ def run_evaluation(config: EvalConfig, seeds: Sequence[int], out_dir: str | os.P
     jobs = resolve_jobs(jobs)
     run_dir = RunDirectory(out_dir, resume=resume)
     video_dir = os.fspath(run_dir.path / "videos") if video else None
-    tasks = [SeedTask(config, s, keep_arrays=figures and i == 0, video_dir=video_dir if i == 0 else None)
-             for i, s in enumerate(seeds)]
-    run = {"command": "evaluate", "config": config.to_dict(), "seeds": seeds,
-           "tasks": [t.key for t in tasks], "figures": figures, "video": video}
+    tasks = [
+        SeedTask(config, s, keep_arrays=figures and i == 0, video_dir=video_dir if i == 0 else None)
+        for i, s in enumerate(seeds)
+    ]
+    run = {
+        "command": "evaluate",
+        "config": config.to_dict(),
+        "seeds": seeds,
+        "tasks": [t.key for t in tasks],
+        "figures": figures,
+        "video": video,
+    }
     run_dir.open(run)
     try:
         t0 = time.perf_counter()
-        seed_results = run_tasks(tasks, backend=backend, jobs=jobs, address=address, store=run_dir.store,
-                                 progress=progress, desc=f"evaluate {config.scenario}")
-        run["timing"] = {"wall_time": time.perf_counter() - t0, "jobs": jobs, "backend": backend,
-                         "machine": machine_description()}
+        seed_results = run_tasks(
+            tasks,
+            backend=backend,
+            jobs=jobs,
+            address=address,
+            store=run_dir.store,
+            progress=progress,
+            desc=f"evaluate {config.scenario}",
+        )
+        run["timing"] = {
+            "wall_time": time.perf_counter() - t0,
+            "jobs": jobs,
+            "backend": backend,
+            "machine": machine_description(),
+        }
         results = write_evaluation(run_dir.path, run, seed_results)
         run_dir.commit(run["tasks"])
     finally:
@@ -543,19 +681,34 @@ def write_evaluation(out: str | os.PathLike, run: dict, seed_results: Sequence[S
     out = Path(out)
     config = config_from_dict(run["config"])
     timing = run.get("timing", {})
-    results = collect_results(config, seed_results, jobs=timing.get("jobs"),
-                              wall_time=float(timing.get("wall_time", float("nan"))),
-                              backend=timing.get("backend", "local"), machine=timing.get("machine"))
+    results = collect_results(
+        config,
+        seed_results,
+        jobs=timing.get("jobs"),
+        wall_time=float(timing.get("wall_time", float("nan"))),
+        backend=timing.get("backend", "local"),
+        machine=timing.get("machine"),
+    )
     write_run_json(out, run)
     report.write_json(out / "results.json", results)
     report.write_csv(out / "results.csv", results["records"], METRIC_NAMES)
     fig_names: list[str] = []
     arrays = seed_results[0].arrays if seed_results else None
     if run.get("figures", True) and arrays:
-        fig_names = plots.save_all(out, arrays["rail_points"], arrays["demos"], arrays["rollouts"],
-                                   results["summary"], arrays["corridor_halfwidth"], prefix="fig_")
-    videos = [f"videos/{v}" for v in (seed_results[0].videos if seed_results else ())
-              if (out / "videos" / v).is_file()]
+        fig_names = plots.save_all(
+            out,
+            arrays["rail_points"],
+            arrays["demos"],
+            arrays["rollouts"],
+            results["summary"],
+            arrays["corridor_halfwidth"],
+            prefix="fig_",
+        )
+    videos = [
+        f"videos/{v}"
+        for v in (seed_results[0].videos if seed_results else ())
+        if (out / "videos" / v).is_file()
+    ]
     report.write_report(out / "report.md", results, figures=fig_names, videos=videos)
     from ringrail.eval.html import write_html_report
 

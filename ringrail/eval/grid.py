@@ -37,8 +37,16 @@ __all__ = ["Grid", "load_grid", "load_tune_grid", "read_toml"]
 
 _TOP = {"seeds", "base", "axes", "tune"}
 _AXES = ("rail", "operator", "n_failed", "n_demos")
-_BASE = {"learners", "n_demos", "operator", "rail", "end_tolerance", "completion_threshold", "settle_time",
-         "learner_kwargs"}
+_BASE = {
+    "learners",
+    "n_demos",
+    "operator",
+    "rail",
+    "end_tolerance",
+    "completion_threshold",
+    "settle_time",
+    "learner_kwargs",
+}
 
 
 @dataclass(frozen=True)
@@ -79,17 +87,23 @@ def _seeds(value: Any, where: str) -> list[int]:
         try:
             a, b = (int(v) for v in value.split(":"))
         except ValueError:
-            raise GridFileError(f"{where}: seeds must be 'A:B' or a list of integers, got {value!r}") from None
+            raise GridFileError(
+                f"{where}: seeds must be 'A:B' or a list of integers, got {value!r}"
+            ) from None
         if not 0 <= a < b:
             raise GridFileError(f"{where}: seeds 'A:B' needs 0 <= A < B, got {value!r}")
         return list(range(a, b))
-    if isinstance(value, list) and value and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0
-                                                 for s in value):
+    if (
+        isinstance(value, list)
+        and value
+        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)
+    ):
         if len(set(value)) != len(value):
             raise GridFileError(f"{where}: seeds must not repeat, got {value!r}")
         return list(value)
-    raise GridFileError(f"{where}: seeds must be 'A:B' or a non-empty list of non-negative integers, "
-                        f"got {value!r}")
+    raise GridFileError(
+        f"{where}: seeds must be 'A:B' or a non-empty list of non-negative integers, got {value!r}"
+    )
 
 
 def _rail(value: Any, where: str, base_dir: Path) -> dict:
@@ -103,7 +117,9 @@ def _rail(value: Any, where: str, base_dir: Path) -> dict:
             try:
                 return as_rail_spec(json.loads(path.read_text(encoding="utf-8"))).to_dict()
             except (OSError, json.JSONDecodeError) as exc:
-                raise GridFileError(f"{where}: rail file {os.fspath(path)!r} cannot be read: {exc}") from None
+                raise GridFileError(
+                    f"{where}: rail file {os.fspath(path)!r} cannot be read: {exc}"
+                ) from None
         return as_rail_spec(value).to_dict()
     except GridFileError:
         raise
@@ -117,7 +133,9 @@ def _base(data: dict, where: str, config, base_dir: Path):
         raise GridFileError(f"{where}: [base] must be a table, got {base!r}")
     unknown = sorted(set(base) - _BASE)
     if unknown:
-        raise GridFileError(f"{where}: [base] has unknown keys {unknown!r}; allowed: {sorted(_BASE)!r}")
+        raise GridFileError(
+            f"{where}: [base] has unknown keys {unknown!r}; allowed: {sorted(_BASE)!r}"
+        )
     fields = dict(base)
     if "learners" in fields:
         fields["learners"] = tuple(fields["learners"])
@@ -132,7 +150,9 @@ def _base(data: dict, where: str, config, base_dir: Path):
 def _check_top(data: dict, where: str, allowed: set[str]) -> None:
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise GridFileError(f"{where}: unknown top-level keys {unknown!r}; allowed: {sorted(allowed)!r}")
+        raise GridFileError(
+            f"{where}: unknown top-level keys {unknown!r}; allowed: {sorted(allowed)!r}"
+        )
 
 
 def _axes(data: dict, where: str) -> dict[str, Any]:
@@ -172,14 +192,18 @@ def load_grid(path: str | os.PathLike, config) -> Grid:
             lists.append(vals)
         elif isinstance(value, dict):  # a learner's hyper-parameters: gmm.n_components = [...]
             if key not in config.learners:
-                raise GridFileError(f"{where}: axes.{key} names a learner that is not evaluated "
-                                    f"(learners: {list(config.learners)!r})")
+                raise GridFileError(
+                    f"{where}: axes.{key} names a learner that is not evaluated "
+                    f"(learners: {list(config.learners)!r})"
+                )
             for param, pvals in value.items():
                 names.append(f"{key}.{param}")
                 lists.append(_values(pvals, f"{where}: axes.{key}.{param}"))
         else:
-            raise GridFileError(f"{where}: unknown axis {key!r}; axes are {list(_AXES)!r} or "
-                                "<learner>.<hyper-parameter>")
+            raise GridFileError(
+                f"{where}: unknown axis {key!r}; axes are {list(_AXES)!r} or "
+                "<learner>.<hyper-parameter>"
+            )
     scenarios = []
     for point in itertools.product(*lists) if lists else [()]:
         fields: dict[str, Any] = {}
@@ -197,7 +221,9 @@ def load_grid(path: str | os.PathLike, config) -> Grid:
             else:
                 fields[name] = value
         try:
-            scenario = replace(config, learner_kwargs=kwargs, scenario=", ".join(label) or "grid", **fields)
+            scenario = replace(
+                config, learner_kwargs=kwargs, scenario=", ".join(label) or "grid", **fields
+            )
             check_inputs(scenario)
         except (RingRailError, ValueError, TypeError, FileNotFoundError) as exc:
             raise GridFileError(f"{where}: scenario {', '.join(label)!r}: {exc}") from None
@@ -225,12 +251,16 @@ def load_tune_grid(path: str | os.PathLike, learner: str, config) -> tuple[dict[
     fixed = {}
     for key, value in _axes(data, where).items():
         if key not in ("rail", "operator", "n_failed", "n_demos"):
-            raise GridFileError(f"{where}: axes.{key}: tune holds the scenario fixed; only rail, operator, "
-                                "n_failed and n_demos may be given (one value each)")
+            raise GridFileError(
+                f"{where}: axes.{key}: tune holds the scenario fixed; only rail, operator, "
+                "n_failed and n_demos may be given (one value each)"
+            )
         vals = _values(value, f"{where}: axes.{key}")
         if len(vals) != 1:
             raise GridFileError(f"{where}: axes.{key} must have one value for tune, got {vals!r}")
-        fixed[key] = _rail(vals[0], f"{where}: axes.rail", Path(path).parent) if key == "rail" else vals[0]
+        fixed[key] = (
+            _rail(vals[0], f"{where}: axes.rail", Path(path).parent) if key == "rail" else vals[0]
+        )
     tune = data.get("tune", {})
     space = tune.get(learner) if isinstance(tune, dict) else None
     if not isinstance(space, dict) or not space:

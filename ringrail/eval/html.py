@@ -25,8 +25,9 @@ _BOLD = re.compile(r"\*\*([^*]+)\*\*")
 _BULLET = re.compile(r"^\s*[-*]\s+")
 _MIME = {".png": "image/png", ".jpg": "image/jpeg", ".svg": "image/svg+xml", ".mp4": "video/mp4"}
 
-_STYLE = """body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}
-table{border-collapse:collapse;margin:1em 0;font-size:14px}th,td{border:1px solid #bbb;padding:4px 8px}
+_STYLE = """body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;
+color:#222}table{border-collapse:collapse;margin:1em 0;font-size:14px}
+th,td{border:1px solid #bbb;padding:4px 8px}
 th{background:#eee}td{text-align:right}td:first-child{text-align:left}img,video{max-width:100%}
 code{background:#f3f3f3;padding:0 3px}"""
 
@@ -42,13 +43,16 @@ def _inline(text: str, base: Path) -> str:
     """Escape ``text`` and render images, videos, links, code and bold."""
     out, pos = [], 0
     for m in re.finditer(rf"{_IMAGE.pattern}|{_LINK.pattern}", text):
-        out.append(_plain(text[pos:m.start()]))
+        out.append(_plain(text[pos : m.start()]))
         is_image = m.group(0).startswith("!")
         alt, target = (m.group(1), m.group(2)) if is_image else (m.group(3), m.group(4))
         uri = _data_uri(base / target) if "://" not in target else None
         if target.lower().endswith(".mp4") and uri:
-            out.append(f'<video controls muted loop preload="auto" src="{uri}" title="{html.escape(target)}">'
-                       f"</video>")
+            out.append(
+                f'<video controls muted loop preload="auto" src="{uri}" '
+                f'title="{html.escape(target)}">'
+                f"</video>"
+            )
         elif is_image and uri:
             out.append(f'<img alt="{html.escape(alt)}" src="{uri}">')
         else:
@@ -68,7 +72,9 @@ def _cells(line: str) -> list[str]:
     return [c.strip() for c in line.strip().strip("|").split("|")]
 
 
-def markdown_to_html(markdown: str, base: str | os.PathLike = ".", title: str = "ringrail report") -> str:
+def markdown_to_html(
+    markdown: str, base: str | os.PathLike = ".", title: str = "ringrail report"
+) -> str:
     """The HTML page of a Markdown report; files it refers to are read from ``base``."""
     base = Path(base)
     lines = markdown.splitlines()
@@ -76,13 +82,23 @@ def markdown_to_html(markdown: str, base: str | os.PathLike = ".", title: str = 
     i = 0
     while i < len(lines):
         line = lines[i]
-        if line.startswith("|") and i + 1 < len(lines) and re.match(r"^\|[\s:|-]+\|\s*$", lines[i + 1]):
+        if (
+            line.startswith("|")
+            and i + 1 < len(lines)
+            and re.match(r"^\|[\s:|-]+\|\s*$", lines[i + 1])
+        ):
             head = "".join(f"<th>{_inline(c, base)}</th>" for c in _cells(line))
             rows, i = [], i + 2
             while i < len(lines) and lines[i].startswith("|"):
-                rows.append("<tr>" + "".join(f"<td>{_inline(c, base)}</td>" for c in _cells(lines[i])) + "</tr>")
+                rows.append(
+                    "<tr>"
+                    + "".join(f"<td>{_inline(c, base)}</td>" for c in _cells(lines[i]))
+                    + "</tr>"
+                )
                 i += 1
-            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>")
+            body.append(
+                f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+            )
             continue
         m = re.match(r"^(#{1,6})\s+(.*)$", line)
         if m:
@@ -97,13 +113,20 @@ def markdown_to_html(markdown: str, base: str | os.PathLike = ".", title: str = 
             continue
         elif line.strip():
             para = [line]
-            while i + 1 < len(lines) and lines[i + 1].strip() and not re.match(r"^(#|\||\s*[-*]\s)", lines[i + 1]):
+            while (
+                i + 1 < len(lines)
+                and lines[i + 1].strip()
+                and not re.match(r"^(#|\||\s*[-*]\s)", lines[i + 1])
+            ):
                 i += 1
                 para.append(lines[i])
             body.append(f"<p>{_inline(' '.join(para), base)}</p>")
         i += 1
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
-            f"<style>{_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta '
+        f'charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+    )
 
 
 def write_html_report(path: str | os.PathLike, markdown_path: str | os.PathLike) -> Path:

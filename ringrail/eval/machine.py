@@ -54,8 +54,10 @@ def machine_info() -> dict[str, Any]:
 def machine_description(info: dict[str, Any] | None = None) -> str:
     """One line naming the machine, for reports (from ``info`` or :func:`machine_info`)."""
     i = machine_info() if info is None else info
-    return (f"{i.get('cpu_count')}-core {i.get('machine')}, {i.get('system', platform.system())}, "
-            f"Python {i.get('python')}, mujoco {i.get('mujoco') or '?'}")
+    return (
+        f"{i.get('cpu_count')}-core {i.get('machine')}, {i.get('system', platform.system())}, "
+        f"Python {i.get('python')}, mujoco {i.get('mujoco') or '?'}"
+    )
 
 
 def _git(*args: str, cwd: Path) -> str | None:

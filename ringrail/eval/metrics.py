@@ -86,14 +86,20 @@ def _as_poses(name: str, value) -> np.ndarray:
         raise ValueError(f"{name} must have shape (T, 7) with T >= 1, got {arr.shape!r}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"{name} contains non-finite values, first at [{bad[0]}, {bad[1]}]: {arr[tuple(bad)]!r}")
+        raise ValueError(
+            f"{name} contains non-finite values, first at [{bad[0]}, {bad[1]}]: {arr[tuple(bad)]!r}"
+        )
     return arr
 
 
 def _check_dt(dt) -> float:
     # bool is an int subclass and a string is a numpy scalar: neither is a period.
-    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(dt) or dt <= 0:
+    if (
+        isinstance(dt, (bool, np.bool_))
+        or not isinstance(dt, (int, float, np.integer, np.floating))
+        or not np.isfinite(dt)
+        or dt <= 0
+    ):
         raise ValueError(f"dt must be a positive finite number, got {dt!r}")
     return float(dt)
 
@@ -198,7 +204,9 @@ def _references(references: Sequence, dim: int, min_len: int) -> list[np.ndarray
     for i, ref in enumerate(references):
         r = np.asarray(ref, dtype=float)
         if r.ndim != 2 or r.shape[1] != dim or r.shape[0] < min_len:
-            raise ValueError(f"references[{i}] must have shape (T_i >= {min_len}, {dim}), got {r.shape!r}")
+            raise ValueError(
+                f"references[{i}] must have shape (T_i >= {min_len}, {dim}), got {r.shape!r}"
+            )
         out.append(r)
     return out
 
@@ -239,7 +247,10 @@ def path_rmse_to_nearest(positions, references: Sequence) -> float:
     from scipy.spatial import cKDTree
 
     p = np.asarray(positions, dtype=float)
-    errs = [float(np.sqrt(np.mean(cKDTree(r).query(p)[0] ** 2))) for r in _references(references, p.shape[1], 1)]
+    errs = [
+        float(np.sqrt(np.mean(cKDTree(r).query(p)[0] ** 2)))
+        for r in _references(references, p.shape[1], 1)
+    ]
     return min(errs, default=float("nan"))
 
 

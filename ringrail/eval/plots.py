@@ -96,14 +96,26 @@ def _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend: bool) -> 
 
         step = max(1, len(r2) // 600)
         discs = [Circle(tuple(p), corridor_halfwidth) for p in r2[::step]]
-        ax.add_collection(PatchCollection(discs, facecolor="#c8ecc8", edgecolor="none", alpha=0.6, zorder=0))
+        ax.add_collection(
+            PatchCollection(discs, facecolor="#c8ecc8", edgecolor="none", alpha=0.6, zorder=0)
+        )
         ax.fill([], [], color="#c8ecc8", label="safe corridor (no contact)")
     ax.plot(r2[:, 0], r2[:, 1], color="0.2", lw=1.0, ls="--", label="wire centreline", zorder=1)
     fail_label = "demo failure steps"
     for i, (p, c) in enumerate(demos2):
-        ax.plot(p[:, 0], p[:, 1], color="0.55", lw=0.8, alpha=0.8, label="demonstrations" if i == 0 else None, zorder=2)
+        ax.plot(
+            p[:, 0],
+            p[:, 1],
+            color="0.55",
+            lw=0.8,
+            alpha=0.8,
+            label="demonstrations" if i == 0 else None,
+            zorder=2,
+        )
         if c.any():
-            ax.scatter(p[c, 0], p[c, 1], s=9, color="tab:red", alpha=0.7, label=fail_label, zorder=3)
+            ax.scatter(
+                p[c, 0], p[c, 1], s=9, color="tab:red", alpha=0.7, label=fail_label, zorder=3
+            )
             fail_label = None
     for i, (name, (p, c)) in enumerate(rollouts2.items()):
         col = _colour(name, i)
@@ -117,9 +129,15 @@ def _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend: bool) -> 
         ax.legend(loc="best", fontsize=7)
 
 
-def plot_paths(path, rail_points, demos: Sequence, rollouts: Mapping[str, object],
-               corridor_halfwidth: float | None = None, title: str | None = None,
-               focus=None) -> Path:
+def plot_paths(
+    path,
+    rail_points,
+    demos: Sequence,
+    rollouts: Mapping[str, object],
+    corridor_halfwidth: float | None = None,
+    title: str | None = None,
+    focus=None,
+) -> Path:
     """Ring-centre paths in the rail's plane with the failure regions (two panels).
 
     The safe corridor (ring centre within ``corridor_halfwidth`` of the wire's centreline,
@@ -141,9 +159,14 @@ def plot_paths(path, rail_points, demos: Sequence, rollouts: Mapping[str, object
     rail = np.asarray(rail_points, dtype=float)
     origin, e1, e2, labels = plane_basis(rail)
     r2 = _project(rail, origin, e1, e2)
-    demos2 = [(_project(_get(d, "pose")[:, :3], origin, e1, e2), np.asarray(_get(d, "contact"), bool)) for d in demos]
-    rollouts2 = {n: (_project(_get(r, "pose")[:, :3], origin, e1, e2), np.asarray(_get(r, "contact"), bool))
-                 for n, r in rollouts.items()}
+    demos2 = [
+        (_project(_get(d, "pose")[:, :3], origin, e1, e2), np.asarray(_get(d, "contact"), bool))
+        for d in demos
+    ]
+    rollouts2 = {
+        n: (_project(_get(r, "pose")[:, :3], origin, e1, e2), np.asarray(_get(r, "contact"), bool))
+        for n, r in rollouts.items()
+    }
     if focus is None:
         focus = _tightest_point(rollouts)
     fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1.6, 1]})
@@ -160,8 +183,17 @@ def plot_paths(path, rail_points, demos: Sequence, rollouts: Mapping[str, object
         az.set_ylim(c2[1] - half, c2[1] + half)
         az.set_title("zoom on the learners' smallest clearance")
         az.set_xlabel(labels[0])
-        ax.add_patch(_pyplot().Rectangle((c2[0] - half, c2[1] - half), 2 * half, 2 * half, fill=False,
-                                         color="k", lw=0.8, zorder=7))
+        ax.add_patch(
+            _pyplot().Rectangle(
+                (c2[0] - half, c2[1] - half),
+                2 * half,
+                2 * half,
+                fill=False,
+                color="k",
+                lw=0.8,
+                zorder=7,
+            )
+        )
     else:
         az.set_visible(False)
     fig.suptitle(title or "Ring-centre path in the rail's plane (x: learner contact steps)")
@@ -214,11 +246,19 @@ def plot_quaternions(path, demos: Sequence, rollouts: Mapping[str, object]) -> P
     for i, d in enumerate(demos):
         q = continuous_quaternions(_get(d, "pose")[:, 3:], ref)
         for k, ax in enumerate(axes):
-            ax.plot(_time(d), q[:, k], color="0.6", lw=0.7, label="demonstrations" if i == 0 and k == 0 else None)
+            ax.plot(
+                _time(d),
+                q[:, k],
+                color="0.6",
+                lw=0.7,
+                label="demonstrations" if i == 0 and k == 0 else None,
+            )
     for i, (name, r) in enumerate(rollouts.items()):
         q = continuous_quaternions(_get(r, "pose")[:, 3:], ref)
         for k, ax in enumerate(axes):
-            ax.plot(_time(r), q[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None)
+            ax.plot(
+                _time(r), q[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None
+            )
     for k, ax in enumerate(axes):
         ax.set_ylabel(names[k])
         ax.grid(alpha=0.3)
@@ -260,16 +300,26 @@ def plot_euler(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
     for i, d in enumerate(demos):
         e = np.degrees(euler_angles(_get(d, "pose")[:, 3:]))
         for k, ax in enumerate(axes):
-            ax.plot(_time(d), e[:, k], color="0.6", lw=0.7, label="demonstrations" if i == 0 and k == 0 else None)
+            ax.plot(
+                _time(d),
+                e[:, k],
+                color="0.6",
+                lw=0.7,
+                label="demonstrations" if i == 0 and k == 0 else None,
+            )
     for i, (name, r) in enumerate(rollouts.items()):
         e = np.degrees(euler_angles(_get(r, "pose")[:, 3:]))
         for k, ax in enumerate(axes):
-            ax.plot(_time(r), e[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None)
+            ax.plot(
+                _time(r), e[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None
+            )
     for ax, lab in zip(axes, ["roll (deg)", "pitch (deg)", "yaw, about Z (deg)"]):
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, ncol=4, loc="best")
-    axes[0].set_title("Ring orientation: roll about the ring's axis, pitch and yaw of the axis (executed)")
+    axes[0].set_title(
+        "Ring orientation: roll about the ring's axis, pitch and yaw of the axis (executed)"
+    )
     axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
 
@@ -279,10 +329,21 @@ def plot_clearance(path, demos: Sequence, rollouts: Mapping[str, object]) -> Pat
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
     for i, d in enumerate(demos):
-        ax.plot(_time(d), 1e3 * np.asarray(_get(d, "clearance")), color="0.6", lw=0.7,
-                label="demonstrations" if i == 0 else None)
+        ax.plot(
+            _time(d),
+            1e3 * np.asarray(_get(d, "clearance")),
+            color="0.6",
+            lw=0.7,
+            label="demonstrations" if i == 0 else None,
+        )
     for i, (name, r) in enumerate(rollouts.items()):
-        ax.plot(_time(r), 1e3 * np.asarray(_get(r, "clearance")), color=_colour(name, i), lw=1.5, label=name)
+        ax.plot(
+            _time(r),
+            1e3 * np.asarray(_get(r, "clearance")),
+            color=_colour(name, i),
+            lw=1.5,
+            label=name,
+        )
     ax.axhline(0.0, color="tab:red", lw=1.0, ls="--", label="contact")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("clearance (mm)")
@@ -300,8 +361,13 @@ def plot_success_rates(path, summary: Mapping[str, Mapping], title: str | None =
     lo = np.array([summary[n]["success_rate"]["ci_low"] for n in names])
     hi = np.array([summary[n]["success_rate"]["ci_high"] for n in names])
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.5))
-    ax.bar(names, rates, color=[_colour(n, i) for i, n in enumerate(names)],
-           yerr=np.clip(np.vstack([rates - lo, hi - rates]), 0.0, None), capsize=6)
+    ax.bar(
+        names,
+        rates,
+        color=[_colour(n, i) for i, n in enumerate(names)],
+        yerr=np.clip(np.vstack([rates - lo, hi - rates]), 0.0, None),
+        capsize=6,
+    )
     n = summary[names[0]]["success_rate"]["n"] if names else 0
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")
@@ -310,12 +376,21 @@ def plot_success_rates(path, summary: Mapping[str, Mapping], title: str | None =
     return _save(fig, path)
 
 
-def save_all(out_dir: str | os.PathLike, rail_points, demos, rollouts, summary,
-             corridor_halfwidth: float | None = None, prefix: str = "") -> list[str]:
+def save_all(
+    out_dir: str | os.PathLike,
+    rail_points,
+    demos,
+    rollouts,
+    summary,
+    corridor_halfwidth: float | None = None,
+    prefix: str = "",
+) -> list[str]:
     """Write every figure into ``out_dir``; returns their file names."""
     out = Path(out_dir)
     files = {
-        f"{prefix}paths.png": lambda p: plot_paths(p, rail_points, demos, rollouts, corridor_halfwidth),
+        f"{prefix}paths.png": lambda p: plot_paths(
+            p, rail_points, demos, rollouts, corridor_halfwidth
+        ),
         f"{prefix}quaternion.png": lambda p: plot_quaternions(p, demos, rollouts),
         f"{prefix}rpy.png": lambda p: plot_euler(p, demos, rollouts),
         f"{prefix}clearance.png": lambda p: plot_clearance(p, demos, rollouts),

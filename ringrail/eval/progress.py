@@ -30,8 +30,15 @@ class Progress:
         stream: where to write (default ``sys.stderr``).
     """
 
-    def __init__(self, total: int, desc: str = "tasks", enabled: bool = True, initial: int = 0,
-                 interval: float = 10.0, stream=None):
+    def __init__(
+        self,
+        total: int,
+        desc: str = "tasks",
+        enabled: bool = True,
+        initial: int = 0,
+        interval: float = 10.0,
+        stream=None,
+    ):
         self.total, self.desc, self.n = int(total), desc, int(initial)
         self.stream = stream or sys.stderr
         self.enabled = bool(enabled) and self.total > 0
@@ -46,8 +53,15 @@ class Progress:
         if getattr(self.stream, "isatty", lambda: False)():
             from tqdm import tqdm
 
-            self._bar = tqdm(total=self.total, initial=self.n, desc=desc, unit="task", file=self.stream,
-                             dynamic_ncols=True, smoothing=0.1)
+            self._bar = tqdm(
+                total=self.total,
+                initial=self.n,
+                desc=desc,
+                unit="task",
+                file=self.stream,
+                dynamic_ncols=True,
+                smoothing=0.1,
+            )
         else:
             self._line(force=True)
 
@@ -71,8 +85,11 @@ class Progress:
         eta = ""
         if 0 < ran and self.n < self.total:
             eta = f", ETA {_fmt(elapsed / ran * (self.total - self.n))}"
-        print(f"{self.desc}: {self.n}/{self.total} tasks, {_fmt(elapsed)} elapsed{eta}",
-              file=self.stream, flush=True)
+        print(
+            f"{self.desc}: {self.n}/{self.total} tasks, {_fmt(elapsed)} elapsed{eta}",
+            file=self.stream,
+            flush=True,
+        )
 
     def close(self) -> None:
         """Finish the display (idempotent)."""

@@ -35,14 +35,19 @@ def _import_ray():
 
 def _run_one(task):
     # One BLAS thread, as in the local pool: identical floating-point reductions.
+    import ray
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        return task.run()
+        return task.run(), ray.get_runtime_context().get_node_id()
 
 
-def run_on_ray(items, finish, *, address: str | None, jobs: int, grace: float) -> None:
-    """Run ``(index, task)`` items on Ray; ``finish(index, record)`` as each one completes."""
+def run_on_ray(items, finish, *, address: str | None, jobs: int, grace: float) -> dict[str, int]:
+    """Run ``(index, task)`` items on Ray; ``finish(index, record)`` as each one completes.
+
+    Returns:
+        Ray node id → number of tasks it ran.
+    """
     ray = _import_ray()
     started = False
     if not ray.is_initialized():
@@ -57,30 +62,43 @@ def run_on_ray(items, finish, *, address: str | None, jobs: int, grace: float) -
         try:
             ray.init(**kwargs)
         except ConnectionError as exc:
-            raise RingRailError(f"--address {address!r}: cannot connect to a Ray cluster ({exc})") from None
+            raise RingRailError(
+                f"--address {address!r}: cannot connect to a Ray cluster ({exc})"
+            ) from None
         started = True
     remote = ray.remote(num_cpus=1, max_retries=0)(_run_one)
     refs = {remote.remote(task): i for i, task in items}
     pending = list(refs)
+    nodes: dict[str, int] = {}
+
+    def arrived(ref) -> None:
+        record, node = ray.get(ref)
+        nodes[node] = nodes.get(node, 0) + 1
+        finish(refs[ref], record)
+
     try:
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                finish(refs[ref], ray.get(ref))
+                arrived(ref)
     except KeyboardInterrupt:
         restore_default_signals()
         # Queued tasks are cancelled at once; running ones get ``grace`` seconds.
         deadline = time.monotonic() + grace
         while pending and time.monotonic() < deadline:
-            done, pending = ray.wait(pending, num_returns=1, timeout=max(0.0, deadline - time.monotonic()))
+            done, pending = ray.wait(
+                pending, num_returns=1, timeout=max(0.0, deadline - time.monotonic())
+            )
             for ref in done:
                 try:
-                    finish(refs[ref], ray.get(ref))
+                    arrived(ref)
                 except Exception:  # noqa: BLE001 - a task that died is simply not kept
                     pass
         for ref in pending:
             ray.cancel(ref, force=True)
         raise
+    else:
+        return nodes
     finally:
         if started:
             ray.shutdown()

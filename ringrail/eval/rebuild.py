@@ -42,8 +42,10 @@ def rebuild_report(directory: str | os.PathLike) -> list[str]:
         run = dict(run, seeds=seeds)
         records = [r for r in records if r is not None]
     elif missing:
-        raise OutputPathError(f"report: {missing} of {len(keys)} tasks of {os.fspath(root)!r} are not stored; "
-                              "finish the run with --resume first")
+        raise OutputPathError(
+            f"report: {missing} of {len(keys)} tasks of {os.fspath(root)!r} are not stored; "
+            "finish the run with --resume first"
+        )
     if command == "evaluate":
         from ringrail.eval.evaluate import write_evaluation
 
@@ -64,6 +66,8 @@ def rebuild_report(directory: str | os.PathLike) -> list[str]:
 
         names = [Path(p).name for p in write_study(root, run, records)]
     else:
-        raise OutputPathError(f"report: {os.fspath(root / 'run.json')!r} names an unknown command {command!r}")
+        raise OutputPathError(
+            f"report: {os.fspath(root / 'run.json')!r} names an unknown command {command!r}"
+        )
     note = f" ({len(records)} of {len(keys)} tasks)" if missing else ""
     return [f"rebuilt {os.fspath(root)}{note}: {', '.join(names)}"]

@@ -14,8 +14,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CellResult", "LearnerRecord", "SeedResult", "flatten_arrays", "record_from_dict",
-           "unflatten_arrays"]
+__all__ = [
+    "CellResult",
+    "LearnerRecord",
+    "SeedResult",
+    "flatten_arrays",
+    "record_from_dict",
+    "unflatten_arrays",
+]
 
 
 def _float(x: Any) -> float:
@@ -42,15 +48,25 @@ class LearnerRecord:
     rollout_time: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"learner": self.learner, "metrics": {k: float(v) for k, v in self.metrics.items()},
-                "error": self.error, "traceback": self.traceback, "fit_time": float(self.fit_time),
-                "rollout_time": float(self.rollout_time)}
+        return {
+            "learner": self.learner,
+            "metrics": {k: float(v) for k, v in self.metrics.items()},
+            "error": self.error,
+            "traceback": self.traceback,
+            "fit_time": float(self.fit_time),
+            "rollout_time": float(self.rollout_time),
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> LearnerRecord:
-        return cls(learner=str(d["learner"]), metrics={k: _float(v) for k, v in d["metrics"].items()},
-                   error=d.get("error"), traceback=d.get("traceback"),
-                   fit_time=_float(d.get("fit_time")), rollout_time=_float(d.get("rollout_time")))
+        return cls(
+            learner=str(d["learner"]),
+            metrics={k: _float(v) for k, v in d["metrics"].items()},
+            error=d.get("error"),
+            traceback=d.get("traceback"),
+            fit_time=_float(d.get("fit_time")),
+            rollout_time=_float(d.get("rollout_time")),
+        )
 
 
 @dataclass(frozen=True)
@@ -84,21 +100,37 @@ class SeedResult:
     arrays: dict | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": "seed", "scenario": self.scenario, "seed": self.seed, "n_demos": self.n_demos,
-                "n_failed_demos": self.n_failed_demos, "completion_threshold": self.completion_threshold,
-                "records": [r.to_dict() for r in self.records], "mix": self.mix,
-                "demo_time": self.demo_time, "total_time": self.total_time, "cpu_time": self.cpu_time,
-                "videos": list(self.videos)}
+        return {
+            "kind": "seed",
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "n_demos": self.n_demos,
+            "n_failed_demos": self.n_failed_demos,
+            "completion_threshold": self.completion_threshold,
+            "records": [r.to_dict() for r in self.records],
+            "mix": self.mix,
+            "demo_time": self.demo_time,
+            "total_time": self.total_time,
+            "cpu_time": self.cpu_time,
+            "videos": list(self.videos),
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], arrays: dict | None = None) -> SeedResult:
-        return cls(scenario=str(d["scenario"]), seed=int(d["seed"]), n_demos=int(d["n_demos"]),
-                   n_failed_demos=int(d["n_failed_demos"]),
-                   completion_threshold=_float(d["completion_threshold"]),
-                   records=tuple(LearnerRecord.from_dict(r) for r in d["records"]), mix=d.get("mix"),
-                   demo_time=_float(d.get("demo_time")), total_time=_float(d.get("total_time")),
-                   cpu_time=_float(d.get("cpu_time")), videos=tuple(d.get("videos", ())),
-                   arrays=arrays)
+        return cls(
+            scenario=str(d["scenario"]),
+            seed=int(d["seed"]),
+            n_demos=int(d["n_demos"]),
+            n_failed_demos=int(d["n_failed_demos"]),
+            completion_threshold=_float(d["completion_threshold"]),
+            records=tuple(LearnerRecord.from_dict(r) for r in d["records"]),
+            mix=d.get("mix"),
+            demo_time=_float(d.get("demo_time")),
+            total_time=_float(d.get("total_time")),
+            cpu_time=_float(d.get("cpu_time")),
+            videos=tuple(d.get("videos", ())),
+            arrays=arrays,
+        )
 
     def deterministic(self) -> dict[str, Any]:
         """``to_dict()`` without wall-clock fields: equal across backends and job counts."""
@@ -128,13 +160,21 @@ class CellResult:
     arrays: dict | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": "cell", "metrics": {k: float(v) for k, v in self.metrics.items()},
-                "error": self.error, "seconds": float(self.seconds)}
+        return {
+            "kind": "cell",
+            "metrics": {k: float(v) for k, v in self.metrics.items()},
+            "error": self.error,
+            "seconds": float(self.seconds),
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], arrays: dict | None = None) -> CellResult:
-        return cls(metrics={k: _float(v) for k, v in d["metrics"].items()}, error=d.get("error"),
-                   seconds=_float(d.get("seconds")), arrays=arrays)
+        return cls(
+            metrics={k: _float(v) for k, v in d["metrics"].items()},
+            error=d.get("error"),
+            seconds=_float(d.get("seconds")),
+            arrays=arrays,
+        )
 
     def deterministic(self) -> dict[str, Any]:
         d = self.to_dict()
@@ -154,6 +194,7 @@ def record_from_dict(d: Mapping[str, Any], arrays: dict | None = None):
 
 
 # ------------------------------------------------------------------ arrays beside records
+
 
 def flatten_arrays(tree: Any, prefix: str = "") -> dict[str, np.ndarray]:
     """A nested dict/list of arrays and numbers → ``{"a/0/b": array}`` for ``np.savez``.

@@ -91,12 +91,18 @@ def load_results(path: str | os.PathLike) -> dict:
     with open(path, encoding="utf-8") as fh:
         data = json.load(fh)
     if data.get("schema") != SCHEMA:
-        raise ValueError(f"{os.fspath(path)!r} is not a ringrail results file (schema {data.get('schema')!r})")
+        raise ValueError(
+            f"{os.fspath(path)!r} is not a ringrail results file (schema {data.get('schema')!r})"
+        )
     return data
 
 
-def write_csv(path: str | os.PathLike, records: Sequence[Mapping], metric_names: Sequence[str],
-              extra_columns: Sequence[str] = ()) -> Path:
+def write_csv(
+    path: str | os.PathLike,
+    records: Sequence[Mapping],
+    metric_names: Sequence[str],
+    extra_columns: Sequence[str] = (),
+) -> Path:
     """One row per (scenario, seed, learner) rollout, metrics as columns, SI units."""
     buf = io.StringIO()
     base = ["scenario", "seed", "learner", "n_demos", "n_failed_demos", *extra_columns]
@@ -106,7 +112,11 @@ def write_csv(path: str | os.PathLike, records: Sequence[Mapping], metric_names:
         row = [rec.get(k, "") for k in base]
         for m in metric_names:
             v = rec["metrics"].get(m)
-            row.append("" if v is None or (isinstance(v, float) and not math.isfinite(v)) else repr(float(v)))
+            row.append(
+                ""
+                if v is None or (isinstance(v, float) and not math.isfinite(v))
+                else repr(float(v))
+            )
         writer.writerow(row)
     return atomic_write_text(path, buf.getvalue())
 
@@ -124,8 +134,10 @@ def format_ci(stat: Mapping, scale: float = 1.0, fmt: str = "{:.3g}") -> str:
 
 def format_rate(rate: Mapping) -> str:
     """``k/n = 0.85 [0.64, 0.95]`` with the Wilson interval."""
-    return (f"{rate['successes']}/{rate['n']} = {rate['rate']:.2f} "
-            f"[{rate['ci_low']:.2f}, {rate['ci_high']:.2f}]")
+    return (
+        f"{rate['successes']}/{rate['n']} = {rate['rate']:.2f} "
+        f"[{rate['ci_low']:.2f}, {rate['ci_high']:.2f}]"
+    )
 
 
 def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -136,8 +148,15 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def summary_table(summary: Mapping[str, Mapping]) -> str:
     """The headline table: success rate with Wilson CI and the key metrics per learner."""
-    keys = ["contact_steps", "contact_events", "min_clearance", "completion", "rmse_centreline", "rmse_demo_path",
-            "cmd_angular_jerk"]
+    keys = [
+        "contact_steps",
+        "contact_events",
+        "min_clearance",
+        "completion",
+        "rmse_centreline",
+        "rmse_demo_path",
+        "cmd_angular_jerk",
+    ]
     header = ["learner", "success rate [95 % Wilson CI]"] + [_DISPLAY[k][0] for k in keys]
     rows = []
     for learner, s in summary.items():
@@ -154,10 +173,29 @@ def paired_table(paired: Mapping[str, Mapping]) -> str:
     rows = []
     for label, p in paired.items():
         pv = p.get("p_value")
-        rows.append([label, str(p["n_pairs"]), str(p["a_only"]), str(p["b_only"]), str(p["both"]), str(p["neither"]),
-                     "–" if pv is None or not math.isfinite(pv) else f"{pv:.2g}"])
-    return _md_table(["comparison (a vs b)", "seeds", "only a succeeded", "only b succeeded", "both", "neither",
-                      "p (exact McNemar)"], rows)
+        rows.append(
+            [
+                label,
+                str(p["n_pairs"]),
+                str(p["a_only"]),
+                str(p["b_only"]),
+                str(p["both"]),
+                str(p["neither"]),
+                "–" if pv is None or not math.isfinite(pv) else f"{pv:.2g}",
+            ]
+        )
+    return _md_table(
+        [
+            "comparison (a vs b)",
+            "seeds",
+            "only a succeeded",
+            "only b succeeded",
+            "both",
+            "neither",
+            "p (exact McNemar)",
+        ],
+        rows,
+    )
 
 
 def learner_table(stats: Mapping[str, Mapping]) -> str:
@@ -173,8 +211,13 @@ def learner_table(stats: Mapping[str, Mapping]) -> str:
     return _md_table(["metric", "mean ± 95 % CI", "std", "n"], rows)
 
 
-def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[str] = (),
-                 videos: Sequence[str] = (), title: str = "ringrail evaluation") -> Path:
+def write_report(
+    path: str | os.PathLike,
+    results: Mapping,
+    figures: Sequence[str] = (),
+    videos: Sequence[str] = (),
+    title: str = "ringrail evaluation",
+) -> Path:
     """Write the Markdown report of one evaluation run.
 
     Args:
@@ -189,10 +232,14 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
     timing = results.get("timing", {})
     parts = [f"# {title}", ""]
     n_demos = recs[0].get("n_demos", cfg.get("n_demos")) if recs else cfg.get("n_demos")
-    source = (f"loaded from `{cfg['demos']}` (the same set for every seed)" if cfg.get("demos")
-              else f"collected per seed with the `{cfg.get('operator')}` operator")
+    source = (
+        f"loaded from `{cfg['demos']}` (the same set for every seed)"
+        if cfg.get("demos")
+        else f"collected per seed with the `{cfg.get('operator')}` operator"
+    )
     parts.append(
-        f"{len(seeds)} seeds ({_seed_range(seeds)}), learners {', '.join(cfg.get('learners', []))}, "
+        f"{len(seeds)} seeds ({_seed_range(seeds)}), learners "
+        f"{', '.join(cfg.get('learners', []))}, "
         f"{n_demos} demonstrations {source}, rail `{cfg.get('rail_name')}`."
     )
     if recs:
@@ -200,25 +247,45 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
         for r in recs:
             by_seed[r["seed"]] = r.get("n_failed_demos", 0)
         failed = sorted(by_seed.values())
-        parts.append(f"Failed demonstrations per seed: mean {sum(failed) / len(failed):.2f} "
-                     f"(min {failed[0]}, max {failed[-1]}) of {n_demos}.")
+        parts.append(
+            f"Failed demonstrations per seed: mean {sum(failed) / len(failed):.2f} "
+            f"(min {failed[0]}, max {failed[-1]}) of {n_demos}."
+        )
     thr = results.get("completion_threshold")
     thr_s = f"{thr:.4f}" if isinstance(thr, float) else str(thr)
     if cfg.get("completion_threshold") is None and cfg.get("end_tolerance") is not None:
         thr_s += f", i.e. within {1e3 * cfg['end_tolerance']:.1f} mm of the end"
-    parts += ["", f"Success = reaches the rail's end (progress ≥ {thr_s}) with zero contact steps. "
-              "Intervals: success rate "
-              "95 % Wilson score; other metrics mean ± 95 % Student-t CI over seeds.", ""]
+    parts += [
+        "",
+        f"Success = reaches the rail's end (progress ≥ {thr_s}) with zero contact steps. "
+        "Intervals: success rate "
+        "95 % Wilson score; other metrics mean ± 95 % Student-t CI over seeds.",
+        "",
+    ]
     parts += ["## Summary", "", summary_table(results["summary"]), ""]
     if results.get("paired"):
-        parts += ["Seed-paired successes (same demonstrations; exact McNemar test on the discordant seeds):", "",
-                  paired_table(results["paired"]), ""]
+        parts += [
+            "Seed-paired successes (same demonstrations; exact McNemar test on the discordant "
+            "seeds):",
+            "",
+            paired_table(results["paired"]),
+            "",
+        ]
     for learner, s in results["summary"].items():
-        parts += [f"## `{learner}`", "", f"Success rate {format_rate(s['success_rate'])} (95 % Wilson).", "",
-                  learner_table(s["metrics"]), ""]
+        parts += [
+            f"## `{learner}`",
+            "",
+            f"Success rate {format_rate(s['success_rate'])} (95 % Wilson).",
+            "",
+            learner_table(s["metrics"]),
+            "",
+        ]
         if s.get("errors"):
-            parts += [f"**{s['errors']} rollout(s) raised an error** (counted as failures), first: "
-                      f"`{s.get('first_error')}`", ""]
+            parts += [
+                f"**{s['errors']} rollout(s) raised an error** (counted as failures), first: "
+                f"`{s.get('first_error')}`",
+                "",
+            ]
         ft = timing.get("fit_time", {}).get(learner)
         if ft:
             parts += [f"Fit time: {format_ci(ft, 1.0, '{:.2f}')} s per seed (wall clock).", ""]
@@ -227,9 +294,14 @@ def write_report(path: str | os.PathLike, results: Mapping, figures: Sequence[st
     if videos:
         parts += ["## Videos", ""] + [f"- [{Path(v).name}]({v})" for v in videos] + [""]
     if timing:
-        parts += ["## Run", "",
-                  f"{timing.get('jobs')} job(s), wall time {timing.get('wall_time', float('nan')):.1f} s, "
-                  f"{timing.get('machine', '')}.", ""]
+        parts += [
+            "## Run",
+            "",
+            f"{timing.get('jobs')} job(s), wall time {timing.get('wall_time', float('nan')):.1f} "
+            "s, "
+            f"{timing.get('machine', '')}.",
+            "",
+        ]
     return atomic_write_text(path, "\n".join(parts))
 
 

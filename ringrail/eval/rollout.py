@@ -6,8 +6,9 @@ step, tracked by the environment's controller through ``env.unwrapped.execute``,
 nominal initial pose (a reset without initial noise, the pose every demonstration starts
 near). The last target is then held for ``settle_time`` seconds (default 0.5 s), as a
 robot finishing its motion would, so that the controller's lag does not cut the rail's
-end short; those steps are scored like the others. Per step it records the reached pose, the contact flag (the LED), clearance,
-progress and tracking error, and optionally renders frames for a video.
+end short; those steps are scored like the others. Per step it records the reached pose,
+the contact flag (the LED), clearance, progress and tracking error; videos replay the
+recorded joint positions (:func:`iter_rollout_frames`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,13 @@ import numpy as np
 from ringrail.errors import InvalidParameterError
 from ringrail.eval.metrics import rollout_metrics
 
-__all__ = ["Rollout", "iter_rollout_frames", "render_rollout", "reproduction_steps", "rollout_learner"]
+__all__ = [
+    "Rollout",
+    "iter_rollout_frames",
+    "render_rollout",
+    "reproduction_steps",
+    "rollout_learner",
+]
 
 
 @dataclass
@@ -55,10 +62,16 @@ class Rollout:
     rollout_time: float = 0.0
     extra: dict = field(default_factory=dict)
 
-    def metrics(self, success_demo_positions=(), completion_threshold: float = 0.99) -> dict[str, float]:
+    def metrics(
+        self, success_demo_positions=(), completion_threshold: float = 0.99
+    ) -> dict[str, float]:
         """The metrics of :func:`ringrail.eval.metrics.rollout_metrics` for this rollout."""
         return rollout_metrics(
-            self.pose, self.contact, self.clearance, self.progress, self.dt,
+            self.pose,
+            self.contact,
+            self.clearance,
+            self.progress,
+            self.dt,
             centreline_distance=self.centreline_distance,
             success_demo_positions=success_demo_positions,
             commanded_pose=self.command,
@@ -70,7 +83,9 @@ class Rollout:
 def reproduction_steps(duration: float, dt: float) -> int:
     """Number of control steps that spans ``duration`` seconds (at least 2)."""
     if not np.isfinite(duration) or duration <= 0:
-        raise InvalidParameterError(f"duration must be a positive number of seconds, got {duration!r}")
+        raise InvalidParameterError(
+            f"duration must be a positive number of seconds, got {duration!r}"
+        )
     if not np.isfinite(dt) or dt <= 0:
         raise InvalidParameterError(f"dt must be positive, got {dt!r}")
     return max(2, int(round(duration / dt)))
@@ -79,7 +94,9 @@ def reproduction_steps(duration: float, dt: float) -> int:
 def _check_trajectory(traj, n: int, name: str) -> np.ndarray:
     arr = np.array(traj, dtype=float)
     if arr.shape != (n, 7):
-        raise InvalidParameterError(f"{name}.reproduce_poses({n}) must return shape ({n}, 7), got {arr.shape!r}")
+        raise InvalidParameterError(
+            f"{name}.reproduce_poses({n}) must return shape ({n}, 7), got {arr.shape!r}"
+        )
     if not np.all(np.isfinite(arr)):
         raise InvalidParameterError(f"{name}.reproduce_poses({n}) returned non-finite values")
     norms = np.linalg.norm(arr[:, 3:], axis=1)
@@ -89,8 +106,15 @@ def _check_trajectory(traj, n: int, name: str) -> np.ndarray:
     return arr
 
 
-def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learner",
-                    reset_options: dict | None = None, settle_time: float = 0.5) -> Rollout:
+def rollout_learner(
+    env,
+    learner,
+    *,
+    seed: int | None = None,
+    name: str = "learner",
+    reset_options: dict | None = None,
+    settle_time: float = 0.5,
+) -> Rollout:
     """Reproduce with a fitted learner and execute the trajectory in the environment.
 
     Args:
@@ -109,12 +133,16 @@ def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learn
     n = reproduction_steps(float(learner.duration_), dt)
     traj = _check_trajectory(learner.reproduce_poses(n), n, name)
     if not np.isfinite(settle_time) or settle_time < 0:
-        raise InvalidParameterError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
+        raise InvalidParameterError(
+            f"settle_time must be a non-negative number of seconds, got {settle_time!r}"
+        )
     n_settle = int(round(settle_time / dt))
     if n_settle:
         traj = np.vstack([traj, np.repeat(traj[-1:], n_settle, axis=0)])
         n = traj.shape[0]
-    env.reset(seed=seed, options=dict({"init_noise": 0.0} if reset_options is None else reset_options))
+    env.reset(
+        seed=seed, options=dict({"init_noise": 0.0} if reset_options is None else reset_options)
+    )
     t0 = time.perf_counter()
     rec = u.execute(traj)
     elapsed = time.perf_counter() - t0
@@ -135,8 +163,9 @@ def rollout_learner(env, learner, *, seed: int | None = None, name: str = "learn
     )
 
 
-def iter_rollout_frames(env, rollout: Rollout, frame_stride: int = 1, label: str = "",
-                        close_up: bool = True) -> Iterator[np.ndarray]:
+def iter_rollout_frames(
+    env, rollout: Rollout, frame_stride: int = 1, label: str = "", close_up: bool = True
+) -> Iterator[np.ndarray]:
     """Frames of a recorded rollout, replayed from its joint positions, one at a time.
 
     Replaying the recorded ``qpos`` (kinematically, ``mj_forward``) rather than
@@ -159,8 +188,14 @@ def iter_rollout_frames(env, rollout: Rollout, frame_stride: int = 1, label: str
 
     from ringrail.eval.video import annotate_frame, inset
 
-    if isinstance(frame_stride, bool) or not isinstance(frame_stride, (int, np.integer)) or frame_stride < 1:
-        raise InvalidParameterError(f"frame_stride must be a positive integer, got {frame_stride!r}")
+    if (
+        isinstance(frame_stride, bool)
+        or not isinstance(frame_stride, (int, np.integer))
+        or frame_stride < 1
+    ):
+        raise InvalidParameterError(
+            f"frame_stride must be a positive integer, got {frame_stride!r}"
+        )
     u = env.unwrapped
     idx = list(range(0, len(rollout.t), frame_stride))
     if idx[-1] != len(rollout.t) - 1:
@@ -178,8 +213,11 @@ def iter_rollout_frames(env, rollout: Rollout, frame_stride: int = 1, label: str
             if close_up:
                 if renderer is None:
                     h, w = frame.shape[:2]
-                    renderer = mujoco.Renderer(u.model, height=max(8, (h * 2 // 5) // 2 * 2),
-                                               width=max(8, (w * 2 // 5) // 2 * 2))
+                    renderer = mujoco.Renderer(
+                        u.model,
+                        height=max(8, (h * 2 // 5) // 2 * 2),
+                        width=max(8, (w * 2 // 5) // 2 * 2),
+                    )
                     camera = mujoco.MjvCamera()
                     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
                     camera.distance, camera.azimuth, camera.elevation = 0.04, 90.0, -35.0
@@ -192,7 +230,8 @@ def iter_rollout_frames(env, rollout: Rollout, frame_stride: int = 1, label: str
             renderer.close()
 
 
-def render_rollout(env, rollout: Rollout, frame_stride: int = 1, label: str = "",
-                   close_up: bool = True) -> list[np.ndarray]:
+def render_rollout(
+    env, rollout: Rollout, frame_stride: int = 1, label: str = "", close_up: bool = True
+) -> list[np.ndarray]:
     """All frames of :func:`iter_rollout_frames` as a list (for short clips and tests)."""
     return list(iter_rollout_frames(env, rollout, frame_stride, label, close_up))

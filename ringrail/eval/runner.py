@@ -47,9 +47,18 @@ BACKENDS = ("local", "ray")
 
 # Imported once in the fork server, so that each worker starts in a fraction of a second.
 # The guard comes first: it makes the fork server die with this process.
-_PRELOAD = ("ringrail.eval._forkserver_guard", "ringrail.eval.evaluate", "ringrail.eval.rollout",
-            "ringrail.envs", "ringrail.demos", "ringrail.learners", "gymnasium", "sklearn.mixture",
-            "scipy.optimize", "threadpoolctl")
+_PRELOAD = (
+    "ringrail.eval._forkserver_guard",
+    "ringrail.eval.evaluate",
+    "ringrail.eval.rollout",
+    "ringrail.envs",
+    "ringrail.demos",
+    "ringrail.learners",
+    "gymnasium",
+    "sklearn.mixture",
+    "scipy.optimize",
+    "threadpoolctl",
+)
 
 
 class Task(Protocol):
@@ -75,9 +84,19 @@ def _roundtrip(record):
     return record_from_dict(record.to_dict(), getattr(record, "arrays", None))
 
 
-def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None = None,
-              address: str | None = None, store=None, progress: bool = True, desc: str = "tasks",
-              grace: float = 5.0, log: Callable[[str], None] | None = None) -> list:
+def run_tasks(
+    tasks: Sequence[Task],
+    *,
+    backend: str = "local",
+    jobs: int | None = None,
+    address: str | None = None,
+    store=None,
+    progress: bool = True,
+    desc: str = "tasks",
+    grace: float = 3.0,
+    log: Callable[[str], None] | None = None,
+    placement: dict[str, int] | None = None,
+) -> list:
     """Run every task (skipping those already in ``store``) and return their records.
 
     Args:
@@ -93,6 +112,7 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None
         desc: the bar's label.
         grace: seconds to wait for running tasks after an interrupt.
         log: where the one-line interrupt message goes (default: stderr).
+        placement: if given, filled with Ray node id → tasks it ran (``backend="ray"``).
 
     Returns:
         The records, in the order of ``tasks``.
@@ -138,7 +158,15 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None
                 if todo and backend == "ray":
                     from ringrail.eval.ray_backend import run_on_ray
 
-                    run_on_ray([(i, tasks[i]) for i in todo], finish, address=address, jobs=jobs, grace=grace)
+                    nodes = run_on_ray(
+                        [(i, tasks[i]) for i in todo],
+                        finish,
+                        address=address,
+                        jobs=jobs,
+                        grace=grace,
+                    )
+                    if placement is not None:
+                        placement.update(nodes)
                 elif jobs == 1 or len(todo) == 1:
                     _run_here([(i, tasks[i]) for i in todo], finish)
                 else:
@@ -146,8 +174,12 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", jobs: int | None
             except KeyboardInterrupt as exc:
                 bar.close()
                 n_done = sum(r is not None for r in results)
-                kind = "terminated" if type(exc).__name__ == "TerminationRequested" else "interrupted"
-                where = f" (kept in {os.fspath(store.root)!r}; rerun with --resume)" if store else ""
+                kind = (
+                    "terminated" if type(exc).__name__ == "TerminationRequested" else "interrupted"
+                )
+                where = (
+                    f" (kept in {os.fspath(store.root)!r}; rerun with --resume)" if store else ""
+                )
                 (log or _stderr)(f"{desc}: {kind}; {n_done} of {len(tasks)} tasks finished{where}")
                 raise
     finally:
@@ -172,12 +204,17 @@ def _check_not_bootstrapping() -> None:
     """Inside a worker that is re-running an unguarded script: say what to do."""
     import multiprocessing as mp
 
-    if mp.parent_process() is not None and getattr(sys.modules.get("__main__"), "__name__", "") == "__mp_main__":
+    if (
+        mp.parent_process() is not None
+        and getattr(sys.modules.get("__main__"), "__name__", "") == "__mp_main__"
+    ):
         raise WorkerStartError(_GUARD_HINT)
 
 
-_GUARD_HINT = ("worker processes re-run the main script when they start; put the call under "
-               "`if __name__ == \"__main__\":` in your script, or pass jobs=1")
+_GUARD_HINT = (
+    "worker processes re-run the main script when they start; put the call under "
+    '`if __name__ == "__main__":` in your script, or pass jobs=1'
+)
 
 
 def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) -> None:
@@ -192,7 +229,9 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
         # The guard reads this to know that its process is our fork server.
         os.environ["RINGRAIL_FORKSERVER_PARENT"] = str(os.getpid())
         ctx.set_forkserver_preload(list(_PRELOAD))
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker)
+    pool = ProcessPoolExecutor(
+        max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker
+    )
     futures = {pool.submit(_run_task, task): i for i, task in items}
     pending = set(futures)
     try:
@@ -202,8 +241,9 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
                 finish(futures[fut], fut.result())
     except BrokenProcessPool as exc:
         _stop_pool(pool, pending, futures, finish, 0.0)
-        raise WorkerStartError(f"a worker process died ({exc}); if this was called from a script, "
-                               f"{_GUARD_HINT}") from None
+        raise WorkerStartError(
+            f"a worker process died ({exc}); if this was called from a script, {_GUARD_HINT}"
+        ) from None
     except KeyboardInterrupt:
         restore_default_signals()
         _stop_pool(pool, pending, futures, finish, grace)

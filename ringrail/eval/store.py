@@ -96,7 +96,9 @@ class ResultStore:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:  # cannot happen with atomic writes; say so if it does
-            raise OutputPathError(f"{os.fspath(path)!r} is not a valid task record: {exc}") from None
+            raise OutputPathError(
+                f"{os.fspath(path)!r} is not a valid task record: {exc}"
+            ) from None
         arrays = None
         npz = self.tasks / f"{key}.npz"
         if npz.is_file():
@@ -110,13 +112,16 @@ class ResultStore:
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise OutputPathError(f"{os.fspath(self.root)!r} holds no run.json: not a ringrail run "
-                                  "directory (or written by an older version)") from None
+            raise OutputPathError(
+                f"{os.fspath(self.root)!r} holds no run.json: not a ringrail run "
+                "directory (or written by an older version)"
+            ) from None
         except json.JSONDecodeError as exc:
             raise OutputPathError(f"{os.fspath(path)!r} is not valid JSON: {exc}") from None
         if data.get("schema") != RUN_SCHEMA:
-            raise OutputPathError(f"{os.fspath(path)!r} has schema {data.get('schema')!r}, "
-                                  f"expected {RUN_SCHEMA!r}")
+            raise OutputPathError(
+                f"{os.fspath(path)!r} has schema {data.get('schema')!r}, expected {RUN_SCHEMA!r}"
+            )
         return data
 
 
@@ -154,9 +159,15 @@ class RunDirectory:
         final = self.final
         if final.exists() and not final.is_dir():
             raise OutputPathError(f"--out {os.fspath(final)!r} exists and is not a directory")
-        if final.is_dir() and any(final.iterdir()) and not any((final / n).exists() for n in _OUR_FILES):
-            raise OutputPathError(f"--out {os.fspath(final)!r} is a non-empty directory that is not a "
-                                  "ringrail run; a run replaces its output directory, so choose a new one")
+        if (
+            final.is_dir()
+            and any(final.iterdir())
+            and not any((final / n).exists() for n in _OUR_FILES)
+        ):
+            raise OutputPathError(
+                f"--out {os.fspath(final)!r} is a non-empty directory that is not a "
+                "ringrail run; a run replaces its output directory, so choose a new one"
+            )
         self._acquire_lock()
         try:
             if not self.resume:
@@ -172,8 +183,9 @@ class RunDirectory:
             self.close()
             if isinstance(exc, OutputPathError):
                 raise
-            raise OutputPathError(f"--out {os.fspath(final)!r} cannot be written "
-                                  f"({exc.strerror or exc})") from None
+            raise OutputPathError(
+                f"--out {os.fspath(final)!r} cannot be written ({exc.strerror or exc})"
+            ) from None
         return self
 
     def commit(self, keys: Sequence[str] | None = None) -> Path:
@@ -204,9 +216,10 @@ class RunDirectory:
             else:
                 os.rename(staging, final)
         except OSError as exc:
-            raise OutputPathError(f"--out {os.fspath(final)!r}: cannot commit the run "
-                                  f"({exc.strerror or exc}); its files are in {os.fspath(self.staging)!r}"
-                                  ) from None
+            raise OutputPathError(
+                f"--out {os.fspath(final)!r}: cannot commit the run "
+                f"({exc.strerror or exc}); its files are in {os.fspath(self.staging)!r}"
+            ) from None
         finally:
             self.close()
         return final
@@ -227,14 +240,16 @@ class RunDirectory:
             path.parent.mkdir(parents=True, exist_ok=True)
             fh = open(path, "a+")  # noqa: SIM115 - held open for the run's lifetime
         except OSError as exc:
-            raise OutputPathError(f"--out {os.fspath(self.final)!r} cannot be created "
-                                  f"({exc.strerror or exc})") from None
+            raise OutputPathError(
+                f"--out {os.fspath(self.final)!r} cannot be created ({exc.strerror or exc})"
+            ) from None
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             fh.close()
-            raise OutputPathError(f"--out {os.fspath(self.final)!r} is being written by another "
-                                  "ringrail run") from None
+            raise OutputPathError(
+                f"--out {os.fspath(self.final)!r} is being written by another ringrail run"
+            ) from None
         self._lock = fh
 
     @staticmethod
@@ -247,8 +262,10 @@ class RunDirectory:
 
 def write_run_json(root: str | os.PathLike, run: Mapping[str, Any]) -> Path:
     """Write ``root/run.json`` (the run's specification) atomically."""
-    return atomic_write_text(Path(root) / "run.json", json.dumps({**run, "schema": RUN_SCHEMA}, indent=1,
-                                                                   allow_nan=True, default=str) + "\n")
+    return atomic_write_text(
+        Path(root) / "run.json",
+        json.dumps({**run, "schema": RUN_SCHEMA}, indent=1, allow_nan=True, default=str) + "\n",
+    )
 
 
 _RENAME_EXCHANGE = 2

@@ -63,21 +63,66 @@ from typing import Any
 
 from ringrail.eval.aggregate import describe as summarise  # the study's per-cell statistics
 from ringrail.eval.machine import machine_info
-from ringrail.eval.study2d_run import (ABLATIONS, METHODS, STUDY_RMSE, STUDY_SEED, CellTask, StudyConfig,
-                                       assemble, paired_comparison, run_method, run_study, study_cells,
-                                       write_study)
-from ringrail.eval.study2d_scenario import (METRICS, PATTERNS, Scenario, ScenarioConfig, band_labels,
-                                            generate_scenario, reproduction_metrics, success_mean_metrics)
+from ringrail.eval.study2d_run import (
+    ABLATIONS,
+    METHODS,
+    STUDY_RMSE,
+    STUDY_SEED,
+    CellTask,
+    StudyConfig,
+    assemble,
+    paired_comparison,
+    run_method,
+    run_study,
+    study_cells,
+    write_study,
+)
+from ringrail.eval.study2d_scenario import (
+    METRICS,
+    PATTERNS,
+    Scenario,
+    ScenarioConfig,
+    band_labels,
+    generate_scenario,
+    reproduction_metrics,
+    success_mean_metrics,
+)
 
-__all__ = ["ABLATIONS", "METHODS", "METRICS", "PATTERNS", "STUDY_RMSE", "STUDY_SEED", "CellTask", "Scenario",
-           "ScenarioConfig", "StudyConfig", "assemble", "band_labels", "generate_scenario", "machine_info",
-           "paired_comparison", "reproduction_metrics", "run_method", "run_study", "study_cells",
-           "success_mean_metrics", "summarise", "write_study"]
+__all__ = [
+    "ABLATIONS",
+    "METHODS",
+    "METRICS",
+    "PATTERNS",
+    "STUDY_RMSE",
+    "STUDY_SEED",
+    "CellTask",
+    "Scenario",
+    "ScenarioConfig",
+    "StudyConfig",
+    "assemble",
+    "band_labels",
+    "generate_scenario",
+    "machine_info",
+    "paired_comparison",
+    "reproduction_metrics",
+    "run_method",
+    "run_study",
+    "study_cells",
+    "success_mean_metrics",
+    "summarise",
+    "write_study",
+]
 
 # The tables and figures live in ringrail.eval.study2d_report (which imports the study's
 # modules); these names stay reachable from here without an import cycle.
-_REPORT_NAMES = ("results_markdown", "sensitivity_markdown", "ablation_markdown", "plot_study",
-                 "plot_sensitivity", "write_outputs")
+_REPORT_NAMES = (
+    "results_markdown",
+    "sensitivity_markdown",
+    "ablation_markdown",
+    "plot_study",
+    "plot_sensitivity",
+    "write_outputs",
+)
 
 
 def __getattr__(name: str) -> Any:

@@ -25,7 +25,9 @@ def _scenario_fields(fields: dict[str, Any] | None) -> dict[str, Any]:
     out = dict(fields or {})
     for key in ("pattern", "n_steps", "n_failed"):
         if key in out:
-            raise InvalidParameterError(f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed")
+            raise InvalidParameterError(
+                f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed"
+            )
     for key, value in out.items():
         if isinstance(value, list):
             out[key] = tuple(value)
@@ -47,13 +49,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--patterns", nargs="+", default=["sine", "cosine"], help="subset of: sine cosine")
-    p.add_argument("--methods", nargs="+", default=["gmm", "tlfsd", "proposed"], help="learner names")
-    p.add_argument("--n-steps", type=int, default=200, help="steps per demo and reproduction (default 200)")
-    p.add_argument("--n-failed", type=int, default=3, help="failed demos of six in the main table (default 3)")
-    p.add_argument("--study-seed", type=int, default=0, help="seed of the figure and study-like table (default 0)")
-    p.add_argument("--sensitivity-seeds", type=int, default=None, help="seeds of the failed-demo sweep (default --seeds)")
-    p.add_argument("--ablation-seeds", type=int, default=None, help="seeds of the ablation (default --seeds)")
+    p.add_argument(
+        "--patterns", nargs="+", default=["sine", "cosine"], help="subset of: sine cosine"
+    )
+    p.add_argument(
+        "--methods", nargs="+", default=["gmm", "tlfsd", "proposed"], help="learner names"
+    )
+    p.add_argument(
+        "--n-steps", type=int, default=200, help="steps per demo and reproduction (default 200)"
+    )
+    p.add_argument(
+        "--n-failed", type=int, default=3, help="failed demos of six in the main table (default 3)"
+    )
+    p.add_argument(
+        "--study-seed",
+        type=int,
+        default=0,
+        help="seed of the figure and study-like table (default 0)",
+    )
+    p.add_argument(
+        "--sensitivity-seeds",
+        type=int,
+        default=None,
+        help="seeds of the failed-demo sweep (default --seeds)",
+    )
+    p.add_argument(
+        "--ablation-seeds", type=int, default=None, help="seeds of the ablation (default --seeds)"
+    )
     p.add_argument("--no-sensitivity", action="store_true", help="skip the failed-demo sweep")
     p.add_argument("--no-ablation", action="store_true", help="skip the ablation")
     p.add_argument(
@@ -64,7 +86,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from ringrail.eval.commands import run_options
 
     run_options(p)
-    p.add_argument("--resume", action="store_true", help="keep the finished cells of an interrupted run")
+    p.add_argument(
+        "--resume", action="store_true", help="keep the finished cells of an interrupted run"
+    )
     for m in ("gmm", "tlfsd", "proposed"):
         p.add_argument(
             f"--{m}-kwargs",
@@ -78,7 +102,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_kwargs,
         default=None,
         metavar="JSON",
-        help='ScenarioConfig fields to change for both patterns, e.g. \'{"band": 0.1, "failure_direction": "in"}\'',
+        help="ScenarioConfig fields to change for both patterns, e.g. "
+        '\'{"band": 0.1, "failure_direction": "in"}\'',
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar (as --no-progress)")
     p.set_defaults(func=_handle)
@@ -88,7 +113,9 @@ def _handle(args: argparse.Namespace) -> int:
     from ringrail.eval.study2d import StudyConfig, run_study
 
     learner_kwargs = {
-        m: getattr(args, f"{m}_kwargs") for m in ("gmm", "tlfsd", "proposed") if getattr(args, f"{m}_kwargs")
+        m: getattr(args, f"{m}_kwargs")
+        for m in ("gmm", "tlfsd", "proposed")
+        if getattr(args, f"{m}_kwargs")
     }
     n_steps, sens_seeds, abl_seeds = args.n_steps, args.sensitivity_seeds, args.ablation_seeds
     if args.fast:

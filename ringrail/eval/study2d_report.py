@@ -46,7 +46,11 @@ def _fmt(s: Mapping[str, Any], pct: bool = False) -> str:
     text = f"{s['mean'] * scale:.{digits}f}"
     # One value has no spread: "± 0.000" would claim one.
     std = s["std"]
-    text += f" ± {std * scale:.{digits}f}{unit}" if std is not None and math.isfinite(std) else f"{unit} (n = 1)"
+    text += (
+        f" ± {std * scale:.{digits}f}{unit}"
+        if std is not None and math.isfinite(std)
+        else f"{unit} (n = 1)"
+    )
     if s["n_failed_runs"]:
         text += f" ({s['n_failed_runs']} raised)"
     return text
@@ -72,7 +76,8 @@ def results_markdown(results: Mapping[str, Any]) -> str:
     lines = [
         "# 2-D study: sine and cosine with failed demonstrations",
         "",
-        f"{cfg['n_failed']} of {cfg['scenario_defaults'][cfg['patterns'][0]]['n_demos']} demos failed, "
+        f"{cfg['n_failed']} of {cfg['scenario_defaults'][cfg['patterns'][0]]['n_demos']} demos "
+        "failed, "
         f"T = {cfg['n_steps']}, band half-width b = {', '.join(f'{p} {band[p]}' for p in band)}. "
         "RMSE and max excursion |Y − g| against the ground truth; violation = fraction of "
         "reproduction steps outside the band.",
@@ -116,7 +121,8 @@ def results_markdown(results: Mapping[str, Any]) -> str:
         )
     for a in results.get("reference_success_mean", []):
         lines.append(
-            f"| {a['pattern']} | *mean of the successful demos (no learning, reference)* | {_fmt(a['rmse'])} | "
+            f"| {a['pattern']} | *mean of the successful demos (no learning, reference)* | "
+            f"{_fmt(a['rmse'])} | "
             f"{_fmt(a['violation'], True)} | {_fmt(a['max_excursion'])} | "
             f"{_fmt1(a['inside_band_fraction'], True)} | — |"
         )
@@ -125,20 +131,27 @@ def results_markdown(results: Mapping[str, Any]) -> str:
             "",
             "## Paired by seed (same data): proposed against each baseline",
             "",
-            "| pattern | baseline | seeds proposed has lower RMSE | median RMSE ratio baseline/proposed "
+            "| pattern | baseline | seeds proposed has lower RMSE | median RMSE ratio "
+            "baseline/proposed "
             "| geometric mean ratio | study's ratio |",
             "|---|---|---:|---:|---:|---:|",
         ]
         for c in results["paired"]:
             ref = STUDY_RMSE.get(c["pattern"], {})
             study_ratio = (
-                f"{ref[c['other']] / ref[c['reference']]:.2f}" if c["other"] in ref and c["reference"] in ref else "—"
+                f"{ref[c['other']] / ref[c['reference']]:.2f}"
+                if c["other"] in ref and c["reference"] in ref
+                else "—"
             )
             lines.append(
-                f"| {c['pattern']} | {_LABELS.get(c['other'], c['other'])} | {c['wins']} / {c['n']} | "
+                f"| {c['pattern']} | {_LABELS.get(c['other'], c['other'])} | {c['wins']} / "
+                f"{c['n']} | "
                 f"{_fmt1(c['median_ratio'])} | {_fmt1(c['geomean_ratio'])} | {study_ratio} |"
             )
-    return "\n".join(lines + _errors_section(results["aggregate"], "Errors raised by learners:")) + "\n"
+    return (
+        "\n".join(lines + _errors_section(results["aggregate"], "Errors raised by learners:"))
+        + "\n"
+    )
 
 
 def sensitivity_markdown(sensitivity: Mapping[str, Any]) -> str:
@@ -154,8 +167,10 @@ def sensitivity_markdown(sensitivity: Mapping[str, Any]) -> str:
     ]
     for a in sensitivity["aggregate"]:
         lines.append(
-            f"| {a['pattern']} | {a['n_failed']} | {_LABELS.get(a['method'], a['method'])} | {_fmt(a['rmse'])} | "
-            f"{_fmt(a['violation'], True)} | {_fmt(a['max_excursion'])} | {_fmt1(a['inside_band_fraction'], True)} |"
+            f"| {a['pattern']} | {a['n_failed']} | {_LABELS.get(a['method'], a['method'])} | "
+            f"{_fmt(a['rmse'])} | "
+            f"{_fmt(a['violation'], True)} | {_fmt(a['max_excursion'])} | "
+            f"{_fmt1(a['inside_band_fraction'], True)} |"
         )
     heading = "Errors raised by learners (cells marked 'raised'):"
     return "\n".join(lines + _errors_section(sensitivity["aggregate"], heading)) + "\n"
@@ -178,10 +193,14 @@ def ablation_markdown(ablation: Mapping[str, Any]) -> str:
         kw = ablation["variants"].get(a["variant"], {})
         kw_text = ", ".join(f"{k}={v!r}" for k, v in kw.items()) or "—"
         lines.append(
-            f"| {a['pattern']} | {a['variant']} | `{kw_text}` | {_fmt(a['rmse'])} | {_fmt(a['violation'], True)} | "
+            f"| {a['pattern']} | {a['variant']} | `{kw_text}` | {_fmt(a['rmse'])} | "
+            f"{_fmt(a['violation'], True)} | "
             f"{_fmt(a['max_excursion'])} | {_fmt1(a['inside_band_fraction'], True)} |"
         )
-    return "\n".join(lines + _errors_section(ablation["aggregate"], "Errors raised by the learner:")) + "\n"
+    return (
+        "\n".join(lines + _errors_section(ablation["aggregate"], "Errors raised by the learner:"))
+        + "\n"
+    )
 
 
 def _canvas(n_panels: int, height: float = 4.0, n_rows: int = 1):
@@ -245,13 +264,19 @@ def plot_study(
             label = _LABELS.get(m, m)
             colour = _COLOURS.get(m) or next(extra_colours, None)
             r = (metrics or {}).get(p, {}).get(m)
-            if r is not None and r.get("error") is None and math.isfinite(r.get("rmse", float("nan"))):
+            if (
+                r is not None
+                and r.get("error") is None
+                and math.isfinite(r.get("rmse", float("nan")))
+            ):
                 label += f" (RMSE {r['rmse']:.3f}, out {100 * r['violation']:.0f}%)"
             if Y is None:
                 ax.plot([], [], color=colour, lw=2, label=label + " — raised")
                 continue
             Y = np.asarray(Y)[:, 0]
-            ax.plot(np.linspace(0.0, 1.0, Y.shape[0]), Y, color=colour, lw=2.0, zorder=4, label=label)
+            ax.plot(
+                np.linspace(0.0, 1.0, Y.shape[0]), Y, color=colour, lw=2.0, zorder=4, label=label
+            )
         ax.set_title(f"{p}: {len(sc.failed_demos)} of {cfg.n_demos} demos failed (seed {sc.seed})")
         ax.set_xlabel("normalised time t")
         ax.set_ylabel("x")
@@ -282,9 +307,18 @@ def plot_sensitivity(sensitivity: Mapping[str, Any], path: str | os.PathLike) ->
                 continue
             k = np.array([a["n_failed"] for a in rows])
             mu = np.array([a["rmse"]["mean"] for a in rows])
-            sd = np.nan_to_num(np.array([a["rmse"]["std"] for a in rows], dtype=float))  # NaN for one seed
-            top.errorbar(k, mu, yerr=[np.minimum(sd, 0.9 * mu), sd], marker="o", capsize=3,
-                         color=_COLOURS.get(m), label=_LABELS.get(m, m))
+            sd = np.nan_to_num(
+                np.array([a["rmse"]["std"] for a in rows], dtype=float)
+            )  # NaN for one seed
+            top.errorbar(
+                k,
+                mu,
+                yerr=[np.minimum(sd, 0.9 * mu), sd],
+                marker="o",
+                capsize=3,
+                color=_COLOURS.get(m),
+                label=_LABELS.get(m, m),
+            )
             inside = np.array([a["inside_band_fraction"] for a in rows])
             bottom.plot(k, 100 * inside, marker="o", color=_COLOURS.get(m), label=_LABELS.get(m, m))
         band = sensitivity["config"]["scenario_defaults"][p]["band"]
@@ -316,7 +350,9 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     written = []
     scenarios = {
-        p: generate_scenario(config.scenario_config(p, config.n_failed), random_state=config.study_seed)
+        p: generate_scenario(
+            config.scenario_config(p, config.n_failed), random_state=config.study_seed
+        )
         for p in config.patterns
     }
     metrics = {p: e["methods"] for p, e in results["study_like"]["patterns"].items()}

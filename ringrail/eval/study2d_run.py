@@ -23,14 +23,32 @@ import numpy as np
 from ringrail.errors import InvalidParameterError
 from ringrail.eval.aggregate import describe
 from ringrail.eval.records import CellResult
-from ringrail.eval.study2d_scenario import (METRICS, PATTERNS, Scenario, ScenarioConfig, generate_scenario,
-                                            reproduction_metrics, success_mean_metrics)
+from ringrail.eval.study2d_scenario import (
+    METRICS,
+    PATTERNS,
+    Scenario,
+    ScenarioConfig,
+    generate_scenario,
+    reproduction_metrics,
+    success_mean_metrics,
+)
 
-__all__ = ["ABLATIONS", "METHODS", "STUDY_RMSE", "STUDY_SEED", "CellTask", "StudyConfig", "assemble",
-           "paired_comparison", "run_method", "run_study", "study_cells", "write_study"]
+__all__ = [
+    "ABLATIONS",
+    "METHODS",
+    "STUDY_RMSE",
+    "STUDY_SEED",
+    "CellTask",
+    "StudyConfig",
+    "assemble",
+    "paired_comparison",
+    "run_method",
+    "run_study",
+    "study_cells",
+    "write_study",
+]
 
 METHODS = ("gmm", "tlfsd", "proposed")
-METRICS = ("rmse", "violation", "max_excursion")
 
 #: RMSE the study reports (its section 4.1); one run, unknown generator.
 STUDY_RMSE = {
@@ -61,8 +79,6 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     'align="dtw"': {"align": "dtw"},
     'align="linear"': {"align": "linear"},
 }
-
-
 
 
 LearnerFactory = Callable[..., Any]
@@ -114,7 +130,9 @@ def run_method(
         learner.fit([x.copy() for x in scenario.X], [lab.copy() for lab in labels])
         Y = np.asarray(learner.reproduce(n_out), dtype=float)
         if Y.shape != (n_out, 1):
-            raise InvalidParameterError(f"{method!r}.reproduce({n_out}) returned shape {Y.shape!r}, expected {(n_out, 1)!r}")
+            raise InvalidParameterError(
+                f"{method!r}.reproduce({n_out}) returned shape {Y.shape!r}, expected {(n_out, 1)!r}"
+            )
         result: dict[str, Any] = reproduction_metrics(Y, scenario.config)
         result["error"] = None
     except ValueError as exc:  # includes RingRailError subclasses meant for bad input
@@ -155,18 +173,31 @@ class CellTask:
         from ringrail.eval.store import task_key
 
         f = self.factory
-        spec = {"method": self.method, "scenario": asdict(self.scenario), "seed": self.seed,
-                "kwargs": self.kwargs, "keep_y": self.keep_y,
-                "factory": None if f is None else f"{f.__module__}.{f.__qualname__}"}
-        return task_key(f"{self.scenario.pattern}-f{self.scenario.n_failed}-s{self.seed}-{self.method}", spec)
+        spec = {
+            "method": self.method,
+            "scenario": asdict(self.scenario),
+            "seed": self.seed,
+            "kwargs": self.kwargs,
+            "keep_y": self.keep_y,
+            "factory": None if f is None else f"{f.__module__}.{f.__qualname__}",
+        }
+        return task_key(
+            f"{self.scenario.pattern}-f{self.scenario.n_failed}-s{self.seed}-{self.method}", spec
+        )
 
     def run(self) -> CellResult:
         sc = generate_scenario(self.scenario, random_state=self.seed)
-        res = run_method(self.method, sc, random_state=self.seed, learner_kwargs=self.kwargs,
-                         learner_factory=self.factory)
+        res = run_method(
+            self.method,
+            sc,
+            random_state=self.seed,
+            learner_kwargs=self.kwargs,
+            learner_factory=self.factory,
+        )
         arrays = {"Y": res["Y"]} if self.keep_y and res["Y"] is not None else None
-        return CellResult({m: res[m] for m in METRICS}, error=res["error"], seconds=res["seconds"],
-                          arrays=arrays)
+        return CellResult(
+            {m: res[m] for m in METRICS}, error=res["error"], seconds=res["seconds"], arrays=arrays
+        )
 
 
 def _check_count(name: str, value: Any, minimum: int = 1) -> int:
@@ -175,7 +206,9 @@ def _check_count(name: str, value: Any, minimum: int = 1) -> int:
     return int(value)
 
 
-def _check_names(name: str, values: Sequence[str], allowed: Sequence[str] | None) -> tuple[str, ...]:
+def _check_names(
+    name: str, values: Sequence[str], allowed: Sequence[str] | None
+) -> tuple[str, ...]:
     if isinstance(values, str):
         values = (values,)
     values = tuple(values)
@@ -184,7 +217,9 @@ def _check_names(name: str, values: Sequence[str], allowed: Sequence[str] | None
     if allowed is not None:
         for v in values:
             if v not in allowed:
-                raise InvalidParameterError(f"{name} entries must be in {tuple(allowed)}, got {v!r}")
+                raise InvalidParameterError(
+                    f"{name} entries must be in {tuple(allowed)}, got {v!r}"
+                )
     return values
 
 
@@ -237,27 +272,39 @@ class StudyConfig:
             if getattr(self, name) is not None:
                 _check_count(name, getattr(self, name))
         if not isinstance(self.learner_kwargs, Mapping):
-            raise InvalidParameterError(f"learner_kwargs must map method -> kwargs, got {self.learner_kwargs!r}")
+            raise InvalidParameterError(
+                f"learner_kwargs must map method -> kwargs, got {self.learner_kwargs!r}"
+            )
         if not isinstance(self.scenario, Mapping):
-            raise InvalidParameterError(f"scenario must map ScenarioConfig fields to values, got {self.scenario!r}")
+            raise InvalidParameterError(
+                f"scenario must map ScenarioConfig fields to values, got {self.scenario!r}"
+            )
         known = set(ScenarioConfig.__dataclass_fields__) - {"pattern", "n_steps", "n_failed"}
         for key in self.scenario:
             if key not in known:
-                raise InvalidParameterError(f"scenario fields must be in {sorted(known)}, got {key!r}")
+                raise InvalidParameterError(
+                    f"scenario fields must be in {sorted(known)}, got {key!r}"
+                )
         # Building a config checks the scenario values and n_failed early.
         for p in self.patterns:
             self.scenario_config(p, self.n_failed)
 
     def scenario_config(self, pattern: str, n_failed: int) -> ScenarioConfig:
         """The :class:`ScenarioConfig` of one cell."""
-        return ScenarioConfig(pattern=pattern, n_steps=self.n_steps, n_failed=n_failed, **self.scenario)
+        return ScenarioConfig(
+            pattern=pattern, n_steps=self.n_steps, n_failed=n_failed, **self.scenario
+        )
 
     def seed_list(self, count: int | None = None) -> list[int]:
         """Seeds of the main table (or of a sweep of ``count`` seeds)."""
-        return list(range(self.first_seed, self.first_seed + (self.seeds if count is None else count)))
+        return list(
+            range(self.first_seed, self.first_seed + (self.seeds if count is None else count))
+        )
 
 
-def _record(pattern: str, seed: int, method: str, res: Mapping[str, Any], **extra: Any) -> dict[str, Any]:
+def _record(
+    pattern: str, seed: int, method: str, res: Mapping[str, Any], **extra: Any
+) -> dict[str, Any]:
     row = {"pattern": pattern, "seed": seed, "method": method}
     row.update(extra)
     row.update({m: res[m] for m in METRICS})
@@ -286,7 +333,9 @@ def _aggregate(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str
     return out
 
 
-def paired_comparison(rows: Sequence[Mapping[str, Any]], reference: str = "proposed") -> list[dict[str, Any]]:
+def paired_comparison(
+    rows: Sequence[Mapping[str, Any]], reference: str = "proposed"
+) -> list[dict[str, Any]]:
     """Seed-by-seed RMSE of ``reference`` against each other method (same data per seed).
 
     Returns:
@@ -311,15 +360,19 @@ def paired_comparison(rows: Sequence[Mapping[str, Any]], reference: str = "propo
             ]
             pairs = [(a, b) for a, b in pairs if math.isfinite(a) and math.isfinite(b) and a > 0]
             ratio = np.array([b / a for a, b in pairs])
-            out.append({
-                "pattern": p,
-                "reference": reference,
-                "other": m,
-                "wins": int(sum(a < b for a, b in pairs)),
-                "n": len(pairs),
-                "median_ratio": float(np.median(ratio)) if pairs else float("nan"),
-                "geomean_ratio": float(np.exp(np.mean(np.log(ratio)))) if pairs else float("nan"),
-            })
+            out.append(
+                {
+                    "pattern": p,
+                    "reference": reference,
+                    "other": m,
+                    "wins": int(sum(a < b for a, b in pairs)),
+                    "n": len(pairs),
+                    "median_ratio": float(np.median(ratio)) if pairs else float("nan"),
+                    "geomean_ratio": float(np.exp(np.mean(np.log(ratio))))
+                    if pairs
+                    else float("nan"),
+                }
+            )
     return out
 
 
@@ -329,28 +382,41 @@ def _check_learners(config: StudyConfig, kwargs_of: Mapping[str, dict[str, Any]]
     every cell (``run_method`` turns a fit's ``ValueError`` into a result)."""
     from ringrail.learners import make_learner
 
-    unknown = sorted(set(config.learner_kwargs) - set(config.methods) - ({"proposed"} if config.ablation else set()))
+    unknown = sorted(
+        set(config.learner_kwargs)
+        - set(config.methods)
+        - ({"proposed"} if config.ablation else set())
+    )
     if unknown:
         raise InvalidParameterError(f"learner_kwargs names methods that are not run: {unknown!r}")
     checks = [(m, kwargs_of[m], f"learner_kwargs[{m!r}]") for m in config.methods]
     if config.ablation:
         base = dict(config.learner_kwargs.get("proposed", {}))
-        checks += [("proposed", {**base, **extra}, f"ablations[{name!r}]") for name, extra in config.ablations.items()]
+        checks += [
+            ("proposed", {**base, **extra}, f"ablations[{name!r}]")
+            for name, extra in config.ablations.items()
+        ]
     for method, kwargs, where in checks:
         try:
             make_learner(method, random_state=0, **kwargs)  # ValueError names an unknown method
         except TypeError as exc:
-            raise InvalidParameterError(f"{where} = {kwargs!r} is not accepted by {method!r}: {exc}") from None
+            raise InvalidParameterError(
+                f"{where} = {kwargs!r} is not accepted by {method!r}: {exc}"
+            ) from None
 
 
 def _config_dict(config: StudyConfig, seeds: list[int]) -> dict[str, Any]:
     d = asdict(config)
     d["seed_list"] = seeds
-    d["scenario_defaults"] = {p: asdict(config.scenario_config(p, config.n_failed)) for p in config.patterns}
+    d["scenario_defaults"] = {
+        p: asdict(config.scenario_config(p, config.n_failed)) for p in config.patterns
+    }
     return d
 
 
-def study_cells(config: StudyConfig, learner_factory: LearnerFactory | None = None) -> dict[str, list]:
+def study_cells(
+    config: StudyConfig, learner_factory: LearnerFactory | None = None
+) -> dict[str, list]:
     """The study's cells: ``{"main", "sensitivity", "ablation"}`` → list of (task, meta).
 
     ``meta`` holds what the tables need besides the record (pattern, seed, method and the
@@ -365,8 +431,12 @@ def study_cells(config: StudyConfig, learner_factory: LearnerFactory | None = No
         sc = config.scenario_config(p, config.n_failed)
         for s in seeds_main:
             for m in config.methods:
-                task = CellTask(m, sc, s, kwargs_of[m], keep_y=s == config.study_seed, factory=learner_factory)
-                cells["main"].append((task, {"pattern": p, "seed": s, "method": m, "in_table": s in seeds}))
+                task = CellTask(
+                    m, sc, s, kwargs_of[m], keep_y=s == config.study_seed, factory=learner_factory
+                )
+                cells["main"].append(
+                    (task, {"pattern": p, "seed": s, "method": m, "in_table": s in seeds})
+                )
     if config.sensitivity:
         n_demos = config.scenario_config(config.patterns[0], 0).n_demos
         for p in config.patterns:
@@ -375,7 +445,9 @@ def study_cells(config: StudyConfig, learner_factory: LearnerFactory | None = No
                 for s in config.seed_list(config.sensitivity_seeds):
                     for m in config.methods:
                         task = CellTask(m, sc, s, kwargs_of[m], factory=learner_factory)
-                        cells["sensitivity"].append((task, {"pattern": p, "seed": s, "method": m, "n_failed": k}))
+                        cells["sensitivity"].append(
+                            (task, {"pattern": p, "seed": s, "method": m, "n_failed": k})
+                        )
     if config.ablation:
         base = dict(config.learner_kwargs.get("proposed", {}))
         for p in config.patterns:
@@ -383,8 +455,9 @@ def study_cells(config: StudyConfig, learner_factory: LearnerFactory | None = No
             for s in config.seed_list(config.ablation_seeds):
                 for name, extra in config.ablations.items():
                     task = CellTask("proposed", sc, s, {**base, **extra}, factory=learner_factory)
-                    cells["ablation"].append((task, {"pattern": p, "seed": s, "method": "proposed",
-                                                     "variant": name}))
+                    cells["ablation"].append(
+                        (task, {"pattern": p, "seed": s, "method": "proposed", "variant": name})
+                    )
     return cells
 
 
@@ -392,7 +465,9 @@ def _res(rec: CellResult) -> dict[str, Any]:
     return {**rec.metrics, "error": rec.error, "seconds": rec.seconds}
 
 
-def assemble(config: StudyConfig, cells: dict[str, list], records: dict[str, list], machine: dict) -> dict:
+def assemble(
+    config: StudyConfig, cells: dict[str, list], records: dict[str, list], machine: dict
+) -> dict:
     """The study's results from its cells and their records (in :func:`study_cells` order).
 
     Returns:
@@ -411,7 +486,8 @@ def assemble(config: StudyConfig, cells: dict[str, list], records: dict[str, lis
             entry["methods"][m] = {**rec.metrics, "seconds": rec.seconds, "error": rec.error}
             reproductions.setdefault(p, {})[m] = (rec.arrays or {}).get("Y")
     results = {
-        "description": "2-D study (sine/cosine) of ringrail.eval.study2d; metrics against the ground truth",
+        "description": "2-D study (sine/cosine) of ringrail.eval.study2d; metrics against the "
+        "ground truth",
         "config": _config_dict(config, seeds),
         "machine": machine,
         "study_reference_rmse": STUDY_RMSE,
@@ -419,17 +495,32 @@ def assemble(config: StudyConfig, cells: dict[str, list], records: dict[str, lis
         "aggregate": _aggregate(rows, ("pattern", "method")),
         "paired": paired_comparison(rows),
         "reference_success_mean": _aggregate(
-            [_record(p, s, "success_mean", success_mean_metrics(
-                generate_scenario(config.scenario_config(p, config.n_failed), random_state=s)))
-             for p in config.patterns for s in seeds],
+            [
+                _record(
+                    p,
+                    s,
+                    "success_mean",
+                    success_mean_metrics(
+                        generate_scenario(
+                            config.scenario_config(p, config.n_failed), random_state=s
+                        )
+                    ),
+                )
+                for p in config.patterns
+                for s in seeds
+            ],
             ("pattern", "method"),
         ),
         "per_seed": rows,
     }
     sensitivity = None
     if config.sensitivity:
-        srows = [_record(meta["pattern"], meta["seed"], meta["method"], _res(rec), n_failed=meta["n_failed"])
-                 for (_, meta), rec in zip(cells["sensitivity"], records["sensitivity"], strict=True)]
+        srows = [
+            _record(
+                meta["pattern"], meta["seed"], meta["method"], _res(rec), n_failed=meta["n_failed"]
+            )
+            for (_, meta), rec in zip(cells["sensitivity"], records["sensitivity"], strict=True)
+        ]
         sensitivity = {
             "description": "sensitivity to the number of failed demos (of n_demos)",
             "config": _config_dict(config, config.seed_list(config.sensitivity_seeds)),
@@ -439,17 +530,25 @@ def assemble(config: StudyConfig, cells: dict[str, list], records: dict[str, lis
         }
     ablation = None
     if config.ablation:
-        arows = [_record(meta["pattern"], meta["seed"], "proposed", _res(rec), variant=meta["variant"])
-                 for (_, meta), rec in zip(cells["ablation"], records["ablation"], strict=True)]
+        arows = [
+            _record(meta["pattern"], meta["seed"], "proposed", _res(rec), variant=meta["variant"])
+            for (_, meta), rec in zip(cells["ablation"], records["ablation"], strict=True)
+        ]
         ablation = {
-            "description": "ablation of the proposed cost (eqs. 10-14); kwargs added to the learner's defaults",
+            "description": "ablation of the proposed cost (eqs. 10-14); kwargs added to the "
+            "learner's defaults",
             "variants": {k: dict(v) for k, v in config.ablations.items()},
             "config": _config_dict(config, config.seed_list(config.ablation_seeds)),
             "machine": machine,
             "aggregate": _aggregate(arows, ("pattern", "variant")),
             "per_seed": arows,
         }
-    return {"results": results, "reproductions": reproductions, "sensitivity": sensitivity, "ablation": ablation}
+    return {
+        "results": results,
+        "reproductions": reproductions,
+        "sensitivity": sensitivity,
+        "ablation": ablation,
+    }
 
 
 def run_study(
@@ -507,20 +606,41 @@ def run_study(
         from ringrail.eval.store import RunDirectory
 
         run_dir = RunDirectory(out, resume=resume)
-        run = {"command": "study2d", "config": asdict(config), "machine": machine,
-               "factory": None if learner_factory is None else
-               f"{learner_factory.__module__}.{learner_factory.__qualname__}",
-               "tasks": [t.key for t in unique]}
+        run = {
+            "command": "study2d",
+            "config": asdict(config),
+            "machine": machine,
+            "factory": None
+            if learner_factory is None
+            else f"{learner_factory.__module__}.{learner_factory.__qualname__}",
+            "tasks": [t.key for t in unique],
+        }
         run_dir.open(run)
     try:
         t0 = time.perf_counter()
-        by_key = dict(zip((t.key for t in unique), run_tasks(unique, backend=backend, jobs=jobs, address=address,
-                         store=None if run_dir is None else run_dir.store, progress=progress, desc="study2d")))
+        by_key = dict(
+            zip(
+                (t.key for t in unique),
+                run_tasks(
+                    unique,
+                    backend=backend,
+                    jobs=jobs,
+                    address=address,
+                    store=None if run_dir is None else run_dir.store,
+                    progress=progress,
+                    desc="study2d",
+                ),
+            )
+        )
         records = {part: [by_key[t.key] for t, _ in items] for part, items in cells.items()}
         data = assemble(config, cells, records, machine)
         files: list[str] = []
         if run_dir is not None:
-            run["timing"] = {"wall_time": time.perf_counter() - t0, "jobs": jobs, "backend": backend}
+            run["timing"] = {
+                "wall_time": time.perf_counter() - t0,
+                "jobs": jobs,
+                "backend": backend,
+            }
             files = _write(run_dir.path, run, config, data)
             run_dir.commit(run["tasks"])
             files = [os.fspath(run_dir.final / os.path.basename(f)) for f in files]
@@ -528,9 +648,15 @@ def run_study(
         if run_dir is not None:
             run_dir.close()
     results_out = dict(data["results"])
-    results_out["study_like"] = dict(data["results"]["study_like"], reproductions=data["reproductions"])
-    return {"results": results_out, "sensitivity": data["sensitivity"], "ablation": data["ablation"],
-            "files": files}
+    results_out["study_like"] = dict(
+        data["results"]["study_like"], reproductions=data["reproductions"]
+    )
+    return {
+        "results": results_out,
+        "sensitivity": data["sensitivity"],
+        "ablation": data["ablation"],
+        "files": files,
+    }
 
 
 def _write(root, run: dict, config: StudyConfig, data: dict) -> list[str]:
@@ -539,9 +665,14 @@ def _write(root, run: dict, config: StudyConfig, data: dict) -> list[str]:
     from ringrail.eval.study2d_report import write_outputs
 
     write_run_json(root, run)
-    files = write_outputs(root, config, data["results"], data["reproductions"], data["sensitivity"],
-                          data["ablation"])
-    files.append(os.fspath(write_html_report(os.path.join(root, "report.html"), os.path.join(root, "table.md"))))
+    files = write_outputs(
+        root, config, data["results"], data["reproductions"], data["sensitivity"], data["ablation"]
+    )
+    files.append(
+        os.fspath(
+            write_html_report(os.path.join(root, "report.html"), os.path.join(root, "table.md"))
+        )
+    )
     return files
 
 
@@ -558,8 +689,10 @@ def write_study(root, run: dict, records: Sequence[CellResult]) -> list[str]:
         try:
             factory = getattr(importlib.import_module(module), name)
         except (ImportError, AttributeError):
-            raise InvalidParameterError(f"run.json names the learner factory {run['factory']!r}, which "
-                                        "cannot be imported here") from None
+            raise InvalidParameterError(
+                f"run.json names the learner factory {run['factory']!r}, which "
+                "cannot be imported here"
+            ) from None
     cells = study_cells(config, factory)
     by_key = dict(zip(run["tasks"], records, strict=True))
     by_part = {part: [by_key[t.key] for t, _ in items] for part, items in cells.items()}
@@ -573,12 +706,16 @@ def _config_fields(d: Mapping[str, Any]) -> dict[str, Any]:
         if k in out:
             out[k] = tuple(out[k])
     # JSON turned the (low, high) fields of ScenarioConfig into lists.
-    out["scenario"] = {k: tuple(v) if isinstance(v, list) else v for k, v in out.get("scenario", {}).items()}
+    out["scenario"] = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in out.get("scenario", {}).items()
+    }
     return out
 
 
 def _config_dict(config: StudyConfig, seeds: list[int]) -> dict[str, Any]:
     d = asdict(config)
     d["seed_list"] = seeds
-    d["scenario_defaults"] = {p: asdict(config.scenario_config(p, config.n_failed)) for p in config.patterns}
+    d["scenario_defaults"] = {
+        p: asdict(config.scenario_config(p, config.n_failed)) for p in config.patterns
+    }
     return d

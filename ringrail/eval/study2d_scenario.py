@@ -17,8 +17,16 @@ import numpy as np
 from ringrail._validation import check_random_state
 from ringrail.errors import InvalidParameterError
 
-__all__ = ["METRICS", "PATTERNS", "Scenario", "ScenarioConfig", "band_labels", "generate_scenario",
-           "reproduction_metrics", "success_mean_metrics"]
+__all__ = [
+    "METRICS",
+    "PATTERNS",
+    "Scenario",
+    "ScenarioConfig",
+    "band_labels",
+    "generate_scenario",
+    "reproduction_metrics",
+    "success_mean_metrics",
+]
 
 PATTERNS = ("sine", "cosine")
 METRICS = ("rmse", "violation", "max_excursion")
@@ -85,8 +93,14 @@ class ScenarioConfig:
         if self.n_steps < 10:
             raise InvalidParameterError(f"n_steps must be >= 10, got {self.n_steps!r}")
         n_failed = self.n_failed
-        if isinstance(n_failed, bool) or not isinstance(n_failed, (int, np.integer)) or not 0 <= n_failed <= self.n_demos:
-            raise InvalidParameterError(f"n_failed must be an integer in 0..n_demos={self.n_demos}, got {n_failed!r}")
+        if (
+            isinstance(n_failed, bool)
+            or not isinstance(n_failed, (int, np.integer))
+            or not 0 <= n_failed <= self.n_demos
+        ):
+            raise InvalidParameterError(
+                f"n_failed must be an integer in 0..n_demos={self.n_demos}, got {n_failed!r}"
+            )
         for name in ("amplitude", "periods", "band"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -104,17 +118,25 @@ class ScenarioConfig:
                 and 0 < value[0] <= value[1]
             )
             if not ok:
-                raise InvalidParameterError(f"{name} must be (low, high) with 0 < low <= high, got {value!r}")
+                raise InvalidParameterError(
+                    f"{name} must be (low, high) with 0 < low <= high, got {value!r}"
+                )
         if self.failure_centre is not None and not (
             isinstance(self.failure_centre, (int, float)) and 0.0 <= self.failure_centre <= 1.0
         ):
-            raise InvalidParameterError(f"failure_centre must be None or in [0, 1], got {self.failure_centre!r}")
+            raise InvalidParameterError(
+                f"failure_centre must be None or in [0, 1], got {self.failure_centre!r}"
+            )
         if not (isinstance(self.time_warp, (int, float)) and 0.0 <= self.time_warp < 1.0):
             raise InvalidParameterError(f"time_warp must be in [0, 1), got {self.time_warp!r}")
         if not (isinstance(self.length_jitter, (int, float)) and 0.0 <= self.length_jitter <= 0.5):
-            raise InvalidParameterError(f"length_jitter must be in [0, 0.5], got {self.length_jitter!r}")
+            raise InvalidParameterError(
+                f"length_jitter must be in [0, 0.5], got {self.length_jitter!r}"
+            )
         if self.failure_direction not in (None, "out", "in"):
-            raise InvalidParameterError(f"failure_direction must be None, 'out' or 'in', got {self.failure_direction!r}")
+            raise InvalidParameterError(
+                f"failure_direction must be None, 'out' or 'in', got {self.failure_direction!r}"
+            )
 
     @property
     def centre(self) -> float:
@@ -197,7 +219,9 @@ def generate_scenario(
     elif isinstance(config, ScenarioConfig):
         config = replace(config, **overrides) if overrides else config
     else:
-        raise InvalidParameterError(f"config must be a ScenarioConfig or a pattern name, got {config!r}")
+        raise InvalidParameterError(
+            f"config must be a ScenarioConfig or a pattern name, got {config!r}"
+        )
     seed = int(random_state) if isinstance(random_state, (int, np.integer)) else None
     rng = check_random_state(random_state)
     n, T = config.n_demos, config.n_steps
@@ -216,10 +240,16 @@ def generate_scenario(
     widths = rng.uniform(*config.bump_width, size=n)
     centres = config.centre + config.bump_jitter * rng.standard_normal(n)
     # Drawn last, and only when asked for, so the default scenarios stay as they were.
-    warps = rng.uniform(-config.time_warp, config.time_warp, size=n) if config.time_warp else np.zeros(n)
+    warps = (
+        rng.uniform(-config.time_warp, config.time_warp, size=n)
+        if config.time_warp
+        else np.zeros(n)
+    )
     lengths = np.full(n, T)
     if config.length_jitter:
-        lengths = np.rint(T * (1.0 + rng.uniform(-config.length_jitter, config.length_jitter, size=n))).astype(int)
+        lengths = np.rint(
+            T * (1.0 + rng.uniform(-config.length_jitter, config.length_jitter, size=n))
+        ).astype(int)
         lengths = np.maximum(lengths, 10)
         white = rng.standard_normal((n, int(lengths.max())))
 
@@ -234,9 +264,9 @@ def generate_scenario(
         tau = t if lengths[i] == T else np.linspace(0.0, 1.0, lengths[i])
         phase = tau + warps[i] * np.sin(np.pi * tau) / np.pi if warps[i] else tau
         # Three sinusoids with unit-variance weights have mean square 3/2; scale to the RMS asked.
-        smooth = (weights[i] @ np.sin(2.0 * np.pi * freqs[i][:, None] * tau + phases[i][:, None])) * (
-            config.smooth_noise / math.sqrt(1.5)
-        )
+        smooth = (
+            weights[i] @ np.sin(2.0 * np.pi * freqs[i][:, None] * tau + phases[i][:, None])
+        ) * (config.smooth_noise / math.sqrt(1.5))
         g_i = g if phase is t else config.ground_truth(phase)
         y = amp[i] * g_i + smooth + config.white_noise * white[i, : tau.shape[0]]
         if i in failed:
@@ -245,7 +275,9 @@ def generate_scenario(
         labels.append(band_labels(y, phase, config))
         ts.append(tau.copy())
         phs.append(np.array(phase, dtype=float))
-    return Scenario(config=config, seed=seed, t=ts, X=X, labels=labels, failed_demos=failed, phase=phs)
+    return Scenario(
+        config=config, seed=seed, t=ts, X=X, labels=labels, failed_demos=failed, phase=phs
+    )
 
 
 def band_labels(y: np.ndarray, t: np.ndarray, config: ScenarioConfig) -> np.ndarray:
@@ -284,9 +316,13 @@ def reproduction_metrics(Y: np.ndarray, config: ScenarioConfig) -> dict[str, flo
     if Y.ndim == 2 and Y.shape[1] == 1:
         Y = Y[:, 0]
     if Y.ndim != 1 or Y.shape[0] < 2:
-        raise InvalidParameterError(f"Y must have shape (n, 1) or (n,) with n >= 2, got shape {Y.shape!r}")
+        raise InvalidParameterError(
+            f"Y must have shape (n, 1) or (n,) with n >= 2, got shape {Y.shape!r}"
+        )
     if not np.all(np.isfinite(Y)):
-        raise InvalidParameterError(f"Y must be finite, got {int(np.sum(~np.isfinite(Y)))} non-finite values")
+        raise InvalidParameterError(
+            f"Y must be finite, got {int(np.sum(~np.isfinite(Y)))} non-finite values"
+        )
     dev = np.abs(Y - config.ground_truth(np.linspace(0.0, 1.0, Y.shape[0])))
     return {
         "rmse": float(np.sqrt(np.mean(dev**2))),
@@ -304,7 +340,11 @@ def success_mean_metrics(scenario: Scenario) -> dict[str, Any]:
     n = scenario.config.n_steps
     grid = np.linspace(0.0, 1.0, n)
     # Demos may differ in length: average them on a common normalised-time grid.
-    ok = [np.interp(grid, t, x[:, 0]) for t, x, lab in zip(scenario.t, scenario.X, scenario.labels) if not lab.any()]
+    ok = [
+        np.interp(grid, t, x[:, 0])
+        for t, x, lab in zip(scenario.t, scenario.X, scenario.labels)
+        if not lab.any()
+    ]
     if not ok:
         res: dict[str, Any] = {m: float("nan") for m in METRICS}
         res["error"] = "no successful demo"

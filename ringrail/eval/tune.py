@@ -42,10 +42,21 @@ def _combos(space: Mapping[str, Sequence]) -> list[dict[str, Any]]:
     return [dict(zip(keys, values)) for values in itertools.product(*(space[k] for k in keys))]
 
 
-def run_tune(base, learner: str, space: Mapping[str, Sequence], dev_seeds: Sequence[int],
-             out: str | os.PathLike, *, best_path: str | os.PathLike | None = None, jobs: int | None = None,
-             backend: str = "local", address: str | None = None, resume: bool = False, progress: bool = True,
-             log: Callable[[str], None] | None = None) -> dict[str, Any]:
+def run_tune(
+    base,
+    learner: str,
+    space: Mapping[str, Sequence],
+    dev_seeds: Sequence[int],
+    out: str | os.PathLike,
+    *,
+    best_path: str | os.PathLike | None = None,
+    jobs: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
     """Evaluate every combination of ``space`` on ``dev_seeds``; write the ranking and the best.
 
     Args:
@@ -70,29 +81,52 @@ def run_tune(base, learner: str, space: Mapping[str, Sequence], dev_seeds: Seque
     seeds = validate_seeds(dev_seeds)
     test = [s for s in seeds if s >= DEV_SEED_LIMIT]
     if test:
-        raise InvalidParameterError(f"dev_seeds must be development seeds (< {DEV_SEED_LIMIT}); seeds >= "
-                                    f"{DEV_SEED_LIMIT} are kept for reported results, got {test[:3]!r}")
+        raise InvalidParameterError(
+            f"dev_seeds must be development seeds (< {DEV_SEED_LIMIT}); seeds >= "
+            f"{DEV_SEED_LIMIT} are kept for reported results, got {test[:3]!r}"
+        )
     if not space or not all(isinstance(v, (list, tuple)) and v for v in space.values()):
-        raise InvalidParameterError(f"space must map hyper-parameters to non-empty lists, got {dict(space)!r}")
+        raise InvalidParameterError(
+            f"space must map hyper-parameters to non-empty lists, got {dict(space)!r}"
+        )
     start = dict(base.learner_kwargs.get(learner, {}))
     scenarios = []
     for combo in _combos(space):
         label = ", ".join(f"{k}={v}" for k, v in combo.items())
-        cfg = replace(base, learners=(learner,), learner_kwargs={learner: {**start, **combo}}, scenario=label)
+        cfg = replace(
+            base, learners=(learner,), learner_kwargs={learner: {**start, **combo}}, scenario=label
+        )
         check_inputs(cfg)
         scenarios.append(cfg)
     jobs = resolve_jobs(jobs)
     tasks = [SeedTask(cfg, s) for cfg in scenarios for s in seeds]
-    run = {"command": "tune", "learner": learner, "space": {k: list(v) for k, v in space.items()},
-           "scenarios": [c.to_dict() for c in scenarios], "seeds": seeds, "tasks": [t.key for t in tasks],
-           "best_path": None if best_path is None else os.fspath(Path(best_path).absolute())}
+    run = {
+        "command": "tune",
+        "learner": learner,
+        "space": {k: list(v) for k, v in space.items()},
+        "scenarios": [c.to_dict() for c in scenarios],
+        "seeds": seeds,
+        "tasks": [t.key for t in tasks],
+        "best_path": None if best_path is None else os.fspath(Path(best_path).absolute()),
+    }
     run_dir = RunDirectory(out, resume=resume).open(run)
     try:
         t0 = time.perf_counter()
-        records = run_tasks(tasks, backend=backend, jobs=jobs, address=address, store=run_dir.store,
-                            progress=progress, desc=f"tune {learner}")
-        run["timing"] = {"wall_time": time.perf_counter() - t0, "jobs": jobs, "backend": backend,
-                         "machine": machine_description()}
+        records = run_tasks(
+            tasks,
+            backend=backend,
+            jobs=jobs,
+            address=address,
+            store=run_dir.store,
+            progress=progress,
+            desc=f"tune {learner}",
+        )
+        run["timing"] = {
+            "wall_time": time.perf_counter() - t0,
+            "jobs": jobs,
+            "backend": backend,
+            "machine": machine_description(),
+        }
         best = write_tune(run_dir.path, run, records)
         run_dir.commit(run["tasks"])
     finally:
@@ -108,7 +142,9 @@ def run_tune(base, learner: str, space: Mapping[str, Sequence], dev_seeds: Seque
 def _score(res: dict, learner: str) -> tuple[float, float]:
     s = res["summary"][learner]
     clearance = s["metrics"]["min_clearance"]["mean"]
-    return s["success_rate"]["rate"], clearance if clearance is not None and math.isfinite(clearance) else -math.inf
+    return s["success_rate"]["rate"], clearance if clearance is not None and math.isfinite(
+        clearance
+    ) else -math.inf
 
 
 def write_tune(out: str | os.PathLike, run: dict, records: Sequence) -> dict[str, Any]:
@@ -126,29 +162,54 @@ def write_tune(out: str | os.PathLike, run: dict, records: Sequence) -> dict[str
     learner = run["learner"]
     scenarios = [config_from_dict(d) for d in run["scenarios"]]
     per = len(run["seeds"])
-    results = [collect_results(cfg, records[i * per:(i + 1) * per]) for i, cfg in enumerate(scenarios)]
-    order = sorted(range(len(results)), key=lambda i: (-_score(results[i], learner)[0],
-                                                       -_score(results[i], learner)[1], i))
+    results = [
+        collect_results(cfg, records[i * per : (i + 1) * per]) for i, cfg in enumerate(scenarios)
+    ]
+    order = sorted(
+        range(len(results)),
+        key=lambda i: (-_score(results[i], learner)[0], -_score(results[i], learner)[1], i),
+    )
     ranking = []
     for rank, i in enumerate(order, 1):
         rate, clearance = _score(results[i], learner)
-        ranking.append({"rank": rank, "settings": scenarios[i].learner_kwargs[learner], "success_rate": rate,
-                        "mean_min_clearance": clearance if math.isfinite(clearance) else None,
-                        "errors": results[i]["summary"][learner]["errors"]})
+        ranking.append(
+            {
+                "rank": rank,
+                "settings": scenarios[i].learner_kwargs[learner],
+                "success_rate": rate,
+                "mean_min_clearance": clearance if math.isfinite(clearance) else None,
+                "errors": results[i]["summary"][learner]["errors"],
+            }
+        )
     best = ranking[0]
     write_run_json(out, run)
-    report.write_json(out / "tune.json", {"learner": learner, "seeds": run["seeds"], "space": run["space"],
-                                          "ranking": ranking, "timing": run.get("timing", {})})
+    report.write_json(
+        out / "tune.json",
+        {
+            "learner": learner,
+            "seeds": run["seeds"],
+            "space": run["space"],
+            "ranking": ranking,
+            "timing": run.get("timing", {}),
+        },
+    )
     atomic_write_text(out / "best.json", json.dumps({learner: best["settings"]}, indent=1) + "\n")
     seeds = run["seeds"]
-    lines = [f"# ringrail tune {learner}", "",
-             f"Grid search over {', '.join(run['space'])} on development seeds {seeds[0]}..{seeds[-1]} "
-             f"({len(seeds)} seeds); ranked by success rate, then mean minimum clearance.", "",
-             "| rank | settings | success rate | mean min clearance (mm) | errors |", "|---|---|---|---|---|"]
+    lines = [
+        f"# ringrail tune {learner}",
+        "",
+        f"Grid search over {', '.join(run['space'])} on development seeds {seeds[0]}..{seeds[-1]} "
+        f"({len(seeds)} seeds); ranked by success rate, then mean minimum clearance.",
+        "",
+        "| rank | settings | success rate | mean min clearance (mm) | errors |",
+        "|---|---|---|---|---|",
+    ]
     for r in ranking:
         mm = "—" if r["mean_min_clearance"] is None else f"{r['mean_min_clearance'] * 1e3:.2f}"
-        lines.append(f"| {r['rank']} | `{json.dumps(r['settings'])}` | {r['success_rate']:.2f} | {mm} | "
-                     f"{r['errors']} |")
+        lines.append(
+            f"| {r['rank']} | `{json.dumps(r['settings'])}` | {r['success_rate']:.2f} | {mm} | "
+            f"{r['errors']} |"
+        )
     lines += ["", f"Best: `--learner-kwargs '{json.dumps({learner: best['settings']})}'`", ""]
     atomic_write_text(out / "tune.md", "\n".join(lines))
     write_html_report(out / "report.html", out / "tune.md")

@@ -26,7 +26,14 @@ from ringrail._atomic import atomic_path
 from ringrail.errors import InvalidParameterError, OutputPathError
 from ringrail.eval._procs import die_with_parent
 
-__all__ = ["VideoWriter", "annotate_frame", "hstack_videos", "inset", "write_rollout_videos", "write_video"]
+__all__ = [
+    "VideoWriter",
+    "annotate_frame",
+    "hstack_videos",
+    "inset",
+    "write_rollout_videos",
+    "write_video",
+]
 
 _LED_ON = np.array([255, 30, 30], np.uint8)
 _LED_OFF = np.array([60, 60, 60], np.uint8)
@@ -38,12 +45,15 @@ X264_ARGS = ("-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt",
 def _check_frame(frame) -> np.ndarray:
     f = np.asarray(frame)
     if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
-        raise InvalidParameterError(f"frame must be an (H, W, 3) uint8 array, got shape {f.shape!r} "
-                                    f"dtype {f.dtype!r}")
+        raise InvalidParameterError(
+            f"frame must be an (H, W, 3) uint8 array, got shape {f.shape!r} dtype {f.dtype!r}"
+        )
     return f
 
 
-def annotate_frame(frame, contact: bool, label: str = "", time_s: float | None = None) -> np.ndarray:
+def annotate_frame(
+    frame, contact: bool, label: str = "", time_s: float | None = None
+) -> np.ndarray:
     """Paint the contact LED (red = touching, grey = clear) and a caption on a frame.
 
     Args:
@@ -69,7 +79,9 @@ def annotate_frame(frame, contact: bool, label: str = "", time_s: float | None =
         draw.rectangle([0, 0, min(w, 8 + 7 * len(text)), 16], fill=(0, 0, 0))
         draw.text((4, 2), text, fill=(255, 255, 255))
     # The LED is drawn last so that a caption never hides it on small frames.
-    draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=colour, outline=(255, 255, 255), width=max(1, r // 6))
+    draw.ellipse(
+        [cx - r, cy - r, cx + r, cy + r], fill=colour, outline=(255, 255, 255), width=max(1, r // 6)
+    )
     return np.asarray(img)
 
 
@@ -89,9 +101,11 @@ def inset(frame: np.ndarray, close_up: np.ndarray, contact: bool = False) -> np.
     f, c = _check_frame(frame).copy(), _check_frame(close_up)
     (H, W), (h, w) = f.shape[:2], c.shape[:2]
     if h > H - 4 or w > W - 4:
-        raise InvalidParameterError(f"close_up of shape {c.shape!r} does not fit in a frame of shape {f.shape!r}")
-    f[H - h - 4:H, W - w - 4:W] = _LED_ON if contact else (255, 255, 255)
-    f[H - h - 2:H - 2, W - w - 2:W - 2] = c
+        raise InvalidParameterError(
+            f"close_up of shape {c.shape!r} does not fit in a frame of shape {f.shape!r}"
+        )
+    f[H - h - 4 : H, W - w - 4 : W] = _LED_ON if contact else (255, 255, 255)
+    f[H - h - 2 : H - 2, W - w - 2 : W - 2] = c
     return f
 
 
@@ -126,11 +140,35 @@ class VideoWriter:
         import imageio_ffmpeg
 
         h, w = shape[0] + shape[0] % 2, shape[1] + shape[1] % 2
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y",
-               "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{self.fps}", "-i", "-",
-               "-an", *X264_ARGS, "-f", "mp4", os.fspath(self._tmp)]
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.PIPE, preexec_fn=die_with_parent)
+        cmd = [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-hide_banner",
+            "-loglevel",
+            "error",
+            "-y",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{w}x{h}",
+            "-r",
+            f"{self.fps}",
+            "-i",
+            "-",
+            "-an",
+            *X264_ARGS,
+            "-f",
+            "mp4",
+            os.fspath(self._tmp),
+        ]
+        self._proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            preexec_fn=die_with_parent,
+        )
         self._shape = shape
 
     def append(self, frame) -> None:
@@ -139,14 +177,17 @@ class VideoWriter:
         if self._proc is None:
             self._start(f.shape)
         elif f.shape != self._shape:
-            raise InvalidParameterError(f"frame {self.n_frames} has shape {f.shape!r}, expected {self._shape!r}")
+            raise InvalidParameterError(
+                f"frame {self.n_frames} has shape {f.shape!r}, expected {self._shape!r}"
+            )
         if f.shape[0] % 2 or f.shape[1] % 2:
             f = np.pad(f, ((0, f.shape[0] % 2), (0, f.shape[1] % 2), (0, 0)))
         try:
             self._proc.stdin.write(np.ascontiguousarray(f).tobytes())
         except BrokenPipeError:
-            raise OutputPathError(f"{os.fspath(self.path)!r}: the video encoder stopped: "
-                                  f"{self._stderr()}") from None
+            raise OutputPathError(
+                f"{os.fspath(self.path)!r}: the video encoder stopped: {self._stderr()}"
+            ) from None
         self.n_frames += 1
 
     def _stderr(self) -> str:
@@ -164,7 +205,9 @@ class VideoWriter:
                 if exc_type is None:
                     proc.stdin.close()
                     if proc.wait() != 0:
-                        raise OutputPathError(f"{os.fspath(self.path)!r}: ffmpeg failed: {self._stderr()}")
+                        raise OutputPathError(
+                            f"{os.fspath(self.path)!r}: ffmpeg failed: {self._stderr()}"
+                        )
                 else:
                     proc.kill()
                     proc.wait()
@@ -210,14 +253,27 @@ def hstack_videos(inputs: Sequence[str | os.PathLike], path: str | os.PathLike) 
         # tpad clones each stream's last frame so every panel is shown to the longest's end.
         chains = "".join(f"[{i}:v]tpad=stop=-1:stop_mode=clone[v{i}];" for i in range(len(inputs)))
         pads = "".join(f"[v{i}]" for i in range(len(inputs)))
-        cmd += ["-filter_complex", f"{chains}{pads}hstack=inputs={len(inputs)}:shortest=1[out]",
-                "-map", "[out]", "-an", *X264_ARGS, "-f", "mp4", os.fspath(tmp)]
+        cmd += [
+            "-filter_complex",
+            f"{chains}{pads}hstack=inputs={len(inputs)}:shortest=1[out]",
+            "-map",
+            "[out]",
+            "-an",
+            *X264_ARGS,
+            "-f",
+            "mp4",
+            os.fspath(tmp),
+        ]
         longest = max(_n_frames(p) for p in inputs)
         cmd[-3:-3] = ["-frames:v", str(longest)]
-        done = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, preexec_fn=die_with_parent)
+        done = subprocess.run(
+            cmd, stdin=subprocess.DEVNULL, capture_output=True, preexec_fn=die_with_parent
+        )
         if done.returncode != 0:
-            raise OutputPathError(f"{os.fspath(path)!r}: ffmpeg failed: "
-                                  f"{done.stderr.decode(errors='replace').strip()[-500:]}")
+            raise OutputPathError(
+                f"{os.fspath(path)!r}: ffmpeg failed: "
+                f"{done.stderr.decode(errors='replace').strip()[-500:]}"
+            )
     return Path(path)
 
 
@@ -245,7 +301,9 @@ def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[s
     fps = config.video_fps or 1.0 / (env.unwrapped.dt * config.frame_stride)
     names = []
     for name, ro in rollouts.items():
-        write_video(video_dir / f"{name}.mp4", iter_rollout_frames(env, ro, config.frame_stride, name), fps)
+        write_video(
+            video_dir / f"{name}.mp4", iter_rollout_frames(env, ro, config.frame_stride, name), fps
+        )
         names.append(f"{name}.mp4")
     if len(names) > 1:
         hstack_videos([video_dir / n for n in names], video_dir / "comparison.mp4")

@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from ringrail.eval.aggregate import aggregate_records, paired_success, success_rate, summarise, wilson_interval
+from ringrail.eval.aggregate import (
+    aggregate_records,
+    paired_success,
+    success_rate,
+    summarise,
+    wilson_interval,
+)
 
 
 def test_summarise_t_interval_by_hand():
@@ -47,8 +53,10 @@ def test_success_rate_and_bad_input():
 
 
 def test_aggregate_groups_by_learner():
-    recs = [{"learner": l, "metrics": {"success": s, "x": x}}
-            for l, s, x in [("a", 1, 1.0), ("b", 0, 5.0), ("a", 0, 3.0)]]
+    recs = [
+        {"learner": l, "metrics": {"success": s, "x": x}}
+        for l, s, x in [("a", 1, 1.0), ("b", 0, 5.0), ("a", 0, 3.0)]
+    ]
     agg = aggregate_records(recs, ["x"])
     assert list(agg) == ["a", "b"]
     assert agg["a"]["success_rate"]["successes"] == 1
@@ -58,8 +66,11 @@ def test_aggregate_groups_by_learner():
 
 def test_paired_success_exact_mcnemar():
     outcomes = {0: (1, 0), 1: (1, 0), 2: (1, 1), 3: (0, 0), 4: (1, 0), 5: (0, 1)}
-    recs = [{"seed": s, "learner": n, "metrics": {"success": float(v)}}
-            for s, (x, y) in outcomes.items() for n, v in (("a", x), ("b", y))]
+    recs = [
+        {"seed": s, "learner": n, "metrics": {"success": float(v)}}
+        for s, (x, y) in outcomes.items()
+        for n, v in (("a", x), ("b", y))
+    ]
     p = paired_success(recs, "a", "b")
     assert (p["n_pairs"], p["a_only"], p["b_only"], p["both"], p["neither"]) == (6, 3, 1, 1, 1)
     # two-sided binomial, 3 of 4 discordant: P = 2 * (4 + 1) / 16 = 0.625

@@ -21,8 +21,16 @@ W, H, STRIDE = 64, 48, 10
 @pytest.fixture(scope="module")
 def short_rail(tmp_path_factory):
     # 7 cm with one tight bend, so that the novice (the sweep's failure fallback) fails.
-    spec = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
-                                    (0.03, 0, 0.03)), name="short")
+    spec = RailSpec(
+        control_points=(
+            (-0.03, 0, 0.03),
+            (-0.012, 0, 0.03),
+            (0, 0.012, 0.03),
+            (0.012, 0, 0.031),
+            (0.03, 0, 0.03),
+        ),
+        name="short",
+    )
     path = tmp_path_factory.mktemp("rail") / "short.json"
     path.write_text(json.dumps(spec.to_dict()))
     return spec, path
@@ -32,16 +40,43 @@ def short_rail(tmp_path_factory):
 def cli_run(short_rail, tmp_path_factory):
     _, rail_json = short_rail
     out = tmp_path_factory.mktemp("eval") / "run"
-    code = main(["evaluate", "--seeds", "2", "--jobs", "1", "--out", str(out), "--rail", str(rail_json),
-                 "--video-size", f"{W}x{H}", "--frame-stride", str(STRIDE), "--no-progress"])
+    code = main(
+        [
+            "evaluate",
+            "--seeds",
+            "2",
+            "--jobs",
+            "1",
+            "--out",
+            str(out),
+            "--rail",
+            str(rail_json),
+            "--video-size",
+            f"{W}x{H}",
+            "--frame-stride",
+            str(STRIDE),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     return out
 
 
 def test_cli_writes_every_file(cli_run):
-    expected = ["results.json", "results.csv", "report.md", "fig_paths.png", "fig_quaternion.png", "fig_rpy.png",
-                "fig_clearance.png", "fig_success_rate.png", "videos/gmm.mp4", "videos/tlfsd.mp4",
-                "videos/proposed.mp4", "videos/comparison.mp4"]
+    expected = [
+        "results.json",
+        "results.csv",
+        "report.md",
+        "fig_paths.png",
+        "fig_quaternion.png",
+        "fig_rpy.png",
+        "fig_clearance.png",
+        "fig_success_rate.png",
+        "videos/gmm.mp4",
+        "videos/tlfsd.mp4",
+        "videos/proposed.mp4",
+        "videos/comparison.mp4",
+    ]
     for name in expected:
         assert (cli_run / name).is_file() and (cli_run / name).stat().st_size > 0, name
     res = load_results(cli_run / "results.json")
@@ -58,8 +93,11 @@ def test_cli_writes_every_file(cli_run):
 def test_videos_decode_with_expected_frames_and_size(cli_run):
     res = load_results(cli_run / "results.json")
     for learner in ("gmm", "tlfsd", "proposed"):
-        n_steps = int(next(r for r in res["records"] if r["seed"] == 0 and r["learner"] == learner)
-                      ["metrics"]["n_steps"])
+        n_steps = int(
+            next(r for r in res["records"] if r["seed"] == 0 and r["learner"] == learner)[
+                "metrics"
+            ]["n_steps"]
+        )
         expected = len(range(0, n_steps, STRIDE)) + (0 if (n_steps - 1) % STRIDE == 0 else 1)
         frames = iio.imread(cli_run / "videos" / f"{learner}.mp4")
         assert frames.shape == (expected, H, W, 3), learner
@@ -70,7 +108,9 @@ def test_videos_decode_with_expected_frames_and_size(cli_run):
 def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
     spec, _ = short_rail
     config = EvalConfig(rail=spec.to_dict())
-    again = run_evaluation(config, [0, 1], tmp_path / "j2", jobs=2, video=False, figures=False, progress=False)
+    again = run_evaluation(
+        config, [0, 1], tmp_path / "j2", jobs=2, video=False, figures=False, progress=False
+    )
     first = load_results(cli_run / "results.json")
     # The CLI run's config has the video settings it was given; compare what they cannot change.
     a = deterministic_part(first)
@@ -78,7 +118,9 @@ def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
     assert a["records"] == b["records"] and a["summary"] == b["summary"]
     assert again["timing"]["jobs"] == 2
     # A seed's result does not depend on which other seeds run with it.
-    alone = run_evaluation(config, [1], tmp_path / "one", jobs=1, video=False, figures=False, progress=False)
+    alone = run_evaluation(
+        config, [1], tmp_path / "one", jobs=1, video=False, figures=False, progress=False
+    )
     alone_recs = load_results(tmp_path / "one" / "results.json")["records"]
     assert alone_recs == [r for r in a["records"] if r["seed"] == 1]
     assert alone["seeds"] == [1]
@@ -86,36 +128,63 @@ def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
 
 def test_sweep_writes_one_table(short_rail, tmp_path):
     _, rail_json = short_rail
-    code = main(["sweep", "--seeds", "1", "--out", str(tmp_path), "--rail", str(rail_json), "--mixes", "0", "1",
-                 "--operators", "expert", "--n-demos", "2", "--no-progress"])
+    code = main(
+        [
+            "sweep",
+            "--seeds",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--rail",
+            str(rail_json),
+            "--mixes",
+            "0",
+            "1",
+            "--operators",
+            "expert",
+            "--n-demos",
+            "2",
+            "--no-progress",
+        ]
+    )
     assert code == 0
     text = (tmp_path / "sweep.md").read_text()
     for label in ("mix 0/2 failed (study)", "mix 1/2 failed (study)", "operator expert"):
         assert label in text
     data = json.loads((tmp_path / "sweep.json").read_text())
-    mixes = {s["config"]["scenario"]: [r["n_failed_demos"] for r in s["records"]] for s in data["scenarios"]}
+    mixes = {
+        s["config"]["scenario"]: [r["n_failed_demos"] for r in s["records"]]
+        for s in data["scenarios"]
+    }
     assert set(mixes["mix 1/2 failed (study)"]) == {1}
     assert set(mixes["mix 0/2 failed (study)"]) == {0}
     assert (tmp_path / "fig_sweep_mix.png").is_file()
-    # on this rail the study operator never fails: the failed demo came from the fallback, and says so
+    # on this rail the study operator never fails: the failed demo came from the fallback,
+    # and says so
     mix1 = next(s for s in data["scenarios"] if s["config"]["scenario"] == "mix 1/2 failed (study)")
     assert mix1["mix"][0]["fallback_failed"] + mix1["mix"][0]["pool_failed"] >= 1
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["evaluate", "--learners", "nope"], "unknown learner"),
-    (["evaluate", "--operator", "nope"], "--operator"),
-    (["sweep", "--mixes", "9"], "--mixes"),
-    (["evaluate", "--learner-kwargs", '{"x": {}}'], "--learner-kwargs"),
-    (["evaluate", "--learner-kwargs", "{bad"], "not valid JSON"),
-    (["evaluate", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"bogus": 1}}'], "'bogus'"),
-    (["sweep", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"bogus": 1}}'], "'bogus'"),
-    (["evaluate", "--completion", "1.5"], "--completion"),
-    (["evaluate", "--end-tolerance", "-1"], "--end-tolerance"),
-    (["evaluate", "--rail", "/nonexistent/rail.json"], "--rail '/nonexistent/rail.json'"),
-    (["evaluate", "--demos", "/nonexistent/demos.h5"], "'/nonexistent/demos.h5'"),
-    (["evaluate", "--demos", "/nonexistent/demos.h5", "--rail-seed", "3"], "demos and rail cannot be combined"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["evaluate", "--learners", "nope"], "unknown learner"),
+        (["evaluate", "--operator", "nope"], "--operator"),
+        (["sweep", "--mixes", "9"], "--mixes"),
+        (["evaluate", "--learner-kwargs", '{"x": {}}'], "--learner-kwargs"),
+        (["evaluate", "--learner-kwargs", "{bad"], "not valid JSON"),
+        (["evaluate", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"bogus": 1}}'], "'bogus'"),
+        (["sweep", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"bogus": 1}}'], "'bogus'"),
+        (["evaluate", "--completion", "1.5"], "--completion"),
+        (["evaluate", "--end-tolerance", "-1"], "--end-tolerance"),
+        (["evaluate", "--rail", "/nonexistent/rail.json"], "--rail '/nonexistent/rail.json'"),
+        (["evaluate", "--demos", "/nonexistent/demos.h5"], "'/nonexistent/demos.h5'"),
+        (
+            ["evaluate", "--demos", "/nonexistent/demos.h5", "--rail-seed", "3"],
+            "demos and rail cannot be combined",
+        ),
+    ],
+)
 def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
     out = tmp_path / "out"
     assert main(argv + ["--out", str(out), "--no-progress"]) == 2
@@ -131,20 +200,36 @@ def test_demos_file_is_used_for_every_seed(short_rail, tmp_path):
     base = EvalConfig(rail=spec.to_dict())
     env = evaluate._make_env(base, spec, render=False)
     try:
-        demo_set = evaluate.collect(env, ScriptedTeleoperator.from_preset("study", random_state=1), 3, seed=2)
+        demo_set = evaluate.collect(
+            env, ScriptedTeleoperator.from_preset("study", random_state=1), 3, seed=2
+        )
     finally:
         env.close()
     path = save_demos(demo_set, tmp_path / "demos.h5")
     n_failed = sum(d.failed for d in demo_set)
-    res = run_evaluation(EvalConfig(demos=str(path), learners=("gmm", "proposed")), [0, 1], tmp_path / "out",
-                         video=False, figures=False, progress=False)
-    assert [(r["seed"], r["n_demos"], r["n_failed_demos"]) for r in res["records"]] == \
-        [(0, 3, n_failed), (0, 3, n_failed), (1, 3, n_failed), (1, 3, n_failed)]
+    res = run_evaluation(
+        EvalConfig(demos=str(path), learners=("gmm", "proposed")),
+        [0, 1],
+        tmp_path / "out",
+        video=False,
+        figures=False,
+        progress=False,
+    )
+    assert [(r["seed"], r["n_demos"], r["n_failed_demos"]) for r in res["records"]] == [
+        (0, 3, n_failed),
+        (0, 3, n_failed),
+        (1, 3, n_failed),
+        (1, 3, n_failed),
+    ]
     assert not any(r.get("error") for r in res["records"])
     assert res["config"]["rail_name"] == "from demos.h5"
     # the rollouts ran on the file's (short) rail, not on the built-in default
     from ringrail.geometry import Rail
 
-    assert res["completion_threshold"] == pytest.approx(evaluate.completion_threshold(base, Rail(spec)))
-    assert res["completion_threshold"] != pytest.approx(evaluate.completion_threshold(base, Rail(RailSpec.default())))
+    assert res["completion_threshold"] == pytest.approx(
+        evaluate.completion_threshold(base, Rail(spec))
+    )
+    assert res["completion_threshold"] != pytest.approx(
+        evaluate.completion_threshold(base, Rail(RailSpec.default()))
+    )
     assert "loaded from" in (tmp_path / "out" / "report.md").read_text()

@@ -10,8 +10,16 @@ from ringrail.eval.evaluate import EvalConfig
 from ringrail.eval.grid import load_grid, load_tune_grid
 from ringrail.geometry import RailSpec
 
-SHORT = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
-                                 (0.03, 0, 0.03)), name="short")
+SHORT = RailSpec(
+    control_points=(
+        (-0.03, 0, 0.03),
+        (-0.012, 0, 0.03),
+        (0, 0.012, 0.03),
+        (0.012, 0, 0.031),
+        (0.03, 0, 0.03),
+    ),
+    name="short",
+)
 BASE = EvalConfig(learners=("gmm", "proposed"), n_demos=3)
 
 
@@ -29,7 +37,9 @@ def _grid(tmp_path, text: str):
 
 
 def test_grid_expands_the_product_with_labels_and_learner_settings(tmp_path, rail_file):
-    path = _grid(tmp_path, """
+    path = _grid(
+        tmp_path,
+        """
         seeds = "3:5"
         [base]
         n_demos = 4
@@ -37,7 +47,8 @@ def test_grid_expands_the_product_with_labels_and_learner_settings(tmp_path, rai
         rail = ["short.json", "default"]
         n_failed = [0, 2]
         gmm.n_components = [5, 7]
-    """)
+    """,
+    )
     grid = load_grid(path, BASE)
     assert grid.seeds == [3, 4] and len(grid.scenarios) == 8
     first = grid.scenarios[0]
@@ -48,22 +59,25 @@ def test_grid_expands_the_product_with_labels_and_learner_settings(tmp_path, rai
     assert len({c.scenario for c in grid.scenarios}) == 8
 
 
-@pytest.mark.parametrize("text, message", [
-    ("axes = [", "not valid TOML"),
-    ("colour = 1", "unknown top-level keys ['colour']"),
-    ("[axes]\nspeed = [1]", "unknown axis 'speed'"),
-    ("[axes]\noperator = []", "axes.operator must be a non-empty list"),
-    ("[axes]\noperator = 'study'", "axes.operator must be a non-empty list"),
-    ("[axes]\ntlfsd.alpha = [1]", "axes.tlfsd names a learner that is not evaluated"),
-    ("[axes]\nrail = ['no-such-rail']", "axes.rail"),
-    ("[axes]\nrail = ['missing.json']", "missing.json"),
-    ("seeds = '5:2'", "0 <= A < B"),
-    ("seeds = [1, 1]", "must not repeat"),
-    ("[base]\nspeed = 3", "[base] has unknown keys ['speed']"),
-    ("[axes]\nn_failed = [9]", "scenario 'n_failed=9'"),
-    ("[axes]\noperator = ['nope']", "scenario 'operator=nope'"),
-    ("[axes]\ngmm.n_components = [-1]", "n_components"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("axes = [", "not valid TOML"),
+        ("colour = 1", "unknown top-level keys ['colour']"),
+        ("[axes]\nspeed = [1]", "unknown axis 'speed'"),
+        ("[axes]\noperator = []", "axes.operator must be a non-empty list"),
+        ("[axes]\noperator = 'study'", "axes.operator must be a non-empty list"),
+        ("[axes]\ntlfsd.alpha = [1]", "axes.tlfsd names a learner that is not evaluated"),
+        ("[axes]\nrail = ['no-such-rail']", "axes.rail"),
+        ("[axes]\nrail = ['missing.json']", "missing.json"),
+        ("seeds = '5:2'", "0 <= A < B"),
+        ("seeds = [1, 1]", "must not repeat"),
+        ("[base]\nspeed = 3", "[base] has unknown keys ['speed']"),
+        ("[axes]\nn_failed = [9]", "scenario 'n_failed=9'"),
+        ("[axes]\noperator = ['nope']", "scenario 'operator=nope'"),
+        ("[axes]\ngmm.n_components = [-1]", "n_components"),
+    ],
+)
 def test_grid_file_errors_name_the_file_and_the_key(tmp_path, text, message):
     path = _grid(tmp_path, text)
     with pytest.raises(GridFileError, match="grid file") as info:
@@ -75,13 +89,25 @@ def test_tune_grid_needs_its_table_and_fixed_axes(tmp_path):
     with pytest.raises(GridFileError, match=r"no \[tune.gmm\]"):
         load_tune_grid(_grid(tmp_path, "[tune.proposed]\nalpha3 = [1]"), "gmm", BASE)
     with pytest.raises(GridFileError, match="one value for tune"):
-        load_tune_grid(_grid(tmp_path, "[axes]\noperator = ['study', 'novice']\n[tune.gmm]\nn_components = [2]"),
-                       "gmm", BASE)
+        load_tune_grid(
+            _grid(
+                tmp_path, "[axes]\noperator = ['study', 'novice']\n[tune.gmm]\nn_components = [2]"
+            ),
+            "gmm",
+            BASE,
+        )
     with pytest.raises(GridFileError, match="tune.gmm.n_components must be a non-empty list"):
         load_tune_grid(_grid(tmp_path, "[tune.gmm]\nn_components = 2"), "gmm", BASE)
-    space, config = load_tune_grid(_grid(tmp_path, "[axes]\noperator = ['expert']\n[tune.gmm]\nn_components = [2, 3]"),
-                                   "gmm", BASE)
-    assert space == {"n_components": [2, 3]} and config.operator == "expert" and config.learners == ("gmm",)
+    space, config = load_tune_grid(
+        _grid(tmp_path, "[axes]\noperator = ['expert']\n[tune.gmm]\nn_components = [2, 3]"),
+        "gmm",
+        BASE,
+    )
+    assert (
+        space == {"n_components": [2, 3]}
+        and config.operator == "expert"
+        and config.learners == ("gmm",)
+    )
     with pytest.raises(GridFileError, match="--dev-seeds"):
         load_tune_grid(_grid(tmp_path, "seeds = [1]\n[tune.gmm]\nn_components = [2]"), "gmm", BASE)
     with pytest.raises(GridFileError, match="does not exist"):
@@ -89,7 +115,9 @@ def test_tune_grid_needs_its_table_and_fixed_axes(tmp_path):
 
 
 def test_sweep_grid_and_tune_end_to_end(tmp_path, rail_file, capsys):
-    grid = _grid(tmp_path, f"""
+    grid = _grid(
+        tmp_path,
+        f"""
         seeds = [0]
         [base]
         learners = ["gmm"]
@@ -97,29 +125,90 @@ def test_sweep_grid_and_tune_end_to_end(tmp_path, rail_file, capsys):
         rail = "{rail_file}"
         [axes]
         gmm.n_components = [2, 3]
-    """)
+    """,
+    )
     tune_grid = tmp_path / "tune.toml"
-    tune_grid.write_text(grid.read_text().replace("seeds = [0]", "").replace("[axes]", "[tune]")
-                         .replace("gmm.n_components", "gmm.n_components"))
+    tune_grid.write_text(
+        grid.read_text()
+        .replace("seeds = [0]", "")
+        .replace("[axes]", "[tune]")
+        .replace("gmm.n_components", "gmm.n_components")
+    )
     out = tmp_path / "sweep"
-    assert main(["sweep", "--grid", str(grid), "--out", str(out), "--jobs", "1", "--no-progress"]) == 0
+    assert (
+        main(["sweep", "--grid", str(grid), "--out", str(out), "--jobs", "1", "--no-progress"]) == 0
+    )
     text = (out / "sweep.md").read_text()
     assert "gmm.n_components=2" in text and "gmm.n_components=3" in text
     assert len(list((out / "tasks").glob("*.json"))) == 2
 
     best = tmp_path / "best.json"
-    assert main(["tune", "gmm", "--grid", str(tune_grid), "--dev-seeds", "0:2", "--out", str(tmp_path / "tune"),
-                 "--best", str(best), "--jobs", "1", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "gmm",
+                "--grid",
+                str(tune_grid),
+                "--dev-seeds",
+                "0:2",
+                "--out",
+                str(tmp_path / "tune"),
+                "--best",
+                str(best),
+                "--jobs",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     settings = json.loads(best.read_text())
     assert list(settings) == ["gmm"] and settings["gmm"]["n_components"] in (2, 3)
     ranking = json.loads((tmp_path / "tune" / "tune.json").read_text())["ranking"]
     assert [r["rank"] for r in ranking] == [1, 2] and ranking[0]["settings"] == settings["gmm"]
     assert ranking[0]["success_rate"] >= ranking[1]["success_rate"]
     # the file is what --learner-kwargs takes
-    assert main(["evaluate", "--learners", "gmm", "--learner-kwargs", best.read_text(), "--rail", str(rail_file),
-                 "--seeds", "1", "--n-demos", "2", "--no-video", "--no-figures", "--jobs", "1",
-                 "--out", str(tmp_path / "eval"), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--learners",
+                "gmm",
+                "--learner-kwargs",
+                best.read_text(),
+                "--rail",
+                str(rail_file),
+                "--seeds",
+                "1",
+                "--n-demos",
+                "2",
+                "--no-video",
+                "--no-figures",
+                "--jobs",
+                "1",
+                "--out",
+                str(tmp_path / "eval"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
-    assert main(["tune", "gmm", "--grid", str(tune_grid), "--dev-seeds", "999:1001", "--out", str(tmp_path / "t2"),
-                 "--no-progress"]) != 0
+    assert (
+        main(
+            [
+                "tune",
+                "gmm",
+                "--grid",
+                str(tune_grid),
+                "--dev-seeds",
+                "999:1001",
+                "--out",
+                str(tmp_path / "t2"),
+                "--no-progress",
+            ]
+        )
+        != 0
+    )
     assert "development seeds" in capsys.readouterr().err

@@ -70,8 +70,9 @@ def test_path_rmse_ignores_timing():
     assert M.rmse_to_nearest(path, [ref]) > 0.15  # the time-indexed error sees the pace
     # closest point of a 2-point reference: distances 1 and 0 -> RMS sqrt(1/2)
     two = np.array([[0.0, 0, 0], [1.0, 0, 0]])
-    assert M.path_rmse_to_nearest(two, [np.array([[0.0, 0, 0]]), np.array([[5.0, 0, 0]])]) == pytest.approx(
-        np.sqrt(0.5))
+    assert M.path_rmse_to_nearest(
+        two, [np.array([[0.0, 0, 0]]), np.array([[5.0, 0, 0]])]
+    ) == pytest.approx(np.sqrt(0.5))
     assert math.isnan(M.path_rmse_to_nearest(path, []))
 
 
@@ -83,9 +84,16 @@ def test_rollout_metrics_hand_computed():
     progress = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
     dist = np.array([0.0, 0.003, 0.004, 0.0, 0.0])
     track = np.array([0.0, 0.001, 0.002, 0.003, 0.004])
-    m = M.rollout_metrics(_poses(pos), contact, clearance, progress, dt,
-                          centreline_distance=dist, tracking_error=track,
-                          commanded_pose=_poses(pos))
+    m = M.rollout_metrics(
+        _poses(pos),
+        contact,
+        clearance,
+        progress,
+        dt,
+        centreline_distance=dist,
+        tracking_error=track,
+        commanded_pose=_poses(pos),
+    )
     assert m["success"] == 0.0  # reached the end but touched
     assert m["contact_steps"] == 3
     assert m["contact_fraction"] == pytest.approx(0.6)
@@ -123,16 +131,30 @@ def test_success_needs_the_end_and_no_contact():
         (dict(dt=0.0), "dt"),
         (dict(dt="0.1"), "dt.*'0.1'"),
         (dict(dt=True), "dt"),
-        (dict(pose=np.column_stack([np.zeros((3, 3)), np.full((3, 4), np.nan)])), r"pose.*\[0, 3\]"),
+        (
+            dict(pose=np.column_stack([np.zeros((3, 3)), np.full((3, 4), np.nan)])),
+            r"pose.*\[0, 3\]",
+        ),
         (dict(completion_threshold=1.5), "completion_threshold"),
     ],
 )
 def test_bad_input_names_the_argument(kwargs, match):
-    args = dict(pose=_poses(np.zeros((3, 3))), contact=np.zeros(3, bool), clearance=np.zeros(3),
-                progress=np.zeros(3), dt=0.1)
+    args = dict(
+        pose=_poses(np.zeros((3, 3))),
+        contact=np.zeros(3, bool),
+        clearance=np.zeros(3),
+        progress=np.zeros(3),
+        dt=0.1,
+    )
     args.update(kwargs)
     dt = args.pop("dt")
     thr = args.pop("completion_threshold", 0.98)
     with pytest.raises(ValueError, match=match):
-        M.rollout_metrics(args["pose"], args["contact"], args["clearance"], args["progress"], dt,
-                          completion_threshold=thr)
+        M.rollout_metrics(
+            args["pose"],
+            args["contact"],
+            args["clearance"],
+            args["progress"],
+            dt,
+            completion_threshold=thr,
+        )

@@ -15,13 +15,21 @@ def _q(rot):
 
 
 def test_ring_axis_roll_pitch_yaw_conventions():
-    assert np.degrees(plots.euler_angles(_q(_R0))) == pytest.approx(np.array([[0, 0, 0]], float), abs=1e-9)
+    assert np.degrees(plots.euler_angles(_q(_R0))) == pytest.approx(
+        np.array([[0, 0, 0]], float), abs=1e-9
+    )
     heading = Rotation.from_euler("z", 30, degrees=True) * _R0  # axis turned 30 deg about world Z
-    assert np.degrees(plots.euler_angles(_q(heading))) == pytest.approx(np.array([[0, 0, 30]], float), abs=1e-9)
+    assert np.degrees(plots.euler_angles(_q(heading))) == pytest.approx(
+        np.array([[0, 0, 30]], float), abs=1e-9
+    )
     spin = _R0 * Rotation.from_euler("z", 20, degrees=True)  # ring spun about its own axis
-    assert np.degrees(plots.euler_angles(_q(spin))) == pytest.approx(np.array([[20, 0, 0]], float), abs=1e-9)
+    assert np.degrees(plots.euler_angles(_q(spin))) == pytest.approx(
+        np.array([[20, 0, 0]], float), abs=1e-9
+    )
     nose_down = Rotation.from_euler("y", 10, degrees=True) * _R0  # axis tipped towards -z
-    assert np.degrees(plots.euler_angles(_q(nose_down))) == pytest.approx(np.array([[0, 10, 0]], float), abs=1e-9)
+    assert np.degrees(plots.euler_angles(_q(nose_down))) == pytest.approx(
+        np.array([[0, 10, 0]], float), abs=1e-9
+    )
 
 
 def test_continuous_quaternions_removes_sign_flips():
@@ -45,13 +53,19 @@ def test_every_figure_is_written(tmp_path):
     def run(offset, contact_at):
         c = np.zeros(80, bool)
         c[contact_at] = True
-        return {"t": s * 10, "pose": np.column_stack([rail + [0, offset, 0], q]), "contact": c,
-                "clearance": np.full(80, 0.003 - abs(offset))}
+        return {
+            "t": s * 10,
+            "pose": np.column_stack([rail + [0, offset, 0], q]),
+            "contact": c,
+            "clearance": np.full(80, 0.003 - abs(offset)),
+        }
 
     demos = [run(0.001 * i, slice(10 * i, 10 * i + 3)) for i in range(3)]
     rollouts = {"gmm": run(0.002, slice(40, 42)), "proposed": run(0.0, slice(0, 0))}
-    summary = {n: {"success_rate": {"rate": r, "ci_low": 0.1, "ci_high": 0.9, "n": 4}}
-               for n, r in (("gmm", 0.25), ("proposed", 0.75))}
+    summary = {
+        n: {"success_rate": {"rate": r, "ci_low": 0.1, "ci_high": 0.9, "n": 4}}
+        for n, r in (("gmm", 0.25), ("proposed", 0.75))
+    }
     names = plots.save_all(tmp_path, rail, demos, rollouts, summary, 0.003, prefix="fig_")
     assert len(names) == 5
     for name in names:

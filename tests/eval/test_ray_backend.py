@@ -16,8 +16,16 @@ from ringrail.eval.store import ResultStore  # noqa: E402
 from ringrail.eval.study2d_run import StudyConfig, study_cells  # noqa: E402
 from ringrail.geometry import RailSpec  # noqa: E402
 
-SHORT = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
-                                 (0.03, 0, 0.03)), name="short")
+SHORT = RailSpec(
+    control_points=(
+        (-0.03, 0, 0.03),
+        (-0.012, 0, 0.03),
+        (0, 0.012, 0.03),
+        (0.012, 0, 0.031),
+        (0.03, 0, 0.03),
+    ),
+    name="short",
+)
 
 
 @pytest.fixture(scope="module")
@@ -28,9 +36,15 @@ def ray_instance():
 
 
 def _cells():
-    config = StudyConfig(seeds=2, patterns=("sine",), methods=("gmm", "proposed"), n_steps=40,
-                         sensitivity=False, ablation=False,
-                         learner_kwargs={"gmm": {"max_components": 3}, "proposed": {"max_components": 3}})
+    config = StudyConfig(
+        seeds=2,
+        patterns=("sine",),
+        methods=("gmm", "proposed"),
+        n_steps=40,
+        sensitivity=False,
+        ablation=False,
+        learner_kwargs={"gmm": {"max_components": 3}, "proposed": {"max_components": 3}},
+    )
     return [task for task, _ in study_cells(config)["main"]]
 
 

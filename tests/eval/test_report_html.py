@@ -17,8 +17,16 @@ from ringrail.eval.evaluate import EvalConfig, run_evaluation
 from ringrail.eval.html import markdown_to_html
 from ringrail.geometry import RailSpec
 
-SHORT = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
-                                 (0.03, 0, 0.03)), name="short")
+SHORT = RailSpec(
+    control_points=(
+        (-0.03, 0, 0.03),
+        (-0.012, 0, 0.03),
+        (0, 0.012, 0.03),
+        (0.012, 0, 0.031),
+        (0.03, 0, 0.03),
+    ),
+    name="short",
+)
 
 
 def _chromium() -> str:
@@ -33,7 +41,10 @@ def _chromium() -> str:
 
 def test_markdown_tables_images_and_videos_become_self_contained_html(tmp_path):
     (tmp_path / "f.png").write_bytes(b"\x89PNG fake")
-    md = "# T\n\ntext with `code` & <b>\n\n| a | b |\n|---|---:|\n| 1 | 2 |\n\n![fig](f.png)\n\n- [v](v.mp4)\n"
+    md = (
+        "# T\n\ntext with `code` & <b>\n\n| a | b |\n|---|---:|\n| 1 | 2 |\n\n"
+        "![fig](f.png)\n\n- [v](v.mp4)\n"
+    )
     page = markdown_to_html(md, tmp_path)
     assert "<h1>T</h1>" in page and "<code>code</code> &amp; &lt;b&gt;" in page
     assert "<th>a</th>" in page and "<td>2</td>" in page
@@ -43,17 +54,36 @@ def test_markdown_tables_images_and_videos_become_self_contained_html(tmp_path):
 
 def test_chromium_shows_the_table_and_a_video_frame(tmp_path):
     browser = _chromium()
-    config = EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2, video_width=240, video_height=180,
-                        frame_stride=4)
+    config = EvalConfig(
+        rail=SHORT.to_dict(),
+        learners=("gmm",),
+        n_demos=2,
+        video_width=240,
+        video_height=180,
+        frame_stride=4,
+    )
     out = tmp_path / "run"
     run_evaluation(config, [0], out, jobs=1, video=True, figures=False, progress=False)
     page = (out / "report.html").read_text()
     assert "<table>" in page and "<video" in page
     assert not re.findall(r'src="(?!data:)', page)  # every image and video is embedded
     shot = tmp_path / "shot.png"
-    done = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                           "--window-size=1000,2600", "--virtual-time-budget=8000", f"--screenshot={shot}",
-                           (out / "report.html").as_uri()], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=1000,2600",
+            "--virtual-time-budget=8000",
+            f"--screenshot={shot}",
+            (out / "report.html").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0 and shot.is_file(), done.stderr[-2000:]
     img = iio.imread(shot)[..., :3].astype(int)
     # The table: its header cells have the #eee background.

@@ -15,15 +15,45 @@ from ringrail.eval.video import VideoWriter, annotate_frame, hstack_videos, inse
 def _results():
     return {
         "schema": report.SCHEMA,
-        "config": {"learners": ["a"], "operator": "study", "n_demos": 5, "completion_threshold": 0.98,
-                   "rail_name": "default"},
+        "config": {
+            "learners": ["a"],
+            "operator": "study",
+            "n_demos": 5,
+            "completion_threshold": 0.98,
+            "rail_name": "default",
+        },
         "seeds": [0, 1],
-        "records": [{"scenario": "default", "seed": s, "learner": "a", "n_demos": 5, "n_failed_demos": 2,
-                     "metrics": {"success": 1.0, "rmse_demo": float("nan")}} for s in (0, 1)],
-        "summary": {"a": {"success_rate": {"n": 2, "successes": 2, "rate": 1.0, "ci_low": 0.34, "ci_high": 1.0},
-                          "metrics": {"success": {"n": 2, "mean": 1.0, "std": 0.0, "ci_half": 0.0},
-                                      "rmse_demo": {"n": 0, "mean": float("nan"), "std": float("nan"),
-                                                    "ci_half": float("nan")}}}},
+        "records": [
+            {
+                "scenario": "default",
+                "seed": s,
+                "learner": "a",
+                "n_demos": 5,
+                "n_failed_demos": 2,
+                "metrics": {"success": 1.0, "rmse_demo": float("nan")},
+            }
+            for s in (0, 1)
+        ],
+        "summary": {
+            "a": {
+                "success_rate": {
+                    "n": 2,
+                    "successes": 2,
+                    "rate": 1.0,
+                    "ci_low": 0.34,
+                    "ci_high": 1.0,
+                },
+                "metrics": {
+                    "success": {"n": 2, "mean": 1.0, "std": 0.0, "ci_half": 0.0},
+                    "rmse_demo": {
+                        "n": 0,
+                        "mean": float("nan"),
+                        "std": float("nan"),
+                        "ci_half": float("nan"),
+                    },
+                },
+            }
+        },
         "timing": {"jobs": 1, "wall_time": 3.0},
     }
 
@@ -80,7 +110,9 @@ def test_video_decodes_with_expected_count_and_size(tmp_path):
         write_video(tmp_path / "e.mp4", frames, fps=0)
     with pytest.raises(ValueError, match="shape"):
         write_video(tmp_path / "e.mp4", [frames[0], np.zeros((20, 20, 3), np.uint8)], fps=10)
-    assert not (tmp_path / "e.mp4").exists() and not list(tmp_path.glob(".*"))  # nothing half-written
+    assert not (tmp_path / "e.mp4").exists() and not list(
+        tmp_path.glob(".*")
+    )  # nothing half-written
     assert math.isclose(iio.immeta(tmp_path / "v.mp4")["fps"], 10.0)
 
 

@@ -28,8 +28,14 @@ class _Env:
     def execute(self, traj):
         self.executed.append(traj.copy())
         n = traj.shape[0]
-        return {"pose": traj, "contact": traj[:, 1] > 0.5, "clearance": 0.5 - traj[:, 1],
-                "progress": np.linspace(0, 1, n), "tracking_error": np.zeros(n), "qpos": np.zeros((n, 2))}
+        return {
+            "pose": traj,
+            "contact": traj[:, 1] > 0.5,
+            "clearance": 0.5 - traj[:, 1],
+            "progress": np.linspace(0, 1, n),
+            "tracking_error": np.zeros(n),
+            "qpos": np.zeros((n, 2)),
+        }
 
 
 class _Learner:
@@ -58,15 +64,20 @@ def test_reproduction_spans_the_demo_duration_then_holds_the_last_target():
     np.testing.assert_allclose(ro.centreline_distance, np.abs(ro.pose[:, 1]))
     m = ro.metrics()
     assert m["n_steps"] == n and m["duration"] == pytest.approx(n * 0.02)
-    assert m["contact_events"] == 1 and m["contact_steps"] == np.count_nonzero(ro.command[:, 1] > 0.5)
+    assert m["contact_events"] == 1 and m["contact_steps"] == np.count_nonzero(
+        ro.command[:, 1] > 0.5
+    )
     no_hold = rollout_learner(env, learner, settle_time=0.0)
     assert no_hold.command.shape == (150, 7)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(settle_time=-1.0), "settle_time"),
-    (dict(settle_time=float("nan")), "settle_time"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(settle_time=-1.0), "settle_time"),
+        (dict(settle_time=float("nan")), "settle_time"),
+    ],
+)
 def test_bad_settle_time(kwargs, match):
     with pytest.raises(ValueError, match=match):
         rollout_learner(_Env(0.02), _Learner(1.0), **kwargs)
@@ -80,4 +91,9 @@ def test_reproduction_steps():
     with pytest.raises(ValueError, match="dt"):
         reproduction_steps(1.0, -0.02)
     with pytest.raises(ValueError, match=r"reproduce_poses\(50\)"):
-        rollout_learner(_Env(0.02), type("L", (), {"duration_": 1.0, "reproduce_poses": lambda self, n: np.zeros((n, 6))})())
+        rollout_learner(
+            _Env(0.02),
+            type(
+                "L", (), {"duration_": 1.0, "reproduce_poses": lambda self, n: np.zeros((n, 6))}
+            )(),
+        )

@@ -23,15 +23,29 @@ from ringrail.cli import main
 from ringrail.errors import InvalidParameterError, OutputPathError
 from ringrail.eval.evaluate import EvalConfig, SeedTask, run_evaluation
 from ringrail.eval.progress import Progress
-from ringrail.eval.records import (CellResult, LearnerRecord, SeedResult, flatten_arrays, record_from_dict,
-                                   unflatten_arrays)
+from ringrail.eval.records import (
+    CellResult,
+    LearnerRecord,
+    SeedResult,
+    flatten_arrays,
+    record_from_dict,
+    unflatten_arrays,
+)
 from ringrail.eval.report import deterministic_part, load_results
 from ringrail.eval.runner import run_tasks
 from ringrail.eval.store import ResultStore, RunDirectory
 from ringrail.geometry import RailSpec
 
-SHORT = RailSpec(control_points=((-0.03, 0, 0.03), (-0.012, 0, 0.03), (0, 0.012, 0.03), (0.012, 0, 0.031),
-                                 (0.03, 0, 0.03)), name="short")
+SHORT = RailSpec(
+    control_points=(
+        (-0.03, 0, 0.03),
+        (-0.012, 0, 0.03),
+        (0, 0.012, 0.03),
+        (0.012, 0, 0.031),
+        (0.03, 0, 0.03),
+    ),
+    name="short",
+)
 FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm", "proposed"), n_demos=3)
 
 
@@ -43,8 +57,24 @@ def rail_json(tmp_path_factory):
 
 
 def _cli(rail_json, out, *extra):
-    return [sys.executable, "-m", "ringrail.cli", "evaluate", "--out", str(out), "--rail", str(rail_json),
-            "--learners", "gmm", "proposed", "--n-demos", "3", "--no-video", "--no-figures", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "ringrail.cli",
+        "evaluate",
+        "--out",
+        str(out),
+        "--rail",
+        str(rail_json),
+        "--learners",
+        "gmm",
+        "proposed",
+        "--n-demos",
+        "3",
+        "--no-video",
+        "--no-figures",
+        *extra,
+    ]
 
 
 def _wait_for(predicate, timeout=120.0, what="condition"):
@@ -63,25 +93,46 @@ def _stored(out: Path) -> int:
 
 def _group(pgid: int) -> list[str]:
     """Live (non-zombie) processes of a process group."""
-    done = subprocess.run(["ps", "-o", "stat=,cmd=", "-g", str(pgid)], capture_output=True, text=True)
-    return [line for line in done.stdout.splitlines() if line.strip() and not line.strip().startswith("Z")]
+    done = subprocess.run(
+        ["ps", "-o", "stat=,cmd=", "-g", str(pgid)], capture_output=True, text=True
+    )
+    return [
+        line
+        for line in done.stdout.splitlines()
+        if line.strip() and not line.strip().startswith("Z")
+    ]
 
 
 # ------------------------------------------------------------------------ records
 
+
 def test_records_round_trip_exactly_with_nan_and_arrays(tmp_path):
-    rec = SeedResult(scenario="s", seed=3, n_demos=2, n_failed_demos=1, completion_threshold=0.99,
-                     records=(LearnerRecord("gmm", {"success": 1.0, "rmse_demo": float("nan")}, fit_time=0.5),
-                              LearnerRecord("x", {"success": 0.0}, error="ValueError: no")),
-                     mix={"pool": 4}, videos=("gmm.mp4",),
-                     arrays={"demos": [{"t": np.arange(3.0)}], "rollouts": {}, "w": 0.25, "none": None})
+    rec = SeedResult(
+        scenario="s",
+        seed=3,
+        n_demos=2,
+        n_failed_demos=1,
+        completion_threshold=0.99,
+        records=(
+            LearnerRecord("gmm", {"success": 1.0, "rmse_demo": float("nan")}, fit_time=0.5),
+            LearnerRecord("x", {"success": 0.0}, error="ValueError: no"),
+        ),
+        mix={"pool": 4},
+        videos=("gmm.mp4",),
+        arrays={"demos": [{"t": np.arange(3.0)}], "rollouts": {}, "w": 0.25, "none": None},
+    )
     store = ResultStore(tmp_path)
     store.save("k", rec)
     back = store.load("k")
     assert json.dumps(back.to_dict()) == json.dumps(rec.to_dict())  # NaN compares unequal to itself
-    assert math.isnan(back.records[0].metrics["rmse_demo"]) and back.records[1].error == "ValueError: no"
+    assert (
+        math.isnan(back.records[0].metrics["rmse_demo"])
+        and back.records[1].error == "ValueError: no"
+    )
     assert np.array_equal(back.arrays["demos"][0]["t"], np.arange(3.0))
-    assert back.arrays["w"] == 0.25 and back.arrays["none"] is None and back.arrays["rollouts"] == {}
+    assert (
+        back.arrays["w"] == 0.25 and back.arrays["none"] is None and back.arrays["rollouts"] == {}
+    )
     assert store.load("missing") is None
     cell = CellResult({"rmse": 0.1}, seconds=2.0)
     assert record_from_dict(cell.to_dict()) == cell
@@ -118,6 +169,7 @@ def test_run_tasks_refuses_bad_arguments_before_running():
 
 # ------------------------------------------------------------------ store, resume, commit
 
+
 def test_resume_reuses_stored_tasks_and_report_rebuilds_from_the_store(tmp_path, monkeypatch):
     out = tmp_path / "run"
     first = run_evaluation(FAST, [0, 1], out, jobs=1, video=False, figures=True, progress=False)
@@ -129,8 +181,12 @@ def test_resume_reuses_stored_tasks_and_report_rebuilds_from_the_store(tmp_path,
 
     ran = []
     real = evaluate.evaluate_seed
-    monkeypatch.setattr(evaluate, "evaluate_seed", lambda c, s, **kw: ran.append(s) or real(c, s, **kw))
-    again = run_evaluation(FAST, [0, 1, 2], out, jobs=1, video=False, figures=True, progress=False, resume=True)
+    monkeypatch.setattr(
+        evaluate, "evaluate_seed", lambda c, s, **kw: ran.append(s) or real(c, s, **kw)
+    )
+    again = run_evaluation(
+        FAST, [0, 1, 2], out, jobs=1, video=False, figures=True, progress=False, resume=True
+    )
     assert ran == [2]
     assert again["records"][:4] == first["records"]
 
@@ -188,18 +244,36 @@ def test_out_problems_are_found_before_any_task(tmp_path, monkeypatch):
 
 def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
     out = tmp_path / "out"
-    code = main(["evaluate", "--learners", "gmm", "--learner-kwargs", '{"gmm": {"n_components": -1}}',
-                 "--out", str(out), "--no-progress"])
+    code = main(
+        [
+            "evaluate",
+            "--learners",
+            "gmm",
+            "--learner-kwargs",
+            '{"gmm": {"n_components": -1}}',
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code != 0 and "n_components" in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / ".out.partial").exists()
 
     from ringrail.demos import Demonstration, DemoSet, save_demos
 
-    one = Demonstration(t=np.array([0.02]), pose=np.array([[0.0, 0, 0.03, 1, 0, 0, 0]]), qpos=np.zeros((1, 6)),
-                        action=np.zeros((1, 7)), contact=np.zeros(1, bool), clearance=np.full(1, 1e-3),
-                        progress=np.zeros(1))
+    one = Demonstration(
+        t=np.array([0.02]),
+        pose=np.array([[0.0, 0, 0.03, 1, 0, 0, 0]]),
+        qpos=np.zeros((1, 6)),
+        action=np.zeros((1, 7)),
+        contact=np.zeros(1, bool),
+        clearance=np.full(1, 1e-3),
+        progress=np.zeros(1),
+    )
     path = save_demos(DemoSet([one, one]), tmp_path / "one_step.h5")
-    code = main(["evaluate", "--demos", str(path), "--learners", "gmm", "--out", str(out), "--no-progress"])
+    code = main(
+        ["evaluate", "--demos", str(path), "--learners", "gmm", "--out", str(out), "--no-progress"]
+    )
     err = capsys.readouterr().err
     assert code != 0 and "one_step.h5" in err and "Traceback" not in err
     assert not out.exists()
@@ -207,24 +281,33 @@ def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
 
 # ------------------------------------------------------------------------ signals
 
+
 def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json):
     out = tmp_path / "run"
     driver = tmp_path / "driver.py"
     # The library API under a __main__ guard; the exit status is the script's own.
-    driver.write_text(textwrap.dedent(f"""
+    driver.write_text(
+        textwrap.dedent(f"""
         import sys
         from ringrail.eval.evaluate import EvalConfig, run_evaluation
         from ringrail.geometry import RailSpec
         import json
         if __name__ == "__main__":
-            config = EvalConfig(rail=json.load(open({str(rail_json)!r})), learners=("gmm", "proposed"), n_demos=3)
+            rail = json.load(open({str(rail_json)!r}))
+            config = EvalConfig(rail=rail, learners=("gmm", "proposed"), n_demos=3)
             try:
                 run_evaluation(config, range(12), {str(out)!r}, jobs=2, video=False, figures=False)
             except KeyboardInterrupt:
                 sys.exit(130)
-    """))
-    proc = subprocess.Popen([sys.executable, str(driver)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    """)
+    )
+    proc = subprocess.Popen(
+        [sys.executable, str(driver)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGINT)  # to the parent only, as a supervisor would
@@ -241,10 +324,17 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
 
 def test_second_sigint_exits_at_once(tmp_path, rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(_cli(rail_json, out, "--seeds", "12", "--jobs", "2"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
-        _wait_for(lambda: len(_group(proc.pid)) >= 4, what="the workers to start")  # parent, tracker, server, worker
+        _wait_for(
+            lambda: len(_group(proc.pid)) >= 4, what="the workers to start"
+        )  # parent, tracker, server, worker
         proc.send_signal(signal.SIGINT)
         time.sleep(0.3)
         proc.send_signal(signal.SIGINT)
@@ -257,8 +347,13 @@ def test_second_sigint_exits_at_once(tmp_path, rail_json):
 
 def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(_cli(rail_json, out, "--seeds", "12", "--jobs", "2"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGTERM)
@@ -272,8 +367,12 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
 
 def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(_cli(rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        _cli(rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         assert len(_group(proc.pid)) >= 3  # parent, fork server, workers (and maybe ffmpeg)
@@ -285,8 +384,19 @@ def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_js
     _wait_for(lambda: not _group(proc.pid), timeout=20, what="the children to die")
     kept = _stored(out)
     assert not out.exists() and kept >= 1
-    resume = _cli(rail_json, out, "--seeds", "4", "--jobs", "1", "--video", "--video-size", "64x48", "--resume",
-                  "--no-progress")
+    resume = _cli(
+        rail_json,
+        out,
+        "--seeds",
+        "4",
+        "--jobs",
+        "1",
+        "--video",
+        "--video-size",
+        "64x48",
+        "--resume",
+        "--no-progress",
+    )
     assert main(resume[3:]) == 0
     res = load_results(out / "results.json")
     assert res["seeds"] == [0, 1, 2, 3] and len(list((out / "tasks").glob("*.json"))) == 4
@@ -295,13 +405,17 @@ def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_js
 
 def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, rail_json):
     script = tmp_path / "plain.py"
-    script.write_text(textwrap.dedent(f"""
+    script.write_text(
+        textwrap.dedent(f"""
         import json
         from ringrail.eval.evaluate import EvalConfig, run_evaluation
         config = EvalConfig(rail=json.load(open({str(rail_json)!r})), learners=("gmm",), n_demos=2)
-        run_evaluation(config, [0, 1], {str(tmp_path / "out")!r}, jobs=2, video=False, figures=False,
-                       progress=False)
-    """))
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
+        out = {str(tmp_path / "out")!r}
+        run_evaluation(config, [0, 1], out, jobs=2, video=False, figures=False, progress=False)
+    """)
+    )
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=180
+    )
     assert done.returncode != 0
     assert 'if __name__ == "__main__":' in done.stderr and "WorkerStartError" in done.stderr

@@ -40,7 +40,11 @@ class _MeanOfSuccesses:
 
     def fit(self, X, labels):
         grid = np.linspace(0.0, 1.0, max(len(x) for x in X))
-        ok = [np.interp(grid, np.linspace(0.0, 1.0, len(x)), x[:, 0]) for x, lab in zip(X, labels) if not np.any(lab)]
+        ok = [
+            np.interp(grid, np.linspace(0.0, 1.0, len(x)), x[:, 0])
+            for x, lab in zip(X, labels)
+            if not np.any(lab)
+        ]
         if not ok:
             raise ValueError("labels: no successful demonstration")
         self.mean_ = np.mean(ok, axis=0)[:, None]
@@ -176,7 +180,8 @@ def test_study_writes_every_file_with_a_stand_in(tmp_path):
     out = run_study(
         StudyConfig(seeds=2, n_steps=40, sensitivity_seeds=1, ablation_seeds=1),
         tmp_path / "run",
-        learner_factory=_MeanOfSuccesses, jobs=1,
+        learner_factory=_MeanOfSuccesses,
+        jobs=1,
     )
     assert {p.name for p in (tmp_path / "run").iterdir()} == EXPECTED_FILES
     res = json.loads((tmp_path / "run" / "results.json").read_text())
@@ -267,8 +272,15 @@ def test_success_mean_reference_is_the_mean_of_clean_demos():
 
 def test_worker_processes_give_the_same_numbers():
     kw = {"gmm": {"max_components": 3}, "proposed": {"max_components": 3}}
-    common = dict(seeds=2, patterns=("sine",), methods=("gmm", "proposed"), n_steps=40,
-                  sensitivity=False, ablation=False, learner_kwargs=kw)
+    common = dict(
+        seeds=2,
+        patterns=("sine",),
+        methods=("gmm", "proposed"),
+        n_steps=40,
+        sensitivity=False,
+        ablation=False,
+        learner_kwargs=kw,
+    )
     one = run_study(**common)["results"]["per_seed"]
     two = run_study(jobs=2, **common)["results"]["per_seed"]
     for a, b in zip(one, two, strict=True):
@@ -277,9 +289,18 @@ def test_worker_processes_give_the_same_numbers():
 
 
 def test_scenario_overrides_reach_the_generator_and_the_table(tmp_path):
-    out = run_study(seeds=1, patterns=("cosine",), methods=("gmm",), n_steps=30, sensitivity=False,
-                    ablation=False, scenario={"band": 0.3, "failure_direction": "out"},
-                    learner_factory=_MeanOfSuccesses, jobs=1, out=tmp_path)
+    out = run_study(
+        seeds=1,
+        patterns=("cosine",),
+        methods=("gmm",),
+        n_steps=30,
+        sensitivity=False,
+        ablation=False,
+        scenario={"band": 0.3, "failure_direction": "out"},
+        learner_factory=_MeanOfSuccesses,
+        jobs=1,
+        out=tmp_path,
+    )
     table = (tmp_path / "table.md").read_text()
     assert "band=0.3" in table and "failure_direction='out'" in table
     assert out["results"]["config"]["scenario_defaults"]["cosine"]["band"] == 0.3
@@ -296,7 +317,9 @@ def test_time_warp_and_lengths_are_opt_in_and_labelled_in_task_phase():
     for t, ph, x, lab in zip(warped.t, warped.phase, warped.X, warped.labels):
         assert x.shape == (len(t), 1) and ph.shape == t.shape and lab.shape == t.shape
         assert ph[0] == 0.0 and ph[-1] == pytest.approx(1.0) and np.all(np.diff(ph) > 0)
-        np.testing.assert_array_equal(lab, np.abs(x[:, 0] - warped.ground_truth(ph)) > warped.config.band)
+        np.testing.assert_array_equal(
+            lab, np.abs(x[:, 0] - warped.ground_truth(ph)) > warped.config.band
+        )
     assert any(not np.allclose(ph, t) for t, ph in zip(warped.t, warped.phase))
     assert [lab.any() for lab in warped.labels] == [i in warped.failed_demos for i in range(6)]
     # The reference floor and the runner take demos of different lengths.

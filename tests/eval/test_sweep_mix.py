@@ -14,9 +14,16 @@ def _demo(failed: bool, tag: float) -> Demonstration:
     pose[:, 3] = 1.0
     contact = np.zeros(T, bool)
     contact[2] = failed
-    return Demonstration(t=np.arange(1, T + 1) * 0.1, pose=pose, qpos=np.zeros((T, 2)), action=np.zeros((T, 7)),
-                         contact=contact, clearance=np.full(T, 1e-3), progress=np.linspace(0, 1, T),
-                         meta={"tag": tag})
+    return Demonstration(
+        t=np.arange(1, T + 1) * 0.1,
+        pose=pose,
+        qpos=np.zeros((T, 2)),
+        action=np.zeros((T, 7)),
+        contact=contact,
+        clearance=np.full(T, 1e-3),
+        progress=np.linspace(0, 1, T),
+        meta={"tag": tag},
+    )
 
 
 class _FakeEnv:
@@ -40,13 +47,21 @@ def _fake_collect(outcomes_by_operator):
 
 def test_mix_picks_first_of_each_kind_in_collection_order(monkeypatch):
     # study: F S F F S S ...
-    monkeypatch.setattr(demosets, "collect", _fake_collect({"study": [True, False, True, True, False, False]}))
+    monkeypatch.setattr(
+        demosets, "collect", _fake_collect({"study": [True, False, True, True, False, False]})
+    )
     ds, info = sweep.mixed_demo_set(_FakeEnv(), "study", 5, 2, seed=0)
     tags = [float(d.pose[0, 0]) - 5000 for d in ds]
     assert [d.failed for d in ds] == [True, False, True, False, False]
     assert tags == [0, 1, 2, 4, 5]
-    assert info == {"n_failed": 2, "operator": "study", "pool": 6, "pool_failed": 3,
-                    "fallback_success": 0, "fallback_failed": 0}
+    assert info == {
+        "n_failed": 2,
+        "operator": "study",
+        "pool": 6,
+        "pool_failed": 3,
+        "fallback_success": 0,
+        "fallback_failed": 0,
+    }
 
 
 def test_mix_tops_up_from_fallback_and_says_so(monkeypatch):

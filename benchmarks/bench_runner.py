@@ -1,0 +1,170 @@
+"""Benchmark of the experiment runner: tasks/s on the local pool and on Ray, one and two nodes.
+
+Runs the same sweep of ``--seeds`` evaluation tasks (one (scenario, seed) each: collect
+demonstrations, fit, roll out) with
+
+* the local backend, ``--jobs 1`` and ``--jobs 2``;
+* Ray on a local instance with 2 CPUs — its start-up timed apart and excluded;
+* a two-node Ray cluster simulated on this machine (``ray.cluster_utils.Cluster``, one
+  CPU per node), checking that tasks ran on both nodes,
+
+and checks that every run gives the same records. The per-task cost printed at the end
+feeds docs/scaling.md. The machine is shared: the load average before and after is
+printed; quote it with the figures.
+
+    python benchmarks/bench_runner.py                  # 40 seeds on a short rail
+    python benchmarks/bench_runner.py --rail default   # the default rail (~10x slower)
+
+Target (issue 12): Ray within 15 % of the local pool on 2 CPUs, start-up excluded (the
+ratio of alternating ray / local runs, so that both see the same background load).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _short_rail() -> dict:
+    from ringrail.geometry import RailSpec
+
+    return RailSpec(
+        control_points=(
+            (-0.03, 0, 0.03),
+            (-0.012, 0, 0.03),
+            (0, 0.012, 0.03),
+            (0.012, 0, 0.031),
+            (0.03, 0, 0.03),
+        ),
+        name="short",
+    ).to_dict()
+
+
+def _same(a, b) -> bool:
+    return [json.dumps(r.deterministic()) for r in a] == [json.dumps(r.deterministic()) for r in b]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seeds", type=int, default=40, help="tasks per measurement (default 40)")
+    parser.add_argument(
+        "--rail",
+        choices=("short", "default"),
+        default="short",
+        help="rail of the tasks: a 7 cm test rail (~1 s/task) or the default (~10 s/task)",
+    )
+    parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurements")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="alternating ray/local pairs (default 3)"
+    )
+    args = parser.parse_args(argv)
+
+    from ringrail.eval.evaluate import EvalConfig, SeedTask
+    from ringrail.eval.machine import machine_description
+    from ringrail.eval.runner import run_tasks
+
+    config = EvalConfig(rail=_short_rail() if args.rail == "short" else None)
+    tasks = [SeedTask(config, s) for s in range(args.seeds)]
+    print(f"machine: {machine_description()}")
+    print(f"load average before: {_load()}")
+    t0 = time.perf_counter()
+    run_tasks([SeedTask(config, 10_000)], jobs=1, progress=False)  # imports, model compilation, EGL
+    print(f"warm-up task (imports included): {time.perf_counter() - t0:.1f} s")
+
+    results, rates = {}, {}
+    for jobs in (1, 2):
+        t0 = time.perf_counter()
+        results[f"local {jobs}"] = run_tasks(tasks, jobs=jobs, progress=False)
+        wall = time.perf_counter() - t0
+        rates[f"local {jobs}"] = len(tasks) / wall
+        print(
+            f"local --jobs {jobs}: {wall:.1f} s for {len(tasks)} tasks = "
+            f"{rates[f'local {jobs}']:.3f} tasks/s"
+        )
+    cpu = [r.cpu_time for r in results["local 1"]]
+    print(
+        f"per-task CPU time (jobs 1): median {sorted(cpu)[len(cpu) // 2]:.2f} s; "
+        f"record size ~{len(json.dumps(results['local 1'][0].to_dict()))} bytes of JSON"
+    )
+
+    if not args.no_ray:
+        try:
+            import ray
+        except ImportError:
+            print("ray: not installed (pip install 'ringrail[ray]'); skipped")
+            return 0
+        t0 = time.perf_counter()
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        print(f"ray start-up (local instance, 2 CPUs): {time.perf_counter() - t0:.1f} s")
+        try:
+            # One warm-up wave so that worker processes exist and have imported ringrail.
+            t0 = time.perf_counter()
+            run_tasks(tasks[:2], backend="ray", progress=False)
+            print(f"ray worker warm-up (2 tasks): {time.perf_counter() - t0:.1f} s")
+            # Alternate the two backends so that both see the same background load (the
+            # machine is shared); the ratio of each pair is the figure to quote.
+            ratios = []
+            for r in range(args.repeats):
+                t0 = time.perf_counter()
+                results["ray"] = run_tasks(tasks, backend="ray", progress=False)
+                t_ray = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                run_tasks(tasks, jobs=2, progress=False)
+                t_local = time.perf_counter() - t0
+                ratios.append(t_ray / t_local)
+                print(
+                    f"pair {r + 1}: ray, 2 CPUs {t_ray:.1f} s ({len(tasks) / t_ray:.3f} tasks/s); "
+                    f"local --jobs 2 {t_local:.1f} s; ray/local wall time {ratios[-1]:.2f}"
+                )
+            print(
+                f"ray/local wall-time ratio, median of {len(ratios)} pairs: "
+                f"{statistics.median(ratios):.2f} (target <= 1.15)"
+            )
+        finally:
+            ray.shutdown()
+
+        from ray.cluster_utils import Cluster
+
+        t0 = time.perf_counter()
+        cluster = Cluster(
+            initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False}
+        )
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        ray.init(address=cluster.address, log_to_driver=False, configure_logging=False)
+        print(f"two-node cluster start-up: {time.perf_counter() - t0:.1f} s")
+        try:
+            run_tasks(tasks[:2], backend="ray", progress=False)
+            placement: dict[str, int] = {}
+            t0 = time.perf_counter()
+            results["ray 2 nodes"] = run_tasks(
+                tasks, backend="ray", progress=False, placement=placement
+            )
+            wall = time.perf_counter() - t0
+            rates["ray 2 nodes"] = len(tasks) / wall
+            print(
+                f"ray, two nodes x 1 CPU: {wall:.1f} s = {rates['ray 2 nodes']:.3f} tasks/s; "
+                "tasks per node: "
+                f"{sorted(placement.values())} on {len(placement)} nodes"
+            )
+        finally:
+            ray.shutdown()
+            cluster.shutdown()
+
+    for name, res in results.items():
+        print(f"records identical to local --jobs 1: {name}: {_same(results['local 1'], res)}")
+    print(f"load average after: {_load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
