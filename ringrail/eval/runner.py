@@ -172,6 +172,7 @@ def run_tasks(
                 else:
                     _run_pool([(i, tasks[i]) for i in todo], finish, jobs, grace)
             except KeyboardInterrupt as exc:
+                restore_default_signals()
                 bar.close()
                 n_done = sum(r is not None for r in results)
                 kind = (
@@ -232,9 +233,14 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
     pool = ProcessPoolExecutor(
         max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker
     )
-    futures = {pool.submit(_run_task, task): i for i, task in items}
-    pending = set(futures)
+    futures: dict = {}
+    pending: set = set()
     try:
+        # Submitting starts the fork server and the workers: an interrupt can arrive here.
+        for i, task in items:
+            fut = pool.submit(_run_task, task)
+            futures[fut] = i
+            pending.add(fut)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:

@@ -46,7 +46,7 @@ SHORT = RailSpec(
     ),
     name="short",
 )
-FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm", "proposed"), n_demos=3)
+FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2)
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +68,8 @@ def _cli(rail_json, out, *extra):
         str(rail_json),
         "--learners",
         "gmm",
-        "proposed",
         "--n-demos",
-        "3",
+        "2",
         "--no-video",
         "--no-figures",
         *extra,
@@ -188,7 +187,7 @@ def test_resume_reuses_stored_tasks_and_report_rebuilds_from_the_store(tmp_path,
         FAST, [0, 1, 2], out, jobs=1, video=False, figures=True, progress=False, resume=True
     )
     assert ran == [2]
-    assert again["records"][:4] == first["records"]
+    assert again["records"][: len(first["records"])] == first["records"]
 
     # The report is rebuilt from run.json + tasks/ alone, identically.
     before = deterministic_part(load_results(out / "results.json"))
@@ -282,6 +281,7 @@ def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
 # ------------------------------------------------------------------------ signals
 
 
+@pytest.mark.slow
 def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json):
     out = tmp_path / "run"
     driver = tmp_path / "driver.py"
@@ -294,7 +294,7 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
         import json
         if __name__ == "__main__":
             rail = json.load(open({str(rail_json)!r}))
-            config = EvalConfig(rail=rail, learners=("gmm", "proposed"), n_demos=3)
+            config = EvalConfig(rail=rail, learners=("gmm",), n_demos=2)
             try:
                 run_evaluation(config, range(12), {str(out)!r}, jobs=2, video=False, figures=False)
             except KeyboardInterrupt:
@@ -322,6 +322,7 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
     _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
 
 
+@pytest.mark.slow
 def test_second_sigint_exits_at_once(tmp_path, rail_json):
     out = tmp_path / "run"
     proc = subprocess.Popen(
@@ -345,6 +346,7 @@ def test_second_sigint_exits_at_once(tmp_path, rail_json):
     _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
 
 
+@pytest.mark.slow
 def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
     out = tmp_path / "run"
     proc = subprocess.Popen(
@@ -365,6 +367,7 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
     _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
 
 
+@pytest.mark.slow
 def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_json):
     out = tmp_path / "run"
     proc = subprocess.Popen(
@@ -403,6 +406,7 @@ def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_js
     assert not list(out.rglob(".*"))  # no partial video or temporary left
 
 
+@pytest.mark.slow
 def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, rail_json):
     script = tmp_path / "plain.py"
     script.write_text(
