@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 # Largest chord sag allowed between a capsule chain and the true curve, metres: the
 # collision wire deviates from the analytic one (used for clearance) by at most this.
 DEFAULT_SAG = 5e-5
@@ -29,7 +31,7 @@ def ring_capsules(core_radius: float, n: int = 24) -> np.ndarray:
         shape (n, 2, 3): start and end of each capsule in the ring frame (z = axis).
     """
     if n < 8:
-        raise ValueError(f"n must be >= 8 capsules for a round ring, got {n!r}")
+        raise InvalidParameterError(f"n must be >= 8 capsules for a round ring, got {n!r}")
     r = core_radius / np.cos(np.pi / n)
     ang = np.linspace(0.0, 2.0 * np.pi, n + 1)
     v = np.column_stack([r * np.cos(ang), r * np.sin(ang), np.zeros(n + 1)])
@@ -50,15 +52,16 @@ def wire_capsules(rail, sag: float = DEFAULT_SAG, max_length: float = 0.004) -> 
     Returns:
         shape (K, 2, 3) capsule end points, world frame.
     """
-    s_dense = rail._s
+    s_dense = rail.dense_s
     kappa = rail.curvature(s_dense)
     # Local allowed length from the sag bound, smoothed by taking the minimum over a
     # window so that a segment starting before a tight bend does not cut across it.
     allowed = np.minimum(max_length, np.sqrt(8.0 * sag / np.maximum(kappa, 1e-9)))
     w = max(1, int(max_length / (s_dense[1] - s_dense[0])))
-    from scipy.ndimage import minimum_filter1d
-
-    allowed = minimum_filter1d(allowed, size=2 * w + 1, mode="nearest")
+    # A running minimum over 2w + 1 samples, edges repeated (scipy.ndimage's
+    # minimum_filter1d with mode="nearest", without importing scipy.ndimage: 0.3 s).
+    window = np.lib.stride_tricks.sliding_window_view(np.pad(allowed, w, mode="edge"), 2 * w + 1)
+    allowed = window.min(axis=1)
     knots = [0.0]
     while knots[-1] < rail.length:
         step = float(np.interp(knots[-1], s_dense, allowed))

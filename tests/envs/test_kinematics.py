@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from ringrail.assets import asset_path
 from ringrail.envs.psm_kinematics import JOINT_NAMES, LOWER, UPPER, PSMKinematics
-from ringrail.envs.scene import asset_path
 
 
 @pytest.mark.parametrize("name", ["psm.xml", "scene.xml"])
@@ -13,10 +13,20 @@ def test_asset_loads_alone_with_dvrk_limits_and_home_key(name):
     """Each MJCF file is usable on its own (menagerie style), in radians."""
     m = mujoco.MjModel.from_xml_path(asset_path(name))
     ranges = np.array([m.joint(n).range for n in JOINT_NAMES])
-    np.testing.assert_array_equal(ranges[:, 0], LOWER)
+    # The dVRK classic PSM's published ranges (written once, on the joints in psm.xml).
+    dvrk = [
+        (-1.588, 1.588),
+        (-0.925, 0.925),
+        (0.0, 0.240),
+        (-4.538, 4.538),
+        (-1.396, 1.396),
+        (-1.396, 1.396),
+    ]
+    np.testing.assert_array_equal(ranges, dvrk)
+    np.testing.assert_array_equal(ranges[:, 0], LOWER)  # read from the MJCF at import
     np.testing.assert_array_equal(ranges[:, 1], UPPER)
     ctrl = np.array([m.actuator(n + "_servo").ctrlrange for n in JOINT_NAMES])
-    np.testing.assert_array_equal(ctrl, ranges)
+    np.testing.assert_array_equal(ctrl, ranges)  # inherited by the servos
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
     np.testing.assert_allclose(d.qpos[:6], [0, 0, 0.1, 0, 0, 0])
@@ -34,11 +44,15 @@ def test_tool_tip_on_shaft_at_dvrk_distance(env):
         q = rng.uniform(LOWER, UPPER)
         q[4:] = 0.0
         tip = kin.tip_fk(q)[:3, 3]
-        assert np.linalg.norm(tip - env.rcm) == pytest.approx(q[2] - 0.4318 + 0.4162 + 0.0091 + 0.0102, abs=1e-12)
+        assert np.linalg.norm(tip - env.rcm) == pytest.approx(
+            q[2] - 0.4318 + 0.4162 + 0.0091 + 0.0102, abs=1e-12
+        )
         shaft = kin.frames(q)[3][:3, 2]
         np.testing.assert_allclose(np.cross(tip - env.rcm, shaft), 0.0, atol=1e-12)
     q = np.array([0.0, 0.0, 0.12, 0.7, 0.0, 0.0])
-    np.testing.assert_allclose(kin.tip_fk(q)[:3, 3], env.rcm - [0.0, 0.0, 0.12 + 0.0037], atol=1e-12)
+    np.testing.assert_allclose(
+        kin.tip_fk(q)[:3, 3], env.rcm - [0.0, 0.0, 0.12 + 0.0037], atol=1e-12
+    )
 
 
 def test_mjcf_matches_dvrk_modified_dh(env):
@@ -112,7 +126,7 @@ def test_numpy_ik_agrees(env):
 
 
 def test_jacobians_match_finite_differences(env):
-    """The IK's MuJoCo Jacobian (env._jac) and the numpy one agree with central
+    """The IK's MuJoCo Jacobian (env.arm.jacobian) and the numpy one agree with central
     differences of the numpy forward kinematics."""
     from ringrail.envs.psm_kinematics import _rot_error
 
@@ -129,7 +143,7 @@ def test_jacobians_match_finite_differences(env):
             fd[:3, i] = (tp[:3, 3] - tm[:3, 3]) / (2 * h)
             fd[3:, i] = _rot_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
         jac_np, _ = kin.jacobian(q)
-        jac_mj, pos, rot = env._jac(q)
+        jac_mj, pos, rot = env.arm.jacobian(q)
         np.testing.assert_allclose(jac_np, fd, atol=1e-6)
         np.testing.assert_allclose(jac_mj, fd, atol=1e-6)
         np.testing.assert_allclose(pos, kin.fk(q)[:3, 3], atol=1e-12)
