@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ringrail.demos import Demonstration, DemoSet
-from ringrail.eval import evaluate, sweep
+from ringrail.eval import demosets, sweep
 
 
 def _demo(failed: bool, tag: float) -> Demonstration:
@@ -14,9 +14,16 @@ def _demo(failed: bool, tag: float) -> Demonstration:
     pose[:, 3] = 1.0
     contact = np.zeros(T, bool)
     contact[2] = failed
-    return Demonstration(t=np.arange(1, T + 1) * 0.1, pose=pose, qpos=np.zeros((T, 2)), action=np.zeros((T, 7)),
-                         contact=contact, clearance=np.full(T, 1e-3), progress=np.linspace(0, 1, T),
-                         meta={"tag": tag})
+    return Demonstration(
+        t=np.arange(1, T + 1) * 0.1,
+        pose=pose,
+        qpos=np.zeros((T, 2)),
+        action=np.zeros((T, 7)),
+        contact=contact,
+        clearance=np.full(T, 1e-3),
+        progress=np.linspace(0, 1, T),
+        meta={"tag": tag},
+    )
 
 
 class _FakeEnv:
@@ -40,17 +47,25 @@ def _fake_collect(outcomes_by_operator):
 
 def test_mix_picks_first_of_each_kind_in_collection_order(monkeypatch):
     # study: F S F F S S ...
-    monkeypatch.setattr(evaluate, "collect", _fake_collect({"study": [True, False, True, True, False, False]}))
+    monkeypatch.setattr(
+        demosets, "collect", _fake_collect({"study": [True, False, True, True, False, False]})
+    )
     ds, info = sweep.mixed_demo_set(_FakeEnv(), "study", 5, 2, seed=0)
     tags = [float(d.pose[0, 0]) - 5000 for d in ds]
     assert [d.failed for d in ds] == [True, False, True, False, False]
     assert tags == [0, 1, 2, 4, 5]
-    assert info == {"n_failed": 2, "operator": "study", "pool": 6, "pool_failed": 3,
-                    "fallback_success": 0, "fallback_failed": 0}
+    assert info == {
+        "n_failed": 2,
+        "operator": "study",
+        "pool": 6,
+        "pool_failed": 3,
+        "fallback_success": 0,
+        "fallback_failed": 0,
+    }
 
 
 def test_mix_tops_up_from_fallback_and_says_so(monkeypatch):
-    monkeypatch.setattr(evaluate, "collect", _fake_collect({"study": [True], "expert": [False]}))
+    monkeypatch.setattr(demosets, "collect", _fake_collect({"study": [True], "expert": [False]}))
     ds, info = sweep.mixed_demo_set(_FakeEnv(), "study", 3, 1, seed=0, max_pool=4)
     assert sum(d.failed for d in ds) == 1 and len(ds) == 3
     assert info["pool"] == 4 and info["fallback_success"] == 2 and info["fallback_failed"] == 0
