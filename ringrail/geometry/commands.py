@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ringrail._cli_types import int_range, nonnegative_int, output_dir, positive_int
+
 FAMILY_CHOICES = ("planar", "omega", "tight", "spatial", "all")
 
 
@@ -27,10 +29,13 @@ def register(subparsers) -> None:
         default="medium",
         help="easy, medium, hard or a number in [0, 1] (default medium)",
     )
-    p.add_argument("--n", type=int, default=4, help="rails per family (default 4)")
-    p.add_argument("--first-seed", type=int, default=0, help="first rail seed (default 0)")
-    p.add_argument("--columns", type=int, default=4, help="panels per row of the contact sheet")
-    p.add_argument("--out", required=True, help="output directory (created if missing)")
+    p.add_argument("--n", type=int_range(1, 200), default=4, help="rails per family (default 4)")
+    p.add_argument("--first-seed", type=nonnegative_int, default=0,
+                   help="first rail seed (default 0)")
+    p.add_argument("--columns", type=positive_int, default=4,
+                   help="panels per row of the contact sheet")
+    p.add_argument("--out", type=output_dir, required=True,
+                   help="output directory (created if missing)")
     p.set_defaults(func=_rails)
 
 
@@ -40,27 +45,17 @@ def _rails(args: argparse.Namespace) -> int:
 
     from ringrail import __version__
     from ringrail._atomic import atomic_path, atomic_write_text
-    from ringrail.errors import InvalidParameterError, OutputPathError
     from ringrail.geometry import FAMILIES, Rail, as_rail_spec
     from ringrail.geometry.families import difficulty_value
 
-    if args.n < 1 or args.n > 200:
-        raise InvalidParameterError(f"--n must be an integer in [1, 200], got {args.n!r}")
-    if args.first_seed < 0:
-        raise InvalidParameterError(f"--first-seed must be >= 0, got {args.first_seed!r}")
-    if args.columns < 1:
-        raise InvalidParameterError(f"--columns must be >= 1, got {args.columns!r}")
     level = args.difficulty
     try:
-        difficulty_value(
-            float(level) if level.replace(".", "", 1).isdigit() else level, "--difficulty"
-        )
-    except InvalidParameterError:
-        raise
+        value: str | float = float(level)
+    except ValueError:
+        value = level
+    difficulty_value(value, "--difficulty")  # refused here, before any rail is drawn
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise OutputPathError(f"--out {str(out)!r} exists and is not a directory")
-    from ringrail.envs.reach import check_reach
+    from ringrail.envs.reach import check_reach  # imports MuJoCo: only once arguments are good
 
     families = FAMILIES if args.family == "all" else (args.family,)
     rails, captions, records = [], [], []

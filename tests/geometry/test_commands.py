@@ -64,7 +64,7 @@ def test_rails_command_refuses_a_file_as_out(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["rails", "--family", "planar", "--n", "1", "--out", str(f)]) == 2
-    assert "not a directory" in capsys.readouterr().err
+    assert "--out" in capsys.readouterr().err
 
 
 def test_rails_command_module_is_light():
