@@ -250,9 +250,12 @@ def sample(
     for _ in range(max_tries):
         try:
             spec = _candidate(family, d, rng, name, overrides)
-            Rail(spec)
+            r_min = Rail(spec).summary["min_bend_radius"]
         except SceneError as exc:  # e.g. the loop crosses itself: draw again
             last = str(exc)
+            continue
+        if r_min < spec.ring_core_radius:  # the families never bend tighter than the ring
+            last = f"a bend of radius {r_min * 1e3:.2f} mm is tighter than the ring's core radius"
             continue
         reason = usable(spec) if usable is not None else None
         if reason is None:

@@ -67,7 +67,8 @@ def tube_arrays(points: np.ndarray, radius: float, n_sides: int = 12,
         jj = np.arange(n_sides)
         j2 = (jj + 1) % n_sides
         start = np.column_stack([np.full(n_sides, c0), j2, jj])
-        end = np.column_stack([np.full(n_sides, c1), (m - 1) * n_sides + jj, (m - 1) * n_sides + j2])
+        last = (m - 1) * n_sides
+        end = np.column_stack([np.full(n_sides, c1), last + jj, last + j2])
         faces = np.vstack([faces, np.stack([start, end], axis=1).reshape(-1, 3)])
     return verts, faces
 
@@ -84,7 +85,7 @@ def torus_arrays(core_radius: float, tube_radius: float, n_major: int = 48,
                  n_minor: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (V, 3) and outward faces (F, 3) of a ring (torus) about the local z axis."""
     ang = np.linspace(0.0, 2.0 * np.pi, n_major, endpoint=False)
-    loop = np.column_stack([core_radius * np.cos(ang), core_radius * np.sin(ang), np.zeros_like(ang)])
+    loop = core_radius * np.column_stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)])
     return tube_arrays(loop, tube_radius, n_sides=n_minor, closed=True)
 
 

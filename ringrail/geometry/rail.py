@@ -43,11 +43,11 @@ class Rail:
     last. The task segment is ``[s_start, s_end]`` (``lead_length`` in from each end
     post); :meth:`progress` measures the fraction of it passed.
 
-    Feasibility is checked exactly, not on a coarse grid: the smallest bend radius is
-    the refined maximum of the spline's curvature, the wire's self-distance is the
-    closest approach of non-neighbouring stretches (segment to segment on the 0.2 mm
-    polyline, error < 1 um), and the centred ring's clearance is evaluated every 0.2 mm
-    and refined at its minimum.
+    Feasibility is checked exactly, not on a coarse grid: the smallest bend radius (the
+    refined maximum of the spline's curvature) must be at least the wire's radius; the
+    wire's self-distance is the closest approach of non-neighbouring stretches (segment
+    to segment on the 0.2 mm polyline, error < 1 um); the centred ring's clearance is
+    evaluated every 0.2 mm and refined at its minimum.
 
     Args:
         spec: the rail description.
@@ -149,10 +149,11 @@ class Rail:
                 f"s = {self._s[i]:.4f} m (too steep)"
             )
         r_min, s_r = self.min_bend_radius()
-        if r_min < spec.ring_core_radius:
+        if r_min < spec.wire_radius:
+            # A tube bent tighter than its own radius folds into itself on the inside.
             raise SceneError(
                 f"rail {spec.name!r}: a bend of radius {r_min * 1e3:.3f} mm at s = {s_r:.4f} m is "
-                f"tighter than the ring's core radius ({spec.ring_core_radius * 1e3:.3f} mm)"
+                f"tighter than the wire's own radius ({spec.wire_radius * 1e3:.3f} mm)"
             )
         gap, s_a, s_b = self.self_distance()
         need_gap = 2 * spec.wire_radius + 2 * spec.ring_tube_radius + 2 * MIN_THREADED_CLEARANCE
@@ -584,7 +585,9 @@ class Rail:
         self._post_idx = np.arange(n, len(self._wire_samples))
         # measure_one may centre its slice up to reach_n // 5 samples off the closest one.
         covered = self._reach_n - self._reach_n // 5 - 1
-        pairs = cKDTree(self._x).sparse_distance_matrix(self._wire_tree, near, output_type="ndarray")
+        pairs = cKDTree(self._x).sparse_distance_matrix(
+            self._wire_tree, near, output_type="ndarray"
+        )
         i, j = pairs["i"].astype(int), pairs["j"].astype(int)
         far = (j < n) & (np.abs(j - i) > covered)
         # Post samples are covered by the end slices (see clearance_one).

@@ -108,7 +108,7 @@ def _hairpin(gap, leg=0.06, tip_points=5):
 
 @pytest.mark.parametrize("gap", [0.001, 0.0015, 0.002])
 def test_hairpin_doubling_back_within_two_mm_is_refused(gap):
-    with pytest.raises(SceneError, match="tighter than the ring|comes back within"):
+    with pytest.raises(SceneError, match="tighter than the wire|comes back within"):
         Rail(_hairpin(gap))
 
 
@@ -127,7 +127,7 @@ def test_min_bend_radius_is_found_between_samples():
     brute = 1.0 / rail.curvature(np.linspace(0.0, rail.length, 2_000_001)).max()
     assert brute * (1 - 1e-3) <= r <= brute * (1 + 1e-9)
     assert rail.curvature(s) == pytest.approx(1.0 / r, rel=1e-6)
-    # A hairpin 0.4 mm wide: its bend (~0.3 mm) is far tighter than the ring.
+    # A hairpin 0.4 mm wide: its bend (~0.3 mm) is tighter than the wire itself (1 mm).
     hair = [
         (0.0, 0.0, Z),
         (0.02, 0.0, Z),
@@ -138,7 +138,7 @@ def test_min_bend_radius_is_found_between_samples():
         (0.0, 0.0004, Z),
     ]
     with pytest.raises(
-        SceneError, match=r"a bend of radius 0\.\d+ mm .* tighter than the ring's core"
+        SceneError, match=r"a bend of radius 0\.\d+ mm .* tighter than the wire's own radius"
     ):
         Rail(RailSpec(control_points=hair))
 

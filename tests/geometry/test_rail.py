@@ -202,7 +202,7 @@ def test_impossible_rails_raise_scene_error():
     legs_out = legs_in[::-1] * [1, -1, 1]
     pts = np.vstack([legs_in, hair[1:-1], legs_out])
     spec = RailSpec(control_points=tuple(map(tuple, pts)))
-    with pytest.raises(SceneError, match="tighter than the ring's core radius"):
+    with pytest.raises(SceneError, match="comes back within"):
         Rail(spec)
     # Too steep.
     x = np.linspace(0, 0.1, 6)
