@@ -38,9 +38,9 @@ def _short_rail() -> dict:
     return RailSpec(
         control_points=(
             (-0.03, 0, 0.03),
-            (-0.012, 0, 0.03),
-            (0, 0.012, 0.03),
-            (0.012, 0, 0.031),
+            (-0.015, 0, 0.03),
+            (0, 0.008, 0.03),
+            (0.015, 0, 0.031),
             (0.03, 0, 0.03),
         ),
         name="short",
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
         "--rail",
         choices=("short", "default"),
         default="short",
-        help="rail of the tasks: a 7 cm test rail (~1 s/task) or the default (~10 s/task)",
+        help="rail of the tasks: a 6.5 cm test rail (~1 s/task) or the default (~10 s/task)",
     )
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurements")
     parser.add_argument(

@@ -20,13 +20,13 @@ W, H, STRIDE = 64, 48, 10
 
 @pytest.fixture(scope="module")
 def short_rail(tmp_path_factory):
-    # 7 cm with one tight bend, so that the novice (the sweep's failure fallback) fails.
+    # 6.5 cm with one tight (5 mm radius) bend, so that the novice (the sweep's failure fallback) fails.
     spec = RailSpec(
         control_points=(
             (-0.03, 0, 0.03),
-            (-0.012, 0, 0.03),
-            (0, 0.012, 0.03),
-            (0.012, 0, 0.031),
+            (-0.015, 0, 0.03),
+            (0, 0.008, 0.03),
+            (0.015, 0, 0.031),
             (0.03, 0, 0.03),
         ),
         name="short",

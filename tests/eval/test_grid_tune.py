@@ -13,9 +13,9 @@ from ringrail.geometry import RailSpec
 SHORT = RailSpec(
     control_points=(
         (-0.03, 0, 0.03),
-        (-0.012, 0, 0.03),
-        (0, 0.012, 0.03),
-        (0.012, 0, 0.031),
+        (-0.015, 0, 0.03),
+        (0, 0.008, 0.03),
+        (0.015, 0, 0.031),
         (0.03, 0, 0.03),
     ),
     name="short",

@@ -1,6 +1,6 @@
 """The runner: result store and --resume, staged commits, interrupts, kill -9, config errors.
 
-Real tasks on a 7 cm rail (a seed takes about a second); subprocess tests drive the
+Real tasks on a 6.5 cm rail (a seed takes about a second); subprocess tests drive the
 ``ringrail`` command or a small script and send it real signals. Timeouts here only
 guard against hangs; no test asserts on wall-clock time.
 """
@@ -39,9 +39,9 @@ from ringrail.geometry import RailSpec
 SHORT = RailSpec(
     control_points=(
         (-0.03, 0, 0.03),
-        (-0.012, 0, 0.03),
-        (0, 0.012, 0.03),
-        (0.012, 0, 0.031),
+        (-0.015, 0, 0.03),
+        (0, 0.008, 0.03),
+        (0.015, 0, 0.031),
         (0.03, 0, 0.03),
     ),
     name="short",
