@@ -2,15 +2,15 @@
 
 A grid spans scenarios as the Cartesian product of its ``[axes]``::
 
-    seeds = "0:20"                 # optional: "A:B" (A..B-1) or a list; default --seeds
-    [base]                         # optional: EvalConfig fields shared by every scenario
+    seeds = "0:20"  # optional: "A:B" (A..B-1) or a list; default --seeds
+    [base]  # optional: EvalConfig fields shared by every scenario
     learners = ["gmm", "proposed"]
     n_demos = 5
-    [axes]                         # every axis is a non-empty list
-    rail = ["default", "rails/s_bend.json"]   # names as_rail_spec accepts, or JSON files
-    operator = ["study", "novice"]            # teleoperator presets
-    n_failed = [0, 2, 5]                      # demo mixes: failed demos of n_demos
-    gmm.n_components = [10, 20]               # a learner's hyper-parameter
+    [axes]  # every axis is a non-empty list
+    rail = ["default", "rails/s_bend.json"]  # names as_rail_spec accepts, or JSON files
+    operator = ["study", "novice"]  # teleoperator presets
+    n_failed = [0, 2, 5]  # demo mixes: failed demos of n_demos
+    gmm.n_components = [10, 20]  # a learner's hyper-parameter
 
 and ``ringrail tune LEARNER`` reads the search space from ``[tune.LEARNER]`` (each
 hyper-parameter a non-empty list of values) with the same optional ``[base]`` and

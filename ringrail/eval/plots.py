@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ringrail.eval.fileio import atomic_path
+from ringrail._atomic import atomic_path
 
 __all__ = [
     "LEARNER_COLOURS",

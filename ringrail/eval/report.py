@@ -23,7 +23,7 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from ringrail.eval.fileio import atomic_write_text
+from ringrail._atomic import atomic_write_text
 
 __all__ = [
     "SCHEMA",

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ringrail.eval.fileio import atomic_write_bytes, atomic_write_text
+from ringrail._atomic import atomic_write_bytes, atomic_write_text
 from ringrail.eval.plots import LEARNER_COLOURS
 from ringrail.eval.report import write_json
 from ringrail.eval.study2d_run import STUDY_RMSE, StudyConfig

@@ -20,7 +20,8 @@ W, H, STRIDE = 64, 48, 10
 
 @pytest.fixture(scope="module")
 def short_rail(tmp_path_factory):
-    # 6.5 cm with one tight (5 mm radius) bend, so that the novice (the sweep's failure fallback) fails.
+    # 6.5 cm with one tight (5 mm radius) bend, so that the novice (the sweep's failure
+    # fallback) fails.
     spec = RailSpec(
         control_points=(
             (-0.03, 0, 0.03),
