@@ -41,7 +41,10 @@ GMR conditions the joint on time t, with the responsibilities h_k (not pi_k alon
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,9 +52,10 @@ from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
+from ringrail.errors import InvalidParameterError
 from ringrail.learners.base import BaseLearner, check_number, register_learner
 
-__all__ = ["GMR", "fit_time_gmm", "fit_gmr", "GMMLearner"]
+__all__ = ["GMR", "GMMSettings", "fit_time_gmm", "fit_gmr", "GMMLearner"]
 
 
 @dataclass(frozen=True)
@@ -171,8 +175,11 @@ def fit_time_gmm(
     seed: int = 0,
     max_iter: int = 100,
     max_fit_samples: int = 4000,
+    selection: str = "bic",
+    groups: np.ndarray | None = None,
 ) -> tuple[GaussianMixture, dict]:
-    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC.
+    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC or by
+    held-out likelihood.
 
     Args:
         t: shape (n,) inputs (normalised time).
@@ -186,36 +193,65 @@ def fit_time_gmm(
         max_fit_samples: the final refit uses at most this many samples (evenly
             strided in time order; neighbouring samples of a trajectory carry almost
             the same information).
+        selection: "bic" or "heldout": minus the log-likelihood of held-out
+            demonstrations, two folds of alternating demos (``groups``), each scored
+            by a mixture fitted on the other fold. Neighbouring samples of one demo are
+            nearly copies of each other, so only whole demos held out measure how well
+            K generalises; BIC counts every sample as independent evidence and, on the
+            subsample, under-fits long winding paths. Needs >= 2 groups, else BIC.
+        groups: shape (n,) demo index of each sample (for "heldout").
 
     Returns:
-        (mixture, info) where info has "bic" {K: value} and "n_components".
+        (mixture, info) where info has "bic" {K: score} (the selection score, lower
+        is better), "selection" and "n_components".
     """
+    if selection not in SELECTIONS:
+        raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {selection!r}")
     data = np.column_stack([np.asarray(t, float), np.asarray(Z, float)])
     n = len(data)
     order = np.argsort(data[:, 0], kind="stable")
     stride = max(1, int(np.ceil(n / bic_samples)))
     sub = data[order[::stride]]
-    k_max = max(1, min(int(max_components), len(sub) // max(2, data.shape[1])))
+    folds = None
+    if selection == "heldout" and groups is not None:
+        g = np.asarray(groups)[order[::stride]]
+        ids = np.unique(g)
+        if len(ids) >= 2:
+            fold_of = {k: i % 2 for i, k in enumerate(ids)}
+            f = np.array([fold_of[k] for k in g])
+            folds = [(f != i, f == i) for i in (0, 1)]
+    if folds is None:
+        selection = "bic"
+    # A full covariance in d = Q + 1 dimensions needs about d samples: more components
+    # than that are unidentifiable. The BIC search is capped there (max_components is a
+    # cap, not a request); a fixed n_components above it is refused.
+    k_max_fixed = max(1, len(sub) // max(2, data.shape[1]))
+    k_max = min(int(max_components), k_max_fixed)
     bics: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
 
+    def em(rows, k):
+        k_eff = min(k, len(rows))
+        w0, m0, p0 = _time_binned_init(rows, k_eff, reg_covar)
+        return GaussianMixture(
+            n_components=k_eff,
+            covariance_type="full",
+            reg_covar=reg_covar,
+            max_iter=search_iter,
+            tol=search_tol,
+            weights_init=w0,
+            means_init=m0,
+            precisions_init=p0,
+            random_state=seed,
+        ).fit(rows)
+
     def evaluate(k: int) -> float:
         if k not in bics:
-            k_eff = min(k, len(sub))
-            w0, m0, p0 = _time_binned_init(sub, k_eff, reg_covar)
-            gm = GaussianMixture(
-                n_components=k_eff,
-                covariance_type="full",
-                reg_covar=reg_covar,
-                max_iter=search_iter,
-                tol=search_tol,
-                weights_init=w0,
-                means_init=m0,
-                precisions_init=p0,
-                random_state=seed,
-            ).fit(sub)
-            fits[k] = gm
-            bics[k] = float(gm.bic(sub))
+            fits[k] = gm = em(sub, k)
+            if folds is None:
+                bics[k] = float(gm.bic(sub))
+            else:
+                bics[k] = -sum(float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in folds)
         return bics[k]
 
     search_iter = min(max_iter, 50)
@@ -226,6 +262,12 @@ def fit_time_gmm(
         warnings.simplefilter("ignore", ConvergenceWarning)
         if n_components is not None:
             best = int(n_components)
+            if best > k_max_fixed:
+                raise InvalidParameterError(
+                    f"n_components={n_components!r} needs at least {best * max(2, data.shape[1])} samples "
+                    f"(each full-covariance component needs about {max(2, data.shape[1])}), but the fit "
+                    f"uses {len(sub)}; choose n_components <= {k_max_fixed} or None (BIC)"
+                )
             evaluate(best)
         else:
             # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap)
@@ -262,32 +304,93 @@ def fit_time_gmm(
             ).fit(data[order[::fit_stride]])
         else:
             full = start
-    return full, {"bic": bics, "n_components": int(full.n_components)}
+    return full, {"bic": bics, "selection": selection, "n_components": int(full.n_components)}
 
 
-def fit_gmr(estimator, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator) -> tuple[GMR, dict]:
-    """:func:`fit_time_gmm` with a learner's GMM hyper-parameters, seeded from its generator.
+@dataclass(frozen=True)
+class GMMSettings:
+    """The GMM hyper-parameters the learners share (see the module doc).
+
+    Attributes:
+        max_components: cap of the component search.
+        reg_covar: covariance regularisation (standardised units).
+        bic_samples: subsample size of the search.
+        n_components: fixed K, or None to search.
+        selection: how the search scores K, "bic" or "heldout" (:func:`fit_time_gmm`).
+    """
+
+    max_components: int = 40
+    reg_covar: float = 1e-6
+    bic_samples: int = 2000
+    n_components: int | None = None
+    selection: str = "bic"
+
+    def validate(self) -> "GMMSettings":
+        """Raise ValueError naming the bad setting; returns self."""
+        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        if not isinstance(self.selection, str) or self.selection not in SELECTIONS:
+            raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {self.selection!r}")
+        return self
+
+
+# Identical fits within one process are made once: tlfsd's success mixture is the
+# proposed method's prior, and both fit the same failure mixture, when an evaluation
+# fits the learners one after the other on the same demonstrations. The EM is
+# deterministic (time-sliced initialisation; the seed does not change the result), so
+# the key is the data and the settings.
+_FIT_CACHE: OrderedDict = OrderedDict()
+_FIT_CACHE_SIZE = 8
+
+
+def _cache_key(t, Z, settings: GMMSettings, groups) -> str:
+    h = hashlib.sha1()
+    for a in (np.ascontiguousarray(t, float), np.ascontiguousarray(Z, float), np.asarray(groups, float)):
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    h.update(repr(settings).encode())
+    return h.hexdigest()
+
+
+def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator,
+            groups: np.ndarray | None = None) -> tuple[GMR, dict]:
+    """:func:`fit_time_gmm` with the given settings, cached on data + settings.
 
     Args:
-        estimator: object with ``max_components``, ``reg_covar``, ``bic_samples`` and
-            ``n_components`` attributes (the learners' shared GMM settings).
+        settings: the GMM hyper-parameters.
         t: shape (n,) normalised times.
         Z: shape (n, Q) samples.
-        rng: the fit's generator; one integer is drawn from it for scikit-learn.
+        rng: the fit's generator; one integer is drawn from it for scikit-learn (drawn
+            on a cache hit too, so later draws do not depend on the cache).
+        groups: shape (n,) demo index of each sample (``selection="heldout"``).
 
     Returns:
         (gmr, info): the :class:`GMR` of the fitted mixture and ``fit_time_gmm``'s info.
     """
+    seed = int(rng.integers(2**31 - 1))
+    key = _cache_key(t, Z, settings, () if groups is None else groups)
+    if key in _FIT_CACHE:
+        _FIT_CACHE.move_to_end(key)
+        gmr, info = _FIT_CACHE[key]
+        return gmr, copy.deepcopy(info)
     gm, info = fit_time_gmm(
         t,
         Z,
-        max_components=estimator.max_components,
-        reg_covar=estimator.reg_covar,
-        bic_samples=estimator.bic_samples,
-        n_components=estimator.n_components,
-        seed=int(rng.integers(2**31 - 1)),
+        max_components=settings.max_components,
+        reg_covar=settings.reg_covar,
+        bic_samples=settings.bic_samples,
+        n_components=settings.n_components,
+        seed=seed,
+        selection=settings.selection,
+        groups=groups,
     )
-    return GMR.from_mixture(gm), info
+    gmr = GMR.from_mixture(gm)
+    _FIT_CACHE[key] = (gmr, copy.deepcopy(info))
+    while len(_FIT_CACHE) > _FIT_CACHE_SIZE:
+        _FIT_CACHE.popitem(last=False)
+    return gmr, info
+
+
+SELECTIONS = ("bic", "heldout")
 
 
 def _check_int(value, name: str, low: int):
@@ -313,10 +416,15 @@ class GMMLearner(BaseLearner):
         max_components: cap of the BIC search over K (default 40).
         reg_covar: covariance regularisation in standardised units (default 1e-6).
         bic_samples: subsample size for the BIC search (default 2000).
-        n_components: fix K instead of choosing it by BIC (default None).
+        n_components: fix K instead of choosing it (default None).
+        selection: how K is chosen: "bic" (default) or "heldout" (likelihood of
+            held-out demonstrations, :func:`fit_time_gmm`).
         align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
             (see :mod:`ringrail.learners.preprocess`).
-        n_samples: length of the common time grid; None = the reference demo's length.
+        dtw_band: Sakoe-Chiba band of the DTW as a fraction of the longer demo (default
+            0.1: memory and time O(T w)); None = exact DTW (memory O(T^2)).
+        n_samples: length of the common time grid (at most 10,000); None = the
+            reference demo's length (capped at 10,000).
         random_state: None, int or numpy Generator.
 
     Fitted attributes (besides :class:`BaseLearner`'s): ``gmr_`` (:class:`GMR` in
@@ -329,25 +437,31 @@ class GMMLearner(BaseLearner):
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
         n_components: int | None = None,
+        selection: str = "bic",
         align: str = "auto",
+        dtw_band: float | None = 0.1,
         n_samples: int | None = None,
         random_state=None,
     ):
+        self.selection = selection
         self.max_components = max_components
         self.reg_covar = reg_covar
         self.bic_samples = bic_samples
         self.n_components = n_components
         self.align = align
+        self.dtw_band = dtw_band
         self.n_samples = n_samples
         self.random_state = random_state
 
     def _validate_params(self):
         super()._validate_params()
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
+        self.gmm_settings().validate()
 
-    def _fit_aligned(self, Z, labels, t, rng):
+    def _fit_aligned(self, Z, aligned, rng):
+        labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
-        self.gmr_, info = fit_gmr(self, np.tile(t, N), Z.reshape(N * T, Q), rng)
+        self.gmr_, info = fit_gmr(self.gmm_settings(), np.tile(t, N), Z.reshape(N * T, Q), rng,
+                                  groups=np.repeat(np.arange(N), T))
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
 

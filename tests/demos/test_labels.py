@@ -8,9 +8,18 @@ import numpy as np
 import pytest
 
 import ringrail  # noqa: F401  (registers the env id)
-from ringrail.demos import ScriptedTeleoperator, collect_demos, load_demos, save_demos
+from ringrail.demos import (
+    Demonstration,
+    DemoSet,
+    ScriptedTeleoperator,
+    collect_demos,
+    load_demos,
+    save_demos,
+)
 from ringrail.demos.labels import LabelModel, apply_label_model, camera_frames
 from ringrail.errors import InvalidParameterError
+
+from .helpers import make_demo
 
 DT = 0.04
 
@@ -27,7 +36,7 @@ def _contacts(rng, n=6000):
     k = 10
     while k < n - 40:
         length = int(rng.integers(3, 31))
-        c[k:k + length] = True
+        c[k : k + length] = True
         k += length + int(rng.integers(20, 81))
     return c
 
@@ -87,7 +96,9 @@ def test_a_touch_shorter_than_a_frame_can_be_missed_entirely():
     # One-step touches (0.04 s) seen at 10 fps: most fall between frames.
     contact = np.zeros(4000, dtype=bool)
     contact[10::37] = True  # not a multiple of the frame period: every phase occurs
-    seen = LabelModel("camera", fps=10.0, latency=0.0).observe(contact, DT, np.random.default_rng(0))
+    seen = LabelModel("camera", fps=10.0, latency=0.0).observe(
+        contact, DT, np.random.default_rng(0)
+    )
     n_seen = len(_segments(seen)[0])
     assert 0.25 * contact.sum() < n_seen < 0.55 * contact.sum()  # expected 0.04 / 0.1 = 40 %
 
@@ -96,7 +107,9 @@ def test_camera_frames():
     f = camera_frames(100, DT, 30.0, np.random.default_rng(0))
     assert np.all(np.diff(f["time"]) == pytest.approx(1 / 30))
     assert 0 <= f["time"][0] < 1 / 30 and f["time"][-1] <= 100 * DT
-    assert np.all((f["step"] * DT < f["time"] + 1e-12) & (f["time"] <= (f["step"] + 1) * DT + 1e-12))
+    assert np.all(
+        (f["step"] * DT < f["time"] + 1e-12) & (f["time"] <= (f["step"] + 1) * DT + 1e-12)
+    )
 
 
 def test_bad_label_models():
@@ -114,8 +127,14 @@ def test_bad_label_models():
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=150,
-                 render_mode="rgb_array", width=160, height=120)
+    e = gym.make(
+        "ringrail/RingRail-v0",
+        action_mode="pose",
+        max_episode_steps=150,
+        render_mode="rgb_array",
+        width=160,
+        height=120,
+    )
     yield e
     e.close()
 
@@ -155,7 +174,59 @@ def test_pixel_labels_need_a_rendering_env():
     e = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=5)
     try:
         with pytest.raises(InvalidParameterError, match="render_mode='rgb_array'"):
-            collect_demos(e, ScriptedTeleoperator.from_preset("novice"), 1, seed=0,
-                          labels={"model": "camera", "pixels": True})
+            collect_demos(
+                e,
+                ScriptedTeleoperator.from_preset("novice"),
+                1,
+                seed=0,
+                labels={"model": "camera", "pixels": True},
+            )
     finally:
         e.close()
+
+
+def test_collect_cli_with_camera_labels_and_a_failure_mode(tmp_path, capsys):
+    from ringrail.cli import main
+
+    out = tmp_path / "c.h5"
+    argv = [
+        "collect",
+        "--operator",
+        "expert",
+        "--failure-modes",
+        "drift_into_wire",
+        "--n",
+        "1",
+        "--max-steps",
+        "30",
+        "--labels",
+        "camera",
+        "--label-latency",
+        "0.2",
+        "--label-miss-rate",
+        "0.1",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 0
+    ds = load_demos(out)
+    assert ds.meta["labels"] == LabelModel("camera", latency=0.2, miss_rate=0.1).to_dict()
+    assert ds.meta["operator"]["params"]["failure_modes"] == ["drift_into_wire"]
+    assert ds[0].observed_contact is not None
+    assert main(["collect", "--labels", "camera", "--label-miss-rate", "2", "--out", str(out)]) == 2
+    assert "expected a number in [0, 1]" in capsys.readouterr().err
+
+
+def test_with_observed_labels_records_the_swap():
+    rng = np.random.default_rng(0)
+    demos = [make_demo(rng, n=20, contact_at=(2, 5)) for _ in range(2)]
+    seen = [
+        Demonstration(**{**d.arrays(), "observed_contact": np.zeros(20, bool)}, meta=d.meta)
+        for d in demos
+    ]
+    ds = DemoSet(seen, meta={"labels": {"model": "camera"}})
+    rig = ds.with_observed_labels()
+    assert rig.meta["labels"] == {"model": "camera", "contact_is_observed": True}
+    assert not rig.failures and rig[0].observed_contact is None
+    with pytest.raises(ValueError, match=r"demos\[0\] has no observed_contact"):
+        DemoSet(demos).with_observed_labels()
