@@ -362,8 +362,8 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode != 0
-    assert "terminated" in err and "--resume" in err
+    assert proc.returncode == 143  # the ringrail command's status for SIGTERM
+    assert "terminated" in err and "--resume" in err and "Traceback" not in err
     _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
 
 
