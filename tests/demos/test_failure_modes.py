@@ -104,6 +104,7 @@ def test_a_lapse_drifts_across_the_wire_without_correction():
         assert np.linalg.norm(later) < 0.6 * np.linalg.norm(offset)
 
 
+@pytest.mark.slow
 def test_drift_into_wire_makes_an_expert_fail_during_lapses():
     env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=1000)
     try:

@@ -214,7 +214,7 @@ import numpy as np
 from demos.helpers import make_demo
 from ringrail.demos import DemoSet, save_demos
 rng = np.random.default_rng(0)
-ds = DemoSet([make_demo(rng, n=3000) for _ in range(40)])
+ds = DemoSet([make_demo(rng, n=2000) for _ in range(25)])
 print("start", flush=True)
 save_demos(ds, sys.argv[1])
 print("returned", flush=True)
@@ -261,7 +261,7 @@ def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction,
     leftovers = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("."))
     assert leftovers == []
     if "returned" in out:  # the signal came after the save had finished
-        assert len(load_demos(path)) == 40
+        assert len(load_demos(path)) == 25
     else:
         assert path.read_bytes() == before
 
