@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ringrail.demos.collect import make_env_from_meta
+from ringrail.demos.collect import _joint_positions, make_env_from_meta
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.errors import DemoFileError, InvalidParameterError
 
@@ -97,7 +97,7 @@ def _episode(env: Any, demo: Demonstration, index: int) -> dict[str, Any]:
         "clearance": np.array([float(info0["clearance"])]),
         "progress": np.array([float(np.clip(info0["progress"], 0.0, 1.0))]),
         "tip_pose": start[None, :],
-        "qpos": np.asarray(obs0, dtype=float)[None, 7 : 7 + demo.qpos.shape[1]],
+        "qpos": _joint_positions(u, obs0, info0)[None, :],
         "external_wrench": np.zeros((1, 6)),
         "observed_contact": np.array([False]),
     }
