@@ -3,12 +3,15 @@ order, rotation vectors, log/exp maps, slerp, rotation matrices.
 
 Every function takes one rotation, shape (4,) / (3,) / (3, 3), or a stack, shape
 (N, 4) / (N, 3) / (N, 3, 3) (products broadcast). One rotation takes a scalar path in
-plain Python floats, which costs about a microsecond and is what the closed control
-loop calls several times a step; stacks take vectorised numpy. ``benchmarks/
-bench_rotations.py`` measures both against scipy's ``Rotation`` and MuJoCo's ``mju_*``:
-MuJoCo's functions are no faster from Python than the scalar path (the call and the
-output array cost as much as the arithmetic), so this module does not use them and
-never imports MuJoCo (learners use it and must not import MuJoCo) nor scipy.
+plain Python floats, about a microsecond a call on an idle machine and 10-60x faster
+than scipy's ``Rotation`` for one rotation; stacks take vectorised numpy, which beats
+scipy for products and logarithms but not for matrices (``benchmarks/
+bench_rotations.py``). MuJoCo's ``mju_mulQuat``, ``mju_quat2Vel`` and ``mju_quat2Mat``
+are faster still from Python for one rotation (about 0.6-0.8 us against 1-3 us in the
+same run): callers that already hold MuJoCo and an output array in a hot loop (the env)
+may keep them, and the agreement test checks them against this module. This module
+does not use them because it must not import MuJoCo (learners use it) and imports no
+scipy either.
 
 Conventions:
 
@@ -313,9 +316,12 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     _last_axis(q, 4, "q")
     if q.ndim == 1:
-        w, x, y, z = normalize_quat(q).tolist()
+        w, x, y, z = q.tolist()
+        if w < 0:  # the same rotation, the shortest angle
+            w, x, y, z = -w, -x, -y, -z
         s = math.sqrt(x * x + y * y + z * z)
-        k = 2.0 / (w or 1.0) if s < _SMALL_ANGLE else 2.0 * math.atan2(s, w) / s
+        # atan2 needs no unit norm; the small-angle branch (2 / w) normalises by |q| ~ w.
+        k = 2.0 / (w or 1.0) if s <= _SMALL_ANGLE * w else 2.0 * math.atan2(s, w) / s
         return np.array([k * x, k * y, k * z])
     unit = normalize_quat(q)
     ws = unit[..., :1]
