@@ -66,8 +66,11 @@ def _is_number(value: Any, kind: type) -> bool:
 
 
 def _format_bound(bound: float) -> str:
-    # Integers exactly (1000000, not 1e+06); floats in their shortest repr.
-    return str(bound) if isinstance(bound, numbers.Integral) else repr(float(bound))
+    # Whole numbers as integers (0, 1000000; not 0.0 or 1e+06), others in shortest repr.
+    if isinstance(bound, numbers.Integral):
+        return str(bound)
+    value = float(bound)
+    return str(int(value)) if value.is_integer() and abs(value) < 1e15 else repr(value)
 
 
 @dataclass(frozen=True)

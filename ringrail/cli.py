@@ -15,7 +15,8 @@ Errors and exit status (documented in the README):
 - ``2``: the command line cannot work as given: argparse's usage errors,
   :class:`~ringrail.errors.InvalidParameterError`, a demonstration file that cannot be
   read (:class:`~ringrail.errors.DemoFileError`), a path that is missing, a directory
-  where a file is wanted (or the reverse), not writable or on a read-only file system.
+  where a file is wanted (or the reverse), not writable or on a read-only file system
+  (an :class:`~ringrail.errors.OutputPathError` without an OS error behind it too).
 - ``130``: interrupted (Ctrl-C); ``143``: terminated (SIGTERM, raised as
   :class:`~ringrail.errors.TerminationRequested` so the same clean-up runs as for Ctrl-C).
 
@@ -41,6 +42,7 @@ from ringrail import __version__
 from ringrail.errors import (
     DemoFileError,
     InvalidParameterError,
+    OutputPathError,
     RingRailError,
     TerminationRequested,
 )
@@ -101,6 +103,8 @@ def exit_status(exc: BaseException) -> int:
     """The exit status for an error a command raised (see the module docstring)."""
     if isinstance(exc, (InvalidParameterError, DemoFileError, _PATH_ERRORS)):
         return EXIT_USAGE
+    if isinstance(exc, OutputPathError) and exc.errno is None:
+        return EXIT_USAGE  # raised by a command about its output option, no OS error behind
     if isinstance(exc, OSError):
         return EXIT_USAGE if exc.errno in _PATH_ERRNOS else EXIT_FAILURE
     if _is_unmigrated_value_error(exc):

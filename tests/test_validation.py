@@ -84,6 +84,8 @@ def test_interval_descriptions():
         "a finite number in the range (-inf, 0.5)"
     )
     assert str(Interval(Integral, 1, 1_000_000)) == "an int in the range [1, 1000000]"
+    assert str(Interval(Real, 0.0, 1e6)) == "a finite number in the range [0, 1000000]"
+    assert str(Interval(Real, 1e-6, None)) == "a finite number in the range [1e-06, inf)"
     assert str(Interval(Real, None, None)) == "a finite number"
 
 
