@@ -55,5 +55,17 @@ class TerminationRequested(KeyboardInterrupt):
     """
 
 
+class MixError(RingRailError, RuntimeError):
+    """Neither the operator nor the fallback produced the demonstrations a demo mix needs."""
+
+
+class WorkerStartError(RingRailError, RuntimeError):
+    """Worker processes could not start (typically a script without a ``__main__`` guard)."""
+
+
+class GridFileError(RingRailError, ValueError):
+    """A grid file (``--grid``) cannot be read or does not describe a valid grid; names the file."""
+
+
 class OperatorStateError(RingRailError, RuntimeError):
     """A scripted teleoperator was asked to act before ``reset`` or past its step budget."""

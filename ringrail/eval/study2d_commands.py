@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from typing import Any
+
+from ringrail.errors import InvalidParameterError
 
 
 def _kwargs(text: str) -> dict[str, Any]:
@@ -24,7 +25,9 @@ def _scenario_fields(fields: dict[str, Any] | None) -> dict[str, Any]:
     out = dict(fields or {})
     for key in ("pattern", "n_steps", "n_failed"):
         if key in out:
-            raise ValueError(f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed")
+            raise InvalidParameterError(
+                f"--scenario cannot set {key!r}; use --patterns, --n-steps or --n-failed"
+            )
     for key, value in out.items():
         if isinstance(value, list):
             out[key] = tuple(value)
@@ -46,13 +49,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--patterns", nargs="+", default=["sine", "cosine"], help="subset of: sine cosine")
-    p.add_argument("--methods", nargs="+", default=["gmm", "tlfsd", "proposed"], help="learner names")
-    p.add_argument("--n-steps", type=int, default=200, help="steps per demo and reproduction (default 200)")
-    p.add_argument("--n-failed", type=int, default=3, help="failed demos of six in the main table (default 3)")
-    p.add_argument("--study-seed", type=int, default=0, help="seed of the figure and study-like table (default 0)")
-    p.add_argument("--sensitivity-seeds", type=int, default=None, help="seeds of the failed-demo sweep (default --seeds)")
-    p.add_argument("--ablation-seeds", type=int, default=None, help="seeds of the ablation (default --seeds)")
+    p.add_argument(
+        "--patterns", nargs="+", default=["sine", "cosine"], help="subset of: sine cosine"
+    )
+    p.add_argument(
+        "--methods", nargs="+", default=["gmm", "tlfsd", "proposed"], help="learner names"
+    )
+    p.add_argument(
+        "--n-steps", type=int, default=200, help="steps per demo and reproduction (default 200)"
+    )
+    p.add_argument(
+        "--n-failed", type=int, default=3, help="failed demos of six in the main table (default 3)"
+    )
+    p.add_argument(
+        "--study-seed",
+        type=int,
+        default=0,
+        help="seed of the figure and study-like table (default 0)",
+    )
+    p.add_argument(
+        "--sensitivity-seeds",
+        type=int,
+        default=None,
+        help="seeds of the failed-demo sweep (default --seeds)",
+    )
+    p.add_argument(
+        "--ablation-seeds", type=int, default=None, help="seeds of the ablation (default --seeds)"
+    )
     p.add_argument("--no-sensitivity", action="store_true", help="skip the failed-demo sweep")
     p.add_argument("--no-ablation", action="store_true", help="skip the ablation")
     p.add_argument(
@@ -60,7 +83,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="quick look: n_steps 100 and at most 3 seeds for the sweep and the ablation",
     )
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    from ringrail.eval.commands import run_options
+
+    run_options(p)
+    p.add_argument(
+        "--resume", action="store_true", help="keep the finished cells of an interrupted run"
+    )
     for m in ("gmm", "tlfsd", "proposed"):
         p.add_argument(
             f"--{m}-kwargs",
@@ -74,9 +102,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_kwargs,
         default=None,
         metavar="JSON",
-        help='ScenarioConfig fields to change for both patterns, e.g. \'{"band": 0.1, "failure_direction": "in"}\'',
+        help="ScenarioConfig fields to change for both patterns, e.g. "
+        '\'{"band": 0.1, "failure_direction": "in"}\'',
     )
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (as --no-progress)")
     p.set_defaults(func=_handle)
 
 
@@ -84,7 +113,9 @@ def _handle(args: argparse.Namespace) -> int:
     from ringrail.eval.study2d import StudyConfig, run_study
 
     learner_kwargs = {
-        m: getattr(args, f"{m}_kwargs") for m in ("gmm", "tlfsd", "proposed") if getattr(args, f"{m}_kwargs")
+        m: getattr(args, f"{m}_kwargs")
+        for m in ("gmm", "tlfsd", "proposed")
+        if getattr(args, f"{m}_kwargs")
     }
     n_steps, sens_seeds, abl_seeds = args.n_steps, args.sensitivity_seeds, args.ablation_seeds
     if args.fast:
@@ -106,8 +137,11 @@ def _handle(args: argparse.Namespace) -> int:
         ablation_seeds=abl_seeds,
         scenario=_scenario_fields(args.scenario),
     )
-    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    out = run_study(config, args.out, jobs=args.jobs, progress=progress)
+    from ringrail.eval.commands import _run_kwargs
+
+    kw = _run_kwargs(args)
+    kw["progress"] = kw["progress"] and not args.quiet
+    out = run_study(config, args.out, resume=args.resume, **kw)
     from ringrail.eval.study2d_report import results_markdown
 
     print(results_markdown(out["results"]))

@@ -10,7 +10,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -38,7 +37,7 @@ def _digest(demo_set) -> str:
     return h.hexdigest()
 
 
-@pytest.fixture()
+@pytest.fixture
 def saved(tmp_path):
     ds = make_set()
     path = tmp_path / "demos.h5"
@@ -47,10 +46,10 @@ def saved(tmp_path):
 
 
 def test_every_dataset_describes_itself(saved):
-    ds, path = saved
+    _, path = saved
     with h5py.File(path, "r") as f:
         for g in f["demos"].values():
-            for name, item in g.items():
+            for item in g.values():
                 for key in ("units", "columns", "description"):
                     assert isinstance(item.attrs[key], str) and item.attrs[key], (item.name, key)
                 width = 1 if item.ndim == 1 else item.shape[1]
@@ -157,14 +156,14 @@ def test_v1_fixture_loads_and_migrates_to_v2(tmp_path):
 
 def _doc_table(heading: str) -> list[list[str]]:
     text = DOC.read_text()
-    section = text[text.index(heading):]
+    section = text[text.index(heading) :]
     section = section[: section.index("\n## ", 1)] if "\n## " in section[1:] else section
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     return [[c.strip().strip("`") for c in row.strip("|").split("|")] for row in rows]
 
 
 def test_documented_schema_matches_the_writer(saved):
-    ds, path = saved
+    _, path = saved
     rows = _doc_table("## HDF5 schema (version 2)")
     datasets = {r[0].removeprefix("…/"): r for r in rows if r[1] == "dataset"}
     assert sorted(datasets) == sorted(demos_io.DATASETS)
@@ -182,7 +181,9 @@ def test_documented_schema_matches_the_writer(saved):
     # Every documented attribute is written, and every written one is documented.
     documented = {r[0] for r in rows if r[1] == "attr"}
     with h5py.File(path, "r") as f:
-        written = {f"/@{k}" for k in f.attrs} | {f"/demos/NNNNN@{k}" for k in f["demos/00000"].attrs}
+        written = {f"/@{k}" for k in f.attrs} | {
+            f"/demos/NNNNN@{k}" for k in f["demos/00000"].attrs
+        }
         written |= {f"/mask/{k}" for k in f["mask"]}
     documented |= {r[0] for r in rows if r[1] == "mask"}
     assert written <= documented | {"/mask/observed_success", "/mask/observed_failed"}
@@ -192,8 +193,12 @@ def test_documented_schema_matches_the_writer(saved):
 def test_stale_temporary_of_a_killed_save_is_removed(tmp_path):
     path = tmp_path / "x.h5"
     # What `kill -9` during a save leaves: our temporary, owned by a process that is gone.
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     stale = tmp_path / f".x.h5.{dead}.deadbeef.tmp.h5"
     stale.write_bytes(b"\x89HDF partial")
     other = tmp_path / ".y.h5.1.deadbeef.tmp.h5"  # another target's: not ours to remove
@@ -217,28 +222,37 @@ time.sleep(20)
 """
 
 
+def _saver(path):
+    script = _SAVER.format(tests=str(Path(__file__).parents[1]))
+    child = subprocess.Popen(
+        [sys.executable, "-c", script, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert child.stdout.readline().strip() == "start"
+    return child
+
+
+@pytest.fixture(scope="module")
+def save_seconds(tmp_path_factory):
+    """How long the child's save takes here and now, to aim the signals inside it."""
+    child = _saver(tmp_path_factory.mktemp("probe") / "probe.h5")
+    t0 = time.perf_counter()
+    assert child.stdout.readline().strip() == "returned"
+    seconds = time.perf_counter() - t0
+    child.kill()
+    child.communicate()
+    return seconds
+
+
 @pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
-def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction):
+def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction, save_seconds):
     path = tmp_path / "x.h5"
     old = make_set(seed=1, n_demos=1)
     save_demos(old, path)
     before = path.read_bytes()
-    script = _SAVER.format(tests=str(Path(__file__).parents[1]))
-    # Measure the save's duration once, to aim the signal inside it.
-    t0 = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-c", script, str(tmp_path / "probe.h5")],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "start"
-    t_start = time.perf_counter()
-    assert child.stdout.readline().strip() == "returned"
-    save_seconds = time.perf_counter() - t_start
-    child.kill()
-    child.wait()
-    del t0
-
-    child = subprocess.Popen([sys.executable, "-c", script, str(path)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "start"
+    child = _saver(path)
     time.sleep(fraction * save_seconds)
     child.send_signal(signal.SIGINT)
     out, err = child.communicate(timeout=120)
@@ -276,8 +290,13 @@ def test_full_disk_gives_one_demofileerror_and_no_temporary(tmp_path):
     save_demos(make_set(seed=1, n_demos=1), path)
     before = path.read_bytes()
     script = _FULL_DISK.format(tests=str(Path(__file__).parents[1]))
-    out = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True,
-                         text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", script, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr
     assert re.match(rf"DemoFileError: cannot write '{re.escape(str(path))}': ", out.stdout)
     assert "Traceback" not in out.stderr
