@@ -106,10 +106,6 @@ def exit_status(exc: BaseException) -> int:
     if isinstance(exc, OutputPathError) and exc.errno is None:
         return EXIT_USAGE  # raised by a command about its output option, no OS error behind
     if isinstance(exc, OSError):
-        # An OutputPathError without an errno is a path refused by our own checks
-        # (e.g. ``--out`` names a file where a directory is wanted): a usage error.
-        if isinstance(exc, OutputPathError) and exc.errno is None:
-            return EXIT_USAGE
         return EXIT_USAGE if exc.errno in _PATH_ERRNOS else EXIT_FAILURE
     if _is_unmigrated_value_error(exc):
         return EXIT_USAGE
