@@ -36,7 +36,8 @@ def machine() -> str:
 
     return (
         f"{cpu}; {os.cpu_count()} logical cores; {platform.system()} {platform.machine()}; "
-        f"Python {platform.python_version()}; mujoco {mujoco.__version__}; gymnasium {gymnasium.__version__}; "
+        f"Python {platform.python_version()}; mujoco {mujoco.__version__}; "
+        f"gymnasium {gymnasium.__version__}; "
         f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}"
     )
 
@@ -236,17 +237,18 @@ def main(argv=None) -> int:
         print(f"load average at start: {' '.join(f.read().split()[:3])}")
     first, cached = bench_construct()
     print(
-        f"construction, default rail: {first:.3f} s first in the process, {cached:.3f} s median after "
-        "(scene cached)"
+        f"construction, default rail: {first:.3f} s first in the process, "
+        f"{cached:.3f} s median after (scene cached)"
     )
     r = bench_env(args.steps, args.trials)
     print(
-        f"RingRail-v0, delta actions following the rail at 1.5 cm/s with jitter ({r['total_steps']} steps, "
-        f"{r['contact_steps']} with contact):"
+        f"RingRail-v0, delta actions following the rail at 1.5 cm/s with jitter "
+        f"({r['total_steps']} steps, {r['contact_steps']} with contact):"
     )
     print(
         f"  env: {1 / r['step_s']:.0f} steps/s median ({r['step_s'] * 1e6:.0f} us/step), "
-        f"{1 / r['step_min_s']:.0f} steps/s best chunk; holding still {r['zero_step_s'] * 1e6:.0f} us/step"
+        f"{1 / r['step_min_s']:.0f} steps/s best chunk; "
+        f"holding still {r['zero_step_s'] * 1e6:.0f} us/step"
     )
     print(
         f"  real-time factor (dt = {r['dt']:.3f} s): {r['dt'] / r['step_s']:.0f}x median, "

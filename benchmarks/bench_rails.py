@@ -62,7 +62,7 @@ def main() -> None:
         t0 = time.perf_counter()
         try:
             spec = families.sample(fam, lvl, seed, usable=counting)
-        except Exception as exc:  # noqa: BLE001 - a benchmark records every failure
+        except Exception as exc:
             rec.update(problem=f"sampling: {exc}", sample_s=time.perf_counter() - t0)
             records.append(rec)
             continue
@@ -71,8 +71,16 @@ def main() -> None:
         rec["margin"] = reaches[-1].margin
         rec["limiting_joint"] = reaches[-1].limiting_joint
         summary = Rail(spec).summary
-        keys = ("length", "min_bend_radius", "narrowest_gap", "min_threaded_clearance",
-                "max_slope", "max_tilt_deg", "total_twist_deg", "height_range")
+        keys = (
+            "length",
+            "min_bend_radius",
+            "narrowest_gap",
+            "min_threaded_clearance",
+            "max_slope",
+            "max_tilt_deg",
+            "total_twist_deg",
+            "height_range",
+        )
         rec.update({key: summary[key] for key in keys})
         if not args.no_env:
             try:
@@ -88,7 +96,7 @@ def main() -> None:
                     rec["problem"] = (
                         f"the carried ring stopped at progress {out['progress'][-1]:.3f}"
                     )
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 rec["problem"] = f"environment: {exc}"
         records.append(rec)
         if (k + 1) % 50 == 0:

@@ -168,7 +168,7 @@ class PSMKinematics:
         return jac, t
 
     # ------------------------------------------------------------------ inverse
-    def ik(self, target_pos, target_rot, q0, **kwargs) -> "IKResult":
+    def ik(self, target_pos, target_rot, q0, **kwargs) -> IKResult:
         """Damped-least-squares IK on these kinematics; see :func:`dls_ik` for kwargs.
 
         Args:

@@ -7,7 +7,7 @@ import numbers
 import os
 import sys
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -198,7 +198,7 @@ class RingRailEnv(gym.Env):
     """
 
     # render_fps is reset per instance to 1 / dt (25 at the default frame_skip).
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
+    metadata: ClassVar[dict] = {"render_modes": list(RENDER_MODES), "render_fps": 25}
 
     def __init__(
         self,
@@ -380,7 +380,7 @@ class RingRailEnv(gym.Env):
         return self.arm.tip_pose()
 
     def set_external_wrench(self, wrench) -> None:
-        """Apply a force (N) and torque (N m), world frame, at the ring; held until changed or reset.
+        """Apply a force (N) and torque (N m), world frame, at the ring; held until changed/reset.
 
         Args:
             wrench: shape (6,): fx fy fz tx ty tz; |force| <= 50 N, |torque| <= 0.5 N m

@@ -60,7 +60,7 @@ def init_worker(parent: int | None = None) -> None:
     threadpool_limits(1)
 
 
-def _raise_termination(signum, frame):  # noqa: ARG001 - signal handler signature
+def _raise_termination(signum, frame):
     raise TerminationRequested(f"signal {signum}")
 
 

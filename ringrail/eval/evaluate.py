@@ -284,7 +284,7 @@ def evaluate_seed(
                     rollout_time=rollout_time,
                 )
                 rollouts[name] = ro
-            except Exception as exc:  # noqa: BLE001 - a failing learner is a result, not a crash
+            except Exception as exc:
                 rec = LearnerRecord(
                     name,
                     _nan_metrics(),

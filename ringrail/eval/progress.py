@@ -83,7 +83,7 @@ class Progress:
         elapsed = now - self._start
         ran = self.n - self._initial
         eta = ""
-        if 0 < ran and self.n < self.total:
+        if ran > 0 and self.n < self.total:
             eta = f", ETA {_fmt(elapsed / ran * (self.total - self.n))}"
         print(
             f"{self.desc}: {self.n}/{self.total} tasks, {_fmt(elapsed)} elapsed{eta}",

@@ -16,6 +16,7 @@ GCS stop with it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 
@@ -90,10 +91,8 @@ def run_on_ray(items, finish, *, address: str | None, jobs: int, grace: float) -
                 pending, num_returns=1, timeout=max(0.0, deadline - time.monotonic())
             )
             for ref in done:
-                try:
+                with contextlib.suppress(Exception):
                     arrived(ref)
-                except Exception:  # noqa: BLE001 - a task that died is simply not kept
-                    pass
         for ref in pending:
             ray.cancel(ref, force=True)
         raise

@@ -29,6 +29,7 @@ Every child process dies with its parent, also on ``kill -9``
 
 from __future__ import annotations
 
+import contextlib
 import numbers
 import os
 import sys
@@ -267,7 +268,6 @@ def _run_task(task: Task):
 def _stop_pool(pool, pending, futures, finish, grace: float) -> None:
     """Cancel queued tasks, keep what finishes within ``grace`` s, then kill the workers."""
     from concurrent.futures import wait
-    from concurrent.futures.process import BrokenProcessPool
 
     for fut in pending:
         fut.cancel()
@@ -278,10 +278,8 @@ def _stop_pool(pool, pending, futures, finish, grace: float) -> None:
         while left and time.monotonic() < deadline:
             done, left = wait(left, timeout=max(0.0, deadline - time.monotonic()))
             for fut in done:
-                try:
+                with contextlib.suppress(Exception):  # incl. BrokenProcessPool
                     finish(futures[fut], fut.result())
-                except (BrokenProcessPool, Exception):  # noqa: BLE001 - a dying task is not kept
-                    pass
     # Kill rather than wait: a task may take minutes, and the user asked to stop.
     processes = list(getattr(pool, "_processes", {}).values())
     for p in processes:

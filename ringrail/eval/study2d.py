@@ -58,7 +58,6 @@ The study lives in three modules, all reachable from this one:
 
 from __future__ import annotations
 
-
 from typing import Any
 
 from ringrail.eval.aggregate import describe as summarise  # the study's per-cell statistics

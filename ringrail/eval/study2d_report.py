@@ -360,7 +360,7 @@ def write_outputs(
     study_json = dict(results)
     study_json["study_like"] = dict(
         results["study_like"],
-        reproductions={p: {m: Y for m, Y in d.items()} for p, d in reproductions.items()},
+        reproductions={p: dict(d) for p, d in reproductions.items()},
     )
     atomic_write_text(out / "table.md", results_markdown(results))
     write_json(out / "results.json", study_json)

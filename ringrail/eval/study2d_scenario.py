@@ -196,7 +196,7 @@ class Scenario:
 
 def generate_scenario(
     config: ScenarioConfig | str = "sine",
-    random_state: None | int | np.random.Generator = None,
+    random_state: int | np.random.Generator | None = None,
     **overrides: Any,
 ) -> Scenario:
     """Draw one scenario: demos, their per-step labels and which demos failed.

@@ -2,7 +2,7 @@
 
 >>> from ringrail.geometry import RailSpec, Rail, as_rail_spec
 >>> rail = Rail(RailSpec.default())
->>> spec = as_rail_spec("spatial:hard:7")   # a usable rail of a family, by name
+>>> spec = as_rail_spec("spatial:hard:7")  # a usable rail of a family, by name
 
 The names are imported on first use, so that the command line can import
 ``ringrail.geometry.commands`` without loading scipy.

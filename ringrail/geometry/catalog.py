@@ -49,7 +49,7 @@ def _arm_check(spec: RailSpec) -> str | None:
 def sample_rail(
     family: str,
     difficulty: str | float = "medium",
-    random_state: None | int | np.random.Generator = None,
+    random_state: int | np.random.Generator | None = None,
     **overrides: Any,
 ) -> RailSpec:
     """A rail of a family at a difficulty that the PSM can follow with the ring threaded.

@@ -30,12 +30,15 @@ def register(subparsers) -> None:
         help="easy, medium, hard or a number in [0, 1] (default medium)",
     )
     p.add_argument("--n", type=int_range(1, 200), default=4, help="rails per family (default 4)")
-    p.add_argument("--first-seed", type=nonnegative_int, default=0,
-                   help="first rail seed (default 0)")
-    p.add_argument("--columns", type=positive_int, default=4,
-                   help="panels per row of the contact sheet")
-    p.add_argument("--out", type=output_dir, required=True,
-                   help="output directory (created if missing)")
+    p.add_argument(
+        "--first-seed", type=nonnegative_int, default=0, help="first rail seed (default 0)"
+    )
+    p.add_argument(
+        "--columns", type=positive_int, default=4, help="panels per row of the contact sheet"
+    )
+    p.add_argument(
+        "--out", type=output_dir, required=True, help="output directory (created if missing)"
+    )
     p.set_defaults(func=_rails)
 
 

@@ -205,7 +205,7 @@ def _candidate(
 def sample(
     family: str,
     difficulty: str | float = "medium",
-    random_state: None | int | np.random.Generator = None,
+    random_state: int | np.random.Generator | None = None,
     usable: Callable[[RailSpec], str | None] | None = None,
     max_tries: int = 100,
     **overrides: Any,

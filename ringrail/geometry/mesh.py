@@ -29,8 +29,9 @@ def _transport_frames(points: np.ndarray, closed: bool) -> tuple[np.ndarray, np.
     return n, b
 
 
-def tube_arrays(points: np.ndarray, radius: float, n_sides: int = 12,
-                closed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def tube_arrays(
+    points: np.ndarray, radius: float, n_sides: int = 12, closed: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Vertices and outward-facing triangles of a tube of constant radius around a polyline.
 
     Faces are wound counter-clockwise seen from outside, so the mesh needs no repair.
@@ -81,8 +82,9 @@ def tube_mesh(points: np.ndarray, radius: float, n_sides: int = 12, closed: bool
     return trimesh.Trimesh(vertices=verts, faces=faces, process=False)
 
 
-def torus_arrays(core_radius: float, tube_radius: float, n_major: int = 48,
-                 n_minor: int = 12) -> tuple[np.ndarray, np.ndarray]:
+def torus_arrays(
+    core_radius: float, tube_radius: float, n_major: int = 48, n_minor: int = 12
+) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (V, 3) and outward faces (F, 3) of a ring (torus) about the local z axis."""
     ang = np.linspace(0.0, 2.0 * np.pi, n_major, endpoint=False)
     loop = core_radius * np.column_stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)])

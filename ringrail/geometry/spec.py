@@ -145,7 +145,7 @@ class RailSpec:
 
     # ----------------------------------------------------------------- constructors
     @classmethod
-    def default(cls, **overrides: Any) -> "RailSpec":
+    def default(cls, **overrides: Any) -> RailSpec:
         """The built-in rail: a mostly planar wire with bends of varying curvature.
 
         It contains a tight bend (an arc of nominal radius 10 mm) and a narrow passage
@@ -166,9 +166,9 @@ class RailSpec:
         cls,
         family: str,
         difficulty: str | float = "medium",
-        random_state: None | int | np.random.Generator = None,
+        random_state: int | np.random.Generator | None = None,
         **overrides: Any,
-    ) -> "RailSpec":
+    ) -> RailSpec:
         """A usable rail of a named family; see :func:`ringrail.geometry.sample_rail`.
 
         The factory lives with the families (``ringrail.geometry.families``), which
@@ -181,8 +181,8 @@ class RailSpec:
 
     @classmethod
     def random(
-        cls, random_state: None | int | np.random.Generator = None, **overrides: Any
-    ) -> "RailSpec":
+        cls, random_state: int | np.random.Generator | None = None, **overrides: Any
+    ) -> RailSpec:
         """A usable ``planar`` rail of medium difficulty: ``sample("planar", "medium", ...)``."""
         return cls.sample("planar", "medium", random_state, **overrides)
 
@@ -199,7 +199,7 @@ class RailSpec:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "RailSpec":
+    def from_dict(cls, d: dict[str, Any]) -> RailSpec:
         """Inverse of :meth:`to_dict`; unknown keys raise ``InvalidParameterError``."""
         if not isinstance(d, dict):
             raise InvalidParameterError(f"d must be a dict from RailSpec.to_dict(), got {d!r}")

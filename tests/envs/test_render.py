@@ -138,7 +138,9 @@ def test_clear_error_when_mujoco_was_imported_first_without_gl(tmp_path):
         "from ringrail.envs.ring_rail_v0 import RingRailEnv\n"
         "from ringrail.errors import RingRailError\n"
         "e = RingRailEnv(render_mode='rgb_array', width=64, height=48); e.reset(seed=0)\n"
-        "try:\n    e.render()\nexcept RingRailError as exc:\n    print('ERR', exc)\nelse:\n    print('OK')\n"
+        "try:\n    e.render()\n"
+        "except RingRailError as exc:\n    print('ERR', exc)\n"
+        "else:\n    print('OK')\n"
     )
     res = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300

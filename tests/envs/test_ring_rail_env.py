@@ -35,8 +35,8 @@ def test_gym_make_registration_and_truncation():
     e = gym.make("ringrail/RingRail-v0", max_episode_steps=5)
     obs, info = e.reset(seed=1)
     assert e.observation_space.contains(obs)
-    assert INFO_KEYS <= set(info)
-    for k in range(5):
+    assert set(info) >= INFO_KEYS
+    for _ in range(5):
         obs, r, term, trunc, info = e.step(np.zeros(6, dtype=np.float32))
     assert trunc and not term
     assert e.spec.max_episode_steps == 5
@@ -48,7 +48,7 @@ def test_reset_info_and_obs(env):
     obs, info = env.reset(seed=0)
     assert obs.shape == (20,) and np.all(np.isfinite(env.observation_space.low))
     assert np.all(np.isfinite(env.observation_space.high))
-    assert INFO_KEYS <= set(info)
+    assert set(info) >= INFO_KEYS
     assert info["contact"] is False and info["n_contacts"] == 0
     assert info["clearance"] > 0.002
     assert info["progress"] == pytest.approx(0.0, abs=0.01)

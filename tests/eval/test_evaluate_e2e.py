@@ -85,7 +85,7 @@ def test_cli_writes_every_file(cli_run):
     assert res["seeds"] == [0, 1]
     assert [r["learner"] for r in res["records"]] == ["gmm", "tlfsd", "proposed"] * 2
     assert set(res["summary"]) == {"gmm", "tlfsd", "proposed"}
-    rows = list(csv.DictReader(open(cli_run / "results.csv")))
+    rows = list(csv.DictReader((cli_run / "results.csv").read_text().splitlines()))
     assert len(rows) == 6 and {"success", "min_clearance", "angular_jerk"} <= set(rows[0])
     report = (cli_run / "report.md").read_text()
     assert "Wilson" in report and "fig_paths.png" in report and "videos/comparison.mp4" in report

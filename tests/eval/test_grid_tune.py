@@ -23,7 +23,7 @@ SHORT = RailSpec(
 BASE = EvalConfig(learners=("gmm", "proposed"), n_demos=3)
 
 
-@pytest.fixture()
+@pytest.fixture
 def rail_file(tmp_path):
     path = tmp_path / "short.json"
     path.write_text(json.dumps(SHORT.to_dict()))

@@ -73,7 +73,7 @@ def test_json_nan_becomes_null_and_round_trips(tmp_path):
 def test_csv_rows_and_markdown(tmp_path):
     res = _results()
     report.write_csv(tmp_path / "r.csv", res["records"], ["success", "rmse_demo"])
-    rows = list(csv.DictReader(open(tmp_path / "r.csv")))
+    rows = list(csv.DictReader((tmp_path / "r.csv").read_text().splitlines()))
     assert len(rows) == 2 and rows[0]["success"] == "1.0" and rows[0]["rmse_demo"] == ""
     report.write_report(tmp_path / "report.md", res, figures=["fig_paths.png"])
     text = (tmp_path / "report.md").read_text()

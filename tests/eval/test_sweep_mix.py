@@ -27,7 +27,7 @@ def _demo(failed: bool, tag: float) -> Demonstration:
 
 
 class _FakeEnv:
-    class unwrapped:  # noqa: N801 - mimics gym's attribute
+    class unwrapped:
         rail_spec = None
 
 
