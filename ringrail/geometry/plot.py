@@ -47,7 +47,7 @@ def draw_rail(ax_plan: Any, ax_profile: Any, rail: Rail, title: str | None = Non
     s = np.linspace(0.0, rail.length, 600)
     p = rail.point(s) * MM
     seg = np.stack([p[:-1, :2], p[1:, :2]], axis=1)
-    lc = LineCollection(seg, cmap="viridis", linewidths=2.2)
+    lc = LineCollection(list(seg), cmap="viridis", linewidths=2.2)
     lc.set_array(0.5 * (p[:-1, 2] + p[1:, 2]))
     ax_plan.add_collection(lc)
     for passage in rail.narrow_passages():

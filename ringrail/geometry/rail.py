@@ -99,7 +99,8 @@ class Rail:
         self.ring_core_radius = spec.ring_core_radius
         self.ring_tube_radius = spec.ring_tube_radius
         self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
-        self._crowded = None  # per-step search tables, built on first use (~50 ms)
+        # Per-step search tables, built on first use (~50 ms).
+        self._crowded: np.ndarray | None = None
         self._summary = self._check_feasible()
 
     @property
@@ -497,12 +498,11 @@ class Rail:
                 :meth:`closest_one`); with it only the nearby stretch of wire is examined,
                 plus a ball search where another part of the wire passes within reach.
         """
-        if self._crowded is None:
-            self._prepare_local_search()
+        crowded = self._crowded if self._crowded is not None else self._prepare_local_search()
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
         if (
             index is not None
-            and not self._crowded[index]
+            and not crowded[index]
             and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5
         ):
             lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
@@ -532,8 +532,7 @@ class Rail:
         Returns:
             ``(s, distance, index, clearance)``, identical to the two separate queries.
         """
-        if self._crowded is None:
-            self._prepare_local_search()
+        crowded = self._crowded if self._crowded is not None else self._prepare_local_search()
         n, rn = len(self._s), self._reach_n
         if hint is not None and rn <= hint < n - rn:
             lo = hint - rn
@@ -543,12 +542,7 @@ class Rail:
             i = lo + k
             # The slice around the hint must also be the clearance slice around i: i may
             # move by a fifth of it (the crowded flags were computed with that margin).
-            if (
-                abs(i - hint) <= rn // 5
-                and rn <= i < n - rn
-                and ww[k] < 1.6e-5
-                and not self._crowded[i]
-            ):
+            if abs(i - hint) <= rn // 5 and rn <= i < n - rn and ww[k] < 1.6e-5 and not crowded[i]:
                 t = self._dense_tangent[i]
                 rt = -float(w[k] @ t)
                 ds = self._s[1] - self._s[0]
@@ -571,8 +565,12 @@ class Rail:
         lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
         return np.concatenate([np.arange(lo, hi), self._post_idx])
 
-    def _prepare_local_search(self) -> None:
-        """Mark samples where wire farther along the arc is within reach (e.g. a neck)."""
+    def _prepare_local_search(self) -> np.ndarray:
+        """Mark samples where wire farther along the arc is within reach (e.g. a neck).
+
+        Returns:
+            The flags, shape (n_dense,) bool (also kept as ``_crowded``).
+        """
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
         # A ring whose centre is within 4 mm of sample i can reach wire points within
         # `near` of it; the local slice must hold all of them, else sample i is "crowded"
@@ -594,6 +592,7 @@ class Rail:
         far |= (j >= n) & (i >= self._reach_n) & (i <= n - 1 - self._reach_n)
         crowded = np.bincount(i[far], minlength=n) > 0
         self._crowded = crowded
+        return crowded
 
     def progress(self, points):
         """Fraction of the task segment passed by the closest centreline point.

@@ -210,6 +210,7 @@ class RailSpec:
             )
         if "control_points" not in d:
             raise InvalidParameterError("d must contain 'control_points'")
-        return cls(
-            **{k: (tuple(map(tuple, v)) if k == "control_points" else v) for k, v in d.items()}
-        )
+        fields: dict[str, Any] = {
+            k: (tuple(map(tuple, v)) if k == "control_points" else v) for k, v in d.items()
+        }
+        return cls(**fields)
