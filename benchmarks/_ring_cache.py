@@ -33,8 +33,11 @@ class RingScenario:
 
     @property
     def label(self) -> str:
-        what = f"mix {self.n_failed}/{self.n_demos} ({self.operator})" if self.n_failed is not None \
+        what = (
+            f"mix {self.n_failed}/{self.n_demos} ({self.operator})"
+            if self.n_failed is not None
             else f"operator {self.operator}"
+        )
         return what + ("" if self.rail_seed is None else f", rail {self.rail_seed}")
 
     def key(self) -> str:
@@ -68,16 +71,25 @@ def demo_file(scenario: RingScenario, seed: int, cache_dir) -> Path:
     rail = _rail_dict(scenario.rail_seed)
     spec = RailSpec.default() if rail is None else RailSpec.from_dict(rail)
     # The same env and sub-seeds as ringrail.eval.evaluate.evaluate_seed.
-    env = gym.make("ringrail/RingRail-v0", rail=spec, max_episode_steps=1_000_000, action_mode="pose")
+    env = gym.make(
+        "ringrail/RingRail-v0", rail=spec, max_episode_steps=1_000_000, action_mode="pose"
+    )
     try:
         if scenario.n_failed is None:
-            op = ScriptedTeleoperator.from_preset(scenario.operator, random_state=subseed(seed, "demos"))
+            op = ScriptedTeleoperator.from_preset(
+                scenario.operator, random_state=subseed(seed, "demos")
+            )
             demo_set = collect(env, op, scenario.n_demos, seed=subseed(seed, "demos", 1))
         else:
             from ringrail.eval.sweep import mixed_demo_set
 
-            demo_set, _ = mixed_demo_set(env, scenario.operator, scenario.n_demos, scenario.n_failed,
-                                         seed=subseed(seed, "pool"))
+            demo_set, _ = mixed_demo_set(
+                env,
+                scenario.operator,
+                scenario.n_demos,
+                scenario.n_failed,
+                seed=subseed(seed, "pool"),
+            )
     finally:
         env.close()
     save_demos(demo_set, path)
@@ -99,12 +111,23 @@ def score(scenario: RingScenario, seed: int, learners: dict[str, dict], cache_di
     path = demo_file(scenario, seed, cache_dir)
     out = []
     for label, spec in learners.items():
-        cfg = EvalConfig(learners=(spec["name"],), demos=str(path),
-                         learner_kwargs={spec["name"]: dict(spec.get("kwargs", {}))})
+        cfg = EvalConfig(
+            learners=(spec["name"],),
+            demos=str(path),
+            learner_kwargs={spec["name"]: dict(spec.get("kwargs", {}))},
+        )
         res = evaluate_seed(cfg, seed)
         rec = res["records"][0]
-        out.append({"label": label, "learner": spec["name"], "seed": seed, "scenario": scenario.label,
-                    "success": float(rec["metrics"]["success"]),
-                    "min_clearance": float(rec["metrics"].get("min_clearance", float("nan"))),
-                    "n_failed_demos": res["n_failed_demos"], "error": rec["error"]})
+        out.append(
+            {
+                "label": label,
+                "learner": spec["name"],
+                "seed": seed,
+                "scenario": scenario.label,
+                "success": float(rec["metrics"]["success"]),
+                "min_clearance": float(rec["metrics"].get("min_clearance", float("nan"))),
+                "n_failed_demos": res["n_failed_demos"],
+                "error": rec["error"],
+            }
+        )
     return out

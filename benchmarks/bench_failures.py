@@ -30,7 +30,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _ring_cache import RingScenario, score  # noqa: E402
+from _ring_cache import RingScenario, score
 
 SCENARIOS = {
     "study": dict(operator="study"),
@@ -70,8 +70,10 @@ def summary_lines(records, scenarios, labels):
             clr = sorted(r["min_clearance"] * 1e3 for r in rs)
             bad = [r["seed"] for r in rs if r["success"] < 1]
             err = sum(1 for r in rs if r["error"])
-            cells.append(f"{lab} {ok:.0f}/{len(rs)} (min clr med {clr[len(clr) // 2]:.2f} mm"
-                         f"{', errors ' + str(err) if err else ''}; failed seeds {bad})")
+            cells.append(
+                f"{lab} {ok:.0f}/{len(rs)} (min clr med {clr[len(clr) // 2]:.2f} mm"
+                f"{', errors ' + str(err) if err else ''}; failed seeds {bad})"
+            )
         lines.append(" | ".join(cells))
     return lines
 
@@ -81,13 +83,25 @@ def main(argv=None) -> int:
     p.add_argument("--first-seed", type=int, default=1000)
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--scenarios", nargs="+", default=["mix5", "novice"], choices=sorted(SCENARIOS))
-    p.add_argument("--rails", nargs="+", type=int, default=None,
-                   help="RailSpec.random seeds (default: the built-in rail)")
-    p.add_argument("--learner", action="append", default=None, metavar="LABEL=JSON",
-                   help='e.g. proposed=\'{"name": "proposed", "margin": 0.003}\' (repeatable; '
-                        "default: gmm, tlfsd, proposed with their defaults)")
+    p.add_argument(
+        "--rails",
+        nargs="+",
+        type=int,
+        default=None,
+        help="RailSpec.random seeds (default: the built-in rail)",
+    )
+    p.add_argument(
+        "--learner",
+        action="append",
+        default=None,
+        metavar="LABEL=JSON",
+        help='e.g. proposed=\'{"name": "proposed", "margin": 0.003}\' (repeatable; '
+        "default: gmm, tlfsd, proposed with their defaults)",
+    )
     p.add_argument("--jobs", type=int, default=1)
-    p.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache"))
+    p.add_argument(
+        "--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache")
+    )
     p.add_argument("--json", default=None, help="also write every record here (atomically)")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.first_seed < 0 or args.jobs < 1:
@@ -100,7 +114,9 @@ def main(argv=None) -> int:
             p.error(f"--learner {spec!r}: the JSON must be an object")
         learners[label] = {"name": kwargs.pop("name", label), "kwargs": kwargs}
     rails = args.rails or [None]
-    scenarios = [RingScenario(**SCENARIOS[name], rail_seed=r) for r in rails for name in args.scenarios]
+    scenarios = [
+        RingScenario(**SCENARIOS[name], rail_seed=r) for r in rails for name in args.scenarios
+    ]
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     t0 = time.perf_counter()
     records = run(scenarios, seeds, learners, args.cache, args.jobs)
@@ -108,12 +124,16 @@ def main(argv=None) -> int:
     for line in summary_lines(records, scenarios, list(learners)):
         print(line)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"seeds {seeds[0]}-{seeds[-1]}, {args.jobs} job(s), wall {wall:.0f} s, load average {load:.1f}")
+    print(
+        f"seeds {seeds[0]}-{seeds[-1]}, {args.jobs} job(s), wall {wall:.0f} s, load average {load:.1f}"
+    )
     if args.json:
         from ringrail._atomic import atomic_write_text
 
-        atomic_write_text(args.json, json.dumps({"seeds": seeds, "learners": learners, "records": records},
-                                                indent=1))
+        atomic_write_text(
+            args.json,
+            json.dumps({"seeds": seeds, "learners": learners, "records": records}, indent=1),
+        )
     return 0
 
 

@@ -78,11 +78,19 @@ def study2d(names, n_seeds: int) -> dict:
     print(f"# 2-D study (ringrail.eval.study2d defaults), seeds 0..{n_seeds - 1}, learner defaults")
     for pattern in ("sine", "cosine"):
         for name in names:
-            rows = [run_method(name, generate_scenario(pattern, random_state=s), random_state=0) for s in range(n_seeds)]
-            agg = {k: float(np.nanmean([r[k] for r in rows])) for k in ("rmse", "violation", "max_excursion", "seconds")}
+            rows = [
+                run_method(name, generate_scenario(pattern, random_state=s), random_state=0)
+                for s in range(n_seeds)
+            ]
+            agg = {
+                k: float(np.nanmean([r[k] for r in rows]))
+                for k in ("rmse", "violation", "max_excursion", "seconds")
+            }
             res[f"{pattern}/{name}"] = agg
-            print(f"{pattern:>7} {name:>9}: RMSE {agg['rmse']:.3f}, violation {100 * agg['violation']:.1f} %, "
-                  f"max excursion {agg['max_excursion']:.3f}, {agg['seconds']:.2f} s")
+            print(
+                f"{pattern:>7} {name:>9}: RMSE {agg['rmse']:.3f}, violation {100 * agg['violation']:.1f} %, "
+                f"max excursion {agg['max_excursion']:.3f}, {agg['seconds']:.2f} s"
+            )
     return res
 
 
@@ -98,7 +106,9 @@ def rail_clearance(names, presets) -> dict:
 
     res = {}
     env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=3000)
-    print("# default rail, 5 demos per preset (seed 0); clearance of the commanded poses (no rollout)")
+    print(
+        "# default rail, 5 demos per preset (seed 0); clearance of the commanded poses (no rollout)"
+    )
     for preset in presets:
         ds = collect_demos(env, ScriptedTeleoperator.from_preset(preset), n=5, seed=0)
         rail = Rail(RailSpec.from_dict(ds.meta["rail_spec"]))
@@ -107,14 +117,29 @@ def rail_clearance(names, presets) -> dict:
         for name in names:
             m = make_learner(name, random_state=0).fit_demos(ds)
             c = rail.clearance(m.reproduce_poses(len(m.t_)))
-            row[name] = {"min_clearance_m": float(c.min()), "contact_fraction": float(np.mean(c <= 0))}
+            row[name] = {
+                "min_clearance_m": float(c.min()),
+                "contact_fraction": float(np.mean(c <= 0)),
+            }
         ok = ~m.failed_ if (~m.failed_).any() else np.ones(len(ds), bool)
-        mean_poses = features_to_poses(m.aligned_[ok].mean(axis=0), m.mean_rotation_, m.rotation_length_)
+        mean_poses = features_to_poses(
+            m.aligned_[ok].mean(axis=0), m.mean_rotation_, m.rotation_length_
+        )
         row["mean_of_aligned_demos"] = {"min_clearance_m": float(rail.clearance(mean_poses).min())}
         res[preset] = row
-        print(f"{preset:>12} ({n_failed}/5 failed): " + ", ".join(
-            f"{k} {1e3 * v['min_clearance_m']:+.2f} mm" + (f" ({100 * v['contact_fraction']:.1f} % <= 0)" if "contact_fraction" in v else "")
-            for k, v in row.items() if isinstance(v, dict)))
+        print(
+            f"{preset:>12} ({n_failed}/5 failed): "
+            + ", ".join(
+                f"{k} {1e3 * v['min_clearance_m']:+.2f} mm"
+                + (
+                    f" ({100 * v['contact_fraction']:.1f} % <= 0)"
+                    if "contact_fraction" in v
+                    else ""
+                )
+                for k, v in row.items()
+                if isinstance(v, dict)
+            )
+        )
     env.close()
     return res
 
@@ -123,13 +148,23 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000])
     p.add_argument("--repeats", type=int, default=2)
-    p.add_argument("--fd-steps", type=int, default=60, help="T for the finite-difference TLFSD comparison")
+    p.add_argument(
+        "--fd-steps", type=int, default=60, help="T for the finite-difference TLFSD comparison"
+    )
     p.add_argument("--json", default=None, help="write the figures to this JSON file")
-    p.add_argument("--study2d-seeds", type=int, default=0,
-                   help="also score the learners on ringrail.eval.study2d scenarios, seeds 0..N-1")
-    p.add_argument("--rail-presets", nargs="*", default=[],
-                   help="also collect 5 demos per teleoperator preset on the default rail (MuJoCo) and "
-                        "report the clearance of each learner's commanded poses")
+    p.add_argument(
+        "--study2d-seeds",
+        type=int,
+        default=0,
+        help="also score the learners on ringrail.eval.study2d scenarios, seeds 0..N-1",
+    )
+    p.add_argument(
+        "--rail-presets",
+        nargs="*",
+        default=[],
+        help="also collect 5 demos per teleoperator preset on the default rail (MuJoCo) and "
+        "report the clearance of each learner's commanded poses",
+    )
     args = p.parse_args(argv)
 
     from ringrail.learners import available_learners, make_learner
@@ -167,16 +202,23 @@ def main(argv=None) -> int:
             row_cpu[name] = c["s"]
         out["fit_reproduce_s"][T] = row
         out["fit_reproduce_cpu_s"][T] = row_cpu
-        cells = [f"{out['dtw_s'][T]:.3f} ({dtw_cpu:.3f})"] + [f"{row[n]:.3f} ({row_cpu[n]:.3f})" for n in names]
+        cells = [f"{out['dtw_s'][T]:.3f} ({dtw_cpu:.3f})"] + [
+            f"{row[n]:.3f} ({row_cpu[n]:.3f})" for n in names
+        ]
         print(f"{T:>6} " + " ".join(f"{x:>15}" for x in cells))
 
     if 500 in out["fit_reproduce_s"] and 2000 in out["fit_reproduce_s"]:
         ratio = {n: out["fit_reproduce_s"][2000][n] / out["fit_reproduce_s"][500][n] for n in names}
-        ratio_cpu = {n: out["fit_reproduce_cpu_s"][2000][n] / out["fit_reproduce_cpu_s"][500][n] for n in names}
+        ratio_cpu = {
+            n: out["fit_reproduce_cpu_s"][2000][n] / out["fit_reproduce_cpu_s"][500][n]
+            for n in names
+        }
         out["ratio_2000_over_500"] = ratio
         out["ratio_2000_over_500_cpu"] = ratio_cpu
-        print("time(T=2000) / time(T=500), wall (CPU): "
-              + ", ".join(f"{n} {ratio[n]:.2f}x ({ratio_cpu[n]:.2f}x)" for n in names))
+        print(
+            "time(T=2000) / time(T=500), wall (CPU): "
+            + ", ".join(f"{n} {ratio[n]:.2f}x ({ratio_cpu[n]:.2f}x)" for n in names)
+        )
 
     # TLFSD: analytic gradient + L-BFGS-B vs the reference's BFGS with finite differences,
     # same data, same objective, same run.

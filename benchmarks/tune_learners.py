@@ -26,8 +26,8 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _ring_cache import RingScenario  # noqa: E402
-from bench_failures import SCENARIOS, run  # noqa: E402
+from _ring_cache import RingScenario
+from bench_failures import SCENARIOS, run
 
 # Defaults first; the same number of candidates for every learner.
 CANDIDATES = {
@@ -41,12 +41,21 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--seeds", type=int, default=6)
-    p.add_argument("--scenarios", nargs="+", default=["study", "mix5", "novice"], choices=sorted(SCENARIOS))
-    p.add_argument("--rails", nargs="+", type=int, default=None,
-                   help="RailSpec.random seeds; default rail when omitted")
+    p.add_argument(
+        "--scenarios", nargs="+", default=["study", "mix5", "novice"], choices=sorted(SCENARIOS)
+    )
+    p.add_argument(
+        "--rails",
+        nargs="+",
+        type=int,
+        default=None,
+        help="RailSpec.random seeds; default rail when omitted",
+    )
     p.add_argument("--budget", type=int, default=4, help="settings per learner (defaults included)")
     p.add_argument("--jobs", type=int, default=1)
-    p.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache"))
+    p.add_argument(
+        "--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache")
+    )
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
     if args.first_seed + args.seeds > 1000:
@@ -62,16 +71,20 @@ def main(argv=None) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     t0 = time.perf_counter()
     records = run(scenarios, seeds, learners, args.cache, args.jobs)
-    print(f"development seeds {seeds[0]}-{seeds[-1]}, scenarios {[s.label for s in scenarios]}, "
-          f"budget {args.budget} settings per learner, wall {time.perf_counter() - t0:.0f} s")
+    print(
+        f"development seeds {seeds[0]}-{seeds[-1]}, scenarios {[s.label for s in scenarios]}, "
+        f"budget {args.budget} settings per learner, wall {time.perf_counter() - t0:.0f} s"
+    )
     best = {}
     for label, spec in learners.items():
         rs = [r for r in records if r["label"] == label]
         ok = sum(r["success"] for r in rs)
         clr = sorted(r["min_clearance"] for r in rs)
         score = (ok, clr[len(clr) // 2])
-        print(f"  {label:12s} {json.dumps(spec['kwargs']):32s} {ok:.0f}/{len(rs)}  "
-              f"median min clearance {1e3 * score[1]:.2f} mm")
+        print(
+            f"  {label:12s} {json.dumps(spec['kwargs']):32s} {ok:.0f}/{len(rs)}  "
+            f"median min clearance {1e3 * score[1]:.2f} mm"
+        )
         name = spec["name"]
         if name not in best or score > best[name][0]:
             best[name] = (score, spec["kwargs"])
@@ -81,7 +94,9 @@ def main(argv=None) -> int:
     if args.json:
         from ringrail._atomic import atomic_write_text
 
-        atomic_write_text(args.json, json.dumps({"records": records, "best": {k: v[1] for k, v in best.items()}}))
+        atomic_write_text(
+            args.json, json.dumps({"records": records, "best": {k: v[1] for k, v in best.items()}})
+        )
     return 0
 
 

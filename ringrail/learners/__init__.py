@@ -1,8 +1,8 @@
 """Learners from imperfect demonstrations (plain arrays; never imports MuJoCo).
 
 >>> from ringrail.learners import make_learner, available_learners
->>> learner = make_learner("proposed", random_state=0).fit(X, labels)   # doctest: +SKIP
->>> Y = learner.reproduce(500)                                          # doctest: +SKIP
+>>> learner = make_learner("proposed", random_state=0).fit(X, labels)  # doctest: +SKIP
+>>> Y = learner.reproduce(500)  # doctest: +SKIP
 
 Built-in learners: "gmm" (GMM/GMR on all demos), "tlfsd" (Hertel & Ahmadzadeh) and
 "proposed" (GMM + DMM + multi-objective optimisation). Other installed packages can

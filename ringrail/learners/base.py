@@ -71,7 +71,9 @@ def register_learner(name: str):
 
     def decorator(factory):
         if name in _REGISTRY:
-            raise ValueError(f"a learner named {name!r} is already registered ({_REGISTRY[name]!r})")
+            raise ValueError(
+                f"a learner named {name!r} is already registered ({_REGISTRY[name]!r})"
+            )
         if not callable(factory):
             raise ValueError(f"learner {name!r} must be a class or callable, got {factory!r}")
         _REGISTRY[name] = factory
@@ -84,7 +86,11 @@ def _plugin_entry_points() -> dict:
     try:
         eps = entry_points(group=ENTRY_POINT_GROUP)
     except Exception as exc:  # a broken installed distribution must not break ringrail
-        warnings.warn(f"could not read entry points {ENTRY_POINT_GROUP!r}: {exc}", RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            f"could not read entry points {ENTRY_POINT_GROUP!r}: {exc}",
+            RuntimeWarning,
+            stacklevel=3,
+        )
         return {}
     return {ep.name: ep for ep in eps}
 
@@ -103,7 +109,9 @@ def get_learner_factory(name: str):
     """
     _ensure_builtins()
     if not isinstance(name, str):
-        raise ValueError(f"learner name must be a string, got {name!r}; available: {available_learners()!r}")
+        raise ValueError(
+            f"learner name must be a string, got {name!r}; available: {available_learners()!r}"
+        )
     if name in _REGISTRY:
         return _REGISTRY[name]
     eps = _plugin_entry_points()
@@ -111,9 +119,13 @@ def get_learner_factory(name: str):
         try:
             factory = eps[name].load()
         except Exception as exc:
-            raise ValueError(f"learner plugin {name!r} ({eps[name].value!r}) failed to load: {exc}") from exc
+            raise ValueError(
+                f"learner plugin {name!r} ({eps[name].value!r}) failed to load: {exc}"
+            ) from exc
         if not callable(factory):
-            raise ValueError(f"learner plugin {name!r} ({eps[name].value!r}) is not callable: {factory!r}")
+            raise ValueError(
+                f"learner plugin {name!r} ({eps[name].value!r}) is not callable: {factory!r}"
+            )
         return factory
     raise ValueError(f"unknown learner {name!r}; available: {available_learners()!r}")
 
@@ -146,7 +158,9 @@ def check_number(value, name: str, allow_zero: bool = True) -> float:
     """
     ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and np.isfinite(value)
     if not ok or (value < 0 if allow_zero else value <= 0):
-        raise ValueError(f"{name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+        raise ValueError(
+            f"{name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}"
+        )
     return float(value)
 
 
@@ -160,9 +174,15 @@ def as_generator(random_state) -> np.random.Generator:
         return np.random.default_rng()
     if isinstance(random_state, np.random.Generator):
         return random_state
-    if isinstance(random_state, numbers.Integral) and not isinstance(random_state, bool) and random_state >= 0:
+    if (
+        isinstance(random_state, numbers.Integral)
+        and not isinstance(random_state, bool)
+        and random_state >= 0
+    ):
         return np.random.default_rng(int(random_state))
-    raise ValueError(f"random_state must be None, a non-negative int or a numpy Generator, got {random_state!r}")
+    raise ValueError(
+        f"random_state must be None, a non-negative int or a numpy Generator, got {random_state!r}"
+    )
 
 
 class BaseLearner(BaseEstimator):
@@ -186,7 +206,9 @@ class BaseLearner(BaseEstimator):
     def _validate_params(self):
         preprocess._check_name(self.align, "align")
         if self.align not in preprocess.ALIGN_METHODS:
-            raise ValueError(f"align must be one of {preprocess.ALIGN_METHODS!r}, got {self.align!r}")
+            raise ValueError(
+                f"align must be one of {preprocess.ALIGN_METHODS!r}, got {self.align!r}"
+            )
         if self.n_samples is not None and (
             isinstance(self.n_samples, bool)
             or not isinstance(self.n_samples, numbers.Integral)
@@ -197,8 +219,12 @@ class BaseLearner(BaseEstimator):
                 f"reproduce(n_steps) interpolates onto any length), got {self.n_samples!r}"
             )
         band = getattr(self, "dtw_band", preprocess.DTW_BAND)
-        if band is not None and (isinstance(band, bool) or not isinstance(band, numbers.Real) or not 0 < band <= 1):
-            raise InvalidParameterError(f"dtw_band must be None (exact DTW) or a number in (0, 1], got {band!r}")
+        if band is not None and (
+            isinstance(band, bool) or not isinstance(band, numbers.Real) or not 0 < band <= 1
+        ):
+            raise InvalidParameterError(
+                f"dtw_band must be None (exact DTW) or a number in (0, 1], got {band!r}"
+            )
         rs = self.random_state
         if not (rs is None or isinstance(rs, np.random.Generator)):
             as_generator(rs)  # raises ValueError on a bad type or value; ints are cheap to check
@@ -207,8 +233,13 @@ class BaseLearner(BaseEstimator):
         """The learner's GMM hyper-parameters as one :class:`~ringrail.learners.gmm.GMMSettings`."""
         from ringrail.learners.gmm import GMMSettings
 
-        return GMMSettings(self.max_components, self.reg_covar, self.bic_samples, self.n_components,
-                           getattr(self, "selection", "bic"))
+        return GMMSettings(
+            self.max_components,
+            self.reg_covar,
+            self.bic_samples,
+            self.n_components,
+            getattr(self, "selection", "bic"),
+        )
 
     # ----------------------------------------------------------------- fitting
     def fit(self, X, labels=None):
@@ -234,8 +265,13 @@ class BaseLearner(BaseEstimator):
             self.__dict__.pop(attr, None)  # pose attributes belong to fit_demos only
         rng = as_generator(self.random_state)
         self.is_fitted_ = False  # a fit that fails half-way must not look fitted
-        aligned = preprocess.align_demos(demos, labs, method=self.align, n_samples=self.n_samples,
-                                         dtw_band=getattr(self, "dtw_band", preprocess.DTW_BAND))
+        aligned = preprocess.align_demos(
+            demos,
+            labs,
+            method=self.align,
+            n_samples=self.n_samples,
+            dtw_band=getattr(self, "dtw_band", preprocess.DTW_BAND),
+        )
         Y = aligned.Y
         N, T, Q = Y.shape
         flat = Y.reshape(N * T, Q)
@@ -316,7 +352,9 @@ class BaseLearner(BaseEstimator):
         try:
             demos = list(demo_set)
         except TypeError:
-            raise ValueError(f"demo_set must be an iterable of demonstrations, got {demo_set!r}") from None
+            raise ValueError(
+                f"demo_set must be an iterable of demonstrations, got {demo_set!r}"
+            ) from None
         if not demos:
             raise ValueError(f"demo_set must contain at least one demonstration, got {demo_set!r}")
         poses, labels, durations, times = [], [], [], []
@@ -326,14 +364,20 @@ class BaseLearner(BaseEstimator):
                     raise ValueError(f"demo_set[{i}] has no attribute {attr!r}: {d!r}")
             t = np.asarray(d.t, dtype=float)
             if t.ndim != 1 or len(t) < 2 or not np.all(np.isfinite(t)):
-                raise ValueError(f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape {t.shape!r}")
+                raise ValueError(
+                    f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape {t.shape!r}"
+                )
             if np.any(np.diff(t) <= 0):
                 raise ValueError(f"demo_set[{i}].t must be strictly increasing, got {t[:5]!r}...")
             pose, contact = np.asarray(d.pose, dtype=float), np.asarray(d.contact)
             if pose.ndim != 2 or len(pose) != len(t):
-                raise ValueError(f"demo_set[{i}].pose must have one row per time stamp ({len(t)}), got shape {pose.shape!r}")
+                raise ValueError(
+                    f"demo_set[{i}].pose must have one row per time stamp ({len(t)}), got shape {pose.shape!r}"
+                )
             if contact.shape != t.shape:
-                raise ValueError(f"demo_set[{i}].contact must have shape {t.shape!r} like .t, got shape {contact.shape!r}")
+                raise ValueError(
+                    f"demo_set[{i}].contact must have shape {t.shape!r} like .t, got shape {contact.shape!r}"
+                )
             poses.append(pose)
             labels.append(contact)
             durations.append(float(t[-1] - t[0]))
@@ -361,5 +405,9 @@ class BaseLearner(BaseEstimator):
         """
         self._check_fitted()
         if not hasattr(self, "mean_rotation_"):
-            raise NotFittedError(f"reproduce_poses needs fit_demos(demo_set); this {type(self).__name__} was fitted with fit(X, labels)")
-        return preprocess.features_to_poses(self.reproduce(n_steps), self.mean_rotation_, self.rotation_length_)
+            raise NotFittedError(
+                f"reproduce_poses needs fit_demos(demo_set); this {type(self).__name__} was fitted with fit(X, labels)"
+            )
+        return preprocess.features_to_poses(
+            self.reproduce(n_steps), self.mean_rotation_, self.rotation_length_
+        )

@@ -84,7 +84,11 @@ def donut_validity(r_alpha: float, r_beta: float, gamma: float, n_dims: int) -> 
     c = gamma / (gamma - 1.0) if np.isfinite(gamma) else 1.0
     nonneg = rho**n_dims <= c * (1 + 1e-12)
     ring = rho ** (n_dims + 2) > c
-    return {"non_negative": bool(nonneg), "ring": bool(ring), "radius": ring_radius(r_alpha, r_beta, gamma, n_dims)}
+    return {
+        "non_negative": bool(nonneg),
+        "ring": bool(ring),
+        "radius": ring_radius(r_alpha, r_beta, gamma, n_dims),
+    }
 
 
 def ring_radius(r_alpha: float, r_beta: float, gamma: float, n_dims: int) -> float:
@@ -116,7 +120,9 @@ class DonutMixture:
         self.covariances = np.asarray(covariances, dtype=float)
         Q = self.covariances.shape[-1]
         if not (0 < r_alpha <= r_beta):
-            raise ValueError(f"need 0 < r_alpha <= r_beta, got r_alpha={r_alpha!r}, r_beta={r_beta!r}")
+            raise ValueError(
+                f"need 0 < r_alpha <= r_beta, got r_alpha={r_alpha!r}, r_beta={r_beta!r}"
+            )
         if not gamma > 1:
             raise ValueError(f"gamma must be > 1, got {gamma!r}")
         if not donut_validity(r_alpha, r_beta, gamma, Q)["non_negative"]:
@@ -153,7 +159,9 @@ class DonutMixture:
     def _terms(self, x):
         x = np.atleast_2d(np.asarray(x, dtype=float))
         Q = self.n_dims
-        diff = x[:, None, :] - (self.means if self.means.ndim == 3 else self.means[None])  # (n, K, Q)
+        diff = x[:, None, :] - (
+            self.means if self.means.ndim == 3 else self.means[None]
+        )  # (n, K, Q)
         if self._prec.ndim == 4:
             pd = np.einsum("nkij,nkj->nki", self._prec, diff)  # S^-1 (x - mu)
             base = -0.5 * (Q * _LOG_2PI + self._logdet)
@@ -210,7 +218,16 @@ class DonutMixture:
         coef = self._coef(log_w, log_na, log_nb, log_p)
         return np.einsum("nk,nki->ni", coef, pd)
 
-    def ascend(self, x0, metric=None, max_iter: int = 200, tol: float = 1e-6, ftol: float = 1e-6, max_step: float = 0.5, project=None):
+    def ascend(
+        self,
+        x0,
+        metric=None,
+        max_iter: int = 200,
+        tol: float = 1e-6,
+        ftol: float = 1e-6,
+        max_step: float = 0.5,
+        project=None,
+    ):
         """Gradient ascent on log p from each row of x0, with per-point backtracking.
 
         A point stops when its accepted step is below ``tol`` or raises log p by less
@@ -302,7 +319,9 @@ def escape_directions(Z, labels, time_window: float) -> np.ndarray:
         idx = np.flatnonzero(ok)
         nearest = idx[np.clip(np.searchsorted(idx, np.arange(T)), 0, len(idx) - 1)]
         left = idx[np.clip(np.searchsorted(idx, np.arange(T)) - 1, 0, len(idx) - 1)]
-        pick = np.where(np.abs(left - np.arange(T)) <= np.abs(nearest - np.arange(T)), left, nearest)
+        pick = np.where(
+            np.abs(left - np.arange(T)) <= np.abs(nearest - np.arange(T)), left, nearest
+        )
         return mean[pick]
 
     good = kernel_mean(~labels)
@@ -316,7 +335,10 @@ def _check_pair(value, name):
     if (
         not isinstance(value, (tuple, list))
         or len(value) != 2
-        or not all(isinstance(v, numbers.Real) and not isinstance(v, bool) and np.isfinite(v) and v > 0 for v in value)
+        or not all(
+            isinstance(v, numbers.Real) and not isinstance(v, bool) and np.isfinite(v) and v > 0
+            for v in value
+        )
     ):
         raise ValueError(f"{name} must be a pair (r(0), r(1)) of positive numbers, got {value!r}")
     return float(value[0]), float(value[1])
@@ -324,13 +346,21 @@ def _check_pair(value, name):
 
 def check_donut_params(epsilon, r_alpha, r_beta, gamma, n_starts):
     """Validate the DMM hyper-parameters (raises ValueError)."""
-    if isinstance(epsilon, bool) or not isinstance(epsilon, numbers.Real) or not 0.0 <= epsilon <= 1.0:
+    if (
+        isinstance(epsilon, bool)
+        or not isinstance(epsilon, numbers.Real)
+        or not 0.0 <= epsilon <= 1.0
+    ):
         raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
     ra = _check_pair(r_alpha, "r_alpha")
     rb = _check_pair(r_beta, "r_beta")
     if ra[0] > rb[0] or ra[1] > rb[1]:
-        raise ValueError(f"need r_alpha <= r_beta at eps = 0 and 1, got r_alpha={r_alpha!r}, r_beta={r_beta!r}")
-    if gamma is not None and (isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not gamma > 1):
+        raise ValueError(
+            f"need r_alpha <= r_beta at eps = 0 and 1, got r_alpha={r_alpha!r}, r_beta={r_beta!r}"
+        )
+    if gamma is not None and (
+        isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not gamma > 1
+    ):
         raise ValueError(f"gamma must be None or a number > 1, got {gamma!r}")
     if isinstance(n_starts, bool) or not isinstance(n_starts, numbers.Integral) or n_starts < 1:
         raise ValueError(f"n_starts must be an integer >= 1, got {n_starts!r}")
@@ -396,8 +426,12 @@ class DonutMixtureModel:
         Returns:
             self.
         """
-        ra, rb = check_donut_params(self.epsilon, self.r_alpha, self.r_beta, self.gamma, self.n_starts)
-        settings = GMMSettings(self.max_components, self.reg_covar, self.bic_samples, self.n_components).validate()
+        ra, rb = check_donut_params(
+            self.epsilon, self.r_alpha, self.r_beta, self.gamma, self.n_starts
+        )
+        settings = GMMSettings(
+            self.max_components, self.reg_covar, self.bic_samples, self.n_components
+        ).validate()
         # One generator per fit, used for the EM seed and then for the ascent's starts.
         self._rng = check_random_state(self.random_state)
         Z = np.asarray(Z, dtype=float)
@@ -449,7 +483,11 @@ class DonutMixtureModel:
             v = np.zeros((T, Q))
         else:
             v = np.asarray(directions, dtype=float).reshape(T, Q)
-        mlen = np.sqrt(np.maximum(np.einsum("ni,ni->n", v, np.linalg.solve(metric, v[:, :, None])[:, :, 0]), 0.0))
+        mlen = np.sqrt(
+            np.maximum(
+                np.einsum("ni,ni->n", v, np.linalg.solve(metric, v[:, :, None])[:, :, 0]), 0.0
+            )
+        )
         ray = mlen > 1e-12
         d = np.where(ray[:, None], v / np.maximum(mlen, 1e-300)[:, None], 0.0)
         S = self.n_starts
@@ -457,7 +495,11 @@ class DonutMixtureModel:
         # spread over lambda = start_radius * (1 .. S) (jittered), so that some start
         # beyond the holes of the components near the mean. Free rows (no direction
         # known): full ascent from random directions.
-        lam0 = self.start_radius * np.arange(1, S + 1)[:, None] * np.exp(0.2 * rng.standard_normal((S, T)))
+        lam0 = (
+            self.start_radius
+            * np.arange(1, S + 1)[:, None]
+            * np.exp(0.2 * rng.standard_normal((S, T)))
+        )
         xi = rng.standard_normal((S, T, Q))
         xi /= np.maximum(np.linalg.norm(xi, axis=2, keepdims=True), 1e-300)
         chol_m = np.linalg.cholesky(metric)
@@ -487,8 +529,12 @@ class DonutMixtureModel:
         mu_top = np.take_along_axis(mu_k, top[:, :, None], axis=1)
         S_top = S_k[top]
         mixture = DonutMixture(
-            np.tile(h_top, (S, 1)), np.tile(mu_top, (S, 1, 1)), np.tile(S_top, (S, 1, 1, 1)),
-            self.r_alpha_, self.r_beta_, self.gamma_,
+            np.tile(h_top, (S, 1)),
+            np.tile(mu_top, (S, 1, 1)),
+            np.tile(S_top, (S, 1, 1, 1)),
+            self.r_alpha_,
+            self.r_beta_,
+            self.gamma_,
         )
         x, lp = mixture.ascend(x0, metric=row_metric, project=project)
         lam = np.einsum("nq,nq->n", x - base, dual).reshape(S, T)

@@ -113,7 +113,9 @@ def kernel_reference(Z, labels, t, width: float):
     spread = np.full(T, np.nan)
     has = w_ok > 1e-6 * N
     mean[has] = acc[has] / w_ok[has, None]
-    spread[has] = np.sqrt(np.maximum(acc2[has] / w_ok[has] - np.einsum("tq,tq->t", mean[has], mean[has]), 0.0))
+    spread[has] = np.sqrt(
+        np.maximum(acc2[has] / w_ok[has] - np.einsum("tq,tq->t", mean[has], mean[has]), 0.0)
+    )
     return mean, spread, support
 
 
@@ -150,8 +152,18 @@ def bend_directions(path, smoothing: float, memory: float):
     return curv / np.maximum(norm, 1e-300)[:, None]
 
 
-def danger_directions(failures: FailureSamples, Z, labels, t, prior, *, width: float = 0.01,
-                      min_support: float = 0.1, outlier: float = 2.0, memory: float = 0.02):
+def danger_directions(
+    failures: FailureSamples,
+    Z,
+    labels,
+    t,
+    prior,
+    *,
+    width: float = 0.01,
+    min_support: float = 0.1,
+    outlier: float = 2.0,
+    memory: float = 0.02,
+):
     """Unit danger direction of every failure sample (see the module doc).
 
     Args:
@@ -198,8 +210,17 @@ def danger_directions(failures: FailureSamples, Z, labels, t, prior, *, width: f
     return normals, referenced
 
 
-def default_margin(failures: FailureSamples, normals, referenced, Z, labels, t, *, width: float = 0.01,
-                   min_edges: int = 5) -> float:
+def default_margin(
+    failures: FailureSamples,
+    normals,
+    referenced,
+    Z,
+    labels,
+    t,
+    *,
+    width: float = 0.01,
+    min_edges: int = 5,
+) -> float:
     """The data-driven margin (standardised units, see the module doc).
 
     Half the median depth, along the danger direction and from the non-failed reference

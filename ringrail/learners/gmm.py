@@ -75,7 +75,7 @@ class GMR:
     n_in: int = 1
 
     @classmethod
-    def from_mixture(cls, gm: GaussianMixture, n_in: int = 1) -> "GMR":
+    def from_mixture(cls, gm: GaussianMixture, n_in: int = 1) -> GMR:
         """Build from a fitted scikit-learn GaussianMixture (covariance_type="full")."""
         return cls(np.array(gm.weights_), np.array(gm.means_), np.array(gm.covariances_), n_in)
 
@@ -251,7 +251,9 @@ def fit_time_gmm(
             if folds is None:
                 bics[k] = float(gm.bic(sub))
             else:
-                bics[k] = -sum(float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in folds)
+                bics[k] = -sum(
+                    float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in folds
+                )
         return bics[k]
 
     search_iter = min(max_iter, 50)
@@ -325,11 +327,13 @@ class GMMSettings:
     n_components: int | None = None
     selection: str = "bic"
 
-    def validate(self) -> "GMMSettings":
+    def validate(self) -> GMMSettings:
         """Raise ValueError naming the bad setting; returns self."""
         check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
         if not isinstance(self.selection, str) or self.selection not in SELECTIONS:
-            raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {self.selection!r}")
+            raise InvalidParameterError(
+                f"selection must be one of {SELECTIONS!r}, got {self.selection!r}"
+            )
         return self
 
 
@@ -344,15 +348,24 @@ _FIT_CACHE_SIZE = 8
 
 def _cache_key(t, Z, settings: GMMSettings, groups) -> str:
     h = hashlib.sha1()
-    for a in (np.ascontiguousarray(t, float), np.ascontiguousarray(Z, float), np.asarray(groups, float)):
+    for a in (
+        np.ascontiguousarray(t, float),
+        np.ascontiguousarray(Z, float),
+        np.asarray(groups, float),
+    ):
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
     h.update(repr(settings).encode())
     return h.hexdigest()
 
 
-def fit_gmr(settings: GMMSettings, t: np.ndarray, Z: np.ndarray, rng: np.random.Generator,
-            groups: np.ndarray | None = None) -> tuple[GMR, dict]:
+def fit_gmr(
+    settings: GMMSettings,
+    t: np.ndarray,
+    Z: np.ndarray,
+    rng: np.random.Generator,
+    groups: np.ndarray | None = None,
+) -> tuple[GMR, dict]:
     """:func:`fit_time_gmm` with the given settings, cached on data + settings.
 
     Args:
@@ -458,10 +471,15 @@ class GMMLearner(BaseLearner):
         self.gmm_settings().validate()
 
     def _fit_aligned(self, Z, aligned, rng):
-        labels, t = aligned.labels, aligned.t
+        t = aligned.t  # the baseline ignores the labels
         N, T, Q = Z.shape
-        self.gmr_, info = fit_gmr(self.gmm_settings(), np.tile(t, N), Z.reshape(N * T, Q), rng,
-                                  groups=np.repeat(np.arange(N), T))
+        self.gmr_, info = fit_gmr(
+            self.gmm_settings(),
+            np.tile(t, N),
+            Z.reshape(N * T, Q),
+            rng,
+            groups=np.repeat(np.arange(N), T),
+        )
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
 

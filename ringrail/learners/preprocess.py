@@ -45,7 +45,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ringrail.errors import InvalidParameterError, RingRailError
-from ringrail.learners.rotations import as_quaternions, mean_rotation, quat_exp, quat_log, unwrap_rotvec
+from ringrail.learners.rotations import (
+    as_quaternions,
+    mean_rotation,
+    quat_exp,
+    quat_log,
+    unwrap_rotvec,
+)
 
 __all__ = [
     "DTWBackendError",
@@ -101,7 +107,7 @@ def check_dtw_backend() -> None:
         raise DTWBackendError(
             "dtaidistance's C library (dtaidistance.dtw_cc) is not available; ringrail refuses "
             "the pure-Python DTW fallback (about 100x slower). Reinstall dtaidistance from a "
-            "wheel, or run `python -c \"from dtaidistance import dtw; dtw.try_import_c(verbose=True)\"` "
+            'wheel, or run `python -c "from dtaidistance import dtw; dtw.try_import_c(verbose=True)"` '
             "for the build error. Use align='linear' to skip DTW."
         )
     _DTW_CHECKED = True
@@ -151,7 +157,9 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
     n_features = None
     for i, item in enumerate(items):
         if np.iscomplexobj(item):
-            raise InvalidParameterError(f"{name_X}[{i}] must be real, got complex values: casting would drop the imaginary part")
+            raise InvalidParameterError(
+                f"{name_X}[{i}] must be real, got complex values: casting would drop the imaginary part"
+            )
         try:
             arr = np.array(item, dtype=float)
         except (TypeError, ValueError):
@@ -161,7 +169,9 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
         if arr.ndim != 2:
             raise ValueError(f"{name_X}[{i}] must have shape (T, Q), got shape {arr.shape!r}")
         if arr.shape[0] < 2:
-            raise ValueError(f"{name_X}[{i}] must have at least 2 time steps, got shape {arr.shape!r}")
+            raise ValueError(
+                f"{name_X}[{i}] must have at least 2 time steps, got shape {arr.shape!r}"
+            )
         if arr.shape[1] < 1:
             raise ValueError(f"{name_X}[{i}] must have Q >= 1 columns, got shape {arr.shape!r}")
         bad = ~np.isfinite(arr)
@@ -182,11 +192,15 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
     if labels is None:
         return demos, [np.zeros(len(d), dtype=bool) for d in demos]
     if isinstance(labels, (str, bytes)):
-        raise ValueError(f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}")
+        raise ValueError(
+            f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}"
+        )
     try:
         lab_items = list(labels)
     except TypeError:
-        raise ValueError(f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}") from None
+        raise ValueError(
+            f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}"
+        ) from None
     if len(lab_items) != len(demos):
         raise ValueError(
             f"{name_labels} must have one array per demonstration ({len(demos)}), got {len(lab_items)!r}"
@@ -266,7 +280,9 @@ def dtw_path(reference: np.ndarray, series: np.ndarray, band: float | None = DTW
     return path[:, 0], path[:, 1]
 
 
-def warp_to_reference(series: np.ndarray, labels: np.ndarray, i: np.ndarray, j: np.ndarray, n_ref: int):
+def warp_to_reference(
+    series: np.ndarray, labels: np.ndarray, i: np.ndarray, j: np.ndarray, n_ref: int
+):
     """Map a series onto the reference's time axis along a DTW path.
 
     Samples matched to the same reference step are averaged; a reference step is
@@ -373,8 +389,15 @@ class AlignedDemos:
     failure_index: np.ndarray
 
 
-def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = None, reference: int | None = None,
-                dtw_band: float | None = DTW_BAND):
+def align_demos(
+    demos,
+    labels,
+    *,
+    method: str = "dtw",
+    n_samples: int | None = None,
+    reference: int | None = None,
+    dtw_band: float | None = DTW_BAND,
+):
     """Align validated demos onto one time grid.
 
     Args:
@@ -416,7 +439,9 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
                 i, j = dtw_path(ref_z, (d - centre) / scale, band=dtw_band)
                 w, wl = warp_to_reference(d, lab, i, j, n_ref)
                 # Mean reference time matched to each demo sample j.
-                t_of_j = np.bincount(j, weights=i, minlength=len(d)) / np.bincount(j, minlength=len(d))
+                t_of_j = np.bincount(j, weights=i, minlength=len(d)) / np.bincount(
+                    j, minlength=len(d)
+                )
                 f_times.append(t_of_j[lab] / (n_ref - 1))
             warped.append(w)
             warped_lab.append(wl)
@@ -434,8 +459,12 @@ def align_demos(demos, labels, *, method: str = "dtw", n_samples: int | None = N
         reference=ref,
         failed=L.any(axis=1),
         failure_t=np.concatenate(f_times) if f_times else np.zeros(0),
-        failure_x=np.concatenate([d[lab] for d, lab in zip(demos, labels)]) if demos else np.zeros((0, Q)),
-        failure_demo=np.concatenate([np.full(int(lab.sum()), k) for k, lab in enumerate(labels)]).astype(int),
+        failure_x=np.concatenate([d[lab] for d, lab in zip(demos, labels)])
+        if demos
+        else np.zeros((0, Q)),
+        failure_demo=np.concatenate(
+            [np.full(int(lab.sum()), k) for k, lab in enumerate(labels)]
+        ).astype(int),
         failure_index=np.concatenate([np.flatnonzero(lab) for lab in labels]).astype(int),
     )
 
@@ -447,7 +476,9 @@ def _check_rotation_length(rotation_length):
         or not np.isfinite(rotation_length)
         or rotation_length <= 0
     ):
-        raise ValueError(f"rotation_length must be a positive finite number (metres per radian), got {rotation_length!r}")
+        raise ValueError(
+            f"rotation_length must be a positive finite number (metres per radian), got {rotation_length!r}"
+        )
     return float(rotation_length)
 
 
@@ -481,7 +512,10 @@ def poses_to_features(poses, rotation_length: float = 0.01, q_ref=None):
     # Each demo's rotation vectors are unwrapped along time, so orientations more than
     # 180 degrees from the mean (a ring carried round a sharp bend) stay continuous.
     feats = [
-        np.hstack([a[:, :3], rotation_length * unwrap_rotvec(quat_log(a[:, 3:], q_ref, warn=False))]) for a in arrs
+        np.hstack(
+            [a[:, :3], rotation_length * unwrap_rotvec(quat_log(a[:, 3:], q_ref, warn=False))]
+        )
+        for a in arrs
     ]
     return feats, q_ref
 

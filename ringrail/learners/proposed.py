@@ -70,13 +70,13 @@ from ringrail.learners.base import BaseLearner, check_number, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
 from ringrail.learners.failures import (
     FailureSamples,
-    kernel_reference,
     HingeAvoid,
     PaperAvoid,
     SideAvoid,
     danger_directions,
-    near_in_time,
     default_margin,
+    kernel_reference,
+    near_in_time,
     transported,
 )
 from ringrail.learners.gmm import fit_gmr
@@ -120,7 +120,9 @@ class ProposedObjective:
         self.data = data
         self.T = T = data.targets[0][1].shape[0]
         # Per-step weights (T, 1), so that every term below broadcasts the same way.
-        self.targets = [(np.broadcast_to(np.asarray(w, float), (T,))[:, None], m) for w, m in data.targets]
+        self.targets = [
+            (np.broadcast_to(np.asarray(w, float), (T,))[:, None], m) for w, m in data.targets
+        ]
         h = 1.0 / (T - 1)
         self.c4 = data.alpha4 * h**-4
         self.c5 = data.alpha5 * h**-2
@@ -295,7 +297,9 @@ class ProposedLearner(BaseLearner):
         for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5", "grad_smoothing"):
             check_number(getattr(self, name), name)
         if self.alpha1 + self.alpha2 <= 0:
-            raise ValueError(f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}")
+            raise ValueError(
+                f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}"
+            )
         for name in ("margin", "d_max"):
             value = getattr(self, name)
             if value is not None and check_number(value, name) <= 0:
@@ -349,7 +353,9 @@ class ProposedLearner(BaseLearner):
         if len(fails) and self.alpha3 > 0:
             avoid, margin = self._avoid_term(fails, Z, labels, t, prior)
         ref_diff, diff_weight = self._grad_reference(Z, labels)
-        obj = ProposedObjective(ObjectiveData(targets, self.alpha4, self.alpha5, ref_diff, diff_weight, avoid))
+        obj = ProposedObjective(
+            ObjectiveData(targets, self.alpha4, self.alpha5, ref_diff, diff_weight, avoid)
+        )
         t0 = time.perf_counter()
         X, res = optimise(obj, self.max_iter, self.tol)
         self.optimize_seconds_ = time.perf_counter() - t0
@@ -398,7 +404,9 @@ class ProposedLearner(BaseLearner):
         tt = np.broadcast_to(t, (N, T))
         self.success_gmr_ = None
         if succ.any():
-            self.success_gmr_ = fit_gmr(self.gmm_settings(), tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)[0]
+            self.success_gmr_ = fit_gmr(
+                self.gmm_settings(), tt[succ].ravel(), Z[succ].reshape(-1, Q), rng
+            )[0]
         elif (~labels).sum() >= 2 * (Q + 1):
             # No successful demo: the failed demos' non-failed steps. Where every demo
             # failed at once, the GMR would extrapolate its local linear pieces across

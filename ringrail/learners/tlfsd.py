@@ -171,7 +171,9 @@ class TLFSDLearner(BaseLearner):
         if isinstance(m, bool) or not isinstance(m, numbers.Real) or not 0 <= m < 1:
             raise ValueError(f"max_repulsion must be in [0, 1), got {m!r}")
         if not isinstance(self.failure_metric, str) or self.failure_metric not in FAILURE_METRICS:
-            raise ValueError(f"failure_metric must be one of {FAILURE_METRICS!r}, got {self.failure_metric!r}")
+            raise ValueError(
+                f"failure_metric must be one of {FAILURE_METRICS!r}, got {self.failure_metric!r}"
+            )
         if not isinstance(self.gradient, str) or self.gradient not in GRADIENTS:
             raise ValueError(f"gradient must be one of {GRADIENTS!r}, got {self.gradient!r}")
         v = self.max_iter
@@ -191,7 +193,9 @@ class TLFSDLearner(BaseLearner):
         settings = self.gmm_settings()
 
         def gmr_at_t(rows):
-            return fit_gmr(settings, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(t, return_cov=True)
+            return fit_gmr(settings, tt[rows].ravel(), Z[rows].reshape(-1, Q), rng)[0].predict(
+                t, return_cov=True
+            )
 
         mu_f = cov_f = None
         if failed.any():
@@ -209,25 +213,40 @@ class TLFSDLearner(BaseLearner):
         if mu_f is not None:
             dist = np.linalg.norm(mu_s - mu_f, axis=1)
             w = dist / dist.max() if dist.max() > 0 else np.zeros(T)
-            M_f = cov_f if self.failure_metric == "covariance" else np.linalg.inv(cov_f + self.reg_covar * eye)
+            M_f = (
+                cov_f
+                if self.failure_metric == "covariance"
+                else np.linalg.inv(cov_f + self.reg_covar * eye)
+            )
             # Boundedness cap (module doc): largest eigenvalue of S_s^{1/2} M_f S_s^{1/2}.
             Ls = np.linalg.cholesky(cov_s)
             lam = np.linalg.eigvalsh(np.einsum("tji,tjk,tkl->til", Ls, M_f, Ls))[:, -1]
             wl = w * np.maximum(lam, 0.0)
-            cap = np.where(wl > self.max_repulsion, self.max_repulsion / np.maximum(wl, 1e-300), 1.0)
+            cap = np.where(
+                wl > self.max_repulsion, self.max_repulsion / np.maximum(wl, 1e-300), 1.0
+            )
             w = w * cap
-        obj = TLFSDObjective(mu_s, prec_s, mu_f, M_f, w, float(self.alpha), float(self.k_elastic), start, end)
+        obj = TLFSDObjective(
+            mu_s, prec_s, mu_f, M_f, w, float(self.alpha), float(self.k_elastic), start, end
+        )
         x0 = mu_s[1:-1].ravel()
         t0 = time.perf_counter()
         if T == 2:
             X, nit, nfev = obj.full(np.zeros(0)), 0, 0
         elif self.gradient == "analytic":
-            res = minimize(obj.value_and_grad, x0, jac=True, method="L-BFGS-B",
-                           options={"maxiter": self.max_iter, "ftol": 1e-12, "gtol": 1e-9})
+            res = minimize(
+                obj.value_and_grad,
+                x0,
+                jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": self.max_iter, "ftol": 1e-12, "gtol": 1e-9},
+            )
             X, nit, nfev = obj.full(res.x), res.nit, res.nfev
         else:
             # The reference: scipy's BFGS with forward-difference gradients, tol=1e-6.
-            res = minimize(obj.value, x0, method="BFGS", tol=1e-6, options={"maxiter": self.max_iter})
+            res = minimize(
+                obj.value, x0, method="BFGS", tol=1e-6, options={"maxiter": self.max_iter}
+            )
             X, nit, nfev = obj.full(res.x), res.nit, res.nfev
         self.optimize_seconds_ = time.perf_counter() - t0
         self.trajectory_ = X

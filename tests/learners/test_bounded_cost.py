@@ -17,7 +17,9 @@ def test_huge_n_samples_is_refused_before_any_work(name):
     with pytest.raises(InvalidParameterError, match=r"n_samples.*10000"):
         make_learner(name, n_samples=10**6).fit(X, L)
     # The cap itself is accepted (the grid is the cost driver, not the demos' length).
-    assert make_learner("gmm", n_samples=preprocess.MAX_SAMPLES, n_components=4).fit(X, L).t_.shape == (10_000,)
+    assert make_learner("gmm", n_samples=preprocess.MAX_SAMPLES, n_components=4).fit(
+        X, L
+    ).t_.shape == (10_000,)
 
 
 def test_long_demos_get_a_capped_grid():
@@ -37,7 +39,9 @@ def test_complex_data_is_refused(name):
 
 def test_absurd_n_components_is_refused_with_the_limit():
     X, L = wave_demos(np.random.default_rng(2))
-    with pytest.raises(InvalidParameterError, match=r"n_components=1000000 .*choose n_components <= \d+"):
+    with pytest.raises(
+        InvalidParameterError, match=r"n_components=1000000 .*choose n_components <= \d+"
+    ):
         make_learner("gmm", n_components=10**6).fit(X, L)
 
 

@@ -68,7 +68,9 @@ def test_hyper_parameters_stored_unchanged(name, data):
     assert before.keys() == after.keys()
     for key in before:
         assert after[key] is before[key], key  # not replaced...
-        assert type(after[key]) is type(snapshot[key]) and after[key] == snapshot[key], key  # ...nor mutated
+        assert type(after[key]) is type(snapshot[key]) and after[key] == snapshot[key], (
+            key
+        )  # ...nor mutated
     assert clone(learner).get_params().keys() == before.keys()
 
 

@@ -80,7 +80,9 @@ def test_validity_conditions():
     with pytest.raises(ValueError, match="negative"):
         DonutMixture(np.ones(1), np.zeros((1, 3)), np.eye(3)[None], 0.5, 1.0, 3.0)
     # Numerically: the valid donut is >= 0 on a grid through its centre.
-    dm = DonutMixture(np.ones(1), np.zeros((1, 2)), np.eye(2)[None], 0.5, 1.0, default_gamma(2.0, 2))
+    dm = DonutMixture(
+        np.ones(1), np.zeros((1, 2)), np.eye(2)[None], 0.5, 1.0, default_gamma(2.0, 2)
+    )
     grid = np.stack(np.meshgrid(np.linspace(-4, 4, 41), np.linspace(-4, 4, 41)), -1).reshape(-1, 2)
     assert dm.pdf(grid).min() >= 0
 
@@ -89,7 +91,9 @@ def test_epsilon_zero_is_the_gaussian():
     from scipy.stats import multivariate_normal as mvn
 
     S = np.array([[1.0, 0.3], [0.3, 0.5]])
-    dm = DonutMixture(np.ones(1), np.zeros((1, 2)), S[None], spread(0.0, 1.0, 0.5), spread(0.0, 1.0, 1.0), 1.9)
+    dm = DonutMixture(
+        np.ones(1), np.zeros((1, 2)), S[None], spread(0.0, 1.0, 0.5), spread(0.0, 1.0, 1.0), 1.9
+    )
     x = np.random.default_rng(0).normal(size=(10, 2))
     np.testing.assert_allclose(dm.pdf(x), mvn(np.zeros(2), S).pdf(x), rtol=1e-10)
 

@@ -18,7 +18,9 @@ def _half_circle_set(rng, n_succ, n_fail, centres=None, T=120, amp=0.8, noise=0.
     X, L = [], []
     for i in range(n_succ + n_fail):
         s = np.linspace(0.0, 1.0, T)
-        y = np.stack([np.cos(np.pi * s), np.sin(np.pi * s)], axis=1) + noise * rng.standard_normal((T, 2))
+        y = np.stack([np.cos(np.pi * s), np.sin(np.pi * s)], axis=1) + noise * rng.standard_normal(
+            (T, 2)
+        )
         lab = np.zeros(T, dtype=bool)
         if i >= n_succ:
             c = 0.5 if centres is None else centres[i - n_succ]
@@ -47,7 +49,9 @@ def test_proposed_stays_out_where_gmm_enters():
 def test_all_failed_set_uses_the_non_failed_segments():
     # Every demo fails, at different times: the prior is built from the steps that did
     # not fail, and the result avoids every failure.
-    X, L = _half_circle_set(np.random.default_rng(1), n_succ=0, n_fail=4, centres=[0.3, 0.45, 0.6, 0.75])
+    X, L = _half_circle_set(
+        np.random.default_rng(1), n_succ=0, n_fail=4, centres=[0.3, 0.45, 0.6, 0.75]
+    )
     gmm = make_learner("gmm", random_state=0).fit(X, L).reproduce(200)
     learner = make_learner("proposed", random_state=0).fit(X, L)
     prop = learner.reproduce(200)
@@ -100,7 +104,9 @@ def test_scale_invariance_of_the_defaults():
     np.testing.assert_allclose(b, 1000.0 * a, rtol=1e-5, atol=1e-3)
 
 
-@pytest.mark.parametrize("bad", [{"avoid": "soft"}, {"alpha3": -1.0}, {"epsilon": 1.5}, {"d_max": 0.0}, {"n_near": 0}])
+@pytest.mark.parametrize(
+    "bad", [{"avoid": "soft"}, {"alpha3": -1.0}, {"epsilon": 1.5}, {"d_max": 0.0}, {"n_near": 0}]
+)
 def test_proposed_bad_hyper_parameters(bad):
     X, L = _half_circle_set(np.random.default_rng(0), n_succ=1, n_fail=1, T=30)
     name = next(iter(bad))
@@ -114,10 +120,14 @@ def _band_signal_set(rng, T=200, n=6, n_failed=3, band=0.15):
     g = np.sin(2 * np.pi * t)
     X, L = [], []
     for i in range(n):
-        y = g * (1 + 0.03 * rng.standard_normal()) + 0.01 * np.sin(2 * np.pi * (rng.uniform(0.5, 3) * t + rng.random()))
+        y = g * (1 + 0.03 * rng.standard_normal()) + 0.01 * np.sin(
+            2 * np.pi * (rng.uniform(0.5, 3) * t + rng.random())
+        )
         y = y + 0.005 * rng.standard_normal(T)
         if i < n_failed:
-            y = y + rng.uniform(0.35, 0.55) * np.exp(-0.5 * ((t - 0.25 - 0.03 * rng.standard_normal()) / 0.05) ** 2)
+            y = y + rng.uniform(0.35, 0.55) * np.exp(
+                -0.5 * ((t - 0.25 - 0.03 * rng.standard_normal()) / 0.05) ** 2
+            )
         X.append(y[:, None])
         L.append(np.abs(y - g) > band)
     return X, L, g
@@ -134,14 +144,18 @@ def test_band_study_proposed_stays_in_the_band(seed):
     # positions instead, 0.09-0.12 -- still inside the band, but pushed off course).
     assert np.abs(Y - g).max() < 0.075
     assert np.sqrt(np.mean((Y - g) ** 2)) < 0.03
-    gmm = make_learner("gmm", random_state=0).fit(X).reproduce(len(g))[:, 0]  # no labels, as in the study
+    gmm = (
+        make_learner("gmm", random_state=0).fit(X).reproduce(len(g))[:, 0]
+    )  # no labels, as in the study
     assert np.abs(gmm - g).max() > 0.15
 
 
 @pytest.mark.parametrize("avoid, name", [("side", "margin"), ("hinge", "d_max")])
 def test_explicit_margin_is_in_data_units(avoid, name):
     X, L = _half_circle_set(np.random.default_rng(4), n_succ=2, n_fail=2, T=60)
-    learner = make_learner("proposed", random_state=0, avoid=avoid, **{name: 0.2}).fit([10 * x for x in X], L)
+    learner = make_learner("proposed", random_state=0, avoid=avoid, **{name: 0.2}).fit(
+        [10 * x for x in X], L
+    )
     assert learner.margin_ == pytest.approx(0.2)
     auto = make_learner("proposed", random_state=0, avoid=avoid).fit(X, L)
     assert 0 < auto.margin_ < 1.0
@@ -188,7 +202,9 @@ def test_every_demo_cuts_the_corner_and_the_reproduction_clears_it(seed):
     assert _corner_radius(prop.reproduce(300)) > 0.94
     assert prop.referenced_.mean() < 0.05  # the bend, not a reference, gave the side
     for name, kw in (("gmm", {}), ("tlfsd", {}), ("proposed", {"avoid": "hinge", "d_max": 0.1})):
-        assert _corner_radius(make_learner(name, random_state=0, **kw).fit(X, L).reproduce(300)) < 0.94
+        assert (
+            _corner_radius(make_learner(name, random_state=0, **kw).fit(X, L).reproduce(300)) < 0.94
+        )
     default = make_learner("proposed", random_state=0).fit(X, L).reproduce(300)
     gmm = make_learner("gmm", random_state=0).fit(X, L).reproduce(300)
     assert _corner_radius(default) > _corner_radius(gmm)  # the right side, too little
@@ -205,7 +221,9 @@ def test_a_failure_on_the_far_side_does_not_move_the_reproduction():
     bump = np.exp(-0.5 * ((t - 0.5) / 0.05) ** 2)
     bad[:, 1] += 2.0 * bump
     lab = bump > 0.5  # only the far part is failed
-    with_f = make_learner("proposed", random_state=0, alpha2=0.0).fit(X + [bad], [np.zeros(100, bool)] * 3 + [lab])
+    with_f = make_learner("proposed", random_state=0, alpha2=0.0).fit(
+        X + [bad], [np.zeros(100, bool)] * 3 + [lab]
+    )
     assert with_f.costs_["avoid"] == 0.0
     without = make_learner("proposed", random_state=0, alpha2=0.0).fit(X, None)
     np.testing.assert_allclose(with_f.m_s_, without.m_s_, atol=1e-9)

@@ -43,7 +43,9 @@ def test_gmr_uses_responsibilities_and_spread_of_means():
 
 
 def test_gmr_is_stable_far_from_the_data():
-    gmr = GMR(np.array([0.5, 0.5]), np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([np.eye(2) * 1e-4] * 2))
+    gmr = GMR(
+        np.array([0.5, 0.5]), np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([np.eye(2) * 1e-4] * 2)
+    )
     m = gmr.predict(np.array([-50.0, 60.0]))
     assert np.all(np.isfinite(m))
 

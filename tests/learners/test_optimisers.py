@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import check_grad
 
-from ringrail.learners.objective import BandedQuadratic
 from ringrail.learners.failures import HingeAvoid, PaperAvoid, SideAvoid, near_in_time
+from ringrail.learners.objective import BandedQuadratic
 from ringrail.learners.proposed import ObjectiveData, ProposedObjective
 from ringrail.learners.tlfsd import TLFSDObjective
 
@@ -32,7 +32,9 @@ def _avoid_term(mode, rng, T, Q, F=40, k=8):
 def _proposed_objective(mode, rng, T=30, Q=3):
     data = ObjectiveData(
         targets=[(1.0, rng.normal(size=(T, Q))), (0.3, rng.normal(size=(T, Q)))],
-        alpha4=1e-5, alpha5=1e-2, ref_diff=rng.normal(size=(T - 1, Q)) * 0.1,
+        alpha4=1e-5,
+        alpha5=1e-2,
+        ref_diff=rng.normal(size=(T - 1, Q)) * 0.1,
         diff_weight=(rng.random(T - 1) > 0.2).astype(float),
         avoid=None if mode is None else _avoid_term(mode, rng, T, Q),
     )
@@ -71,7 +73,7 @@ def test_side_term_is_one_sided_and_exact():
         J, G = term.value_and_grad(np.array([[x, y]]))
         assert J == 0.0 and not G.any()
     J, G = term.value_and_grad(np.array([[0.25, 7.0]]))
-    assert J == pytest.approx(0.75**2) and G == pytest.approx(np.array([[1.5, 0.0]]))
+    assert pytest.approx(0.75**2) == J and pytest.approx(np.array([[1.5, 0.0]])) == G
 
 
 def test_proposed_terms_sum_to_value():
@@ -97,8 +99,15 @@ def test_tlfsd_gradient_matches_finite_differences():
         return np.einsum("tij,tkj->tik", A, A) + 0.5 * np.eye(Q)
 
     obj = TLFSDObjective(
-        rng.normal(size=(T, Q)), spd(), rng.normal(size=(T, Q)), spd(), rng.random(T) * 0.3,
-        1.0, 1e-2, rng.normal(size=Q), rng.normal(size=Q),
+        rng.normal(size=(T, Q)),
+        spd(),
+        rng.normal(size=(T, Q)),
+        spd(),
+        rng.random(T) * 0.3,
+        1.0,
+        1e-2,
+        rng.normal(size=Q),
+        rng.normal(size=Q),
     )
     f = lambda x: obj.value_and_grad(x)[0]  # noqa: E731
     g = lambda x: obj.value_and_grad(x)[1]  # noqa: E731

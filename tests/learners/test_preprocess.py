@@ -79,11 +79,15 @@ def test_labels_travel_with_the_warp():
     u = np.linspace(0, 1, 150)
     demo = _curve(u**1.5)
     lab = (u**1.5 > 0.6) & (u**1.5 < 0.7)  # failure at phase 0.6..0.7
-    aligned = preprocess.align_demos([ref, demo], [np.zeros(n, bool), lab], method="dtw", n_samples=101)
+    aligned = preprocess.align_demos(
+        [ref, demo], [np.zeros(n, bool), lab], method="dtw", n_samples=101
+    )
     assert aligned.reference == 0
     assert aligned.Y.shape == (2, 101, 3)
     t_fail = aligned.t[aligned.labels[1]]
-    assert t_fail.min() == pytest.approx(0.6, abs=0.03) and t_fail.max() == pytest.approx(0.7, abs=0.03)
+    assert t_fail.min() == pytest.approx(0.6, abs=0.03) and t_fail.max() == pytest.approx(
+        0.7, abs=0.03
+    )
     assert not aligned.labels[0].any()
     assert aligned.failed.tolist() == [False, True]
 
@@ -94,7 +98,17 @@ def test_resample_labels_never_drops_a_failure():
     out = preprocess.resample_labels(lab, 50)
     assert out.sum() == 1 and out[round(457 / 999 * 49)]
     up = preprocess.resample_labels(np.array([False, True, False]), 9)
-    assert up.tolist() == [False, False, False, True, True, True, False, False, False]  # nearest step
+    assert up.tolist() == [
+        False,
+        False,
+        False,
+        True,
+        True,
+        True,
+        False,
+        False,
+        False,
+    ]  # nearest step
 
 
 def test_resample_linear_is_exact_on_lines():
@@ -149,7 +163,9 @@ def test_pose_features_round_trip():
     assert feats[0].shape == (30, 6)
     back = preprocess.features_to_poses(feats[0], q_ref, rotation_length=0.02)
     np.testing.assert_allclose(back[:, :3], poses[:, :3])
-    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", back[:, 3:], poses[:, 3:])), 1.0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.abs(np.einsum("ij,ij->i", back[:, 3:], poses[:, 3:])), 1.0, atol=1e-12
+    )
     with pytest.raises(ValueError, match="rotation_length"):
         preprocess.poses_to_features([poses], rotation_length=0.0)
     with pytest.raises(ValueError, match=r"pose\[0\] must have shape"):
@@ -206,7 +222,9 @@ def test_missing_dtw_c_library_fails_loudly(monkeypatch):
     with pytest.raises(preprocess.DTWBackendError, match="C library"):
         preprocess.dtw_path(np.zeros((5, 2)), np.ones((6, 2)))
     # Linear alignment does not need it.
-    aligned = preprocess.align_demos([np.zeros((5, 2)), np.ones((6, 2))], [np.zeros(5, bool), np.zeros(6, bool)], method="linear")
+    aligned = preprocess.align_demos(
+        [np.zeros((5, 2)), np.ones((6, 2))], [np.zeros(5, bool), np.zeros(6, bool)], method="linear"
+    )
     assert aligned.Y.shape == (2, 5, 2)
 
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ringrail.learners import base
-from ringrail.learners import available_learners, make_learner, register_learner
+from ringrail.learners import available_learners, base, make_learner, register_learner
 
 
 def test_decorator_returns_the_object_and_duplicates_raise(monkeypatch):
@@ -25,7 +24,9 @@ def test_decorator_returns_the_object_and_duplicates_raise(monkeypatch):
 
 
 def test_unknown_name_lists_available():
-    with pytest.raises(ValueError, match=r"unknown learner 'nope'; available: \[.*'gmm'.*'proposed'.*'tlfsd'"):
+    with pytest.raises(
+        ValueError, match=r"unknown learner 'nope'; available: \[.*'gmm'.*'proposed'.*'tlfsd'"
+    ):
         make_learner("nope")
     with pytest.raises(ValueError, match="non-empty string"):
         register_learner("")
