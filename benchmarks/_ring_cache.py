@@ -81,7 +81,7 @@ def demo_file(scenario: RingScenario, seed: int, cache_dir) -> Path:
             )
             demo_set = collect(env, op, scenario.n_demos, seed=subseed(seed, "demos", 1))
         else:
-            from ringrail.eval.sweep import mixed_demo_set
+            from ringrail.eval.demosets import mixed_demo_set
 
             demo_set, _ = mixed_demo_set(
                 env,
@@ -116,7 +116,7 @@ def score(scenario: RingScenario, seed: int, learners: dict[str, dict], cache_di
             demos=str(path),
             learner_kwargs={spec["name"]: dict(spec.get("kwargs", {}))},
         )
-        res = evaluate_seed(cfg, seed)
+        res = evaluate_seed(cfg, seed).to_dict()
         rec = res["records"][0]
         out.append(
             {
