@@ -272,6 +272,9 @@ def dtw_path(reference: np.ndarray, series: np.ndarray, band: float | None = DTW
 
     a = np.ascontiguousarray(reference, dtype=np.double)
     b = np.ascontiguousarray(series, dtype=np.double)
+    if a.ndim == 2 and a.shape[1] == 1:
+        # dtaidistance takes (T, 1) for a 1-D series but then runs its 1-D kernel on it.
+        a, b = a[:, 0].copy(), b[:, 0].copy()
     window = dtw_window(len(a), len(b), band)
     # warping_path_fast runs the compiled ndim kernel on the compact (banded) cost
     # matrix and backtracks in C. (dtw_ndim.warping_path is ~100x slower.)
