@@ -19,10 +19,19 @@ The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
               + a4 h^-4 sum_t |X_{t+1} - 2 X_t + X_{t-1}|^2                      (J_smooth, eq. 13)
               + a5 h^-2 sum_t mean_n |(X_{t+1} - X_t) - (x^n_{t+1} - x^n_t)|^2 ]  (J_grad, eq. 14)
 
-``avoid="hinge"`` (default): phi = max(0, d_max - d)^2, one-sided, over F(t) = the
-failure points within ``time_window`` of t (found once with a scipy cKDTree on the
-failure times), thinned evenly in time to at most k = ``n_near``. Two refinements make
-"near" mean "near in the sense of the task":
+F(t) = the failure points within ``time_window`` of t (found once with a scipy cKDTree
+on the failure times), thinned evenly in time to at most k = ``n_near``.
+
+``avoid="side"`` (default): phi_f = max(0, n_f . (X_t - p_f(t)) + margin)^2, a one-sided
+half-space on the side the failure deviated to, ``margin`` behind the failure's own
+position (danger directions n_f, the transported points p_f and the data-driven margin:
+:mod:`ringrail.learners.failures`). The DMM mode's weight a2 is applied per step, times
+the failed demos' local share of non-failed samples: where they failed, their mode is
+not evidence of a good state.
+
+``avoid="hinge"`` (the previous default): phi = max(0, d_max - d)^2 over the same pairs.
+Two refinements make "near" mean "near in the sense of the task" (both also used by
+"side" through p_f):
 
 * *transport*: a failure observed at t_f with offset o_f = x_f - m(t_f) from the prior
   m (= m_s, or m_f without a prior) is compared with X_t as the point m(t) + o_f, i.e.
@@ -46,10 +55,10 @@ reference velocity (the demos' mean) is low-passed by a Gaussian of std ``grad_s
 
 Scale: everything is computed in the learner's isotropically standardised units (data
 divided by its overall spread), so the weights mean the same for a 2-D study with unit
-amplitudes and for ring poses in metres. ``d_max=None`` (default) sets d_max to half the
-median distance between the failure points and the prior (m_s, or m_f without one)
-at their time: the hinge then only acts where the reproduction drifts at least
-halfway towards where failures typically happened. A number is taken in the data's units (e.g. metres).
+amplitudes and for ring poses in metres. For "hinge"/"paper", ``d_max=None`` sets d_max
+to half the median distance between the failure points and the prior (m_s, or m_f
+without one) at their time -- a margin that grows with the failures' size, which is why
+"side" replaced it. ``margin`` and ``d_max`` given as numbers are in the data's units.
 
 The optimisation is scipy's L-BFGS-B with analytic gradients, started from the exact
 minimiser of the quadratic terms and preconditioned by their banded Cholesky factor
