@@ -19,10 +19,19 @@ The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
               + a4 h^-4 sum_t |X_{t+1} - 2 X_t + X_{t-1}|^2                      (J_smooth, eq. 13)
               + a5 h^-2 sum_t mean_n |(X_{t+1} - X_t) - (x^n_{t+1} - x^n_t)|^2 ]  (J_grad, eq. 14)
 
-``avoid="hinge"`` (default): phi = max(0, d_max - d)^2, one-sided, over F(t) = the
-failure points within ``time_window`` of t (found once with a scipy cKDTree on the
-failure times), thinned evenly in time to at most k = ``n_near``. Two refinements make
-"near" mean "near in the sense of the task":
+F(t) = the failure points within ``time_window`` of t (found once with a scipy cKDTree
+on the failure times), thinned evenly in time to at most k = ``n_near``.
+
+``avoid="side"`` (default): phi_f = max(0, n_f . (X_t - p_f(t)) + margin)^2, a one-sided
+half-space on the side the failure deviated to, ``margin`` behind the failure's own
+position (danger directions n_f, the transported points p_f and the data-driven margin:
+:mod:`ringrail.learners.failures`). The DMM mode's weight a2 is applied per step, times
+the failed demos' local share of non-failed samples: where they failed, their mode is
+not evidence of a good state.
+
+``avoid="hinge"`` (the previous default): phi = max(0, d_max - d)^2 over the same pairs.
+Two refinements make "near" mean "near in the sense of the task" (both also used by
+"side" through p_f):
 
 * *transport*: a failure observed at t_f with offset o_f = x_f - m(t_f) from the prior
   m (= m_s, or m_f without a prior) is compared with X_t as the point m(t) + o_f, i.e.
@@ -46,10 +55,10 @@ reference velocity (the demos' mean) is low-passed by a Gaussian of std ``grad_s
 
 Scale: everything is computed in the learner's isotropically standardised units (data
 divided by its overall spread), so the weights mean the same for a 2-D study with unit
-amplitudes and for ring poses in metres. ``d_max=None`` (default) sets d_max to half the
-median distance between the failure points and the prior (m_s, or m_f without one)
-at their time: the hinge then only acts where the reproduction drifts at least
-halfway towards where failures typically happened. A number is taken in the data's units (e.g. metres).
+amplitudes and for ring poses in metres. For "hinge"/"paper", ``d_max=None`` sets d_max
+to half the median distance between the failure points and the prior (m_s, or m_f
+without one) at their time -- a margin that grows with the failures' size, which is why
+"side" replaced it. ``margin`` and ``d_max`` given as numbers are in the data's units.
 
 The optimisation is scipy's L-BFGS-B with analytic gradients, started from the exact
 minimiser of the quadratic terms and preconditioned by their banded Cholesky factor
@@ -70,13 +79,13 @@ from ringrail.learners.base import BaseLearner, check_number, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
 from ringrail.learners.failures import (
     FailureSamples,
-    kernel_reference,
     HingeAvoid,
     PaperAvoid,
     SideAvoid,
     danger_directions,
-    near_in_time,
     default_margin,
+    kernel_reference,
+    near_in_time,
     transported,
 )
 from ringrail.learners.gmm import fit_gmr
@@ -120,7 +129,9 @@ class ProposedObjective:
         self.data = data
         self.T = T = data.targets[0][1].shape[0]
         # Per-step weights (T, 1), so that every term below broadcasts the same way.
-        self.targets = [(np.broadcast_to(np.asarray(w, float), (T,))[:, None], m) for w, m in data.targets]
+        self.targets = [
+            (np.broadcast_to(np.asarray(w, float), (T,))[:, None], m) for w, m in data.targets
+        ]
         h = 1.0 / (T - 1)
         self.c4 = data.alpha4 * h**-4
         self.c5 = data.alpha5 * h**-2
@@ -295,7 +306,9 @@ class ProposedLearner(BaseLearner):
         for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5", "grad_smoothing"):
             check_number(getattr(self, name), name)
         if self.alpha1 + self.alpha2 <= 0:
-            raise ValueError(f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}")
+            raise ValueError(
+                f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}"
+            )
         for name in ("margin", "d_max"):
             value = getattr(self, name)
             if value is not None and check_number(value, name) <= 0:
@@ -349,7 +362,9 @@ class ProposedLearner(BaseLearner):
         if len(fails) and self.alpha3 > 0:
             avoid, margin = self._avoid_term(fails, Z, labels, t, prior)
         ref_diff, diff_weight = self._grad_reference(Z, labels)
-        obj = ProposedObjective(ObjectiveData(targets, self.alpha4, self.alpha5, ref_diff, diff_weight, avoid))
+        obj = ProposedObjective(
+            ObjectiveData(targets, self.alpha4, self.alpha5, ref_diff, diff_weight, avoid)
+        )
         t0 = time.perf_counter()
         X, res = optimise(obj, self.max_iter, self.tol)
         self.optimize_seconds_ = time.perf_counter() - t0
@@ -398,7 +413,9 @@ class ProposedLearner(BaseLearner):
         tt = np.broadcast_to(t, (N, T))
         self.success_gmr_ = None
         if succ.any():
-            self.success_gmr_ = fit_gmr(self.gmm_settings(), tt[succ].ravel(), Z[succ].reshape(-1, Q), rng)[0]
+            self.success_gmr_ = fit_gmr(
+                self.gmm_settings(), tt[succ].ravel(), Z[succ].reshape(-1, Q), rng
+            )[0]
         elif (~labels).sum() >= 2 * (Q + 1):
             # No successful demo: the failed demos' non-failed steps. Where every demo
             # failed at once, the GMR would extrapolate its local linear pieces across
