@@ -167,8 +167,7 @@ def main(argv=None) -> int:
     )
     args = p.parse_args(argv)
 
-    from ringrail.learners import available_learners, make_learner
-    from ringrail.learners import preprocess
+    from ringrail.learners import available_learners, make_learner, preprocess
 
     rng = np.random.default_rng(0)
     names = [n for n in ("gmm", "tlfsd", "proposed") if n in available_learners()]

@@ -240,5 +240,7 @@ def test_uniform_in_time():
 @pytest.mark.parametrize("band", [0.1, None])
 def test_dtw_of_one_dimensional_series(band):
     s = np.linspace(0, 1, 60)
-    i, j = preprocess.dtw_path(np.sin(4 * s)[:, None], np.sin(4 * s[::2] ** 1.1)[:, None], band=band)
+    i, j = preprocess.dtw_path(
+        np.sin(4 * s)[:, None], np.sin(4 * s[::2] ** 1.1)[:, None], band=band
+    )
     assert i[0] == j[0] == 0 and i[-1] == 59 and j[-1] == 29
