@@ -125,7 +125,8 @@ def main(argv=None) -> int:
         print(line)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
-        f"seeds {seeds[0]}-{seeds[-1]}, {args.jobs} job(s), wall {wall:.0f} s, load average {load:.1f}"
+        f"seeds {seeds[0]}-{seeds[-1]}, {args.jobs} job(s), wall {wall:.0f} s, "
+        f"load average {load:.1f}"
     )
     if args.json:
         from ringrail._atomic import atomic_write_text

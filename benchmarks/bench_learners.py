@@ -88,7 +88,8 @@ def study2d(names, n_seeds: int) -> dict:
             }
             res[f"{pattern}/{name}"] = agg
             print(
-                f"{pattern:>7} {name:>9}: RMSE {agg['rmse']:.3f}, violation {100 * agg['violation']:.1f} %, "
+                f"{pattern:>7} {name:>9}: RMSE {agg['rmse']:.3f}, "
+                f"violation {100 * agg['violation']:.1f} %, "
                 f"max excursion {agg['max_excursion']:.3f}, {agg['seconds']:.2f} s"
             )
     return res
@@ -172,7 +173,9 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     names = [n for n in ("gmm", "tlfsd", "proposed") if n in available_learners()]
     out = {
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "machine": (
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+        ),
         "fit_reproduce_s": {},
         "fit_reproduce_cpu_s": {},
         "dtw_s": {},
@@ -188,7 +191,7 @@ def main(argv=None) -> int:
         X, L = make_demos(T, rng)
         demos, labels = preprocess.validate_demos(X, L)
 
-        def dtw_only():
+        def dtw_only(demos=demos, labels=labels):
             with threadpool_limits(1, "blas"):
                 preprocess.align_demos(demos, labels, method="dtw")
 
@@ -197,7 +200,11 @@ def main(argv=None) -> int:
         dtw_cpu = c["s"]
         row, row_cpu = {}, {}
         for name in names:
-            row[name] = best_of(lambda: fresh_fit(name, X, L).reproduce(T), args.repeats, c)
+            row[name] = best_of(
+                lambda name=name, X=X, L=L, T=T: fresh_fit(name, X, L).reproduce(T),
+                args.repeats,
+                c,
+            )
             row_cpu[name] = c["s"]
         out["fit_reproduce_s"][T] = row
         out["fit_reproduce_cpu_s"][T] = row_cpu
@@ -228,7 +235,7 @@ def main(argv=None) -> int:
         reps = args.repeats if grad == "analytic" else 1
         holder = {}
 
-        def run():
+        def run(holder=holder, grad=grad):
             holder["m"] = fresh_fit("tlfsd", X, L, gradient=grad, max_iter=100000)
 
         res[grad] = {"fit_s": best_of(run, reps)}
@@ -256,10 +263,14 @@ def main(argv=None) -> int:
     }
     print(
         f"TLFSD at T = {T}, Q = 6 ({(T - 2) * 6} variables): optimisation analytic L-BFGS-B "
-        f"{res['analytic']['optimize_s']:.4f} s vs finite-difference BFGS {res['numeric']['optimize_s']:.2f} s "
-        f"({res['numeric']['evaluations']} cost evaluations) -> {speedup_opt:.0f}x; whole fit (DTW + 2 GMMs + "
-        f"optimisation) {res['analytic']['fit_s']:.3f} s vs {res['numeric']['fit_s']:.2f} s -> {speedup_fit:.0f}x; "
-        f"costs {res['analytic']['cost']:.8g} vs {res['numeric']['cost']:.8g}, max trajectory difference {diff:.1e}"
+        f"{res['analytic']['optimize_s']:.4f} s vs finite-difference BFGS "
+        f"{res['numeric']['optimize_s']:.2f} s "
+        f"({res['numeric']['evaluations']} cost evaluations) -> {speedup_opt:.0f}x; "
+        f"whole fit (DTW + 2 GMMs + "
+        f"optimisation) {res['analytic']['fit_s']:.3f} s vs {res['numeric']['fit_s']:.2f} s "
+        f"-> {speedup_fit:.0f}x; "
+        f"costs {res['analytic']['cost']:.8g} vs {res['numeric']['cost']:.8g}, "
+        f"max trajectory difference {diff:.1e}"
     )
     if args.study2d_seeds:
         out["study2d"] = study2d(names, args.study2d_seeds)
