@@ -215,7 +215,8 @@ class BaseLearner(BaseEstimator):
             or not 2 <= self.n_samples <= preprocess.MAX_SAMPLES
         ):
             raise InvalidParameterError(
-                f"n_samples must be None or an integer in [2, {preprocess.MAX_SAMPLES}] (the common time grid; "
+                f"n_samples must be None or an integer in [2, {preprocess.MAX_SAMPLES}] (the "
+                "common time grid; "
                 f"reproduce(n_steps) interpolates onto any length), got {self.n_samples!r}"
             )
         band = getattr(self, "dtw_band", preprocess.DTW_BAND)
@@ -299,7 +300,8 @@ class BaseLearner(BaseEstimator):
     def _check_fitted(self):
         if not getattr(self, "is_fitted_", False):
             raise NotFittedError(
-                f"this {type(self).__name__} is not fitted yet; call fit(X, labels) or fit_demos(demo_set) first"
+                f"this {type(self).__name__} is not fitted yet; call fit(X, labels) or "
+                "fit_demos(demo_set) first"
             )
 
     @staticmethod
@@ -365,18 +367,21 @@ class BaseLearner(BaseEstimator):
             t = np.asarray(d.t, dtype=float)
             if t.ndim != 1 or len(t) < 2 or not np.all(np.isfinite(t)):
                 raise ValueError(
-                    f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape {t.shape!r}"
+                    f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape "
+                    f"{t.shape!r}"
                 )
             if np.any(np.diff(t) <= 0):
                 raise ValueError(f"demo_set[{i}].t must be strictly increasing, got {t[:5]!r}...")
             pose, contact = np.asarray(d.pose, dtype=float), np.asarray(d.contact)
             if pose.ndim != 2 or len(pose) != len(t):
                 raise ValueError(
-                    f"demo_set[{i}].pose must have one row per time stamp ({len(t)}), got shape {pose.shape!r}"
+                    f"demo_set[{i}].pose must have one row per time stamp ({len(t)}), got shape "
+                    f"{pose.shape!r}"
                 )
             if contact.shape != t.shape:
                 raise ValueError(
-                    f"demo_set[{i}].contact must have shape {t.shape!r} like .t, got shape {contact.shape!r}"
+                    f"demo_set[{i}].contact must have shape {t.shape!r} like .t, got shape "
+                    f"{contact.shape!r}"
                 )
             poses.append(pose)
             labels.append(contact)
@@ -406,7 +411,8 @@ class BaseLearner(BaseEstimator):
         self._check_fitted()
         if not hasattr(self, "mean_rotation_"):
             raise NotFittedError(
-                f"reproduce_poses needs fit_demos(demo_set); this {type(self).__name__} was fitted with fit(X, labels)"
+                f"reproduce_poses needs fit_demos(demo_set); this {type(self).__name__} was fitted "
+                "with fit(X, labels)"
             )
         return preprocess.features_to_poses(
             self.reproduce(n_steps), self.mean_rotation_, self.rotation_length_

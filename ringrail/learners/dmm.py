@@ -127,7 +127,8 @@ class DonutMixture:
             raise ValueError(f"gamma must be > 1, got {gamma!r}")
         if not donut_validity(r_alpha, r_beta, gamma, Q)["non_negative"]:
             raise ValueError(
-                f"donut with r_alpha={r_alpha!r}, r_beta={r_beta!r}, gamma={gamma!r} is negative near its "
+                f"donut with r_alpha={r_alpha!r}, r_beta={r_beta!r}, gamma={gamma!r} is negative "
+                "near its "
                 f"mean in Q={Q}: need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"
             )
         self.r_alpha, self.r_beta, self.gamma = float(r_alpha), float(r_beta), float(gamma)
@@ -446,7 +447,8 @@ class DonutMixtureModel:
         self.validity_ = donut_validity(self.r_alpha_, self.r_beta_, self.gamma_, Q)
         if not self.validity_["non_negative"]:
             raise ValueError(
-                f"gamma={self.gamma_!r} with r_alpha={self.r_alpha_:.4g}, r_beta={self.r_beta_:.4g} gives a "
+                f"gamma={self.gamma_!r} with r_alpha={self.r_alpha_:.4g}, "
+                f"r_beta={self.r_beta_:.4g} gives a "
                 f"negative density in Q={Q}; need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"
             )
         return self

@@ -266,8 +266,10 @@ def fit_time_gmm(
             best = int(n_components)
             if best > k_max_fixed:
                 raise InvalidParameterError(
-                    f"n_components={n_components!r} needs at least {best * max(2, data.shape[1])} samples "
-                    f"(each full-covariance component needs about {max(2, data.shape[1])}), but the fit "
+                    f"n_components={n_components!r} needs at least {best * max(2, data.shape[1])} "
+                    "samples "
+                    f"(each full-covariance component needs about {max(2, data.shape[1])}), but "
+                    "the fit "
                     f"uses {len(sub)}; choose n_components <= {k_max_fixed} or None (BIC)"
                 )
             evaluate(best)

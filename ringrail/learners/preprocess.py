@@ -81,7 +81,8 @@ failure pairs per grid point) and demonstrations sampled finer carry no more sha
 
 
 class DTWBackendError(RingRailError, ImportError):
-    """dtaidistance's compiled C library is not importable (the pure-Python path is ~100x slower)."""
+    """dtaidistance's compiled C library is not importable (the pure-Python path is ~100x
+    slower)."""
 
 
 _DTW_CHECKED = False
@@ -107,7 +108,8 @@ def check_dtw_backend() -> None:
         raise DTWBackendError(
             "dtaidistance's C library (dtaidistance.dtw_cc) is not available; ringrail refuses "
             "the pure-Python DTW fallback (about 100x slower). Reinstall dtaidistance from a "
-            'wheel, or run `python -c "from dtaidistance import dtw; dtw.try_import_c(verbose=True)"` '
+            'wheel, or run `python -c "from dtaidistance import dtw; '
+            'dtw.try_import_c(verbose=True)"` '
             "for the build error. Use align='linear' to skip DTW."
         )
     _DTW_CHECKED = True
@@ -141,7 +143,8 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
             items = list(X)
         elif X.ndim == 2 and X.dtype != object:
             raise ValueError(
-                f"{name_X} must be a sequence of (T_i, Q) arrays or one (N, T, Q) array, got a single "
+                f"{name_X} must be a sequence of (T_i, Q) arrays or one (N, T, Q) array, got a "
+                "single "
                 f"array of shape {X.shape!r}; wrap one demo in a list: [{name_X}]"
             )
         else:
@@ -158,7 +161,8 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
     for i, item in enumerate(items):
         if np.iscomplexobj(item):
             raise InvalidParameterError(
-                f"{name_X}[{i}] must be real, got complex values: casting would drop the imaginary part"
+                f"{name_X}[{i}] must be real, got complex values: casting would drop the imaginary "
+                "part"
             )
         try:
             arr = np.array(item, dtype=float)
@@ -185,7 +189,8 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
             n_features = arr.shape[1]
         elif arr.shape[1] != n_features:
             raise ValueError(
-                f"{name_X}[{i}] has Q = {arr.shape[1]!r} columns but {name_X}[0] has Q = {n_features!r}; "
+                f"{name_X}[{i}] has Q = {arr.shape[1]!r} columns but {name_X}[0] has Q = "
+                f"{n_features!r}; "
                 "all demonstrations must have the same dimension"
             )
         demos.append(arr)
@@ -203,7 +208,8 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
         ) from None
     if len(lab_items) != len(demos):
         raise ValueError(
-            f"{name_labels} must have one array per demonstration ({len(demos)}), got {len(lab_items)!r}"
+            f"{name_labels} must have one array per demonstration ({len(demos)}), got "
+            f"{len(lab_items)!r}"
         )
     out = []
     for i, (lab, d) in enumerate(zip(lab_items, demos)):
@@ -480,7 +486,8 @@ def _check_rotation_length(rotation_length):
         or rotation_length <= 0
     ):
         raise ValueError(
-            f"rotation_length must be a positive finite number (metres per radian), got {rotation_length!r}"
+            "rotation_length must be a positive finite number (metres per radian), got "
+            f"{rotation_length!r}"
         )
     return float(rotation_length)
 

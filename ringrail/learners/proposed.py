@@ -43,8 +43,9 @@ Two refinements make "near" mean "near in the sense of the task" (both also used
 
 ``avoid="paper"``: phi(d) = (d - d_max)^2 with d = |X_t - x_f| over *every* failure
 point, as printed in the study (it also pulls X towards failures that are farther than
-d_max, so it distorts the whole trajectory; kept for comparison). Differences from the printed sums, all constant rescalings of
-the weights: the 1/T and h-powers make the weights independent of the grid size T
+d_max, so it distorts the whole trajectory; kept for comparison). Differences from the
+printed sums, all constant rescalings of the weights: the 1/T and h-powers make the
+weights independent of the grid size T
 (J_smooth and J_grad then approximate integrals of |X''|^2 and |X' - x'|^2 over
 normalised time), the hinge sum is divided by the constant k, and in "paper" mode
 and in J_grad the sums over failure points and demos are means. J_grad is computed as

@@ -41,7 +41,8 @@ def test_donut_gradient_matches_finite_differences():
 
 
 def test_corrected_gradient_formula_single_donut():
-    # grad D = S^-1 (x - mu) [(g - 1) rb^2 N_b - g ra^2 N_a]  (the corrected eq. 9: signs and r^2 factors, see docs/learners.md).
+    # grad D = S^-1 (x - mu) [(g - 1) rb^2 N_b - g ra^2 N_a]
+    # (the corrected eq. 9: signs and r^2 factors, see docs/learners.md).
     from scipy.stats import multivariate_normal as mvn
 
     S = np.array([[0.5, 0.1], [0.1, 0.3]])

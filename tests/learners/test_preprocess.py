@@ -188,8 +188,10 @@ def test_learners_do_not_import_mujoco_or_envs():
 
     code = (
         "import sys, numpy as np; from ringrail.learners import make_learner; "
-        "make_learner('proposed', random_state=0).fit([np.random.default_rng(0).normal(size=(20, 2))]*2); "
-        "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('ringrail.envs') or m.startswith('ringrail.demos')]; "
+        "make_learner('proposed', random_state=0)"
+        ".fit([np.random.default_rng(0).normal(size=(20, 2))]*2); "
+        "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('ringrail.envs') or "
+        "m.startswith('ringrail.demos')]; "
         "print(bad); sys.exit(1 if bad else 0)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
