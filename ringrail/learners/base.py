@@ -156,7 +156,7 @@ def check_number(value, name: str, allow_zero: bool = True) -> float:
     Raises:
         ValueError: a bool, a non-real, NaN/inf or a value out of range, naming ``name``.
     """
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and np.isfinite(value)
+    ok = preprocess._is_real(value) and np.isfinite(value)
     if not ok or (value < 0 if allow_zero else value <= 0):
         raise ValueError(
             f"{name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}"
@@ -174,11 +174,7 @@ def as_generator(random_state) -> np.random.Generator:
         return np.random.default_rng()
     if isinstance(random_state, np.random.Generator):
         return random_state
-    if (
-        isinstance(random_state, numbers.Integral)
-        and not isinstance(random_state, bool)
-        and random_state >= 0
-    ):
+    if preprocess._is_integer(random_state) and random_state >= 0:
         return np.random.default_rng(int(random_state))
     raise ValueError(
         f"random_state must be None, a non-negative int or a numpy Generator, got {random_state!r}"
@@ -210,8 +206,7 @@ class BaseLearner(BaseEstimator):
                 f"align must be one of {preprocess.ALIGN_METHODS!r}, got {self.align!r}"
             )
         if self.n_samples is not None and (
-            isinstance(self.n_samples, bool)
-            or not isinstance(self.n_samples, numbers.Integral)
+            not preprocess._is_integer(self.n_samples)
             or not 2 <= self.n_samples <= preprocess.MAX_SAMPLES
         ):
             raise InvalidParameterError(
@@ -220,9 +215,7 @@ class BaseLearner(BaseEstimator):
                 f"reproduce(n_steps) interpolates onto any length), got {self.n_samples!r}"
             )
         band = getattr(self, "dtw_band", preprocess.DTW_BAND)
-        if band is not None and (
-            isinstance(band, bool) or not isinstance(band, numbers.Real) or not 0 < band <= 1
-        ):
+        if band is not None and (not preprocess._is_real(band) or not 0 < band <= 1):
             raise InvalidParameterError(
                 f"dtw_band must be None (exact DTW) or a number in (0, 1], got {band!r}"
             )

@@ -47,6 +47,7 @@ import numpy as np
 
 from ringrail._validation import check_random_state
 from ringrail.learners.gmm import GMMSettings, fit_gmr
+from ringrail.learners.preprocess import _is_real
 
 __all__ = [
     "spread",
@@ -336,10 +337,7 @@ def _check_pair(value, name):
     if (
         not isinstance(value, (tuple, list))
         or len(value) != 2
-        or not all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) and np.isfinite(v) and v > 0
-            for v in value
-        )
+        or not all(_is_real(v) and np.isfinite(v) and v > 0 for v in value)
     ):
         raise ValueError(f"{name} must be a pair (r(0), r(1)) of positive numbers, got {value!r}")
     return float(value[0]), float(value[1])
@@ -347,11 +345,7 @@ def _check_pair(value, name):
 
 def check_donut_params(epsilon, r_alpha, r_beta, gamma, n_starts):
     """Validate the DMM hyper-parameters (raises ValueError)."""
-    if (
-        isinstance(epsilon, bool)
-        or not isinstance(epsilon, numbers.Real)
-        or not 0.0 <= epsilon <= 1.0
-    ):
+    if not _is_real(epsilon) or not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
     ra = _check_pair(r_alpha, "r_alpha")
     rb = _check_pair(r_beta, "r_beta")
@@ -359,9 +353,7 @@ def check_donut_params(epsilon, r_alpha, r_beta, gamma, n_starts):
         raise ValueError(
             f"need r_alpha <= r_beta at eps = 0 and 1, got r_alpha={r_alpha!r}, r_beta={r_beta!r}"
         )
-    if gamma is not None and (
-        isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not gamma > 1
-    ):
+    if gamma is not None and (not _is_real(gamma) or not gamma > 1):
         raise ValueError(f"gamma must be None or a number > 1, got {gamma!r}")
     if isinstance(n_starts, bool) or not isinstance(n_starts, numbers.Integral) or n_starts < 1:
         raise ValueError(f"n_starts must be an integer >= 1, got {n_starts!r}")

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 
@@ -466,7 +467,7 @@ def align_demos(
         labels=L,
         t=np.linspace(0.0, 1.0, n_samples),
         reference=ref,
-        failed=L.any(axis=1),
+        failed=np.asarray(L.any(axis=1)),
         failure_t=np.concatenate(f_times) if f_times else np.zeros(0),
         failure_x=np.concatenate([d[lab] for d, lab in zip(demos, labels)])
         if demos
@@ -478,13 +479,18 @@ def align_demos(
     )
 
 
+def _is_real(value: object) -> TypeGuard[float]:
+    """A real number (Python or numpy) but not a bool; typed as float for the checks."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_integer(value: object) -> TypeGuard[int]:
+    """An integer (Python or numpy) but not a bool; typed as int for the checks."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
 def _check_rotation_length(rotation_length):
-    if (
-        isinstance(rotation_length, bool)
-        or not isinstance(rotation_length, numbers.Real)
-        or not np.isfinite(rotation_length)
-        or rotation_length <= 0
-    ):
+    if not _is_real(rotation_length) or not np.isfinite(rotation_length) or rotation_length <= 0:
         raise ValueError(
             "rotation_length must be a positive finite number (metres per radian), got "
             f"{rotation_length!r}"
