@@ -279,19 +279,24 @@ def fit_time_gmm(
             # optimum: step to the better grid neighbour while BIC keeps falling.
             grid = _grid_ks(k_max)
             coarse = sorted(set([k for k in grid if k in (1, 2, 4)] + grid[6::3] + [k_max]))
-            best = None
+            found: int | None = None
             for k in coarse:
                 value = evaluate(k)
-                if best is not None and value >= bics[best]:
+                if found is not None and value >= bics[found]:
                     break
-                best = k
-            i = grid.index(best)
+                found = k
+            if found is None:
+                raise InvalidParameterError(
+                    "BIC search has no candidate component count "
+                    f"(max_components={max_components!r})"
+                )
+            i = grid.index(found)
             for step in (-1, 1):
                 j = i + step
-                while 0 <= j < len(grid) and evaluate(grid[j]) < bics[best]:
-                    best = grid[j]
+                while 0 <= j < len(grid) and evaluate(grid[j]) < bics[found]:
+                    found = grid[j]
                     j += step
-            best = min(bics, key=bics.get)
+            best = min(bics, key=bics.__getitem__)
         start = fits[best]
         fit_stride = max(1, int(np.ceil(n / max_fit_samples)))
         if fit_stride < stride or not start.converged_:

@@ -116,7 +116,7 @@ class ObjectiveData:
     alpha5: float
     ref_diff: np.ndarray
     diff_weight: np.ndarray
-    avoid: object | None = None
+    avoid: SideAvoid | HingeAvoid | PaperAvoid | None = None
 
 
 class ProposedObjective:
@@ -156,7 +156,7 @@ class ProposedObjective:
         """Dict of the four cost terms at X (T, Q) (for reports and tests)."""
         T = self.T
         out = {"imit": sum(np.sum(w * (X - m) ** 2) for w, m in self.targets) / T}
-        out["avoid"] = self.avoid.value_and_grad(X)[0] if self.use_avoid else 0.0
+        out["avoid"] = self.avoid.value_and_grad(X)[0] if self.avoid is not None else 0.0
         out["smooth"] = self.c4 * np.sum(diff2(X) ** 2) / T
         r = diff1(X) - self.data.ref_diff
         out["grad"] = self.c5 * np.sum(self.data.diff_weight[:, None] * r**2) / T
@@ -180,7 +180,7 @@ class ProposedObjective:
             wr = self.data.diff_weight[:, None] * r
             J += self.c5 * np.sum(wr * r) / T
             G += 2.0 * self.c5 / T * diff1_T(wr, T)
-        if self.use_avoid:
+        if self.avoid is not None:  # use_avoid, spelt so that mypy narrows it
             Ja, Ga = self.avoid.value_and_grad(X)
             J += Ja
             G += Ga
@@ -342,7 +342,7 @@ class ProposedLearner(BaseLearner):
         m_s = self._fit_prior(Z, labels, t, rng)
         self.dmm_ = None  # a refit on a set without failures must not keep an old DMM
         m_f = self._fit_dmm(Z, labels, t, rng) if failed.any() else None
-        targets = []
+        targets: list[tuple[float | np.ndarray, np.ndarray]] = []
         if m_s is not None and self.alpha1 > 0:
             targets.append((self.alpha1, m_s))
         if m_f is not None and self.alpha2 > 0:

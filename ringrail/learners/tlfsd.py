@@ -204,13 +204,15 @@ class TLFSDLearner(BaseLearner):
             mu_s, cov_s = gmr_at_t(succ)
         else:
             mu_s = start + t[:, None] * (end - start)  # straight-line prior
+            if cov_f is None:  # every demo is failed or successful, so not reached
+                raise ValueError("no demonstrations to fit")
             cov_s = cov_f
         cov_s = cov_s + self.reg_covar * eye  # GMR covariance floor before inverting
         prec_s = np.linalg.inv(cov_s)
 
         w = None
         M_f = None
-        if mu_f is not None:
+        if mu_f is not None and cov_f is not None:  # set together above
             dist = np.linalg.norm(mu_s - mu_f, axis=1)
             w = dist / dist.max() if dist.max() > 0 else np.zeros(T)
             M_f = (
