@@ -23,7 +23,13 @@ from pathlib import Path
 
 from ringrail.errors import InvalidParameterError, OutputPathError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "remove_stale_temporaries"]
+__all__ = [
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "remove_stale_temporaries",
+    "remove_stale_temporaries_under",
+]
 
 
 def _tmp_pattern(target: Path) -> re.Pattern[str]:
@@ -62,6 +68,31 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
                 with contextlib.suppress(OSError):
                     os.unlink(entry.path)
                     removed.append(Path(entry.path))
+    return removed
+
+
+# Any of our temporaries, whatever its target: ".{name}.{pid}.{hex}.tmp{suffix}".
+_ANY_TMP = re.compile(r"^\..+\.(\d+)\.[0-9a-f]+\.tmp")
+
+
+def remove_stale_temporaries_under(root: str | os.PathLike) -> list[Path]:
+    """Remove our temporaries anywhere below ``root`` left by processes that no longer run.
+
+    For a directory that is reused after a crash (e.g. a run resumed after ``kill -9``),
+    where some targets are never written again and so never clean up after themselves.
+
+    Returns:
+        The removed paths.
+    """
+    removed = []
+    for folder, _dirs, files in os.walk(_as_path(root)):
+        for name in files:
+            m = _ANY_TMP.match(name)
+            if m and not _pid_alive(int(m.group(1))):
+                path = Path(folder) / name
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+                    removed.append(path)
     return removed
 
 

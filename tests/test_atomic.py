@@ -16,6 +16,7 @@ from ringrail._atomic import (
     atomic_write_bytes,
     atomic_write_text,
     remove_stale_temporaries,
+    remove_stale_temporaries_under,
 )
 from ringrail.errors import InvalidParameterError, OutputPathError, RingRailError
 
@@ -160,6 +161,17 @@ def test_stale_temporaries_of_a_dead_pid_are_removed_and_of_a_live_pid_kept(tmp_
     dead2.write_text("x")
     atomic_write_text(target, "done")
     assert not dead2.exists() and live.exists()
+
+
+def test_stale_temporaries_under_a_tree_are_removed_whatever_their_target(tmp_path):
+    (tmp_path / "videos").mkdir()
+    dead = tmp_path / "videos" / f".gmm.mp4.{_dead_pid()}.0badc0de.tmp.mp4"
+    live = tmp_path / f".results.json.{os.getpid()}.0badc0de.tmp.json"
+    ours_not = tmp_path / "videos" / ".hidden.mp4"  # not of our naming: kept
+    for p in (dead, live, ours_not):
+        p.write_text("x")
+    assert remove_stale_temporaries_under(tmp_path) == [dead]
+    assert live.exists() and ours_not.exists() and not dead.exists()
 
 
 def test_killed_writer_leaves_a_temporary_that_the_next_write_removes(tmp_path):

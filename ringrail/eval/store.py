@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from ringrail._atomic import atomic_path, atomic_write_text
+from ringrail._atomic import atomic_path, atomic_write_text, remove_stale_temporaries_under
 from ringrail.errors import OutputPathError
 
 __all__ = ["ResultStore", "RunDirectory", "task_key", "write_run_json"]
@@ -177,6 +177,9 @@ class RunDirectory:
                 # Resuming after a committed run: start from a copy of it (its tasks and
                 # the first seed's videos), which stays untouched until the commit.
                 shutil.copytree(final, self.staging, dirs_exist_ok=True)
+            # A killed run's writers (a half-encoded video, say) left temporaries that a
+            # resumed run may never overwrite.
+            remove_stale_temporaries_under(self.staging)
             self.store.tasks.mkdir(exist_ok=True)
             write_run_json(self.staging, run)
         except OSError as exc:
