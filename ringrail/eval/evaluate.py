@@ -619,7 +619,7 @@ def run_evaluation(
             (:func:`check_inputs`), before any task runs.
         OutputPathError: ``out_dir`` cannot be written, before any task runs.
     """
-    from ringrail.eval.runner import resolve_jobs, run_tasks
+    from ringrail.eval.runner import resolve_jobs, run_and_commit
     from ringrail.eval.store import RunDirectory
 
     seeds = validate_seeds(seeds)
@@ -639,28 +639,17 @@ def run_evaluation(
         "figures": figures,
         "video": video,
     }
-    run_dir.open(run)
-    try:
-        t0 = time.perf_counter()
-        seed_results = run_tasks(
-            tasks,
-            backend=backend,
-            jobs=jobs,
-            address=address,
-            store=run_dir.store,
-            progress=progress,
-            desc=f"evaluate {config.scenario}",
-        )
-        run["timing"] = {
-            "wall_time": time.perf_counter() - t0,
-            "jobs": jobs,
-            "backend": backend,
-            "machine": machine_description(),
-        }
-        results = write_evaluation(run_dir.path, run, seed_results)
-        run_dir.commit(run["tasks"])
-    finally:
-        run_dir.close()
+    results = run_and_commit(
+        run_dir.open(run),
+        run,
+        tasks,
+        write_evaluation,
+        backend=backend,
+        jobs=jobs,
+        address=address,
+        progress=progress,
+        desc=f"evaluate {config.scenario}",
+    )
     if log:
         log(f"wrote {Path(out_dir) / 'results.json'}, results.csv, report.md, report.html")
     return results

@@ -71,6 +71,57 @@ class Task(Protocol):
         """Compute the task's record."""
 
 
+def run_and_commit(
+    run_dir,
+    run: dict,
+    tasks: Sequence[Task],
+    write: Callable[[Any, dict, list], Any],
+    *,
+    backend: str,
+    jobs: int,
+    address: str | None,
+    progress: bool,
+    desc: str,
+) -> Any:
+    """The one sequence behind every command: run, time, write the outputs, commit.
+
+    Args:
+        run_dir: an opened :class:`~ringrail.eval.store.RunDirectory`; closed on return.
+        run: the run's description (``run.json``); gains ``"timing"``.
+        tasks: as for :func:`run_tasks`.
+        write: ``write(path, run, records)`` writes the outputs into the staging
+            directory and returns what the command returns.
+        backend, jobs, address, progress, desc: as for :func:`run_tasks`.
+
+    Returns:
+        What ``write`` returned.
+    """
+    from ringrail.eval.machine import machine_description
+
+    try:
+        t0 = time.perf_counter()
+        records = run_tasks(
+            tasks,
+            backend=backend,
+            jobs=jobs,
+            address=address,
+            store=run_dir.store,
+            progress=progress,
+            desc=desc,
+        )
+        run["timing"] = {
+            "wall_time": time.perf_counter() - t0,
+            "jobs": jobs,
+            "backend": backend,
+            "machine": machine_description(),
+        }
+        result = write(run_dir.path, run, records)
+        run_dir.commit(run["tasks"])
+    finally:
+        run_dir.close()
+    return result
+
+
 def resolve_jobs(jobs: int | None) -> int:
     """``jobs`` checked, or every usable core when None."""
     if jobs is None:

@@ -21,7 +21,6 @@ rate against the number of failed demonstrations).
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -121,7 +120,7 @@ def run_sweep(
         ``timing``.
     """
     from ringrail.eval.evaluate import validate_seeds
-    from ringrail.eval.runner import resolve_jobs, run_tasks
+    from ringrail.eval.runner import resolve_jobs, run_and_commit
     from ringrail.eval.store import RunDirectory
 
     seeds = validate_seeds(seeds)
@@ -148,28 +147,17 @@ def run_sweep(
         "seeds": seeds,
         "tasks": [t.key for t in tasks],
     }
-    run_dir = RunDirectory(out_dir, resume=resume).open(run)
-    try:
-        t0 = time.perf_counter()
-        flat = run_tasks(
-            tasks,
-            backend=backend,
-            jobs=jobs,
-            address=address,
-            store=run_dir.store,
-            progress=progress,
-            desc="sweep",
-        )
-        run["timing"] = {
-            "wall_time": time.perf_counter() - t0,
-            "jobs": jobs,
-            "backend": backend,
-            "machine": machine_description(),
-        }
-        out = write_sweep(run_dir.path, run, flat)
-        run_dir.commit(run["tasks"])
-    finally:
-        run_dir.close()
+    out = run_and_commit(
+        RunDirectory(out_dir, resume=resume).open(run),
+        run,
+        tasks,
+        write_sweep,
+        backend=backend,
+        jobs=jobs,
+        address=address,
+        progress=progress,
+        desc="sweep",
+    )
     if log:
         log(f"wrote {Path(out_dir) / 'sweep.md'}, sweep.json, sweep.csv, fig_sweep_mix.png")
     return out

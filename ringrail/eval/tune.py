@@ -22,7 +22,6 @@ import itertools
 import json
 import math
 import os
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -74,8 +73,7 @@ def run_tune(
         ``success_rate``, ``path`` (the best-settings file) and ``ranking``.
     """
     from ringrail.eval.evaluate import SeedTask, check_inputs, validate_seeds
-    from ringrail.eval.machine import machine_description
-    from ringrail.eval.runner import resolve_jobs, run_tasks
+    from ringrail.eval.runner import resolve_jobs, run_and_commit
     from ringrail.eval.store import RunDirectory
 
     seeds = validate_seeds(dev_seeds)
@@ -109,28 +107,17 @@ def run_tune(
         "tasks": [t.key for t in tasks],
         "best_path": None if best_path is None else os.fspath(Path(best_path).absolute()),
     }
-    run_dir = RunDirectory(out, resume=resume).open(run)
-    try:
-        t0 = time.perf_counter()
-        records = run_tasks(
-            tasks,
-            backend=backend,
-            jobs=jobs,
-            address=address,
-            store=run_dir.store,
-            progress=progress,
-            desc=f"tune {learner}",
-        )
-        run["timing"] = {
-            "wall_time": time.perf_counter() - t0,
-            "jobs": jobs,
-            "backend": backend,
-            "machine": machine_description(),
-        }
-        best = write_tune(run_dir.path, run, records)
-        run_dir.commit(run["tasks"])
-    finally:
-        run_dir.close()
+    best = run_and_commit(
+        RunDirectory(out, resume=resume).open(run),
+        run,
+        tasks,
+        write_tune,
+        backend=backend,
+        jobs=jobs,
+        address=address,
+        progress=progress,
+        desc=f"tune {learner}",
+    )
     best["path"] = os.fspath(best_path or Path(out) / "best.json")
     if best_path is not None:
         atomic_write_text(best_path, json.dumps({learner: best["settings"]}, indent=1) + "\n")
