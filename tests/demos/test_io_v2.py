@@ -28,6 +28,12 @@ DOC = Path(__file__).parents[2] / "docs" / "demos.md"
 V1_DIGEST = "f1831baed85c95c045f0e9171fd5e078f72b3953a2adf9aeff2f5667c0571bbd"
 
 
+def _default_sigint() -> None:
+    # The child must take Ctrl-C even when this test run was started with SIGINT ignored
+    # (a background job, nohup): an ignored disposition is inherited through exec.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _digest(demo_set) -> str:
     h = hashlib.sha256()
     for d in demo_set:
@@ -229,6 +235,7 @@ def _saver(path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
     assert child.stdout.readline().strip() == "start"
     return child

@@ -49,6 +49,12 @@ SHORT = RailSpec(
 FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2)
 
 
+def _default_sigint() -> None:
+    # The child must take Ctrl-C even when this test run was started with SIGINT ignored
+    # (a background job, nohup): an ignored disposition is inherited through exec.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture(scope="module")
 def rail_json(tmp_path_factory):
     path = tmp_path_factory.mktemp("rail") / "short.json"
@@ -307,6 +313,7 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=_default_sigint,
     )
     try:
         _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
@@ -331,6 +338,7 @@ def test_second_sigint_exits_at_once(tmp_path, rail_json):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=_default_sigint,
     )
     try:
         _wait_for(
@@ -355,6 +363,7 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=_default_sigint,
     )
     try:
         _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
