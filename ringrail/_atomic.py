@@ -49,7 +49,19 @@ def _pid_alive(pid: int) -> bool:
         return True
     except OverflowError:  # beyond pid_t: no such process can exist
         return False
-    return True
+    return not _is_zombie(pid)
+
+
+def _is_zombie(pid: int) -> bool:
+    # A killed process that nobody has reaped yet (an orphaned worker whose new parent is
+    # slow to wait) still answers os.kill, but it will never write again.
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            stat = fh.read()
+    except OSError:  # no /proc (not Linux) or already gone
+        return False
+    end = stat.rfind(b")")  # the command name may itself contain ")"
+    return stat[end + 2 : end + 3] == b"Z"
 
 
 def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:

@@ -163,6 +163,18 @@ def test_stale_temporaries_of_a_dead_pid_are_removed_and_of_a_live_pid_kept(tmp_
     assert not dead2.exists() and live.exists()
 
 
+def test_a_killed_but_unreaped_writer_counts_as_gone(tmp_path):
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        child.kill()
+        os.waitid(os.P_PID, child.pid, os.WEXITED | os.WNOWAIT)  # dead, left a zombie
+        stale = tmp_path / f".report.md.{child.pid}.0badc0de.tmp.md"
+        stale.write_text("x")
+        assert remove_stale_temporaries(tmp_path / "report.md") == [stale]
+    finally:
+        child.wait()
+
+
 def test_stale_temporaries_under_a_tree_are_removed_whatever_their_target(tmp_path):
     (tmp_path / "videos").mkdir()
     dead = tmp_path / "videos" / f".gmm.mp4.{_dead_pid()}.0badc0de.tmp.mp4"
