@@ -191,31 +191,13 @@ def disturbance_pulses(
         step ranges ``(start, stop)``.
     """
     n = _check_steps(n)
-    dt = _check_positive(dt, "dt")
-    duration = _check_positive(duration, "duration")
-    rate = _check_non_negative(rate, "rate")
-    peak = _check_non_negative(peak, "peak")
+    # The teleoperator's lazy stream, run for n steps: one implementation of the process
+    # (it draws onset, direction, peak in the same order a batch loop would).
+    train = PulseTrain(dt, rng, rate, peak, duration, start_after=start_after, dim=dim)
     force = np.zeros((n, dim))
-    pulses: list[tuple[int, int]] = []
-    if rate == 0 or peak == 0:
-        return force, pulses
-    horizon = n * dt
-    t = float(start_after)
-    width = max(1, int(round(duration / dt)))
-    shape = np.sin(np.pi * (np.arange(width) + 0.5) / width)
-    while True:
-        t += rng.exponential(1.0 / rate)
-        if t >= horizon:
-            break
-        direction = rng.standard_normal(dim)
-        direction /= np.linalg.norm(direction)
-        magnitude = peak * rng.uniform(0.5, 1.0)
-        k0 = int(t / dt)
-        k1 = min(n, k0 + width)
-        force[k0:k1] += magnitude * shape[: k1 - k0, None] * direction[None, :]
-        pulses.append((k0, k1))
-        t += duration  # pulses do not overlap: the next one is drawn after this ends
-    return force, pulses
+    for k in range(n):
+        force[k] = train.force(k)
+    return force, train.pulses_until(n)
 
 
 def hand_response(
