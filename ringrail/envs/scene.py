@@ -11,8 +11,7 @@ second environment on the same rail costs a model copy.
 from __future__ import annotations
 
 import copy
-import json
-from collections import OrderedDict
+import functools
 from dataclasses import dataclass, field
 
 import mujoco
@@ -65,7 +64,10 @@ def ring_in_wrist_frame(core_radius: float) -> tuple[np.ndarray, np.ndarray]:
     return pos, mat_to_quat(rot)
 
 
-_CACHE: OrderedDict[tuple[str, float], Scene] = OrderedDict()
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _compiled_scene(rail_spec: RailSpec, rcm_height: float) -> Scene:
+    # RailSpec is a frozen (hashable, value-equal) dataclass: it is the cache key itself.
+    return build_scene(rail_spec, rcm_height)
 
 
 def load_scene(
@@ -88,14 +90,7 @@ def load_scene(
     Raises:
         ringrail.errors.SceneError: MuJoCo rejects the assembled model.
     """
-    key = (json.dumps(rail_spec.to_dict(), sort_keys=True), float(rcm_height))
-    scene = _CACHE.get(key)
-    if scene is None:
-        scene = build_scene(rail_spec, rcm_height)
-        _CACHE[key] = scene
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    _CACHE.move_to_end(key)
+    scene = _compiled_scene(rail_spec, float(rcm_height))
     model = copy.deepcopy(scene.model)
     model.vis.global_.offwidth = max(int(width), 64)
     model.vis.global_.offheight = max(int(height), 64)
