@@ -7,31 +7,13 @@ from __future__ import annotations
 
 import argparse
 
+from ringrail._cli_types import nonnegative_int, positive_int
 from ringrail.errors import InvalidParameterError
 
 __all__ = ["register"]
 
 _DEFAULT_LEARNERS = ("gmm", "tlfsd", "proposed")
 _DEFAULT_SEEDS = 20  # mirrors ringrail.eval.evaluate.DEFAULT_SEEDS without importing it
-
-
-def _int_at_least(minimum: int, what: str):
-    """An argparse type: an integer >= ``minimum`` (``what`` names it in the message)."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < minimum:
-            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
-        return value
-
-    return parse
-
-
-_positive_int = _int_at_least(1, "positive")
-_non_negative_int = _int_at_least(0, "non-negative")
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -49,13 +31,13 @@ def _size(text: str) -> tuple[int, int]:
 def _common(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument(
         "--seeds",
-        type=_positive_int,
+        type=positive_int,
         default=_DEFAULT_SEEDS,
         help=f"number of seeds (default {_DEFAULT_SEEDS}; docs/evaluation.md uses 40)",
     )
     p.add_argument(
         "--first-seed",
-        type=_non_negative_int,
+        type=nonnegative_int,
         default=0,
         help="seeds are first..first+N-1 (default 0)",
     )
@@ -80,7 +62,7 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
         help="teleoperator preset for the demonstrations (default study: 5 perturbed demos)",
     )
     p.add_argument(
-        "--n-demos", type=_positive_int, default=5, help="demonstrations per seed (default 5)"
+        "--n-demos", type=positive_int, default=5, help="demonstrations per seed (default 5)"
     )
     p.add_argument(
         "--learner-kwargs",
@@ -91,7 +73,7 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
     rail = p.add_mutually_exclusive_group()
     rail.add_argument(
         "--rail-seed",
-        type=_non_negative_int,
+        type=nonnegative_int,
         default=None,
         help="use RailSpec.random(random_state=N) instead of the built-in rail",
     )
@@ -123,7 +105,7 @@ def run_options(p: argparse.ArgumentParser) -> None:
     """``--jobs``, ``--backend``, ``--address`` and ``--progress``: how tasks are executed."""
     p.add_argument(
         "--jobs",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         help="local worker processes (default: every usable core)",
     )
@@ -191,7 +173,7 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--frame-stride",
-        type=_positive_int,
+        type=positive_int,
         default=2,
         help="render every k-th control step (default 2)",
     )
@@ -214,7 +196,7 @@ def register(subparsers) -> None:
     s.add_argument(
         "--mixes",
         nargs="+",
-        type=_non_negative_int,
+        type=nonnegative_int,
         default=None,
         metavar="K",
         help="numbers of failed demonstrations to sweep (default 0..n)",
