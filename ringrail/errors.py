@@ -69,3 +69,7 @@ class GridFileError(RingRailError, ValueError):
 
 class OperatorStateError(RingRailError, RuntimeError):
     """A scripted teleoperator was asked to act before ``reset`` or past its step budget."""
+
+
+class LearnerPluginError(RingRailError, ValueError):
+    """A learner plugin (entry point ``ringrail.learners``) cannot be loaded or is not callable."""

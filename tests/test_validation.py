@@ -257,3 +257,19 @@ def test_check_array_converts_and_checks():
 def test_check_array_refusals_name_the_argument(x, kwargs, match):
     with pytest.raises(InvalidParameterError, match=match):
         check_array(x, "pose", **kwargs)
+
+
+@pytest.mark.parametrize("name", ["gmm", "tlfsd", "proposed"])
+def test_learners_declare_constraints_of_their_own_parameters(name):
+    # A constraint under a misspelt name would silently check nothing.
+    from ringrail.learners import get_learner_factory
+
+    cls = get_learner_factory(name)
+    params = cls().get_params(deep=False)
+    assert set(cls._parameter_constraints) <= set(params)
+    # Every default satisfies its declaration, and a bool is refused wherever a number is.
+    validate_params(params, cls._parameter_constraints)
+    for param, accepted in cls._parameter_constraints.items():
+        if any(isinstance(c, Interval) for c in accepted):
+            with pytest.raises(InvalidParameterError, match=f"{cls.__name__}: {param} must be"):
+                cls(**{param: True})._validate_params()

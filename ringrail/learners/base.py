@@ -33,12 +33,20 @@ from __future__ import annotations
 import numbers
 import warnings
 from importlib.metadata import entry_points
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
 from threadpoolctl import threadpool_limits
 
-from ringrail.errors import InvalidParameterError, NotFittedError
+from ringrail._validation import (
+    Interval,
+    StrOptions,
+    check_random_state,
+    check_scalar,
+    validate_params,
+)
+from ringrail.errors import InvalidParameterError, LearnerPluginError, NotFittedError
 from ringrail.learners import preprocess
 
 __all__ = [
@@ -47,8 +55,6 @@ __all__ = [
     "make_learner",
     "available_learners",
     "get_learner_factory",
-    "as_generator",
-    "check_number",
     "ENTRY_POINT_GROUP",
 ]
 
@@ -64,18 +70,20 @@ def register_learner(name: str):
     returns the decorated object unchanged.
 
     Raises:
-        ValueError: ``name`` is not a non-empty string or is already registered.
+        InvalidParameterError: ``name`` is not a non-empty string or is already registered.
     """
     if not isinstance(name, str) or not name:
-        raise ValueError(f"learner name must be a non-empty string, got {name!r}")
+        raise InvalidParameterError(f"learner name must be a non-empty string, got {name!r}")
 
     def decorator(factory):
         if name in _REGISTRY:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"a learner named {name!r} is already registered ({_REGISTRY[name]!r})"
             )
         if not callable(factory):
-            raise ValueError(f"learner {name!r} must be a class or callable, got {factory!r}")
+            raise InvalidParameterError(
+                f"learner {name!r} must be a class or callable, got {factory!r}"
+            )
         _REGISTRY[name] = factory
         return factory
 
@@ -105,11 +113,12 @@ def get_learner_factory(name: str):
     """The class or factory registered (or published as a plugin) under ``name``.
 
     Raises:
-        ValueError: unknown name (the message lists the available ones).
+        InvalidParameterError: unknown name (the message lists the available ones).
+        LearnerPluginError: the plugin of that name fails to import or is not callable.
     """
     _ensure_builtins()
     if not isinstance(name, str):
-        raise ValueError(
+        raise InvalidParameterError(
             f"learner name must be a string, got {name!r}; available: {available_learners()!r}"
         )
     if name in _REGISTRY:
@@ -119,15 +128,15 @@ def get_learner_factory(name: str):
         try:
             factory = eps[name].load()
         except Exception as exc:
-            raise ValueError(
+            raise LearnerPluginError(
                 f"learner plugin {name!r} ({eps[name].value!r}) failed to load: {exc}"
             ) from exc
         if not callable(factory):
-            raise ValueError(
+            raise LearnerPluginError(
                 f"learner plugin {name!r} ({eps[name].value!r}) is not callable: {factory!r}"
             )
         return factory
-    raise ValueError(f"unknown learner {name!r}; available: {available_learners()!r}")
+    raise InvalidParameterError(f"unknown learner {name!r}; available: {available_learners()!r}")
 
 
 def make_learner(name: str, random_state=None, **hyper):
@@ -150,37 +159,6 @@ def _ensure_builtins():
     from ringrail.learners import gmm, proposed, tlfsd  # noqa: F401
 
 
-def check_number(value, name: str, allow_zero: bool = True) -> float:
-    """A hyper-parameter that must be a finite real >= 0 (or > 0); returns it as float.
-
-    Raises:
-        ValueError: a bool, a non-real, NaN/inf or a value out of range, naming ``name``.
-    """
-    ok = preprocess._is_real(value) and np.isfinite(value)
-    if not ok or (value < 0 if allow_zero else value <= 0):
-        raise ValueError(
-            f"{name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}"
-        )
-    return float(value)
-
-
-def as_generator(random_state) -> np.random.Generator:
-    """None / int / Generator -> Generator (a Generator is used, and advanced, as is).
-
-    Raises:
-        ValueError: any other type, or a negative int.
-    """
-    if random_state is None:
-        return np.random.default_rng()
-    if isinstance(random_state, np.random.Generator):
-        return random_state
-    if preprocess._is_integer(random_state) and random_state >= 0:
-        return np.random.default_rng(int(random_state))
-    raise ValueError(
-        f"random_state must be None, a non-negative int or a numpy Generator, got {random_state!r}"
-    )
-
-
 class BaseLearner(BaseEstimator):
     """Base class: input handling, standardisation and pose conversion.
 
@@ -199,29 +177,32 @@ class BaseLearner(BaseEstimator):
     ``rotation_length_``.
     """
 
+    # Constraints per hyper-parameter, scikit-learn style; subclasses extend the dict.
+    # n_samples and dtw_band keep their own checks: their messages say what they mean.
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "align": [StrOptions(preprocess.ALIGN_METHODS)],
+        "random_state": ["random_state"],
+    }
+
     def _validate_params(self):
-        preprocess._check_name(self.align, "align")
-        if self.align not in preprocess.ALIGN_METHODS:
-            raise ValueError(
-                f"align must be one of {preprocess.ALIGN_METHODS!r}, got {self.align!r}"
-            )
-        if self.n_samples is not None and (
-            not preprocess._is_integer(self.n_samples)
-            or not 2 <= self.n_samples <= preprocess.MAX_SAMPLES
-        ):
+        validate_params(
+            self.get_params(deep=False), self._parameter_constraints, caller=type(self).__name__
+        )
+        if self.n_samples is not None and not Interval(
+            numbers.Integral, 2, preprocess.MAX_SAMPLES
+        ).is_satisfied_by(self.n_samples):
             raise InvalidParameterError(
                 f"n_samples must be None or an integer in [2, {preprocess.MAX_SAMPLES}] (the "
                 "common time grid; "
                 f"reproduce(n_steps) interpolates onto any length), got {self.n_samples!r}"
             )
         band = getattr(self, "dtw_band", preprocess.DTW_BAND)
-        if band is not None and (not preprocess._is_real(band) or not 0 < band <= 1):
+        if band is not None and not Interval(numbers.Real, 0, 1, closed="right").is_satisfied_by(
+            band
+        ):
             raise InvalidParameterError(
                 f"dtw_band must be None (exact DTW) or a number in (0, 1], got {band!r}"
             )
-        rs = self.random_state
-        if not (rs is None or isinstance(rs, np.random.Generator)):
-            as_generator(rs)  # raises ValueError on a bad type or value; ints are cheap to check
 
     def gmm_settings(self):
         """The learner's GMM hyper-parameters as one :class:`~ringrail.learners.gmm.GMMSettings`."""
@@ -257,7 +238,7 @@ class BaseLearner(BaseEstimator):
         demos, labs = preprocess.validate_demos(X, labels)
         for attr in ("duration_", "mean_rotation_", "rotation_length_"):
             self.__dict__.pop(attr, None)  # pose attributes belong to fit_demos only
-        rng = as_generator(self.random_state)
+        rng = check_random_state(self.random_state)
         self.is_fitted_ = False  # a fit that fails half-way must not look fitted
         aligned = preprocess.align_demos(
             demos,
@@ -297,12 +278,6 @@ class BaseLearner(BaseEstimator):
                 "fit_demos(demo_set) first"
             )
 
-    @staticmethod
-    def _check_n_steps(n_steps) -> int:
-        if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 2:
-            raise ValueError(f"n_steps must be an integer >= 2, got {n_steps!r}")
-        return int(n_steps)
-
     def _unscale(self, Z):
         return Z * self.scale_ + self.center_
 
@@ -323,10 +298,10 @@ class BaseLearner(BaseEstimator):
 
         Raises:
             NotFittedError: before ``fit``.
-            ValueError: bad ``n_steps``.
+            InvalidParameterError: bad ``n_steps``.
         """
         self._check_fitted()
-        n_steps = self._check_n_steps(n_steps)
+        n_steps = check_scalar(n_steps, "n_steps", numbers.Integral, min_val=2)
         return self._unscale(self._predict_standardised(np.linspace(0.0, 1.0, n_steps)))
 
     # ----------------------------------------------------------------- poses
@@ -347,32 +322,36 @@ class BaseLearner(BaseEstimator):
         try:
             demos = list(demo_set)
         except TypeError:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"demo_set must be an iterable of demonstrations, got {demo_set!r}"
             ) from None
         if not demos:
-            raise ValueError(f"demo_set must contain at least one demonstration, got {demo_set!r}")
+            raise InvalidParameterError(
+                f"demo_set must contain at least one demonstration, got {demo_set!r}"
+            )
         poses, labels, durations, times = [], [], [], []
         for i, d in enumerate(demos):
             for attr in ("t", "pose", "contact"):
                 if not hasattr(d, attr):
-                    raise ValueError(f"demo_set[{i}] has no attribute {attr!r}: {d!r}")
+                    raise InvalidParameterError(f"demo_set[{i}] has no attribute {attr!r}: {d!r}")
             t = np.asarray(d.t, dtype=float)
             if t.ndim != 1 or len(t) < 2 or not np.all(np.isfinite(t)):
-                raise ValueError(
+                raise InvalidParameterError(
                     f"demo_set[{i}].t must be a finite (T,) array with T >= 2, got shape "
                     f"{t.shape!r}"
                 )
             if np.any(np.diff(t) <= 0):
-                raise ValueError(f"demo_set[{i}].t must be strictly increasing, got {t[:5]!r}...")
+                raise InvalidParameterError(
+                    f"demo_set[{i}].t must be strictly increasing, got {t[:5]!r}..."
+                )
             pose, contact = np.asarray(d.pose, dtype=float), np.asarray(d.contact)
             if pose.ndim != 2 or len(pose) != len(t):
-                raise ValueError(
+                raise InvalidParameterError(
                     f"demo_set[{i}].pose must have one row per time stamp ({len(t)}), got shape "
                     f"{pose.shape!r}"
                 )
             if contact.shape != t.shape:
-                raise ValueError(
+                raise InvalidParameterError(
                     f"demo_set[{i}].contact must have shape {t.shape!r} like .t, got shape "
                     f"{contact.shape!r}"
                 )

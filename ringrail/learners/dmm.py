@@ -45,9 +45,9 @@ import numbers
 
 import numpy as np
 
-from ringrail._validation import check_random_state
+from ringrail._validation import Interval, check_random_state, validate_params
+from ringrail.errors import InvalidParameterError
 from ringrail.learners.gmm import GMMSettings, fit_gmr
-from ringrail.learners.preprocess import _is_real
 
 __all__ = [
     "spread",
@@ -112,7 +112,7 @@ class DonutMixture:
         gamma: > 1 (np.inf allowed only when r_alpha == r_beta).
 
     Raises:
-        ValueError: parameters that make the density negative somewhere.
+        InvalidParameterError: parameters that make the density negative somewhere.
     """
 
     def __init__(self, weights, means, covariances, r_alpha: float, r_beta: float, gamma: float):
@@ -121,13 +121,13 @@ class DonutMixture:
         self.covariances = np.asarray(covariances, dtype=float)
         Q = self.covariances.shape[-1]
         if not (0 < r_alpha <= r_beta):
-            raise ValueError(
+            raise InvalidParameterError(
                 f"need 0 < r_alpha <= r_beta, got r_alpha={r_alpha!r}, r_beta={r_beta!r}"
             )
         if not gamma > 1:
-            raise ValueError(f"gamma must be > 1, got {gamma!r}")
+            raise InvalidParameterError(f"gamma must be > 1, got {gamma!r}")
         if not donut_validity(r_alpha, r_beta, gamma, Q)["non_negative"]:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"donut with r_alpha={r_alpha!r}, r_beta={r_beta!r}, gamma={gamma!r} is negative "
                 "near its "
                 f"mean in Q={Q}: need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"
@@ -333,30 +333,39 @@ def escape_directions(Z, labels, time_window: float) -> np.ndarray:
     return good - bad
 
 
+_POSITIVE = Interval(numbers.Real, 0, None, closed="neither")
+_DONUT_CONSTRAINTS = {
+    "epsilon": [Interval(numbers.Real, 0, 1, closed="both")],
+    "gamma": [Interval(numbers.Real, 1, None, closed="neither", allow_inf=True), None],
+    "n_starts": [Interval(numbers.Integral, 1, None, closed="left")],
+}
+
+
 def _check_pair(value, name):
     if (
         not isinstance(value, (tuple, list))
         or len(value) != 2
-        or not all(_is_real(v) and np.isfinite(v) and v > 0 for v in value)
+        or not all(_POSITIVE.is_satisfied_by(v) for v in value)
     ):
-        raise ValueError(f"{name} must be a pair (r(0), r(1)) of positive numbers, got {value!r}")
+        raise InvalidParameterError(
+            f"{name} must be a pair (r(0), r(1)) of positive numbers, got {value!r}"
+        )
     return float(value[0]), float(value[1])
 
 
 def check_donut_params(epsilon, r_alpha, r_beta, gamma, n_starts):
-    """Validate the DMM hyper-parameters (raises ValueError)."""
-    if not _is_real(epsilon) or not 0.0 <= epsilon <= 1.0:
-        raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
+    """Validate the DMM hyper-parameters; returns the (r(0), r(1)) pairs of r_alpha, r_beta.
+
+    Raises:
+        InvalidParameterError: naming the bad parameter.
+    """
+    validate_params({"epsilon": epsilon, "gamma": gamma, "n_starts": n_starts}, _DONUT_CONSTRAINTS)
     ra = _check_pair(r_alpha, "r_alpha")
     rb = _check_pair(r_beta, "r_beta")
     if ra[0] > rb[0] or ra[1] > rb[1]:
-        raise ValueError(
+        raise InvalidParameterError(
             f"need r_alpha <= r_beta at eps = 0 and 1, got r_alpha={r_alpha!r}, r_beta={r_beta!r}"
         )
-    if gamma is not None and (not _is_real(gamma) or not gamma > 1):
-        raise ValueError(f"gamma must be None or a number > 1, got {gamma!r}")
-    if isinstance(n_starts, bool) or not isinstance(n_starts, numbers.Integral) or n_starts < 1:
-        raise ValueError(f"n_starts must be an integer >= 1, got {n_starts!r}")
     return ra, rb
 
 
@@ -438,7 +447,7 @@ class DonutMixtureModel:
             self.gamma_ = 2.0  # r_a == r_b everywhere: D == N whatever gamma
         self.validity_ = donut_validity(self.r_alpha_, self.r_beta_, self.gamma_, Q)
         if not self.validity_["non_negative"]:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"gamma={self.gamma_!r} with r_alpha={self.r_alpha_:.4g}, "
                 f"r_beta={self.r_beta_:.4g} gives a "
                 f"negative density in Q={Q}; need (r_beta/r_alpha)^Q <= gamma/(gamma-1)"

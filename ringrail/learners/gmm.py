@@ -42,18 +42,22 @@ GMR conditions the joint on time t, with the responsibilities h_k (not pi_k alon
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
+import numbers
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
+from ringrail._validation import Interval, StrOptions, check_scalar, validate_params
 from ringrail.errors import InvalidParameterError
-from ringrail.learners.base import BaseLearner, check_number, register_learner
+from ringrail.learners.base import BaseLearner, register_learner
 
 __all__ = ["GMR", "GMMSettings", "fit_time_gmm", "fit_gmr", "GMMLearner"]
 
@@ -335,12 +339,8 @@ class GMMSettings:
     selection: str = "bic"
 
     def validate(self) -> GMMSettings:
-        """Raise ValueError naming the bad setting; returns self."""
-        check_gmm_params(self.max_components, self.reg_covar, self.bic_samples, self.n_components)
-        if not isinstance(self.selection, str) or self.selection not in SELECTIONS:
-            raise InvalidParameterError(
-                f"selection must be one of {SELECTIONS!r}, got {self.selection!r}"
-            )
+        """Raise InvalidParameterError naming the bad setting; returns self."""
+        validate_params(dataclasses.asdict(self), {**GMM_CONSTRAINTS, **_SELECTION_CONSTRAINTS})
         return self
 
 
@@ -412,19 +412,14 @@ def fit_gmr(
 
 SELECTIONS = ("bic", "heldout")
 
-
-def _check_int(value, name: str, low: int):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-
-
-def check_gmm_params(max_components, reg_covar, bic_samples, n_components):
-    """Validate the GMM hyper-parameters shared by the learners (raises ValueError)."""
-    _check_int(max_components, "max_components", 1)
-    check_number(reg_covar, "reg_covar", allow_zero=False)
-    _check_int(bic_samples, "bic_samples", 10)
-    if n_components is not None:
-        _check_int(n_components, "n_components", 1)
+# The GMM hyper-parameters every learner has; each adds them to its constraints.
+GMM_CONSTRAINTS: dict[str, list] = {
+    "max_components": [Interval(numbers.Integral, 1, None, closed="left")],
+    "reg_covar": [Interval(numbers.Real, 0, None, closed="neither")],
+    "bic_samples": [Interval(numbers.Integral, 10, None, closed="left")],
+    "n_components": [Interval(numbers.Integral, 1, None, closed="left"), None],
+}
+_SELECTION_CONSTRAINTS: dict[str, list] = {"selection": [StrOptions(SELECTIONS)]}
 
 
 @register_learner("gmm")
@@ -451,6 +446,12 @@ class GMMLearner(BaseLearner):
     standardised units), ``n_components_``, ``bic_`` ({K: BIC}).
     """
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **BaseLearner._parameter_constraints,
+        **GMM_CONSTRAINTS,
+        **_SELECTION_CONSTRAINTS,
+    }
+
     def __init__(
         self,
         max_components: int = 40,
@@ -472,10 +473,6 @@ class GMMLearner(BaseLearner):
         self.dtw_band = dtw_band
         self.n_samples = n_samples
         self.random_state = random_state
-
-    def _validate_params(self):
-        super()._validate_params()
-        self.gmm_settings().validate()
 
     def _fit_aligned(self, Z, aligned, rng):
         t = aligned.t  # the baseline ignores the labels
@@ -503,6 +500,6 @@ class GMMLearner(BaseLearner):
             (mean (n_steps, Q), cov (n_steps, Q, Q)).
         """
         self._check_fitted()
-        n_steps = self._check_n_steps(n_steps)
+        n_steps = check_scalar(n_steps, "n_steps", numbers.Integral, min_val=2)
         mean, cov = self.gmr_.predict(np.linspace(0.0, 1.0, n_steps), return_cov=True)
         return self._unscale(mean), cov * self.scale_**2

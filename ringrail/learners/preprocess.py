@@ -39,12 +39,11 @@ accepts any angle).
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
-from typing import TypeGuard
 
 import numpy as np
 
+from ringrail._validation import StrOptions, check_scalar, validate_params
 from ringrail.errors import InvalidParameterError, RingRailError
 from ringrail.learners.rotations import (
     as_quaternions,
@@ -116,11 +115,6 @@ def check_dtw_backend() -> None:
     _DTW_CHECKED = True
 
 
-def _check_name(value, name: str):
-    if not isinstance(value, str):
-        raise ValueError(f"{name} must be a string, got {value!r}")
-
-
 def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "labels"):
     """Check demonstrations and labels; return clean float / bool arrays.
 
@@ -135,15 +129,15 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
         (demos, labels): lists of N arrays, shapes (T_i, Q) float and (T_i,) bool.
 
     Raises:
-        ValueError: empty input, wrong shapes, NaN/inf, mismatched Q or label lengths.
+        InvalidParameterError: empty input, wrong shapes, NaN/inf, mismatched Q or label lengths.
     """
     if X is None or isinstance(X, (str, bytes)):
-        raise ValueError(f"{name_X} must be a sequence of (T_i, Q) arrays, got {X!r}")
+        raise InvalidParameterError(f"{name_X} must be a sequence of (T_i, Q) arrays, got {X!r}")
     if isinstance(X, np.ndarray):
         if X.ndim == 3:
             items = list(X)
         elif X.ndim == 2 and X.dtype != object:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"{name_X} must be a sequence of (T_i, Q) arrays or one (N, T, Q) array, got a "
                 "single "
                 f"array of shape {X.shape!r}; wrap one demo in a list: [{name_X}]"
@@ -154,9 +148,11 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
         try:
             items = list(X)
         except TypeError:
-            raise ValueError(f"{name_X} must be a sequence of (T_i, Q) arrays, got {X!r}") from None
+            raise InvalidParameterError(
+                f"{name_X} must be a sequence of (T_i, Q) arrays, got {X!r}"
+            ) from None
     if len(items) == 0:
-        raise ValueError(f"{name_X} must contain at least one demonstration, got {X!r}")
+        raise InvalidParameterError(f"{name_X} must contain at least one demonstration, got {X!r}")
     demos = []
     n_features = None
     for i, item in enumerate(items):
@@ -168,28 +164,32 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
         try:
             arr = np.array(item, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"{name_X}[{i}] is not a numeric array: {item!r}") from None
+            raise InvalidParameterError(f"{name_X}[{i}] is not a numeric array: {item!r}") from None
         if arr.ndim == 1:
             arr = arr[:, None]
         if arr.ndim != 2:
-            raise ValueError(f"{name_X}[{i}] must have shape (T, Q), got shape {arr.shape!r}")
+            raise InvalidParameterError(
+                f"{name_X}[{i}] must have shape (T, Q), got shape {arr.shape!r}"
+            )
         if arr.shape[0] < 2:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"{name_X}[{i}] must have at least 2 time steps, got shape {arr.shape!r}"
             )
         if arr.shape[1] < 1:
-            raise ValueError(f"{name_X}[{i}] must have Q >= 1 columns, got shape {arr.shape!r}")
+            raise InvalidParameterError(
+                f"{name_X}[{i}] must have Q >= 1 columns, got shape {arr.shape!r}"
+            )
         bad = ~np.isfinite(arr)
         if bad.any():
             r, c = np.argwhere(bad)[0]
-            raise ValueError(
+            raise InvalidParameterError(
                 f"{name_X}[{i}] contains {int(bad.sum())} NaN/inf value(s); first at "
                 f"[{int(r)}, {int(c)}] = {arr[r, c]!r}"
             )
         if n_features is None:
             n_features = arr.shape[1]
         elif arr.shape[1] != n_features:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"{name_X}[{i}] has Q = {arr.shape[1]!r} columns but {name_X}[0] has Q = "
                 f"{n_features!r}; "
                 "all demonstrations must have the same dimension"
@@ -198,17 +198,17 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
     if labels is None:
         return demos, [np.zeros(len(d), dtype=bool) for d in demos]
     if isinstance(labels, (str, bytes)):
-        raise ValueError(
+        raise InvalidParameterError(
             f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}"
         )
     try:
         lab_items = list(labels)
     except TypeError:
-        raise ValueError(
+        raise InvalidParameterError(
             f"{name_labels} must be None or a sequence of (T_i,) arrays, got {labels!r}"
         ) from None
     if len(lab_items) != len(demos):
-        raise ValueError(
+        raise InvalidParameterError(
             f"{name_labels} must have one array per demonstration ({len(demos)}), got "
             f"{len(lab_items)!r}"
         )
@@ -216,7 +216,7 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
     for i, (lab, d) in enumerate(zip(lab_items, demos)):
         arr = np.asarray(lab)
         if arr.ndim != 1 or arr.shape[0] != d.shape[0]:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"{name_labels}[{i}] must have shape ({d.shape[0]},) to match {name_X}[{i}], "
                 f"got shape {arr.shape!r}"
             )
@@ -224,10 +224,14 @@ def validate_demos(X, labels=None, *, name_X: str = "X", name_labels: str = "lab
             try:
                 num = arr.astype(float)
             except (TypeError, ValueError):
-                raise ValueError(f"{name_labels}[{i}] must be boolean, got {lab!r}") from None
+                raise InvalidParameterError(
+                    f"{name_labels}[{i}] must be boolean, got {lab!r}"
+                ) from None
             if not np.all(np.isin(num, (0.0, 1.0))):
                 bad = num[~np.isin(num, (0.0, 1.0))][0]
-                raise ValueError(f"{name_labels}[{i}] must be boolean (or 0/1), found {bad!r}")
+                raise InvalidParameterError(
+                    f"{name_labels}[{i}] must be boolean (or 0/1), found {bad!r}"
+                )
             arr = num.astype(bool)
         out.append(arr.copy())
     return demos, out
@@ -424,9 +428,7 @@ def align_demos(
     Returns:
         :class:`AlignedDemos`.
     """
-    _check_name(method, "align")
-    if method not in ALIGN_METHODS:
-        raise ValueError(f"align must be one of {ALIGN_METHODS!r}, got {method!r}")
+    validate_params({"align": method}, {"align": [StrOptions(ALIGN_METHODS)]})
     if method == "auto":
         method = "dtw" if demos[0].shape[1] >= 2 else "linear"
     ref = choose_reference(demos, labels) if reference is None else int(reference)
@@ -479,25 +481,6 @@ def align_demos(
     )
 
 
-def _is_real(value: object) -> TypeGuard[float]:
-    """A real number (Python or numpy) but not a bool; typed as float for the checks."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _is_integer(value: object) -> TypeGuard[int]:
-    """An integer (Python or numpy) but not a bool; typed as int for the checks."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
-
-
-def _check_rotation_length(rotation_length):
-    if not _is_real(rotation_length) or not np.isfinite(rotation_length) or rotation_length <= 0:
-        raise ValueError(
-            "rotation_length must be a positive finite number (metres per radian), got "
-            f"{rotation_length!r}"
-        )
-    return float(rotation_length)
-
-
 def poses_to_features(poses, rotation_length: float = 0.01, q_ref=None):
     """Poses -> tangent-space features.
 
@@ -511,17 +494,17 @@ def poses_to_features(poses, rotation_length: float = 0.01, q_ref=None):
     Returns:
         (features, q_ref): list of (T_i, 6) arrays, and the (4,) tangent point.
     """
-    rotation_length = _check_rotation_length(rotation_length)
+    rotation_length = check_scalar(rotation_length, "rotation_length", min_val=0, closed="neither")
     arrs = []
     for i, p in enumerate(poses):
         a = np.asarray(p, dtype=float)
         if a.ndim != 2 or a.shape[1] != 7:
-            raise ValueError(f"pose[{i}] must have shape (T, 7), got shape {a.shape!r}")
+            raise InvalidParameterError(f"pose[{i}] must have shape (T, 7), got shape {a.shape!r}")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"pose[{i}] contains NaN/inf values")
+            raise InvalidParameterError(f"pose[{i}] contains NaN/inf values")
         arrs.append(a)
     if not arrs:
-        raise ValueError(f"poses must contain at least one demonstration, got {poses!r}")
+        raise InvalidParameterError(f"poses must contain at least one demonstration, got {poses!r}")
     if q_ref is None:
         q_ref = mean_rotation(np.concatenate([a[:, 3:] for a in arrs]))
     q_ref = as_quaternions(q_ref, "q_ref")[0]
@@ -547,8 +530,8 @@ def features_to_poses(features, q_ref, rotation_length: float = 0.01) -> np.ndar
     Returns:
         shape (T, 7) poses with unit quaternions (signs continuous in time).
     """
-    rotation_length = _check_rotation_length(rotation_length)
+    rotation_length = check_scalar(rotation_length, "rotation_length", min_val=0, closed="neither")
     f = np.asarray(features, dtype=float)
     if f.ndim != 2 or f.shape[1] != 6:
-        raise ValueError(f"features must have shape (T, 6), got shape {f.shape!r}")
+        raise InvalidParameterError(f"features must have shape (T, 6), got shape {f.shape!r}")
     return np.hstack([f[:, :3], quat_exp(f[:, 3:] / rotation_length, q_ref)])

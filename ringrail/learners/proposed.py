@@ -71,13 +71,16 @@ from __future__ import annotations
 import numbers
 import time
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import minimize
 
-from ringrail.learners.base import BaseLearner, check_number, register_learner
-from ringrail.learners.dmm import DonutMixtureModel, check_donut_params, escape_directions
+from ringrail._validation import Interval, StrOptions
+from ringrail.errors import InvalidParameterError
+from ringrail.learners.base import BaseLearner, register_learner
+from ringrail.learners.dmm import DonutMixtureModel, escape_directions
 from ringrail.learners.failures import (
     FailureSamples,
     HingeAvoid,
@@ -89,7 +92,7 @@ from ringrail.learners.failures import (
     near_in_time,
     transported,
 )
-from ringrail.learners.gmm import fit_gmr
+from ringrail.learners.gmm import GMM_CONSTRAINTS, fit_gmr
 from ringrail.learners.objective import BandedQuadratic, diff1, diff1_T, diff2, diff2_T
 
 __all__ = ["ProposedLearner", "ProposedObjective", "ObjectiveData"]
@@ -254,6 +257,23 @@ class ProposedLearner(BaseLearner):
     ("side"), ``referenced_`` (F,) bool: the direction came from non-failed samples.
     """
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **BaseLearner._parameter_constraints,
+        **GMM_CONSTRAINTS,
+        **{
+            name: [Interval(numbers.Real, 0, None, closed="left")]
+            for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5", "grad_smoothing")
+        },
+        "avoid": [StrOptions(AVOID_MODES)],
+        "margin": [Interval(numbers.Real, 0, None, closed="neither"), None],
+        "d_max": [Interval(numbers.Real, 0, None, closed="neither"), None],
+        "epsilon": [Interval(numbers.Real, 0, 1, closed="both")],
+        "time_window": [Interval(numbers.Real, 0, None, closed="neither")],
+        "n_near": [Interval(numbers.Integral, 1, None, closed="left")],
+        "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
+        "tol": [Interval(numbers.Real, 0, None, closed="neither")],
+    }
+
     def __init__(
         self,
         alpha1: float = 1.0,
@@ -304,28 +324,10 @@ class ProposedLearner(BaseLearner):
 
     def _validate_params(self):
         super()._validate_params()
-        for name in ("alpha1", "alpha2", "alpha3", "alpha4", "alpha5", "grad_smoothing"):
-            check_number(getattr(self, name), name)
         if self.alpha1 + self.alpha2 <= 0:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"alpha1 + alpha2 must be > 0, got alpha1={self.alpha1!r}, alpha2={self.alpha2!r}"
             )
-        for name in ("margin", "d_max"):
-            value = getattr(self, name)
-            if value is not None and check_number(value, name) <= 0:
-                raise ValueError(f"{name} must be None or > 0, got {value!r}")
-        if not isinstance(self.avoid, str) or self.avoid not in AVOID_MODES:
-            raise ValueError(f"avoid must be one of {AVOID_MODES!r}, got {self.avoid!r}")
-        check_donut_params(self.epsilon, (1.0, 0.5), (1.0, 1.0), None, 1)
-        if check_number(self.time_window, "time_window") <= 0:
-            raise ValueError(f"time_window must be > 0, got {self.time_window!r}")
-        for name, low in (("n_near", 1), ("max_iter", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        if check_number(self.tol, "tol") <= 0:
-            raise ValueError(f"tol must be > 0, got {self.tol!r}")
-        self.gmm_settings().validate()
 
     def _fit_aligned(self, Z, aligned, rng):
         labels, t = aligned.labels, aligned.t

@@ -40,12 +40,15 @@ from __future__ import annotations
 
 import numbers
 import time
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.optimize import minimize
 
-from ringrail.learners.base import BaseLearner, check_number, register_learner
-from ringrail.learners.gmm import fit_gmr
+from ringrail._validation import Interval, StrOptions
+from ringrail.errors import InvalidParameterError
+from ringrail.learners.base import BaseLearner, register_learner
+from ringrail.learners.gmm import GMM_CONSTRAINTS, fit_gmr
 from ringrail.learners.objective import diff1, diff1_T
 
 __all__ = ["TLFSDLearner", "TLFSDObjective"]
@@ -129,6 +132,17 @@ class TLFSDLearner(BaseLearner):
     ``optimize_seconds_`` (wall time of the optimisation alone).
     """
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **BaseLearner._parameter_constraints,
+        **GMM_CONSTRAINTS,
+        "alpha": [Interval(numbers.Real, 0, None, closed="neither")],
+        "k_elastic": [Interval(numbers.Real, 0, None, closed="left")],
+        "max_repulsion": [Interval(numbers.Real, 0, 1, closed="left")],
+        "failure_metric": [StrOptions(FAILURE_METRICS)],
+        "gradient": [StrOptions(GRADIENTS)],
+        "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
+    }
+
     def __init__(
         self,
         alpha: float = 1.0,
@@ -161,26 +175,6 @@ class TLFSDLearner(BaseLearner):
         self.n_samples = n_samples
         self.random_state = random_state
 
-    def _validate_params(self):
-        super()._validate_params()
-        for name in ("alpha", "k_elastic"):
-            check_number(getattr(self, name), name)
-        if not self.alpha > 0:
-            raise ValueError(f"alpha must be > 0, got {self.alpha!r}")
-        m = self.max_repulsion
-        if isinstance(m, bool) or not isinstance(m, numbers.Real) or not 0 <= m < 1:
-            raise ValueError(f"max_repulsion must be in [0, 1), got {m!r}")
-        if not isinstance(self.failure_metric, str) or self.failure_metric not in FAILURE_METRICS:
-            raise ValueError(
-                f"failure_metric must be one of {FAILURE_METRICS!r}, got {self.failure_metric!r}"
-            )
-        if not isinstance(self.gradient, str) or self.gradient not in GRADIENTS:
-            raise ValueError(f"gradient must be one of {GRADIENTS!r}, got {self.gradient!r}")
-        v = self.max_iter
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
-            raise ValueError(f"max_iter must be an integer >= 1, got {v!r}")
-        self.gmm_settings().validate()
-
     def _fit_aligned(self, Z, aligned, rng):
         labels, t = aligned.labels, aligned.t
         N, T, Q = Z.shape
@@ -205,7 +199,7 @@ class TLFSDLearner(BaseLearner):
         else:
             mu_s = start + t[:, None] * (end - start)  # straight-line prior
             if cov_f is None:  # every demo is failed or successful, so not reached
-                raise ValueError("no demonstrations to fit")
+                raise InvalidParameterError("no demonstrations to fit")
             cov_s = cov_f
         cov_s = cov_s + self.reg_covar * eye  # GMR covariance floor before inverting
         prec_s = np.linalg.inv(cov_s)

@@ -103,7 +103,7 @@ def test_bad_input(name, data):
         learner.fit(X, L[:-1])
     learner.fit(X, L)
     for n in (1, 0, -3, 2.5, True, "10"):
-        with pytest.raises(ValueError, match="n_steps must be an integer >= 2"):
+        with pytest.raises(ValueError, match=r"n_steps must be an int in the range \[2, inf\)"):
             learner.reproduce(n)
 
 
