@@ -73,3 +73,12 @@ class OperatorStateError(RingRailError, RuntimeError):
 
 class LearnerPluginError(RingRailError, ValueError):
     """A learner plugin (entry point ``ringrail.learners``) cannot be loaded or is not callable."""
+
+
+class ResultsFileError(RingRailError, ValueError):
+    """A file read as a ringrail ``results.json`` is not one (wrong or missing schema)."""
+
+
+class DTWBackendError(RingRailError, ImportError):
+    """dtaidistance's compiled C library is not importable (the pure-Python path is ~100x
+    slower)."""

@@ -33,7 +33,8 @@ def _json_default(value: Any) -> Any:
         return value.tolist()
     if isinstance(value, np.generic):
         return value.item()
-    raise TypeError(f"not JSON-serialisable: {value!r} of type {type(value).__name__}")
+    # json.dumps expects a TypeError here (InvalidParameterError is one).
+    raise InvalidParameterError(f"not JSON-serialisable: {value!r} of type {type(value).__name__}")
 
 
 def normalise_meta(meta: Mapping[str, Any] | None, name: str = "meta") -> dict[str, Any]:

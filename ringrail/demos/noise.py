@@ -47,18 +47,6 @@ _MIN_SYNTHESIS_RATE = 200.0
 _WARMUP = 2.0
 
 
-def _check_positive(value: float, name: str) -> float:
-    return check_scalar(value, name, min_val=0.0, closed="neither")
-
-
-def _check_non_negative(value: float, name: str) -> float:
-    return check_scalar(value, name, min_val=0.0)
-
-
-def _check_steps(n: int) -> int:
-    return check_scalar(n, "n", numbers.Integral, min_val=1)
-
-
 def band_limited_noise(
     n: int,
     dt: float,
@@ -87,9 +75,9 @@ def band_limited_noise(
     Returns:
         Array of shape (n, dim).
     """
-    n = _check_steps(n)
-    dt = _check_positive(dt, "dt")
-    rms = _check_non_negative(rms, "rms")
+    n = check_scalar(n, "n", numbers.Integral, min_val=1)
+    dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+    rms = check_scalar(rms, "rms", min_val=0)
     low, high = (float(b) for b in band)
     if not 0 < low < high:
         raise InvalidParameterError(f"band must satisfy 0 < low < high (Hz), got {band!r}")
@@ -142,10 +130,10 @@ def ornstein_uhlenbeck(
     Returns:
         Array of shape (n, dim); row 0 is the initial value.
     """
-    n = _check_steps(n)
-    dt = _check_positive(dt, "dt")
-    tau = _check_positive(tau, "tau")
-    sigma = _check_non_negative(sigma, "sigma")
+    n = check_scalar(n, "n", numbers.Integral, min_val=1)
+    dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+    tau = check_scalar(tau, "tau", min_val=0, closed="neither")
+    sigma = check_scalar(sigma, "sigma", min_val=0)
     if start not in ("zero", "stationary"):
         raise InvalidParameterError(f"start must be 'zero' or 'stationary', got {start!r}")
     xi = rng.standard_normal((n, dim))
@@ -190,7 +178,7 @@ def disturbance_pulses(
         ``(force, pulses)``: force of shape (n, dim), and the list of pulses as half-open
         step ranges ``(start, stop)``.
     """
-    n = _check_steps(n)
+    n = check_scalar(n, "n", numbers.Integral, min_val=1)
     # The teleoperator's lazy stream, run for n steps: one implementation of the process
     # (it draws onset, direction, peak in the same order a batch loop would).
     train = PulseTrain(dt, rng, rate, peak, duration, start_after=start_after, dim=dim)
@@ -223,10 +211,10 @@ def hand_response(
     force = np.asarray(force, dtype=float)
     if force.ndim != 2:
         raise InvalidParameterError(f"force must have shape (n, dim), got shape {force.shape!r}")
-    dt = _check_positive(dt, "dt")
-    mass = _check_positive(mass, "mass")
-    damping = _check_positive(damping, "damping")
-    stiffness = _check_positive(stiffness, "stiffness")
+    dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+    mass = check_scalar(mass, "mass", min_val=0, closed="neither")
+    damping = check_scalar(damping, "damping", min_val=0, closed="neither")
+    stiffness = check_scalar(stiffness, "stiffness", min_val=0, closed="neither")
     a = np.array([[0.0, 1.0], [-stiffness / mass, -damping / mass]])
     b = np.array([[0.0], [1.0 / mass]])
     c = np.array([[1.0, 0.0]])
@@ -252,8 +240,8 @@ class FirstOrderLag:
     """
 
     def __init__(self, tau: float, dt: float) -> None:
-        tau = _check_non_negative(tau, "tau")
-        dt = _check_positive(dt, "dt")
+        tau = check_scalar(tau, "tau", min_val=0)
+        dt = check_scalar(dt, "dt", min_val=0, closed="neither")
         self.alpha = 1.0 if tau == 0 else 1.0 - math.exp(-dt / tau)
         self.state: np.ndarray | None = None
 
@@ -324,8 +312,8 @@ class TremorStream(_ChunkedStream):
         order: int = 4,
     ) -> None:
         super().__init__(dim)
-        dt = _check_positive(dt, "dt")
-        rms = _check_non_negative(rms, "rms")
+        dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+        rms = check_scalar(rms, "rms", min_val=0)
         low, high = (float(b) for b in band)
         if not 0 < low < high:
             raise InvalidParameterError(f"band must satisfy 0 < low < high (Hz), got {band!r}")
@@ -379,9 +367,9 @@ class OUStream(_ChunkedStream):
         start: str = "zero",
     ) -> None:
         super().__init__(dim)
-        dt = _check_positive(dt, "dt")
-        tau = _check_positive(tau, "tau")
-        sigma = _check_non_negative(sigma, "sigma")
+        dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+        tau = check_scalar(tau, "tau", min_val=0, closed="neither")
+        sigma = check_scalar(sigma, "sigma", min_val=0)
         if start not in ("zero", "stationary"):
             raise InvalidParameterError(f"start must be 'zero' or 'stationary', got {start!r}")
         self._rng = rng
@@ -433,10 +421,10 @@ class PulseTrain:
         start_after: float = 0.0,
         dim: int = 3,
     ) -> None:
-        self.dt = _check_positive(dt, "dt")
-        duration = _check_positive(duration, "duration")
-        rate = _check_non_negative(rate, "rate")
-        peak = _check_non_negative(peak, "peak")
+        self.dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+        duration = check_scalar(duration, "duration", min_val=0, closed="neither")
+        rate = check_scalar(rate, "rate", min_val=0)
+        peak = check_scalar(peak, "peak", min_val=0)
         self._rng = rng
         self._rate = float(rate)
         self._peak = float(peak)
@@ -493,10 +481,10 @@ class HandResponse:
     def __init__(
         self, dt: float, mass: float, damping: float, stiffness: float, dim: int = 3
     ) -> None:
-        dt = _check_positive(dt, "dt")
-        mass = _check_positive(mass, "mass")
-        damping = _check_positive(damping, "damping")
-        stiffness = _check_positive(stiffness, "stiffness")
+        dt = check_scalar(dt, "dt", min_val=0, closed="neither")
+        mass = check_scalar(mass, "mass", min_val=0, closed="neither")
+        damping = check_scalar(damping, "damping", min_val=0, closed="neither")
+        stiffness = check_scalar(stiffness, "stiffness", min_val=0, closed="neither")
         a = np.array([[0.0, 1.0], [-stiffness / mass, -damping / mass]])
         b = np.array([[0.0], [1.0 / mass]])
         c = np.array([[1.0, 0.0]])

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ringrail._atomic import atomic_path
 from ringrail.demos.data import DemoSet
 from ringrail.errors import InvalidParameterError
 
@@ -145,12 +145,6 @@ def plot_demos(
     fig.suptitle(title)
     fig.tight_layout()
     if out is not None:
-        out = Path(out)
-        tmp = out.with_name(f".{out.name}.tmp{out.suffix}")
-        try:
+        with atomic_path(out) as tmp:
             fig.savefig(tmp, dpi=130)
-            os.replace(tmp, out)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
     return fig

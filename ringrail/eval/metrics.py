@@ -35,6 +35,9 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ringrail._validation import check_scalar
+from ringrail.errors import InvalidParameterError
+
 __all__ = [
     "METRIC_NAMES",
     "angular_velocity",
@@ -72,36 +75,26 @@ METRIC_NAMES = (
 def _as_1d(name: str, value, length: int | None = None, dtype=float) -> np.ndarray:
     arr = np.asarray(value, dtype=dtype)
     if arr.ndim != 1:
-        raise ValueError(f"{name} must be 1-D, got shape {arr.shape!r}")
+        raise InvalidParameterError(f"{name} must be 1-D, got shape {arr.shape!r}")
     if length is not None and arr.shape[0] != length:
-        raise ValueError(f"{name} must have length {length}, got {arr.shape[0]!r}")
+        raise InvalidParameterError(f"{name} must have length {length}, got {arr.shape[0]!r}")
     if dtype is float and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains non-finite values: {arr[~np.isfinite(arr)][:3]!r}")
+        raise InvalidParameterError(
+            f"{name} contains non-finite values: {arr[~np.isfinite(arr)][:3]!r}"
+        )
     return arr
 
 
 def _as_poses(name: str, value) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 7 or arr.shape[0] < 1:
-        raise ValueError(f"{name} must have shape (T, 7) with T >= 1, got {arr.shape!r}")
+        raise InvalidParameterError(f"{name} must have shape (T, 7) with T >= 1, got {arr.shape!r}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(
+        raise InvalidParameterError(
             f"{name} contains non-finite values, first at [{bad[0]}, {bad[1]}]: {arr[tuple(bad)]!r}"
         )
     return arr
-
-
-def _check_dt(dt) -> float:
-    # bool is an int subclass and a string is a numpy scalar: neither is a period.
-    if (
-        isinstance(dt, (bool, np.bool_))
-        or not isinstance(dt, (int, float, np.integer, np.floating))
-        or not np.isfinite(dt)
-        or dt <= 0
-    ):
-        raise ValueError(f"dt must be a positive finite number, got {dt!r}")
-    return float(dt)
 
 
 def contact_events(contact) -> int:
@@ -151,7 +144,7 @@ def linear_jerk(positions, dt: float) -> float:
     Returns:
         RMS jerk in m/s^3.
     """
-    dt = _check_dt(dt)
+    dt = check_scalar(dt, "dt", min_val=0, closed="neither")
     p = np.asarray(positions, dtype=float)
     return _rms_norm(np.diff(p, n=3, axis=0) / dt**3)
 
@@ -166,10 +159,10 @@ def angular_velocity(quaternions, dt: float) -> np.ndarray:
     Returns:
         shape (T - 1, 3), rad/s: ``log(R_t^-1 R_{t+1}) / dt``.
     """
-    dt = _check_dt(dt)
+    dt = check_scalar(dt, "dt", min_val=0, closed="neither")
     q = np.asarray(quaternions, dtype=float)
     if q.ndim != 2 or q.shape[1] != 4:
-        raise ValueError(f"quaternions must have shape (T, 4), got {q.shape!r}")
+        raise InvalidParameterError(f"quaternions must have shape (T, 4), got {q.shape!r}")
     if q.shape[0] < 2:
         return np.zeros((0, 3))
     rot = Rotation.from_quat(q, scalar_first=True)
@@ -204,7 +197,7 @@ def _references(references: Sequence, dim: int, min_len: int) -> list[np.ndarray
     for i, ref in enumerate(references):
         r = np.asarray(ref, dtype=float)
         if r.ndim != 2 or r.shape[1] != dim or r.shape[0] < min_len:
-            raise ValueError(
+            raise InvalidParameterError(
                 f"references[{i}] must have shape (T_i >= {min_len}, {dim}), got {r.shape!r}"
             )
         out.append(r)
@@ -287,17 +280,16 @@ def rollout_metrics(
         dict with the keys of :data:`METRIC_NAMES` (``success`` as 0.0/1.0) plus
         ``n_steps`` and ``duration``.
     """
-    dt = _check_dt(dt)
+    dt = check_scalar(dt, "dt", min_val=0, closed="neither")
     pose = _as_poses("pose", pose)
     n = pose.shape[0]
     c = np.asarray(contact)
     if c.shape != (n,):
-        raise ValueError(f"contact must have shape ({n},), got {c.shape!r}")
+        raise InvalidParameterError(f"contact must have shape ({n},), got {c.shape!r}")
     c = c.astype(bool)
     clr = _as_1d("clearance", clearance, n)
     prog = _as_1d("progress", progress, n)
-    if not 0.0 < completion_threshold <= 1.0:
-        raise ValueError(f"completion_threshold must be in (0, 1], got {completion_threshold!r}")
+    check_scalar(completion_threshold, "completion_threshold", min_val=0, max_val=1, closed="right")
 
     completion = float(prog.max())
     n_contact = int(np.count_nonzero(c))

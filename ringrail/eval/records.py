@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 __all__ = [
     "CellResult",
     "LearnerRecord",
@@ -189,7 +191,9 @@ def record_from_dict(d: Mapping[str, Any], arrays: dict | None = None):
     """The record a ``to_dict()`` came from (dispatching on its ``kind``)."""
     kind = d.get("kind")
     if kind not in RECORD_TYPES:
-        raise ValueError(f"record kind must be one of {sorted(RECORD_TYPES)!r}, got {kind!r}")
+        raise InvalidParameterError(
+            f"record kind must be one of {sorted(RECORD_TYPES)!r}, got {kind!r}"
+        )
     return RECORD_TYPES[kind].from_dict(d, arrays)
 
 
@@ -210,7 +214,9 @@ def flatten_arrays(tree: Any, prefix: str = "") -> dict[str, np.ndarray]:
             out[f"{prefix}~emptydict"] = np.zeros(0)
         for k, v in tree.items():
             if "/" in str(k) or str(k).startswith(("#", "~")):
-                raise ValueError(f"array key {k!r} must not contain '/' or start with '#'/'~'")
+                raise InvalidParameterError(
+                    f"array key {k!r} must not contain '/' or start with '#'/'~'"
+                )
             out.update(flatten_arrays(v, f"{prefix}{k}/"))
     elif isinstance(tree, (list, tuple)):
         if not tree:

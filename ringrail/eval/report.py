@@ -24,6 +24,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ringrail._atomic import atomic_write_text
+from ringrail.errors import ResultsFileError
 
 __all__ = [
     "SCHEMA",
@@ -91,7 +92,7 @@ def load_results(path: str | os.PathLike) -> dict:
     with open(path, encoding="utf-8") as fh:
         data = json.load(fh)
     if data.get("schema") != SCHEMA:
-        raise ValueError(
+        raise ResultsFileError(
             f"{os.fspath(path)!r} is not a ringrail results file (schema {data.get('schema')!r})"
         )
     return data

@@ -16,10 +16,12 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from numbers import Integral
 from typing import Any
 
 import numpy as np
 
+from ringrail._validation import check_scalar
 from ringrail.errors import InvalidParameterError
 from ringrail.eval.aggregate import describe
 from ringrail.eval.records import CellResult
@@ -200,12 +202,6 @@ class CellTask:
         )
 
 
-def _check_count(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def _check_names(
     name: str, values: Sequence[str], allowed: Sequence[str] | None
 ) -> tuple[str, ...]:
@@ -262,15 +258,15 @@ class StudyConfig:
 
     def validate(self) -> None:
         """Raise ``InvalidParameterError`` (a ``ValueError``) naming the first bad field."""
-        _check_count("seeds", self.seeds)
-        _check_count("first_seed", self.first_seed, minimum=0)
-        _check_count("study_seed", self.study_seed, minimum=0)
+        check_scalar(self.seeds, "seeds", Integral, min_val=1)
+        check_scalar(self.first_seed, "first_seed", Integral, min_val=0)
+        check_scalar(self.study_seed, "study_seed", Integral, min_val=0)
         self.patterns = _check_names("patterns", self.patterns, PATTERNS)
         self.methods = _check_names("methods", self.methods, None)
-        _check_count("n_steps", self.n_steps, minimum=10)
+        check_scalar(self.n_steps, "n_steps", Integral, min_val=10)
         for name in ("sensitivity_seeds", "ablation_seeds"):
             if getattr(self, name) is not None:
-                _check_count(name, getattr(self, name))
+                check_scalar(getattr(self, name), name, Integral, min_val=1)
         if not isinstance(self.learner_kwargs, Mapping):
             raise InvalidParameterError(
                 f"learner_kwargs must map method -> kwargs, got {self.learner_kwargs!r}"

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ringrail._validation import StrOptions, check_scalar, validate_params
-from ringrail.errors import InvalidParameterError, RingRailError
+from ringrail.errors import DTWBackendError, InvalidParameterError
 from ringrail.learners.rotations import (
     as_quaternions,
     mean_rotation,
@@ -78,11 +78,6 @@ DTW_BAND = 0.1
 MAX_SAMPLES = 10_000
 """Largest common time grid: every learner's cost grows with it (GMR, DMM modes and
 failure pairs per grid point) and demonstrations sampled finer carry no more shape."""
-
-
-class DTWBackendError(RingRailError, ImportError):
-    """dtaidistance's compiled C library is not importable (the pure-Python path is ~100x
-    slower)."""
 
 
 _DTW_CHECKED = False
