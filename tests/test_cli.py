@@ -55,16 +55,9 @@ def _heavy(names: set[str]) -> list[str]:
     return sorted(n for n in names if n.split(".")[0] in HEAVY)
 
 
-@pytest.mark.parametrize("option", ["--version", "--help"])
-def test_version_and_help_import_no_heavy_module(option):
-    assert _heavy(_imported_modules(["-m", "ringrail", option], "ringrail.cli")) == []
-
-
-@pytest.mark.parametrize("module", cli.COMMAND_MODULES)
-def test_commands_modules_import_no_heavy_module(module):
-    """Every command builds the whole parser: registering must stay light."""
-    code = f"import {module}"  # a statement: -X importtime does not time importlib calls
-    assert _heavy(_imported_modules(["-c", code], module)) == []
+def test_version_imports_no_heavy_module():
+    # --help and every command module are checked in tests/test_imports.py.
+    assert _heavy(_imported_modules(["-m", "ringrail", "--version"], "ringrail.cli")) == []
 
 
 def test_version_and_help_in_process(capsys):

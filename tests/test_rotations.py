@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import mujoco
 import numpy as np
 import pytest
@@ -171,14 +168,3 @@ def test_bad_shapes_and_values_name_the_argument():
         R.mean_rotation([[1, 0, 0, np.nan]])
     with pytest.raises(InvalidParameterError, match="rotvec must have shape"):
         R.quat_exp(np.zeros((2, 2)), [1, 0, 0, 0])
-
-
-def test_importing_rotations_imports_neither_mujoco_nor_scipy():
-    code = (
-        "import sys, ringrail.rotations\n"
-        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'scipy'))\n"
-        "print(bad)\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
-    assert res.stdout.strip() == "[]"

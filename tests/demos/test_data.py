@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -86,13 +83,3 @@ def test_equality_is_by_value():
     b = make_demo(np.random.default_rng(5))
     c = make_demo(np.random.default_rng(6))
     assert a == b and a != c
-
-
-def test_import_does_not_load_mujoco():
-    code = (
-        "import sys, ringrail.demos, ringrail.demos.commands; "
-        "bad = [m for m in ('mujoco', 'ringrail.envs', 'matplotlib') if m in sys.modules]; "
-        "print(bad); sys.exit(1 if bad else 0)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.returncode == 0, out.stdout + out.stderr

@@ -1,8 +1,6 @@
 """``ringrail rails``: contact sheet and JSON, argument errors, light imports."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -65,13 +63,3 @@ def test_rails_command_refuses_a_file_as_out(tmp_path, capsys):
     f.write_text("x")
     assert main(["rails", "--family", "planar", "--n", "1", "--out", str(f)]) == 2
     assert "--out" in capsys.readouterr().err
-
-
-def test_rails_command_module_is_light():
-    code = (
-        "import sys, ringrail.geometry.commands; "
-        "heavy = {'mujoco', 'matplotlib', 'scipy', 'trimesh', 'sklearn', 'h5py'}; "
-        "print(sorted(heavy & set(sys.modules)))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"

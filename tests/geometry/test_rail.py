@@ -1,8 +1,6 @@
 """Rail geometry against analytic answers."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -215,13 +213,3 @@ def test_impossible_rails_raise_scene_error():
             control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)])))
         )
     assert issubclass(SceneError, ValueError)
-
-
-def test_geometry_does_not_import_mujoco():
-    code = (
-        "import sys, ringrail.geometry as g, ringrail.geometry.families as f; "
-        "g.Rail(g.RailSpec.default()); f.sample('spatial', 'hard', 3); "
-        "print('mujoco' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -181,21 +179,6 @@ def test_validate_demos_messages():
         preprocess.validate_demos(np.zeros((5, 2)))
     demos, labels = preprocess.validate_demos(np.zeros((2, 5, 3)))
     assert len(demos) == 2 and labels[0].dtype == bool
-
-
-def test_learners_do_not_import_mujoco_or_envs():
-    import subprocess
-
-    code = (
-        "import sys, numpy as np; from ringrail.learners import make_learner; "
-        "make_learner('proposed', random_state=0)"
-        ".fit([np.random.default_rng(0).normal(size=(20, 2))]*2); "
-        "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('ringrail.envs') or "
-        "m.startswith('ringrail.demos')]; "
-        "print(bad); sys.exit(1 if bad else 0)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stdout + out.stderr
 
 
 def test_unwrap_rotvec_keeps_a_long_turn_continuous():
