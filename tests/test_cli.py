@@ -32,6 +32,8 @@ from ringrail.errors import (
     TerminationRequested,
 )
 
+from ._signals import spawn
+
 HEAVY = ("scipy", "matplotlib", "trimesh", "mujoco", "sklearn", "h5py")
 
 
@@ -210,9 +212,7 @@ def test_real_sigterm_exits_143_with_one_line(tmp_path):
         sys.exit(cli.main(["wait"]))
     """)
     )
-    proc = subprocess.Popen(
-        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    proc = spawn([sys.executable, str(script)])
     try:
         assert proc.stdout.readline() == "ready\n"
         proc.send_signal(signal.SIGTERM)

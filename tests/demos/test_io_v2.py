@@ -21,17 +21,12 @@ from ringrail.demos import DemoSet, load_demos, save_demos
 from ringrail.demos import io as demos_io
 from ringrail.errors import DemoFileError
 
+from .._signals import spawn
 from .helpers import make_demo, make_set
 
 DATA = Path(__file__).parent / "data"
 DOC = Path(__file__).parents[2] / "docs" / "demos.md"
 V1_DIGEST = "f1831baed85c95c045f0e9171fd5e078f72b3953a2adf9aeff2f5667c0571bbd"
-
-
-def _default_sigint() -> None:
-    # The child must take Ctrl-C even when this test run was started with SIGINT ignored
-    # (a background job, nohup): an ignored disposition is inherited through exec.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _digest(demo_set) -> str:
@@ -230,13 +225,7 @@ time.sleep(20)
 
 def _saver(path):
     script = _SAVER.format(tests=str(Path(__file__).parents[1]))
-    child = subprocess.Popen(
-        [sys.executable, "-c", script, str(path)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=_default_sigint,
-    )
+    child = spawn([sys.executable, "-c", script, str(path)])
     assert child.stdout.readline().strip() == "start"
     return child
 

@@ -36,6 +36,8 @@ from ringrail.eval.runner import run_tasks
 from ringrail.eval.store import ResultStore, RunDirectory
 from ringrail.geometry import RailSpec
 
+from .._signals import process_group, spawn, wait_for
+
 SHORT = RailSpec(
     control_points=(
         (-0.03, 0, 0.03),
@@ -47,12 +49,6 @@ SHORT = RailSpec(
     name="short",
 )
 FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2)
-
-
-def _default_sigint() -> None:
-    # The child must take Ctrl-C even when this test run was started with SIGINT ignored
-    # (a background job, nohup): an ignored disposition is inherited through exec.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.fixture(scope="module")
@@ -82,30 +78,9 @@ def _cli(rail_json, out, *extra):
     ]
 
 
-def _wait_for(predicate, timeout=120.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
 def _stored(out: Path) -> int:
     tasks = out.parent / f".{out.name}.partial" / "tasks"
     return len(list(tasks.glob("*.json"))) if tasks.is_dir() else 0
-
-
-def _group(pgid: int) -> list[str]:
-    """Live (non-zombie) processes of a process group."""
-    done = subprocess.run(
-        ["ps", "-o", "stat=,cmd=", "-g", str(pgid)], capture_output=True, text=True
-    )
-    return [
-        line
-        for line in done.stdout.splitlines()
-        if line.strip() and not line.strip().startswith("Z")
-    ]
 
 
 # ------------------------------------------------------------------------ records
@@ -307,16 +282,9 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
                 sys.exit(130)
     """)
     )
-    proc = subprocess.Popen(
-        [sys.executable, str(driver)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=_default_sigint,
-    )
+    proc = spawn([sys.executable, str(driver)], new_session=True)
     try:
-        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGINT)  # to the parent only, as a supervisor would
         _, err = proc.communicate(timeout=60)
     finally:
@@ -326,23 +294,20 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
     assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err
     kept = _stored(out)
     assert 1 <= kept < 12 and not out.exists()  # queued tasks cancelled; nothing committed
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
 @pytest.mark.slow
 def test_second_sigint_exits_at_once(tmp_path, rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
+    proc = spawn(
         _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+        new_session=True,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=_default_sigint,
     )
     try:
-        _wait_for(
-            lambda: len(_group(proc.pid)) >= 4, what="the workers to start"
+        wait_for(
+            lambda: len(process_group(proc.pid)) >= 4, what="the workers to start"
         )  # parent, tracker, server, worker
         proc.send_signal(signal.SIGINT)
         time.sleep(0.3)
@@ -351,49 +316,46 @@ def test_second_sigint_exits_at_once(tmp_path, rail_json):
     finally:
         proc.kill()
     assert proc.returncode in (-signal.SIGINT, 130)
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
 @pytest.mark.slow
 def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
+    proc = spawn(
         _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+        new_session=True,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=_default_sigint,
     )
     try:
-        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
     assert proc.returncode == 143  # the ringrail command's status for SIGTERM
     assert "terminated" in err and "--resume" in err and "Traceback" not in err
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
 @pytest.mark.slow
 def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
+    proc = spawn(
         _cli(rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"),
+        new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        start_new_session=True,
     )
     try:
-        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
-        assert len(_group(proc.pid)) >= 3  # parent, fork server, workers (and maybe ffmpeg)
+        wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        assert len(process_group(proc.pid)) >= 3  # parent, fork server, workers (and maybe ffmpeg)
         proc.kill()
         proc.wait(timeout=10)
     finally:
         proc.kill()
     # every child (workers, fork server, resource tracker, ffmpeg) dies with the parent
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the children to die")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the children to die")
     kept = _stored(out)
     assert not out.exists() and kept >= 1
     resume = _cli(
