@@ -133,6 +133,7 @@ def test_novice_fails_in_hard_places(env, novice_set):
     assert loc["onset_share_in_hard"] > 0.6
 
 
+@pytest.mark.slow
 def test_intermediate_has_near_misses(env, expert_set):
     inter = collect_demos(env, ScriptedTeleoperator.from_preset("intermediate"), 3, seed=0)
     mc = np.array([d.min_clearance for d in inter])
@@ -143,6 +144,7 @@ def test_intermediate_has_near_misses(env, expert_set):
     assert sum(d.failed for d in inter) <= 1
 
 
+@pytest.mark.slow
 def test_perturbed_has_contacts_from_disturbances(env):
     ds = collect_demos(env, ScriptedTeleoperator.from_preset("perturbed"), 3, seed=0)
     assert any(d.failed for d in ds)
@@ -155,6 +157,7 @@ def test_perturbed_has_contacts_from_disturbances(env):
             assert any(a <= start <= b + window for a, b in pulses)
 
 
+@pytest.mark.slow
 def test_study_protocol(env):
     ds = collect_demos(env, ScriptedTeleoperator.from_preset("study"), 5, seed=0)
     starts = np.array([d.meta["reset_options"]["init_noise"] for d in ds])

@@ -242,6 +242,7 @@ def save_seconds(tmp_path_factory):
     return seconds
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
 def test_ctrl_c_during_save_aborts_it_and_keeps_the_old_file(tmp_path, fraction, save_seconds):
     path = tmp_path / "x.h5"

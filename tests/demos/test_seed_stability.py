@@ -86,6 +86,7 @@ print(h.hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_same_demos_in_another_process(study_long):
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, "1500"],

@@ -92,6 +92,7 @@ def _check_free_moves(contacts, moves, wire_radius, settle=25):
     return len(free), float(free.max()) if len(free) else 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["joint", "pose"])
 def test_no_tunnelling_under_fastest_commands(mode):
     """Commands that would fling the ring through the wire: the ring moves at most a

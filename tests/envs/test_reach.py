@@ -78,6 +78,7 @@ def test_spatial_rail_followed_in_3d(spatial_env):
     np.testing.assert_allclose(rec["clearance"], r.clearance(np.asarray(rec["pose"])), atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["expert", "study", "novice"])
 def test_teleoperator_presets_follow_a_spatial_rail(spatial_env, preset):
     op = ScriptedTeleoperator.from_preset(preset, random_state=1)

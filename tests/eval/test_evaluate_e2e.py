@@ -1,7 +1,7 @@
 """End-to-end: `ringrail evaluate` and `ringrail sweep` on a short rail with the real parts.
 
-A short rail (6 cm) keeps each seed to about a second; the checks are on what the run
-writes and on determinism (same seed, any --jobs, same results).
+The short rail of ``_rails.py`` (6 cm) keeps each seed to about a second; the checks are on
+what the run writes and on determinism (same seed, any --jobs, same results).
 """
 
 import csv
@@ -15,31 +15,14 @@ from ringrail.eval.evaluate import EvalConfig, run_evaluation
 from ringrail.eval.report import deterministic_part, load_results
 from ringrail.geometry import RailSpec
 
+from ._rails import SHORT
+
 W, H, STRIDE = 64, 48, 10
 
 
 @pytest.fixture(scope="module")
-def short_rail(tmp_path_factory):
-    # 6.5 cm with one tight (5 mm radius) bend, so that the novice (the sweep's failure
-    # fallback) fails.
-    spec = RailSpec(
-        control_points=(
-            (-0.03, 0, 0.03),
-            (-0.015, 0, 0.03),
-            (0, 0.008, 0.03),
-            (0.015, 0, 0.031),
-            (0.03, 0, 0.03),
-        ),
-        name="short",
-    )
-    path = tmp_path_factory.mktemp("rail") / "short.json"
-    path.write_text(json.dumps(spec.to_dict()))
-    return spec, path
-
-
-@pytest.fixture(scope="module")
-def cli_run(short_rail, tmp_path_factory):
-    _, rail_json = short_rail
+def cli_run(short_rail_json, tmp_path_factory):
+    rail_json = short_rail_json
     out = tmp_path_factory.mktemp("eval") / "run"
     code = main(
         [
@@ -109,8 +92,8 @@ def test_videos_decode_with_expected_frames_and_size(cli_run):
 
 
 @pytest.mark.slow
-def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
-    spec, _ = short_rail
+def test_same_seed_same_results_for_any_jobs(cli_run, tmp_path):
+    spec = SHORT
     config = EvalConfig(rail=spec.to_dict())
     again = run_evaluation(
         config, [0, 1], tmp_path / "j2", jobs=2, video=False, figures=False, progress=False
@@ -131,8 +114,8 @@ def test_same_seed_same_results_for_any_jobs(cli_run, short_rail, tmp_path):
 
 
 @pytest.mark.slow
-def test_sweep_writes_one_table(short_rail, tmp_path):
-    _, rail_json = short_rail
+def test_sweep_writes_one_table(short_rail_json, tmp_path):
+    rail_json = short_rail_json
     code = main(
         [
             "sweep",
@@ -198,11 +181,11 @@ def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
 
 
 @pytest.mark.slow
-def test_demos_file_is_used_for_every_seed(short_rail, tmp_path):
+def test_demos_file_is_used_for_every_seed(tmp_path):
     from ringrail.demos import ScriptedTeleoperator, save_demos
     from ringrail.eval import evaluate
 
-    spec, _ = short_rail
+    spec = SHORT
     base = EvalConfig(rail=spec.to_dict())
     env = evaluate._make_env(base, spec, render=False)
     try:

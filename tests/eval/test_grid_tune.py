@@ -10,16 +10,8 @@ from ringrail.eval.evaluate import EvalConfig
 from ringrail.eval.grid import load_grid, load_tune_grid
 from ringrail.geometry import RailSpec
 
-SHORT = RailSpec(
-    control_points=(
-        (-0.03, 0, 0.03),
-        (-0.015, 0, 0.03),
-        (0, 0.008, 0.03),
-        (0.015, 0, 0.031),
-        (0.03, 0, 0.03),
-    ),
-    name="short",
-)
+from ._rails import SHORT
+
 BASE = EvalConfig(learners=("gmm", "proposed"), n_demos=3)
 
 
@@ -114,6 +106,7 @@ def test_tune_grid_needs_its_table_and_fixed_axes(tmp_path):
         load_grid(tmp_path / "nope.toml", BASE)
 
 
+@pytest.mark.slow
 def test_sweep_grid_and_tune_end_to_end(tmp_path, rail_file, capsys):
     grid = _grid(
         tmp_path,

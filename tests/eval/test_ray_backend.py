@@ -14,18 +14,8 @@ from ringrail.eval.evaluate import EvalConfig, SeedTask  # noqa: E402
 from ringrail.eval.runner import run_tasks  # noqa: E402
 from ringrail.eval.store import ResultStore  # noqa: E402
 from ringrail.eval.study2d_run import StudyConfig, study_cells  # noqa: E402
-from ringrail.geometry import RailSpec  # noqa: E402
 
-SHORT = RailSpec(
-    control_points=(
-        (-0.03, 0, 0.03),
-        (-0.015, 0, 0.03),
-        (0, 0.008, 0.03),
-        (0.015, 0, 0.031),
-        (0.03, 0, 0.03),
-    ),
-    name="short",
-)
+from ._rails import SHORT  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +42,7 @@ def _same(a, b):
     return [json.dumps(r.deterministic()) for r in a] == [json.dumps(r.deterministic()) for r in b]
 
 
+@pytest.mark.slow
 def test_ray_gives_the_records_of_the_local_pool(ray_instance, tmp_path):
     tasks = _cells() + [SeedTask(EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2), 0)]
     local = run_tasks(tasks, jobs=1, progress=False)

@@ -15,18 +15,8 @@ import pytest
 
 from ringrail.eval.evaluate import EvalConfig, run_evaluation
 from ringrail.eval.html import markdown_to_html
-from ringrail.geometry import RailSpec
 
-SHORT = RailSpec(
-    control_points=(
-        (-0.03, 0, 0.03),
-        (-0.015, 0, 0.03),
-        (0, 0.008, 0.03),
-        (0.015, 0, 0.031),
-        (0.03, 0, 0.03),
-    ),
-    name="short",
-)
+from ._rails import SHORT
 
 
 def _chromium() -> str:
@@ -52,6 +42,7 @@ def test_markdown_tables_images_and_videos_become_self_contained_html(tmp_path):
     assert '<a href="v.mp4">v</a>' in page  # a missing file stays a link
 
 
+@pytest.mark.slow
 def test_chromium_shows_the_table_and_a_video_frame(tmp_path):
     browser = _chromium()
     config = EvalConfig(

@@ -34,31 +34,14 @@ from ringrail.eval.records import (
 from ringrail.eval.report import deterministic_part, load_results
 from ringrail.eval.runner import run_tasks
 from ringrail.eval.store import ResultStore, RunDirectory
-from ringrail.geometry import RailSpec
 
 from .._signals import process_group, spawn, wait_for
+from ._rails import SHORT
 
-SHORT = RailSpec(
-    control_points=(
-        (-0.03, 0, 0.03),
-        (-0.015, 0, 0.03),
-        (0, 0.008, 0.03),
-        (0.015, 0, 0.031),
-        (0.03, 0, 0.03),
-    ),
-    name="short",
-)
 FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2)
 
 
-@pytest.fixture(scope="module")
-def rail_json(tmp_path_factory):
-    path = tmp_path_factory.mktemp("rail") / "short.json"
-    path.write_text(json.dumps(SHORT.to_dict()))
-    return path
-
-
-def _cli(rail_json, out, *extra):
+def _cli(short_rail_json, out, *extra):
     return [
         sys.executable,
         "-m",
@@ -67,7 +50,7 @@ def _cli(rail_json, out, *extra):
         "--out",
         str(out),
         "--rail",
-        str(rail_json),
+        str(short_rail_json),
         "--learners",
         "gmm",
         "--n-demos",
@@ -150,6 +133,7 @@ def test_run_tasks_refuses_bad_arguments_before_running():
 # ------------------------------------------------------------------ store, resume, commit
 
 
+@pytest.mark.slow
 def test_resume_reuses_stored_tasks_and_report_rebuilds_from_the_store(tmp_path, monkeypatch):
     out = tmp_path / "run"
     first = run_evaluation(FAST, [0, 1], out, jobs=1, video=False, figures=True, progress=False)
@@ -263,7 +247,7 @@ def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json):
+def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, short_rail_json):
     out = tmp_path / "run"
     driver = tmp_path / "driver.py"
     # The library API under a __main__ guard; the exit status is the script's own.
@@ -271,10 +255,9 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
         textwrap.dedent(f"""
         import sys
         from ringrail.eval.evaluate import EvalConfig, run_evaluation
-        from ringrail.geometry import RailSpec
         import json
         if __name__ == "__main__":
-            rail = json.load(open({str(rail_json)!r}))
+            rail = json.load(open({str(short_rail_json)!r}))
             config = EvalConfig(rail=rail, learners=("gmm",), n_demos=2)
             try:
                 run_evaluation(config, range(12), {str(out)!r}, jobs=2, video=False, figures=False)
@@ -298,10 +281,10 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
 
 
 @pytest.mark.slow
-def test_second_sigint_exits_at_once(tmp_path, rail_json):
+def test_second_sigint_exits_at_once(tmp_path, short_rail_json):
     out = tmp_path / "run"
     proc = spawn(
-        _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
         new_session=True,
         stdout=subprocess.DEVNULL,
     )
@@ -320,10 +303,10 @@ def test_second_sigint_exits_at_once(tmp_path, rail_json):
 
 
 @pytest.mark.slow
-def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
+def test_sigterm_is_handled_like_ctrl_c(tmp_path, short_rail_json):
     out = tmp_path / "run"
     proc = spawn(
-        _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
         new_session=True,
         stdout=subprocess.DEVNULL,
     )
@@ -339,10 +322,12 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
 
 
 @pytest.mark.slow
-def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_json):
+def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, short_rail_json):
     out = tmp_path / "run"
     proc = spawn(
-        _cli(rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"),
+        _cli(
+            short_rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"
+        ),
         new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -359,7 +344,7 @@ def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_js
     kept = _stored(out)
     assert not out.exists() and kept >= 1
     resume = _cli(
-        rail_json,
+        short_rail_json,
         out,
         "--seeds",
         "4",
@@ -378,13 +363,14 @@ def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_js
 
 
 @pytest.mark.slow
-def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, rail_json):
+def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, short_rail_json):
     script = tmp_path / "plain.py"
     script.write_text(
         textwrap.dedent(f"""
         import json
         from ringrail.eval.evaluate import EvalConfig, run_evaluation
-        config = EvalConfig(rail=json.load(open({str(rail_json)!r})), learners=("gmm",), n_demos=2)
+        rail = json.load(open({str(short_rail_json)!r}))
+        config = EvalConfig(rail=rail, learners=("gmm",), n_demos=2)
         out = {str(tmp_path / "out")!r}
         run_evaluation(config, [0, 1], out, jobs=2, video=False, figures=False, progress=False)
     """)

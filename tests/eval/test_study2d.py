@@ -176,6 +176,7 @@ def test_bad_arguments_raise_value_error_naming_them(tmp_path):
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
+@pytest.mark.slow
 def test_study_writes_every_file_with_a_stand_in(tmp_path):
     out = run_study(
         StudyConfig(seeds=2, n_steps=40, sensitivity_seeds=1, ablation_seeds=1),

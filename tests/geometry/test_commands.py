@@ -8,6 +8,7 @@ from ringrail.cli import main
 from ringrail.geometry import Rail, RailSpec, as_rail_spec
 
 
+@pytest.mark.slow
 def test_rails_command_writes_sheet_and_json(tmp_path, capsys):
     out = tmp_path / "new" / "sheet"
     assert (

@@ -31,6 +31,7 @@ def _mean(family, level, key, seeds=range(3)):
     return np.mean([Rail(families.sample(family, level, s)).summary[key] for s in seeds])
 
 
+@pytest.mark.slow
 def test_difficulty_grades_what_each_family_says():
     # Bends tighten (planar, tight), the Omega's neck narrows, the spatial wire climbs.
     assert _mean("planar", "hard", "min_bend_radius") < 0.6 * _mean(
