@@ -53,6 +53,7 @@ def test_same_seed_identical_demoset(env, tmp_path):
     assert load_demos(tmp_path / "a.h5") == a
 
 
+@pytest.mark.slow
 def test_records_and_metadata(env, novice_set):
     u = env.unwrapped
     m = novice_set.meta
@@ -75,6 +76,7 @@ def test_records_and_metadata(env, novice_set):
         assert np.all(np.diff(d.progress) > -0.05)  # moves forward along the rail
 
 
+@pytest.mark.slow
 def test_labels_agree_with_replay_in_a_fresh_env(novice_set, tmp_path):
     # The fresh env is rebuilt from the saved file's metadata alone.
     save_demos(novice_set, tmp_path / "novice.h5")
@@ -116,6 +118,7 @@ def expert_set(env):
     return collect_demos(env, ScriptedTeleoperator.from_preset("expert"), 3, seed=0)
 
 
+@pytest.mark.slow
 def test_expert_never_touches(expert_set):
     ds = expert_set
     assert not any(d.failed for d in ds)
@@ -123,6 +126,7 @@ def test_expert_never_touches(expert_set):
     assert min(d.min_clearance for d in ds) > 0.0005
 
 
+@pytest.mark.slow
 def test_novice_fails_in_hard_places(env, novice_set):
     assert all(d.failed for d in novice_set)
     loc = contact_localisation(novice_set, env.unwrapped.rail)

@@ -139,6 +139,7 @@ def env():
     e.close()
 
 
+@pytest.mark.slow
 def test_both_labels_stored_and_demos_unchanged(env, tmp_path):
     camera = {"model": "camera", "latency": 0.2, "miss_rate": 0.2}
     physics = collect_demos(env, ScriptedTeleoperator.from_preset("novice"), 2, seed=0)
@@ -157,6 +158,7 @@ def test_both_labels_stored_and_demos_unchanged(env, tmp_path):
     np.testing.assert_array_equal(relabelled[0].contact, seen[0].observed_contact)
 
 
+@pytest.mark.slow
 def test_pixel_labels_see_the_rendered_led(env):
     model = {"model": "camera", "fps": 25.0, "latency": 0.0, "pixels": True}
     ds = collect_demos(env, ScriptedTeleoperator.from_preset("novice"), 1, seed=1, labels=model)

@@ -38,12 +38,14 @@ def study_long():
     return _collect("study", 2, 0, 2000)
 
 
+@pytest.mark.slow
 def test_time_limit_that_is_not_reached_changes_nothing(study_long):
     short = _collect("study", 2, 0, 876)  # the limit `ringrail collect` picks for `study`
     assert all(d.completed and len(d) < 876 for d in study_long)
     assert list(short) == list(study_long)
 
 
+@pytest.mark.slow
 def test_a_shorter_limit_gives_a_prefix_of_the_same_demo(study_long):
     cut = 120
     short = _collect("study", 2, 0, cut)
@@ -53,11 +55,13 @@ def test_a_shorter_limit_gives_a_prefix_of_the_same_demo(study_long):
             np.testing.assert_array_equal(arr, b.arrays()[name][:cut], err_msg=name)
 
 
+@pytest.mark.slow
 def test_more_demos_requested_keeps_the_first_ones(study_long):
     one = _collect("study", 1, 0, 2000)
     assert one[0] == study_long[0]
 
 
+@pytest.mark.slow
 def test_pulse_metadata_lists_only_what_happened_within_the_demo():
     # perturbed: 0.2 pulses/s from 1 s; 60 steps = 2.4 s, so pulses may run past the end.
     for seed in range(4):

@@ -42,6 +42,7 @@ def env():
     return KinematicRingEnv()
 
 
+@pytest.mark.slow
 def test_noise_free_operator_threads_the_whole_rail(env):
     op = ScriptedTeleoperator(
         TeleopParams(speed=0.03, curvature_slowdown=0.03, lookahead=0.2, lag_tau=0.15, **QUIET)
@@ -52,6 +53,7 @@ def test_noise_free_operator_threads_the_whole_rail(env):
     np.testing.assert_allclose(np.linalg.norm(actions[:, 3:], axis=1), 1.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_lag_cuts_corners_in_proportion_to_speed(env):
     # The model's mechanism for failures in bends: cross-track error grows with speed.
     errs = []
@@ -166,6 +168,7 @@ def test_orientation_error_is_a_tilt_of_the_ring_with_the_documented_std():
     assert rho == pytest.approx(np.exp(-1), abs=0.1)
 
 
+@pytest.mark.slow
 def test_speed_variation_is_a_mean_one_log_normal_modulation():
     env = KinematicRingEnv(dt=0.02)
     op = ScriptedTeleoperator(

@@ -34,6 +34,7 @@ def test_rail_beyond_the_arm_is_unusable_with_a_reason():
     assert "slope" in unusable_reason(steep)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family", FAMILIES)
 def test_sampled_rails_are_usable_in_the_env(family):
     """A sample of the families' test seeds: the env's own IK check passes, with margin."""

@@ -342,6 +342,7 @@ def test_rail_from_dict_kwarg():
     e.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rail_seed", [0, 3, 4, 5, 6])
 def test_random_rails_are_reachable_and_followable(rail_seed):
     """Construction checks IK along the whole threaded rail; following it is contact-free."""

@@ -45,6 +45,7 @@ def test_plane_basis_uses_xy_for_a_flat_rail():
     assert labels == ("X (m)", "Y (m)") and e1 @ e2 == 0
 
 
+@pytest.mark.slow
 def test_every_figure_is_written(tmp_path):
     s = np.linspace(0, 1, 80)
     rail = np.column_stack([0.1 * s, 0.02 * np.sin(6 * s), np.full_like(s, 0.03)])

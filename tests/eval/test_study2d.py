@@ -272,6 +272,7 @@ def test_success_mean_reference_is_the_mean_of_clean_demos():
     assert np.isnan(none_ok["rmse"]) and none_ok["error"]
 
 
+@pytest.mark.slow
 def test_worker_processes_give_the_same_numbers():
     kw = {"gmm": {"max_components": 3}, "proposed": {"max_components": 3}}
     common = dict(
