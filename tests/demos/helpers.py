@@ -1,6 +1,8 @@
-"""Builders of small synthetic demonstrations for the I/O and data-class tests."""
+"""Builders of small synthetic demonstrations, and what several demos tests share."""
 
 from __future__ import annotations
+
+import hashlib
 
 import numpy as np
 
@@ -57,3 +59,25 @@ def make_set(seed: int = 0, n_demos: int = 3) -> DemoSet:
             "tuple": (1, 2.5),
         },
     )
+
+
+# Teleoperator parameters that switch every noise source off.
+QUIET = dict(
+    speed_variation=0.0,
+    tremor_pos=0.0,
+    tremor_rot=0.0,
+    drift_sigma=0.0,
+    tilt_sigma=0.0,
+    tilt_bias=0.0,
+    disturbance_rate=0.0,
+)
+
+
+def digest(demo_set) -> str:
+    """SHA-256 of every array of every demonstration, in a fixed order."""
+    h = hashlib.sha256()
+    for d in demo_set:
+        for name, arr in sorted(d.arrays().items()):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()

@@ -38,6 +38,7 @@ def novice_set(env):
     return collect_demos(env, ScriptedTeleoperator.from_preset("novice"), 3, seed=0)
 
 
+@pytest.mark.slow
 def test_same_seed_identical_demoset(env, tmp_path):
     a = collect_demos(
         env, ScriptedTeleoperator.from_preset("study", random_state=1), 2, seed=7, max_steps=60
@@ -94,6 +95,7 @@ def test_labels_agree_with_replay_in_a_fresh_env(novice_set, tmp_path):
     assert any(d.failed for d in novice_set)  # the comparison covered contact steps
 
 
+@pytest.mark.slow
 def test_instrument_disturbances_replay_with_the_recorded_wrench():
     env = _env(max_steps=250)
     try:
@@ -226,6 +228,7 @@ def test_bad_arguments(env):
     joint.close()
 
 
+@pytest.mark.slow
 def test_delta_mode_records_the_same_motion(env):
     delta = gym.make("ringrail/RingRail-v0", action_mode="delta", max_episode_steps=3000)
     try:

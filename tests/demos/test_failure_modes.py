@@ -19,17 +19,8 @@ from ringrail.demos import (
     collect_demos,
 )
 
+from .helpers import QUIET
 from .kinematic_env import KinematicRingEnv
-
-QUIET = dict(
-    speed_variation=0.0,
-    tremor_pos=0.0,
-    tremor_rot=0.0,
-    drift_sigma=0.0,
-    tilt_sigma=0.0,
-    tilt_bias=0.0,
-    disturbance_rate=0.0,
-)
 
 
 def test_modes_are_named_and_the_presets_are_made_of_them():

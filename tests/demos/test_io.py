@@ -15,14 +15,6 @@ from ringrail.errors import DemoFileError
 from .helpers import make_set
 
 
-@pytest.fixture
-def saved(tmp_path):
-    ds = make_set()
-    path = tmp_path / "demos.h5"
-    save_demos(ds, path)
-    return ds, path
-
-
 def test_round_trip_is_exact(saved):
     ds, path = saved
     loaded = load_demos(path)

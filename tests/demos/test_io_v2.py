@@ -3,7 +3,6 @@ schema, and saves that survive faults (kill -9, Ctrl-C, a full disk, corruption)
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 import shutil
@@ -22,28 +21,11 @@ from ringrail.demos import io as demos_io
 from ringrail.errors import DemoFileError
 
 from .._signals import spawn
-from .helpers import make_demo, make_set
+from .helpers import digest, make_demo, make_set
 
 DATA = Path(__file__).parent / "data"
 DOC = Path(__file__).parents[2] / "docs" / "demos.md"
 V1_DIGEST = "f1831baed85c95c045f0e9171fd5e078f72b3953a2adf9aeff2f5667c0571bbd"
-
-
-def _digest(demo_set) -> str:
-    h = hashlib.sha256()
-    for d in demo_set:
-        for name, arr in sorted(d.arrays().items()):
-            h.update(name.encode())
-            h.update(np.ascontiguousarray(arr).tobytes())
-    return h.hexdigest()
-
-
-@pytest.fixture
-def saved(tmp_path):
-    ds = make_set()
-    path = tmp_path / "demos.h5"
-    save_demos(ds, path)
-    return ds, path
 
 
 def test_every_dataset_describes_itself(saved):
@@ -114,6 +96,7 @@ def test_dataset_checksum_detects_a_flipped_bit(tmp_path):
         load_demos(path)
 
 
+@pytest.mark.slow
 def test_random_corruption_never_loads_different_data(saved, tmp_path):
     ds, path = saved
     clean = path.read_bytes()
@@ -148,7 +131,7 @@ def test_v1_fixture_loads_and_migrates_to_v2(tmp_path):
     assert len(ds) == 2 and [d.failed for d in ds] == [False, True]
     assert [len(d) for d in ds] == [12, 15]
     assert ds.meta["operator"]["name"] == "novice"
-    assert _digest(ds) == V1_DIGEST
+    assert digest(ds) == V1_DIGEST
     save_demos(ds, tmp_path / "v2.h5")
     with h5py.File(tmp_path / "v2.h5", "r") as f:
         assert int(f.attrs["schema_version"]) == 2

@@ -3,9 +3,9 @@ requested, and of the process that collects it."""
 
 from __future__ import annotations
 
-import hashlib
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +14,8 @@ import pytest
 import ringrail  # noqa: F401  (registers the env id)
 from ringrail.demos import ScriptedTeleoperator, collect_demos
 
+from .helpers import digest
+
 
 def _collect(preset: str, n: int, seed: int, max_steps: int):
     env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=max_steps)
@@ -21,15 +23,6 @@ def _collect(preset: str, n: int, seed: int, max_steps: int):
         return collect_demos(env, ScriptedTeleoperator.from_preset(preset), n, seed=seed)
     finally:
         env.close()
-
-
-def _digest(demo_set) -> str:
-    h = hashlib.sha256()
-    for d in demo_set:
-        for name, arr in sorted(d.arrays().items()):
-            h.update(name.encode())
-            h.update(np.ascontiguousarray(arr).tobytes())
-    return h.hexdigest()
 
 
 @pytest.fixture(scope="module")
@@ -76,28 +69,25 @@ def test_pulse_metadata_lists_only_what_happened_within_the_demo():
 
 
 _CHILD = """
-import hashlib, sys
-import gymnasium as gym, numpy as np
+import sys
+sys.path.insert(0, {tests!r})
+import gymnasium as gym
 import ringrail
+from demos.helpers import digest
 from ringrail.demos import ScriptedTeleoperator, collect_demos
 env = gym.make("ringrail/RingRail-v0", action_mode="pose", max_episode_steps=int(sys.argv[1]))
-ds = collect_demos(env, ScriptedTeleoperator.from_preset("study"), 2, seed=0)
-h = hashlib.sha256()
-for d in ds:
-    for name, arr in sorted(d.arrays().items()):
-        h.update(name.encode()); h.update(np.ascontiguousarray(arr).tobytes())
-print(h.hexdigest())
+print(digest(collect_demos(env, ScriptedTeleoperator.from_preset("study"), 2, seed=0)))
 """
 
 
 @pytest.mark.slow
 def test_same_demos_in_another_process(study_long):
     out = subprocess.run(
-        [sys.executable, "-c", _CHILD, "1500"],
+        [sys.executable, "-c", _CHILD.format(tests=str(Path(__file__).parents[1])), "1500"],
         capture_output=True,
         text=True,
         check=True,
         env={"PYTHONHASHSEED": "123", "MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"},
         timeout=300,
     )
-    assert out.stdout.strip() == _digest(study_long)
+    assert out.stdout.strip() == digest(study_long)

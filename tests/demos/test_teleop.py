@@ -9,17 +9,8 @@ import pytest
 
 from ringrail.demos import OPERATOR_PRESETS, ScriptedTeleoperator, TeleopParams
 
+from .helpers import QUIET
 from .kinematic_env import KinematicRingEnv
-
-QUIET = dict(
-    speed_variation=0.0,
-    tremor_pos=0.0,
-    tremor_rot=0.0,
-    drift_sigma=0.0,
-    tilt_sigma=0.0,
-    tilt_bias=0.0,
-    disturbance_rate=0.0,
-)
 
 
 def _run(env, op, n_steps, seed=0, random_state=None):
