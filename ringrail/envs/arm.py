@@ -19,8 +19,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from ringrail.envs.closed_form_ik import ClosedFormIK
 from ringrail.envs.limits import ARM_JOINTS, JointLimits, ReferenceLimiter
-from ringrail.envs.psm_kinematics import IKResult, dls_ik
+from ringrail.envs.psm_kinematics import IKResult, dls_ik, rotation_error
 from ringrail.envs.scene import Scene
 from ringrail.errors import InvalidParameterError, SceneError
 from ringrail.geometry.rotations import mat_to_quat
@@ -100,6 +101,7 @@ class PSMArm:
         self._kin_qadr = np.array([km.jnt_qposadr[km.joint(n).id] for n in ARM_JOINTS])
         kin_dadr = np.array([km.jnt_dofadr[km.joint(n).id] for n in ARM_JOINTS])
         self._kin_site = km.site("ring_center").id
+        self._closed_form = ClosedFormIK(km, self.limits.lower, self.limits.upper)
         # One (6, nv) buffer: mj_jacSite fills its two (contiguous) row blocks in place.
         self._jac_buf = np.zeros((6, km.nv))
         self._jac_cols = slice(0, 6) if np.array_equal(kin_dadr, np.arange(6)) else kin_dadr
@@ -144,17 +146,27 @@ class PSMArm:
         return np.concatenate([d.site_xpos[self._kin_site], quat])
 
     def ik(self, pose: np.ndarray, q_seed: np.ndarray, **kwargs: Any) -> IKResult:
-        """Joint positions placing the ring at ``pose`` (7,, unit quaternion) from ``q_seed``
-        (6,); ``kwargs`` go to :func:`~ringrail.envs.psm_kinematics.dls_ik` (``max_iter``
-        100 unless given)."""
+        """Joint positions placing the ring at ``pose`` (7,, unit quaternion).
+
+        Closed form (:class:`~ringrail.envs.closed_form_ik.ClosedFormIK`, roll nearest
+        ``q_seed`` (6,)); if no exact solution is within the limits, damped least squares
+        from ``q_seed`` (:func:`~ringrail.envs.psm_kinematics.dls_ik`, which ``kwargs``
+        go to; ``max_iter`` 100 unless given) finds the nearest reachable pose.
+        """
+        rot = _quat2mat(pose[3:])
+        q = self._closed_form.solve(pose, q_seed)
+        if q is not None:
+            _, pos, reached = self.jacobian(q)
+            dp = pose[:3] - pos
+            dr = rotation_error(rot, reached)
+            return IKResult(q, math.sqrt(float(dp @ dp)), math.sqrt(float(dr @ dr)), 0, True)
         lim = self.limits
         kwargs.setdefault("max_iter", 100)
-        return dls_ik(
-            self.jacobian, pose[:3], _quat2mat(pose[3:]), q_seed, lim.lower, lim.upper, **kwargs
-        )
+        return dls_ik(self.jacobian, pose[:3], rot, q_seed, lim.lower, lim.upper, **kwargs)
 
     def track(self, pose: np.ndarray, clamp: bool = False) -> np.ndarray:
-        """Make ``pose`` (7,) the new target: IK warm-started from the last target.
+        """Make ``pose`` (7,) the new target, solved by closed-form IK (roll nearest the
+        last target's).
 
         Args:
             pose: ring-centre pose, unit quaternion.
@@ -164,10 +176,27 @@ class PSMArm:
         Returns:
             The target pose actually adopted, shape (7,).
         """
-        # Warm-started from the last solution, a reachable target usually takes one
-        # iteration (lighter damping than a cold solve: the start is already close, and
-        # the Levenberg-Marquardt fallback re-damps if a step ever makes things worse);
-        # 5 bounds the cost of unreachable ones.
+        q = self._closed_form.solve(pose, self.q_target)
+        if q is not None:
+            self.adopt(q, pose)
+            return pose
+        return self._track_iteratively(pose, clamp)
+
+    def adopt(self, q: np.ndarray, pose: np.ndarray) -> None:
+        """Make q (6,), the exact IK solution of ``pose`` (7,), the target."""
+        # One forward-kinematics pass (~3 us) measures the solution's error (rounding).
+        d = self._kin_data
+        d.qpos[self._kin_qadr] = q
+        mujoco.mj_kinematics(self._kin_model, d)
+        x, y, z = (d.site_xpos[self._kin_site] - pose[:3]).tolist()
+        self.ik_error = math.sqrt(x * x + y * y + z * z)
+        self.q_target = q
+
+    def _track_iteratively(self, pose: np.ndarray, clamp: bool) -> np.ndarray:
+        """:meth:`track` for a pose without an exact solution within the limits."""
+        # Warm-started from the last solution (lighter damping than a cold solve: the
+        # start is already close, and the Levenberg-Marquardt fallback re-damps if a step
+        # ever makes things worse); 5 iterations bound the cost.
         lim = self.limits
         res = dls_ik(
             self.jacobian,
@@ -178,25 +207,35 @@ class PSMArm:
             lim.upper,
             max_iter=5,
             damping=3e-4,
-            trust_linear=True,
         )
         if clamp and not res.success:
             _, pos, rot = self.jacobian(res.q)
             pose = np.concatenate([pos, mat_to_quat(rot)])
-            self.ik_error = res.pos_error  # how far short of the command the arm stops
-        elif res.success:
-            # trust_linear reports the linearised residual, which under-states the error
-            # in fast turns (1e-7 m predicted against 0.19 mm real at 3 cm/s in the tight
-            # bend); one forward-kinematics pass (~3 us) measures it.
-            d = self._kin_data
-            d.qpos[self._kin_qadr] = res.q
-            mujoco.mj_kinematics(self._kin_model, d)
-            err = d.site_xpos[self._kin_site] - pose[:3]
-            self.ik_error = math.sqrt(float(err @ err))
-        else:
-            self.ik_error = res.pos_error
+        self.ik_error = res.pos_error  # how far short of the command the arm stops
         self.q_target = res.q
         return pose
+
+    def solve_chain(self, poses: np.ndarray) -> np.ndarray:
+        """Joint targets of a pose trajectory (T, 7), as :meth:`track` row by row would
+        make them (the closed form vectorised over the rows); the arm's target is left at
+        the last row's.
+
+        Returns:
+            shape (T, 6).
+        """
+        q_all = self._closed_form.solve_many(poses, self.q_target)
+        out = np.empty((len(poses), 6))
+        for i, q in enumerate(q_all):
+            if q is None:  # no exact solution: this row and the rest one by one
+                if i:
+                    self.q_target = out[i - 1]
+                for j in range(i, len(poses)):
+                    self.track(poses[j])
+                    out[j] = self.q_target
+                return out
+            out[i] = q
+        self.adopt(q_all[-1], poses[-1])
+        return out
 
     def set_joint_target(self, q: np.ndarray) -> None:
         """Make joint positions q (6,) the target (clipped to the limits)."""

@@ -196,7 +196,6 @@ def dls_ik(
     max_iter: int = 50,
     damping: float = 1e-3,
     rot_weight: float = 0.02,
-    trust_linear: bool = False,
 ) -> IKResult:
     """Damped-least-squares IK with joint limits; the RCM holds by construction.
 
@@ -216,10 +215,6 @@ def dls_ik(
         max_iter: iteration cap.
         damping: DLS damping lambda (in metres of weighted error).
         rot_weight: metres per radian weighing orientation against position.
-        trust_linear: stop as soon as the *linearised* residual of a step (no joint
-            clipped) is within tolerance, without evaluating the kinematics again; the
-            errors returned are then that prediction. Used for per-step tracking, where
-            the warm start is already close and the next call corrects any remainder.
 
     Returns:
         :class:`IKResult`.
@@ -235,7 +230,7 @@ def dls_ik(
     for it in range(max_iter + 1):
         jac, pos, rot = jac_fn(q)
         dp = tp - pos
-        dr = _rot_error(tr, rot)
+        dr = rotation_error(tr, rot)
         ep, er = math.sqrt(float(dp @ dp)), math.sqrt(float(dr @ dr))
         cost = ep * ep + (rot_weight * er) ** 2
         if best is None or cost < best[0]:
@@ -247,7 +242,7 @@ def dls_ik(
             q = best[1]
             jac, pos, rot = jac_fn(q)
             dp = tp - pos
-            dr = _rot_error(tr, rot)
+            dr = rotation_error(tr, rot)
             ep, er = best[2], best[3]
         if (ep < tol_pos and er < tol_rot) or it == max_iter:
             break
@@ -273,12 +268,6 @@ def dls_ik(
             inside = False
         if not inside:
             qn = np.minimum(np.maximum(q + dq, lower), upper)
-        elif trust_linear and big <= 0.5:
-            res = e - j @ dq
-            lp = math.sqrt(float(res[:3] @ res[:3]))
-            lr = math.sqrt(float(res[3:] @ res[3:])) / rot_weight
-            if lp < tol_pos and lr < tol_rot:
-                return IKResult(qn, lp, lr, it + 1, True)
         q = qn
         if lam2 > damping**2:
             lam2 = max(lam2 / 2.0, damping**2)
@@ -297,7 +286,7 @@ def _dls_step(j: np.ndarray, e: np.ndarray, lam2: float) -> np.ndarray:
     return j.T @ x
 
 
-def _rot_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
+def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
     """Rotation vector (world frame) taking ``current`` to ``target``, shape (3,)."""
     r = target @ current.T
     v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])

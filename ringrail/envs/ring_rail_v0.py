@@ -609,12 +609,8 @@ class RingRailEnv(gym.Env):
             )
         n = len(tr)
         arm = self.arm
-        targets = np.empty((n, 7))
-        q_targets = np.empty((n, 6))
-        for i in range(n):
-            targets[i] = arm.track(self._check_pose(tr[i], f"traj[{i}]"))
-            q_targets[i] = arm.q_target
-        rec = arm.rollout(q_targets)
+        targets = np.array([self._check_pose(tr[i], f"traj[{i}]") for i in range(n)])
+        rec = arm.rollout(arm.solve_chain(targets))
         resets = self._reset_count()
         self._physics_reset, self._resets = resets != self._resets, resets
         clearance, progress, threaded = np.empty(n), np.empty(n), np.empty(n, dtype=bool)

@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 
 from ringrail.envs.ring_rail_v0 import RingRailEnv
+from ringrail.geometry.pieces import DEFAULT_SAG
 
 
 def test_contact_iff_clearance_nonpositive_within_capsule_tolerance():
@@ -35,7 +36,10 @@ def test_contact_iff_clearance_nonpositive_within_capsule_tolerance():
     contact = np.array([r[0] for r in records])
     clear = np.array([r[1] for r in records])
     assert contact.sum() > 20 and (~contact).sum() > 20  # both cases were exercised
-    # The capsule chains deviate from the analytic torus and tube by < 0.05 mm (chord
-    # sag); measured agreement is ~0.03 mm either way.
-    assert clear[contact].max() < 5e-5
+    # The collision geometry can stick out of the analytic torus and tube by the ring
+    # polygon's vertices (circumscribed: R (1 / cos(pi / 24) - 1) = 0.043 mm, on the
+    # ring's outer side) plus the wire chain's chord sag (DEFAULT_SAG, 0.05 mm) plus the
+    # clearance's sampling error (2.5 um): a contact never has more clearance than that.
+    R = rail.ring_core_radius
+    assert clear[contact].max() < R * (1 / np.cos(np.pi / 24) - 1) + DEFAULT_SAG + 2.5e-6
     assert clear[~contact].min() > -5e-5

@@ -84,20 +84,23 @@ def test_reference_reaches_a_far_target_without_overshoot_and_tracks_a_moving_on
     np.testing.assert_allclose(qs[-20:], ramp[-20:], atol=1e-12)
 
 
-def _check_free_moves(contacts, moves, wire_radius, settle=25):
-    """Moves of at most a fifth of the wire radius per substep, away from contact."""
+def _check_free_moves(contacts, moves, bound, settle=25):
+    """Moves of at most ``bound`` per substep, away from contact."""
     c = np.convolve(np.asarray(contacts, dtype=float), np.ones(settle))[: len(contacts)] > 0
     free = np.asarray(moves)[~c]
-    assert len(free) == 0 or free.max() < 0.2 * wire_radius
+    assert len(free) == 0 or free.max() < bound
     return len(free), float(free.max()) if len(free) else 0.0
 
 
 @pytest.mark.parametrize("mode", ["joint", "pose"])
 def test_no_tunnelling_under_fastest_commands(mode):
-    """Commands that would fling the ring through the wire: the ring moves at most a
-    fifth of the wire radius per 2 ms substep in free motion, and it never leaves the
-    wire without a contact being reported first."""
+    """Commands that would fling the ring through the wire: in free motion the ring moves
+    at most a tenth of the jump that could clear the wire untouched (ring tube and wire
+    diameters, 4 mm) per 2 ms substep, and it never leaves the wire without a contact
+    being reported first."""
     e = RingRailEnv(action_mode=mode, frame_skip=1)  # one env step = one physics substep
+    spec = e.rail_spec
+    bound = 0.1 * 2 * (spec.ring_tube_radius + spec.wire_radius)
     rng = np.random.default_rng(1)
     lo, hi = e.arm.limits.lower, e.arm.limits.upper
     contacts, moves, n_free, fastest = [], [], 0, 0.0
@@ -115,15 +118,15 @@ def test_no_tunnelling_under_fastest_commands(mode):
         prev = info["tip_pose"][:3]
         if info["derailed"]:
             assert any(contacts), "left the wire without any contact"
-            n, top = _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+            n, top = _check_free_moves(contacts, moves, bound)
             n_free, fastest = n_free + n, max(fastest, top)
             e.reset(seed=step)
             prev = e.tip_pose()[:3]
             contacts, moves = [], []
-    n, top = _check_free_moves(contacts, moves, e.rail_spec.wire_radius)
+    n, top = _check_free_moves(contacts, moves, bound)
     n_free, fastest = n_free + n, max(fastest, top)
     # The bound was checked on many substeps of free motion, some of them fast.
-    assert n_free > 100 and fastest > 0.02 * e.rail_spec.wire_radius
+    assert n_free > 100 and fastest > 0.05 * bound
     e.close()
 
 

@@ -128,7 +128,7 @@ def test_numpy_ik_agrees(env):
 def test_jacobians_match_finite_differences(env):
     """The IK's MuJoCo Jacobian (env.arm.jacobian) and the numpy one agree with central
     differences of the numpy forward kinematics."""
-    from ringrail.envs.psm_kinematics import _rot_error
+    from ringrail.envs.psm_kinematics import rotation_error
 
     kin = PSMKinematics(env.rcm, env.rail_spec.ring_core_radius)
     rng = np.random.default_rng(4)
@@ -141,7 +141,7 @@ def test_jacobians_match_finite_differences(env):
             dq[i] = h
             tp, tm = kin.fk(q + dq), kin.fk(q - dq)
             fd[:3, i] = (tp[:3, 3] - tm[:3, 3]) / (2 * h)
-            fd[3:, i] = _rot_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
+            fd[3:, i] = rotation_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
         jac_np, _ = kin.jacobian(q)
         jac_mj, pos, rot = env.arm.jacobian(q)
         np.testing.assert_allclose(jac_np, fd, atol=1e-6)
