@@ -26,7 +26,7 @@
 
   Dynamics: link masses are rough estimates; joint armature stands for the reflected
   rotor inertia of the geared motors and dominates the effective inertia, so the
-  position servos below behave nearly the same over the workspace. Gains are
+  servos below behave nearly the same over the workspace. Gains are
   kp = I w^2, kv = 2 I w (critically damped) with w ~ 150 rad/s (24 Hz) for the
   effective inertia I of each joint near home; the implicitfast integrator keeps the
   damping stable at a 2 ms step. gravcomp="1" cancels gravity on every link, as the
@@ -121,19 +121,21 @@
   </worldbody>
 
   <actuator>
-    <!-- Position servos with velocity feed-forward: each arm joint has a position actuator
-         (stiffness kp, ctrl = the reference position) and a velocity actuator (damping kv,
-         ctrl = the reference velocity), i.e. force = kp (q_ref - q) + kv (v_ref - qdot), as
-         the dVRK's PID with feed-forward. The environment moves the references within the
-         speed limits below. See the header for how kp and kv were chosen. The control
-         range of every servo is the joint's range (inheritrange): the limits are written
-         once, on the joints. forcerange is left open. -->
-    <position name="psm_yaw_servo" joint="psm_yaw" kp="3400" inheritrange="1"/>
-    <position name="psm_pitch_servo" joint="psm_pitch" kp="2900" inheritrange="1"/>
-    <position name="psm_insert_servo" joint="psm_insert" kp="58700" inheritrange="1"/>
-    <position name="psm_roll_servo" joint="psm_roll" kp="4.7" inheritrange="1"/>
-    <position name="psm_wrist_pitch_servo" joint="psm_wrist_pitch" kp="4.5" inheritrange="1"/>
-    <position name="psm_wrist_yaw_servo" joint="psm_wrist_yaw" kp="4.5" inheritrange="1"/>
+    <!-- Position servos with velocity feed-forward: each arm joint has an integrated-velocity
+         servo (stiffness kp; ctrl = the reference velocity v_ref, which MuJoCo integrates
+         into the reference position q_ref, its act) and a velocity actuator (damping kv,
+         ctrl = v_ref too), i.e. force = kp (q_ref - q) + kv (v_ref - qdot), as the dVRK's
+         PID with feed-forward. The environment sets v_ref once per control step within the
+         speed limits below; the reference then moves inside MuJoCo, substep by substep.
+         See the header for how kp and kv were chosen. The reference's range is the
+         joint's range (inheritrange): the limits are written once, on the joints.
+         forcerange is left open. -->
+    <intvelocity name="psm_yaw_servo" joint="psm_yaw" kp="3400" inheritrange="1"/>
+    <intvelocity name="psm_pitch_servo" joint="psm_pitch" kp="2900" inheritrange="1"/>
+    <intvelocity name="psm_insert_servo" joint="psm_insert" kp="58700" inheritrange="1"/>
+    <intvelocity name="psm_roll_servo" joint="psm_roll" kp="4.7" inheritrange="1"/>
+    <intvelocity name="psm_wrist_pitch_servo" joint="psm_wrist_pitch" kp="4.5" inheritrange="1"/>
+    <intvelocity name="psm_wrist_yaw_servo" joint="psm_wrist_yaw" kp="4.5" inheritrange="1"/>
     <position name="psm_jaw_left_servo" joint="psm_jaw_left" kp="1.1" kv="0.015" inheritrange="1"/>
     <position name="psm_jaw_right_servo" joint="psm_jaw_right" kp="1.1" kv="0.015" inheritrange="1"/>
     <velocity name="psm_yaw_damper" joint="psm_yaw" kv="45"/>
@@ -155,6 +157,6 @@
 
   <keyframe>
     <!-- Shaft vertical, wrist straight, 0.1 m inserted, jaws closed on a 1 mm tube. -->
-    <key name="home" qpos="0 0 0.1 0 0 0 0.12 0.12" ctrl="0 0 0.1 0 0 0 0.12 0.12 0 0 0 0 0 0"/>
+    <key name="home" qpos="0 0 0.1 0 0 0 0.12 0.12" act="0 0 0.1 0 0 0" ctrl="0 0 0 0 0 0 0.12 0.12 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -1,9 +1,10 @@
 """The simulated PSM holding the ring: the physics half of RingRail (dm_control's Physics).
 
 :class:`PSMArm` owns the MuJoCo model and data, the joint addresses, the IK, the ring's
-pose and the stepping: a joint target becomes a speed-limited servo reference
-(:class:`ringrail.envs.limits.ReferenceLimiter`), interpolated across the physics
-substeps, and every substep's ring-wire contacts are counted. :meth:`PSMArm.rollout`
+pose and the stepping: a joint target becomes a speed-limited reference velocity
+(:class:`ringrail.envs.limits.ReferenceLimiter`), constant over a control period, which
+the servos integrate into their position reference inside MuJoCo (integrated-velocity
+actuators), and every substep's ring-wire contacts are counted. :meth:`PSMArm.rollout`
 runs a whole sequence of joint targets in one ``mujoco.rollout`` call and gives the same
 numbers, bit for bit, as stepping them one by one.
 
@@ -88,6 +89,10 @@ class PSMArm:
             )
         self._servo = slice(servo[0], servo[0] + 6)
         self._damper = slice(damper[0], damper[0] + 6)
+        act = [int(m.actuator_actadr[i]) for i in servo]
+        if act != list(range(act[0], act[0] + 6)):
+            raise SceneError(f"the PSM's servo references must be contiguous, got {act}")
+        self._ref = slice(act[0], act[0] + 6)
         self._ring_body = m.body("ring").id
         adr = {
             n: int(m.sensor_adr[m.sensor(n).id])
@@ -105,8 +110,6 @@ class PSMArm:
         # One (6, nv) buffer: mj_jacSite fills its two (contiguous) row blocks in place.
         self._jac_buf = np.zeros((6, km.nv))
         self._jac_cols = slice(0, 6) if np.array_equal(kin_dadr, np.arange(6)) else kin_dadr
-        # Fractions of a control period at the end of each substep (reference interpolation).
-        self._frac = (np.arange(1, self.frame_skip + 1) / self.frame_skip)[:, None]
         self.wrench = np.zeros(6)
         self.q_target = np.zeros(6)
         self.ik_error = 0.0
@@ -250,7 +253,7 @@ class PSMArm:
         q = np.asarray(q, dtype=float)
         d.qpos[self.qadr] = q
         d.qpos[self._jaw_qadr] = JAW_GRASP
-        d.ctrl[self._servo] = q
+        d.act[self._ref] = q
         d.ctrl[self._jaw_act] = JAW_GRASP
         self.wrench = np.zeros(6)
         self.q_target = q.copy()
@@ -313,18 +316,20 @@ class PSMArm:
         }
 
     # ------------------------------------------------------------------ motion
-    def _references(self) -> tuple[np.ndarray, np.ndarray]:
+    def _reference_velocity(self) -> np.ndarray:
         """Advance the servo reference one control period towards the target.
 
         Returns:
-            ``(positions, velocity)``: the reference at the end of each substep, shape
-            (frame_skip, 6), and its velocity, shape (6,).
+            The reference velocity for the period, shape (6,): the servos' ``ctrl``, which
+            MuJoCo integrates into their reference (``act``) every substep, and their
+            velocity feed-forward.
         """
-        q0, dt = self._q_ref, self.dt
         target = self.q_target
-        q1, v = self._limiter.advance(q0, self._v_ref, target, (target - self._last_target) / dt)
+        q1, v = self._limiter.advance(
+            self._q_ref, self._v_ref, target, (target - self._last_target) / self.dt
+        )
         self._q_ref, self._v_ref, self._last_target = q1, v, target
-        return q0 + self._frac * (q1 - q0), v
+        return v
 
     def step(self) -> tuple[bool, int]:
         """One control period: ``frame_skip`` physics substeps towards the target.
@@ -334,13 +339,12 @@ class PSMArm:
             contacts in one substep.
         """
         m, d = self.model, self.data
-        refs, v = self._references()
+        v = self._reference_velocity()
+        d.ctrl[self._servo] = v
         d.ctrl[self._damper] = v
-        servo, adr = self._servo, self._s_contacts
-        sd = d.sensordata
-        most = 0
-        for ref in refs:
-            d.ctrl[servo] = ref
+        sd, adr = d.sensordata, self._s_contacts
+        most = 0.0
+        for _ in range(self.frame_skip):
             mujoco.mj_step(m, d)
             n = sd[adr]  # only ring-wire pairs can collide (see assets/scene.xml)
             if n > most:
@@ -367,14 +371,11 @@ class PSMArm:
             ctrl_spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
         one = np.empty(mujoco.mj_stateSize(m, ctrl_spec))
         mujoco.mj_getState(m, d, one, ctrl_spec)
-        control = np.tile(one, (n * k, 1))
-        refs = control[:, self._servo].reshape(n, k, 6)
-        vel = np.empty((n, 6))
+        rows = np.tile(one, (n, 1))
         for i, q in enumerate(q_targets):
             self.q_target = q
-            refs[i], vel[i] = self._references()
-        control[:, self._servo] = refs.reshape(n * k, 6)
-        control[:, self._damper] = np.repeat(vel, k, axis=0)
+            rows[i, self._servo] = rows[i, self._damper] = self._reference_velocity()
+        control = np.repeat(rows, k, axis=0)  # constant within a control period
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, d, state, spec)

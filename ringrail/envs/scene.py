@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from ringrail.assets import asset_path
+from ringrail.envs.limits import ARM_JOINTS
 from ringrail.envs.psm_kinematics import RING_IN_TIP_ROT, TOOL_TIP
 from ringrail.envs.reach import DEFAULT_RCM_HEIGHT, rcm_position
 from ringrail.errors import SceneError
@@ -122,6 +123,12 @@ def build_scene(
     """
     rail = Rail(rail_spec)
     spec = mujoco.MjSpec.from_file(asset_path("scene.xml"))
+    for name in ARM_JOINTS:
+        # The servos' reference (their act, integrating the reference velocity in ctrl)
+        # is used in the same substep it is integrated in, as a position servo would use
+        # ctrl = the reference at the end of the substep. MJCF's intvelocity shortcut has
+        # no actearly attribute (general actuators do, but have no inheritrange).
+        spec.actuator(name + "_servo").actearly = 1
     spec.visual.global_.offwidth = max(int(width), 64)
     spec.visual.global_.offheight = max(int(height), 64)
 

@@ -80,7 +80,6 @@ class Rail:
         self.length = float(sd[-1])
         m = max(200, int(np.ceil(self.length / SAMPLE_SPACING)) + 1)
         self._s = np.linspace(0.0, self.length, m)
-        self._u_of_s = lambda s: np.interp(s, sd, ud)
         self._x = self._spline(self._u_of_s(self._s))
         self._dense_tangent = self.tangent(self._s)
         self._tree = cKDTree(self._x)
@@ -100,7 +99,7 @@ class Rail:
         self.ring_tube_radius = spec.ring_tube_radius
         self.post_points = np.stack([self._x[0], self._x[-1]])  # (2, 3) tops of the posts
         # Per-step search tables, built on first use (~50 ms).
-        self._crowded: np.ndarray | None = None
+        self._local: list[np.ndarray | None] | None = None
         self._summary = self._check_feasible()
 
     @property
@@ -339,6 +338,10 @@ class Rail:
         tau = np.where(cc > 1e-18, np.einsum("ij,ij->i", c, d3) / np.maximum(cc, 1e-18), 0.0)
         return float(tau[0]) if scalar else tau
 
+    def _u_of_s(self, s: np.ndarray) -> np.ndarray:
+        """Spline parameter at arc length(s) s (a method, not a closure: a Rail pickles)."""
+        return np.interp(s, self._sd, self._ud)
+
     def _curvature_u(self, u: np.ndarray) -> np.ndarray:
         d1, d2 = self._dspline(u), self._ddspline(u)
         return np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3
@@ -495,34 +498,45 @@ class Rail:
             centre: ring centre, shape (3,).
             axis: ring axis (its local z), unit, shape (3,).
             index: dense-sample index of the closest centreline point (from
-                :meth:`closest_one`); with it only the nearby stretch of wire is examined,
-                plus a ball search where another part of the wire passes within reach.
+                :meth:`closest_one`); with it only the wire within reach of that sample
+                is examined (a precomputed stretch), instead of a ball search.
         """
-        crowded = self._crowded if self._crowded is not None else self._prepare_local_search()
-        R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
-        if (
-            index is not None
-            and not crowded[index]
-            and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5
-        ):
-            lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
-            w = self._x[lo:hi] - centre
-            if hi - lo < 2 * self._reach_n + 1:  # near an end: include the post
-                w = self._wire_samples[self._near_end_idx(index)] - centre
+        local = self._local if self._local is not None else self._prepare_local_search()
+        if index is not None and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5:
+            idx = local[index]
+            if idx is None:
+                rn = self._reach_n
+                w = self._x[max(index - rn, 0) : index + rn + 1] - centre
+            else:
+                w = self._wire_samples[idx] - centre
         else:
+            R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
             idx = self._wire_tree.query_ball_point(centre, R + rt + rw + 0.005)
             if not idx:
                 d, _ = self._wire_tree.query(centre)
                 return float(d - R - rt - rw)
             w = self._wire_samples[idx] - centre
+        return self._ring_clearance(w, np.einsum("ij,ij->i", w, w), axis)
+
+    def _ring_clearance(self, w: np.ndarray, ww: np.ndarray, axis) -> float:
+        """Clearance of the ring (axis (3,)) to wire samples at w (K, 3) from its centre,
+        |w|^2 given (K,)."""
+        R = self.ring_core_radius
         h = w @ axis
-        ww = np.einsum("ij,ij->i", w, w)
         # Distance^2 to the ring's core circle: (rho - R)^2 + h^2 = |w|^2 + R^2 - 2 R rho.
         d2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
-        return float(np.sqrt(max(float(d2.min()) + R * R, 0.0)) - rt - rw)
+        return float(
+            np.sqrt(max(float(d2.min()) + R * R, 0.0)) - self.ring_tube_radius - self.wire_radius
+        )
 
     def measure_one(self, centre, axis, hint: int | None = None) -> tuple[float, float, int, float]:
         """:meth:`closest_one` and :meth:`clearance_one` in one pass, for per-step use.
+
+        With a hint the closest point is searched within ``_reach_n`` samples of it and
+        the clearance taken over the wire within reach of that point: the same slice on
+        a plain stretch, a precomputed set of samples near the wire's ends (with the
+        post) and where another stretch of wire passes close (a neck). Only a ring that
+        jumped far from the hint or from the wire takes the global tree searches.
 
         Args:
             centre: ring centre, shape (3,).
@@ -532,67 +546,63 @@ class Rail:
         Returns:
             ``(s, distance, index, clearance)``, identical to the two separate queries.
         """
-        crowded = self._crowded if self._crowded is not None else self._prepare_local_search()
+        local = self._local if self._local is not None else self._prepare_local_search()
         n, rn = len(self._s), self._reach_n
-        if hint is not None and rn <= hint < n - rn:
-            lo = hint - rn
+        if hint is not None and 0 <= hint < n:
+            lo = max(hint - rn, 0)
             w = self._x[lo : hint + rn + 1] - centre
             ww = np.einsum("ij,ij->i", w, w)
             k = int(ww.argmin())
             i = lo + k
             # The slice around the hint must also be the clearance slice around i: i may
-            # move by a fifth of it (the crowded flags were computed with that margin).
-            if abs(i - hint) <= rn // 5 and rn <= i < n - rn and ww[k] < 1.6e-5 and not crowded[i]:
-                t = self._dense_tangent[i]
-                rt = -float(w[k] @ t)
+            # move by a fifth of it (the local sets were computed with that margin).
+            d2k = float(ww[k])
+            if abs(i - hint) <= rn // 5 and d2k < 1.6e-5:
+                rt = -float(w[k] @ self._dense_tangent[i])
                 ds = self._s[1] - self._s[0]
                 along = min(max(rt, -ds), ds)
                 s = float(self._s[i]) + along
-                d2 = max(float(ww[k]) - 2.0 * along * rt + along * along, 0.0)
-                R = self.ring_core_radius
-                h = w @ axis
-                c2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
-                clear = (
-                    float(np.sqrt(max(float(c2.min()) + R * R, 0.0)))
-                    - self.ring_tube_radius
-                    - self.wire_radius
-                )
-                return s, float(np.sqrt(d2)), i, clear
+                if not 0.0 <= s <= self.length:  # beyond an end: the end sample is closest
+                    along, s = 0.0, float(self._s[i])
+                d = float(np.sqrt(max(d2k - 2.0 * along * rt + along * along, 0.0)))
+                idx = local[i]
+                if idx is not None:
+                    w = self._wire_samples[idx] - centre
+                    ww = np.einsum("ij,ij->i", w, w)
+                return s, d, i, self._ring_clearance(w, ww, axis)
         s, d, i = self.closest_one(centre, hint)
         return s, d, i, self.clearance_one(centre, axis, i)
 
-    def _near_end_idx(self, index: int) -> np.ndarray:
-        lo, hi = max(index - self._reach_n, 0), min(index + self._reach_n + 1, len(self._s))
-        return np.concatenate([np.arange(lo, hi), self._post_idx])
+    def _prepare_local_search(self) -> list[np.ndarray | None]:
+        """For each dense sample, the wire samples a ring centred near it can reach.
 
-    def _prepare_local_search(self) -> np.ndarray:
-        """Mark samples where wire farther along the arc is within reach (e.g. a neck).
+        A ring whose centre is within 4 mm of sample i reaches only wire within ``near``
+        of it. On a plain stretch those are all in the centreline slice of ``_reach_n``
+        samples either side (None is stored: the per-step queries slice); near an end
+        (the post) or where wire farther along the arc comes within reach (a neck,
+        a narrow passage) their indices into the wire samples are stored.
 
         Returns:
-            The flags, shape (n_dense,) bool (also kept as ``_crowded``).
+            The table, length n_dense (also kept as ``_local``).
         """
         R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
-        # A ring whose centre is within 4 mm of sample i can reach wire points within
-        # `near` of it; the local slice must hold all of them, else sample i is "crowded"
-        # (another stretch of wire is near, e.g. at a narrow passage) and a ball search
-        # is used there instead.
         near = R + rt + rw + 0.005 + 0.004
         ds = self._s[1] - self._s[0]
-        self._reach_n = int(np.ceil(1.6 * near / ds))
+        self._reach_n = rn = int(np.ceil(1.6 * near / ds))
         n = len(self._s)
-        self._post_idx = np.arange(n, len(self._wire_samples))
         # measure_one may centre its slice up to reach_n // 5 samples off the closest one.
-        covered = self._reach_n - self._reach_n // 5 - 1
+        covered = rn - rn // 5 - 1
         pairs = cKDTree(self._x).sparse_distance_matrix(
             self._wire_tree, near, output_type="ndarray"
         )
-        i, j = pairs["i"].astype(int), pairs["j"].astype(int)
-        far = (j < n) & (np.abs(j - i) > covered)
-        # Post samples are covered by the end slices (see clearance_one).
-        far |= (j >= n) & (i >= self._reach_n) & (i <= n - 1 - self._reach_n)
-        crowded = np.bincount(i[far], minlength=n) > 0
-        self._crowded = crowded
-        return crowded
+        order = np.lexsort((pairs["j"], pairs["i"]))
+        i, j = pairs["i"][order].astype(int), pairs["j"][order].astype(int)
+        far = ((j < n) & (np.abs(j - i) > covered)) | (j >= n)  # beyond the slice, or a post
+        special = np.bincount(i[far], minlength=n) > 0
+        groups = np.split(j, np.searchsorted(i, np.arange(1, n)))
+        local: list[np.ndarray | None] = [g if special[k] else None for k, g in enumerate(groups)]
+        self._local = local
+        return local
 
     def progress(self, points):
         """Fraction of the task segment passed by the closest centreline point.

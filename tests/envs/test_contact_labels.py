@@ -24,8 +24,8 @@ def test_contact_iff_clearance_nonpositive_within_capsule_tolerance():
             frame = rail.frames(s0)
             pose[:3] += frame[:, :2] @ rng.uniform(-0.005, 0.005, 2)
             env.arm.track(pose)
-            d.ctrl[:6] = env.arm.q_target  # the arm's six position servos come first
-            d.ctrl[8:14] = 0.0  # and their velocity feed-forward (dampers) last
+            d.act[:6] = env.arm.q_target  # the six servos' position references
+            d.ctrl[:6] = d.ctrl[8:14] = 0.0  # held still: no reference velocity
             for _ in range(40):
                 mujoco.mj_step(m, d)
                 c = d.site_xpos[site].copy()

@@ -28,7 +28,7 @@ def test_speed_limits_are_the_dvrk_figures_written_once_in_the_mjcf(env):
     m = env.model
     servo = np.array(
         [
-            m.actuator(n + "_servo").ctrlrange
+            m.actuator(n + "_servo").actrange
             for n in (
                 "psm_yaw",
                 "psm_pitch",

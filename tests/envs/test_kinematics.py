@@ -25,11 +25,12 @@ def test_asset_loads_alone_with_dvrk_limits_and_home_key(name):
     np.testing.assert_array_equal(ranges, dvrk)
     np.testing.assert_array_equal(ranges[:, 0], LOWER)  # read from the MJCF at import
     np.testing.assert_array_equal(ranges[:, 1], UPPER)
-    ctrl = np.array([m.actuator(n + "_servo").ctrlrange for n in JOINT_NAMES])
-    np.testing.assert_array_equal(ctrl, ranges)  # inherited by the servos
+    ref = np.array([m.actuator(n + "_servo").actrange for n in JOINT_NAMES])
+    np.testing.assert_array_equal(ref, ranges)  # inherited by the servos' references
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
     np.testing.assert_allclose(d.qpos[:6], [0, 0, 0.1, 0, 0, 0])
+    np.testing.assert_allclose(d.act[:6], d.qpos[:6])  # the servos hold the home pose
     # The arm never collides: only the env's ring and wire geoms may.
     assert not m.geom_contype.any() and not m.geom_conaffinity.any()
 
