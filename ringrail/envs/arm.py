@@ -56,6 +56,7 @@ class PSMArm:
         limits: :class:`~ringrail.envs.limits.JointLimits` read from the model.
         rcm: world position of the remote centre of motion, shape (3,).
         qadr, dadr: qpos / qvel addresses of the six arm joints, shape (6,).
+        qpos_slice, qvel_slice: the same as slices (the joints are contiguous).
         q_target: the current joint target (IK solution), shape (6,).
         ik_error: position error of the last pose target's IK solution, metres.
     """
@@ -72,6 +73,12 @@ class PSMArm:
         self._limiter = ReferenceLimiter(self.limits, self.dt)
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ARM_JOINTS])
         self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in ARM_JOINTS])
+        for adr in (self.qadr, self.dadr):
+            if not np.array_equal(adr, np.arange(adr[0], adr[0] + 6)):
+                raise SceneError(f"the PSM's six joints must be contiguous, got {adr}")
+        # Slices of qpos / qvel: faster than indexing with the address arrays.
+        self.qpos_slice = slice(int(self.qadr[0]), int(self.qadr[0]) + 6)
+        self.qvel_slice = slice(int(self.dadr[0]), int(self.dadr[0]) + 6)
         self._jaw_qadr = np.array(
             [m.jnt_qposadr[m.joint(n).id] for n in ("psm_jaw_left", "psm_jaw_right")]
         )
@@ -113,9 +120,10 @@ class PSMArm:
         self.wrench = np.zeros(6)
         self.q_target = np.zeros(6)
         self.ik_error = 0.0
-        self._q_ref = np.zeros(6)
-        self._v_ref = np.zeros(6)
-        self._last_target = np.zeros(6)
+        # The limiter's state, plain lists of 6 floats (see ReferenceLimiter.advance).
+        self._q_ref = [0.0] * 6
+        self._v_ref = [0.0] * 6
+        self._last_target = [0.0] * 6
 
     @property
     def dt(self) -> float:
@@ -181,19 +189,14 @@ class PSMArm:
         """
         q = self._closed_form.solve(pose, self.q_target)
         if q is not None:
-            self.adopt(q, pose)
+            self.adopt(q)
             return pose
         return self._track_iteratively(pose, clamp)
 
-    def adopt(self, q: np.ndarray, pose: np.ndarray) -> None:
-        """Make q (6,), the exact IK solution of ``pose`` (7,), the target."""
-        # One forward-kinematics pass (~3 us) measures the solution's error (rounding).
-        d = self._kin_data
-        d.qpos[self._kin_qadr] = q
-        mujoco.mj_kinematics(self._kin_model, d)
-        x, y, z = (d.site_xpos[self._kin_site] - pose[:3]).tolist()
-        self.ik_error = math.sqrt(x * x + y * y + z * z)
+    def adopt(self, q: np.ndarray) -> None:
+        """Make q (6,), an exact IK solution (closed form), the target."""
         self.q_target = q
+        self.ik_error = 0.0  # exact to rounding (~1e-15 m; checked by the tests)
 
     def _track_iteratively(self, pose: np.ndarray, clamp: bool) -> np.ndarray:
         """:meth:`track` for a pose without an exact solution within the limits."""
@@ -237,7 +240,7 @@ class PSMArm:
                     out[j] = self.q_target
                 return out
             out[i] = q
-        self.adopt(q_all[-1], poses[-1])
+        self.adopt(q_all[-1])
         return out
 
     def set_joint_target(self, q: np.ndarray) -> None:
@@ -257,15 +260,15 @@ class PSMArm:
         d.ctrl[self._jaw_act] = JAW_GRASP
         self.wrench = np.zeros(6)
         self.q_target = q.copy()
-        self._q_ref = q.copy()
-        self._v_ref = np.zeros(6)
-        self._last_target = q.copy()
+        self._q_ref = q.tolist()
+        self._v_ref = [0.0] * 6
+        self._last_target = q.tolist()
         self.ik_error = 0.0
         mujoco.mj_forward(m, d)
 
     def joint_positions(self) -> np.ndarray:
         """Arm joint positions (yaw ... wrist yaw), shape (6,)."""
-        return self.data.qpos[self.qadr].copy()
+        return self.data.qpos[self.qpos_slice].copy()
 
     def tip_pose(self) -> np.ndarray:
         """Ring-centre pose, shape (7,): x y z qw qx qy qz (world frame, w >= 0).
@@ -316,18 +319,16 @@ class PSMArm:
         }
 
     # ------------------------------------------------------------------ motion
-    def _reference_velocity(self) -> np.ndarray:
+    def _reference_velocity(self) -> list[float]:
         """Advance the servo reference one control period towards the target.
 
         Returns:
-            The reference velocity for the period, shape (6,): the servos' ``ctrl``, which
+            The reference velocity for the period, 6 floats: the servos' ``ctrl``, which
             MuJoCo integrates into their reference (``act``) every substep, and their
             velocity feed-forward.
         """
-        target = self.q_target
-        q1, v = self._limiter.advance(
-            self._q_ref, self._v_ref, target, (target - self._last_target) / self.dt
-        )
+        target = self.q_target.tolist()
+        q1, v = self._limiter.advance(self._q_ref, self._v_ref, target, self._last_target)
         self._q_ref, self._v_ref, self._last_target = q1, v, target
         return v
 

@@ -13,6 +13,7 @@ between two physics substeps.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -75,8 +76,8 @@ class ReferenceLimiter:
     time-optimally without overshoot and a target moving within the limits is tracked
     without lag.
 
-    Scalar Python per joint: for six joints it is ~5x faster than numpy's small-array
-    calls, and this runs every control step.
+    Scalar Python per joint on plain lists: for six joints it is ~5x faster than numpy's
+    small-array calls, and this runs every control step.
 
     Args:
         limits: the joint limits.
@@ -101,29 +102,32 @@ class ReferenceLimiter:
         ]
 
     def advance(
-        self, q_ref: np.ndarray, v_ref: np.ndarray, target: np.ndarray, target_velocity: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+        self,
+        q_ref: Sequence[float],
+        v_ref: Sequence[float],
+        target: Sequence[float],
+        last_target: Sequence[float],
+    ) -> tuple[list[float], list[float]]:
         """One control period.
 
         Args:
-            q_ref: reference at the start of the period, shape (6,).
-            v_ref: reference velocity of the previous period, shape (6,).
-            target: joint target for the end of the period, shape (6,), within the
+            q_ref: reference at the start of the period, 6 numbers.
+            v_ref: reference velocity of the previous period, 6 numbers.
+            target: joint target for the end of the period, 6 numbers within the
                 position limits.
-            target_velocity: the target's own velocity (e.g. its change since the last
-                period over dt), shape (6,).
+            last_target: the previous period's target, 6 numbers: the target's own
+                velocity is its change over dt.
 
         Returns:
             ``(q_next, v)``: the reference at the end of the period and its velocity
-            during it, shape (6,) each.
+            during it, lists of 6 floats.
         """
         dt = self.dt
         q_next, v_next = [0.0] * 6, [0.0] * 6
-        rows = zip(
-            self._rows, q_ref.tolist(), v_ref.tolist(), target.tolist(), target_velocity.tolist()
-        )
-        for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a), q, vp, goal, vt) in enumerate(rows):
-            vt = min(max(vt, -vmax), vmax)
+        for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a), q, vp, goal, last) in enumerate(
+            zip(self._rows, q_ref, v_ref, target, last_target)
+        ):
+            vt = min(max((goal - last) / dt, -vmax), vmax)
             rel = goal - q - vt * dt  # how far short of the target moving along with it
             dist = abs(rel)
             # Land on the target this period if the next can stop there (dist <= a dt^2),
@@ -138,7 +142,7 @@ class ReferenceLimiter:
             v = max(v, -vmax)
             x = min(max(q + v * dt, lo), hi)
             q_next[i], v_next[i] = x, (x - q) / dt
-        return np.array(q_next), np.array(v_next)
+        return q_next, v_next
 
 
 # Braking speed used above: moving at u for one period and then slowing by a dt per

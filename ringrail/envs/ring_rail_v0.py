@@ -86,11 +86,12 @@ class RingRailEnv(gym.Env):
     The arm uses the dVRK classic PSM kinematics (remote centre of motion above the
     rail; yaw, pitch, insertion, instrument roll, wrist pitch, wrist yaw; two jaws)
     driven by position servos with velocity feed-forward. Cartesian commands become
-    joint targets through damped-least-squares IK that respects the joint limits (the
-    RCM holds by the arm's construction). The servos approach a target within the
-    dVRK's joint velocity and acceleration limits (``ringrail/assets/psm.xml``), so no
-    command can move the ring more than a fraction of the wire's radius in one physics
-    substep: contact can never be skipped.
+    joint targets through closed-form IK from the RCM geometry (exact; damped least
+    squares within the joint limits only for poses out of reach). The servos approach a
+    target within the dVRK's joint velocity and acceleration limits
+    (``ringrail/assets/psm.xml``), so in free motion the ring moves at most a fraction of
+    a millimetre in one physics substep, far less than it would take to jump the wire
+    untouched: contact can never be skipped.
 
     The env composes two parts: :class:`ringrail.envs.arm.PSMArm` (model, IK, servo
     references, stepping, contacts; attribute ``arm``) and
@@ -157,7 +158,8 @@ class RingRailEnv(gym.Env):
     failure), ``"physics_reset"`` (bool, MuJoCo found the simulation unstable during the
     step and reset its state), ``"joint_limits"`` ((6,) bool, joint within 1e-3 of a
     limit), ``"target_pose"`` ((7,) commanded pose), ``"ik_error"`` (float, m, position
-    error of the IK solution for the commanded target, by forward kinematics), ``"s"``
+    error of the IK solution for the commanded target: 0 when the closed form solves it
+    exactly, else what the iterative solver could not close, e.g. out of reach), ``"s"``
     (float, m, arc length of the closest centreline point), ``"qpos"`` ((6,) arm joint
     positions).
 
@@ -271,6 +273,7 @@ class RingRailEnv(gym.Env):
         lo = np.concatenate([self.rcm - 0.3, -np.ones(4), lim.lower - 0.05, -_OBS_VEL, [0.0]])
         hi = np.concatenate([self.rcm + 0.3, np.ones(4), lim.upper + 0.05, _OBS_VEL, [1.0]])
         self._obs_lo, self._obs_hi = lo, hi
+        self._pos_lo, self._pos_hi = lo[:3].tolist(), hi[:3].tolist()
         self.observation_space = spaces.Box(lo, hi, dtype=np.float64)
         if action_mode == "delta":
             self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
@@ -432,56 +435,68 @@ class RingRailEnv(gym.Env):
             raise InvalidParameterError(
                 f"action must be a real numeric array of shape {self._action_shape}, got {action!r}"
             )
-        a = a.astype(float, copy=False)
         if a.shape != self._action_shape:
             raise InvalidParameterError(
                 f"action must have shape {self._action_shape} for "
                 f"action_mode={self.action_mode!r}, "
                 f"got shape {a.shape!r}: {action!r}"
             )
+        a = a.astype(float)  # a copy: the caller's array is never kept or changed
         if not np.isfinite(a).all():  # no reduction: a sum of huge finite entries overflows
             raise InvalidParameterError(f"action must be finite, got {action!r}")
         return a
 
     def _pose_from_action(self, a: np.ndarray) -> np.ndarray | None:
-        if self.action_mode == "delta":
-            if not a.any():  # hold: the target (and so its IK solution) is unchanged
-                return None
-            a = np.minimum(np.maximum(a, -1.0), 1.0)
-            base = self._target_pose[:3]
-            meas = self._meas_pose[:3]
-            gap = base - meas
-            g = math.sqrt(float(gap @ gap))
-            if g > MAX_TARGET_GAP:  # blocked (by the wire): do not wind the target up
-                base = meas + gap * (MAX_TARGET_GAP / g)
-            pos = np.minimum(
-                np.maximum(base + a[:3] * self.max_delta_pos, self._obs_lo[:3]), self._obs_hi[:3]
+        # Scalar Python: on 3- and 4-vectors numpy's per-call cost exceeds the arithmetic.
+        lo, hi = self._pos_lo, self._pos_hi
+        if self.action_mode == "pose":  # the position is clipped into the box, like delta's
+            v = a.tolist()
+            pos = [min(max(v[i], lo[i]), hi[i]) for i in range(3)]
+            return self._check_pose(np.array(pos + v[3:]), "action")
+        if not a.any():  # hold: the target (and so its IK solution) is unchanged
+            return None
+        v = [min(max(x, -1.0), 1.0) for x in a.tolist()]
+        tx, ty, tz, qw, qx, qy, qz = self._target_pose.tolist()
+        mx, my, mz = self._meas_pose[:3].tolist()
+        gx, gy, gz = tx - mx, ty - my, tz - mz
+        g = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if g > MAX_TARGET_GAP:  # blocked (by the wire): do not wind the target up
+            f = MAX_TARGET_GAP / g
+            tx, ty, tz = mx + gx * f, my + gy * f, mz + gz * f
+        step = self.max_delta_pos
+        pos = [
+            min(max(base + x * step, lo[i]), hi[i])
+            for i, (base, x) in enumerate(((tx, v[0]), (ty, v[1]), (tz, v[2])))
+        ]
+        rx, ry, rz = (x * self.max_delta_rot for x in v[3:])
+        angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if angle > 0.0:
+            # quat = exp(rotvec / 2) * quat (a rotation in the world frame), renormalised.
+            sh = math.sin(0.5 * angle) / angle
+            dw, dx, dy, dz = math.cos(0.5 * angle), rx * sh, ry * sh, rz * sh
+            qw, qx, qy, qz = (
+                dw * qw - dx * qx - dy * qy - dz * qz,
+                dw * qx + dx * qw + dy * qz - dz * qy,
+                dw * qy - dx * qz + dy * qw + dz * qx,
+                dw * qz + dx * qy - dy * qx + dz * qw,
             )
-            quat = self._target_pose[3:].copy()
-            rv = a[3:] * self.max_delta_rot
-            angle = math.sqrt(float(rv @ rv))
-            if angle > 0.0:
-                dq = np.zeros(4)
-                mujoco.mju_axisAngle2Quat(dq, rv / angle, angle)
-                mujoco.mju_mulQuat(quat, dq, self._target_pose[3:])
-                mujoco.mju_normalize4(quat)
-            return np.concatenate([pos, quat])
-        # "pose" mode: the position is clipped into the action box, like delta targets.
-        pos = np.minimum(np.maximum(a[:3], self._obs_lo[:3]), self._obs_hi[:3])
-        return self._check_pose(np.concatenate([pos, a[3:]]), "action")
+            n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+        return np.array(pos + [qw, qx, qy, qz])
 
     @staticmethod
     def _check_pose(p: np.ndarray, name: str) -> np.ndarray:
-        q = p[3:]
-        big = float(np.abs(q).max())
+        v = p.tolist()
+        q = v[3:]
+        big = max(abs(x) for x in q)
         if big > 0.0:
-            q = q / big  # scaled first: the norm of huge finite entries would overflow
-        n = math.sqrt(float(q @ q))
+            q = [x / big for x in q]  # scaled first: the norm of huge entries would overflow
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if n < 1e-6 or big < 1e-12:
             raise InvalidParameterError(
                 f"{name} quaternion (elements 3-6) must be non-zero, got {p!r}"
             )
-        return np.concatenate([p[:3], q / n])
+        return np.array(v[:3] + [x / n for x in q])
 
     def step(self, action):
         a = self._validate_action(action)
@@ -509,12 +524,8 @@ class RingRailEnv(gym.Env):
 
     def _reset_count(self) -> int:
         """How often MuJoCo has reset the unstable simulation since the last reset()."""
-        w = self.data.warning
-        return (
-            w[_RESET_WARNINGS[0]].number
-            + w[_RESET_WARNINGS[1]].number
-            + w[_RESET_WARNINGS[2]].number
-        )
+        n = self.data.warning.number
+        return int(n[_RESET_WARNINGS[0]] + n[_RESET_WARNINGS[1]] + n[_RESET_WARNINGS[2]])
 
     def _measure(self) -> None:
         """Read the ring pose and its rail-relative quantities once per step."""
@@ -523,18 +534,18 @@ class RingRailEnv(gym.Env):
         self._meas = self.task.measure(self._meas_pose[:3], self.arm.ring_axis(), hint)
 
     def _obs(self) -> np.ndarray:
-        d = self.data
+        d, arm = self.data, self.arm
         obs = np.empty(20)
         obs[:7] = self._meas_pose
-        obs[7:13] = d.qpos[self.arm.qadr]
-        obs[13:19] = d.qvel[self.arm.dadr]
+        obs[7:13] = d.qpos[arm.qpos_slice]
+        obs[13:19] = d.qvel[arm.qvel_slice]
         obs[19] = self._meas.progress
         # In-place clip (np.clip's wrapper costs more than the work on 20 numbers).
         np.maximum(obs, self._obs_lo, out=obs)
         return np.minimum(obs, self._obs_hi, out=obs)
 
     def _info(self) -> dict:
-        q = self.data.qpos[self.arm.qadr]
+        q = self.data.qpos[self.arm.qpos_slice].copy()
         m = self._meas
         return {
             "contact": bool(self._contact),
@@ -549,7 +560,7 @@ class RingRailEnv(gym.Env):
             "target_pose": self._target_pose.copy(),
             "ik_error": float(self.arm.ik_error),
             "s": m.s,
-            "qpos": q.copy(),
+            "qpos": q,
         }
 
     # ------------------------------------------------------------------ helpers

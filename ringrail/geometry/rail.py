@@ -9,6 +9,8 @@ anywhere on the task segment. Its measurements are in :attr:`Rail.summary`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
@@ -502,32 +504,43 @@ class Rail:
                 is examined (a precomputed stretch), instead of a ball search.
         """
         local = self._local if self._local is not None else self._prepare_local_search()
+        m = self._query_matrix(centre, axis)
         if index is not None and float(np.sum((self._x[index] - centre) ** 2)) < 1.6e-5:
             idx = local[index]
             if idx is None:
                 rn = self._reach_n
-                w = self._x[max(index - rn, 0) : index + rn + 1] - centre
-            else:
-                w = self._wire_samples[idx] - centre
-        else:
-            R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
-            idx = self._wire_tree.query_ball_point(centre, R + rt + rw + 0.005)
-            if not idx:
-                d, _ = self._wire_tree.query(centre)
-                return float(d - R - rt - rw)
-            w = self._wire_samples[idx] - centre
-        return self._ring_clearance(w, np.einsum("ij,ij->i", w, w), axis)
+                return self._ring_clearance(self._features[max(index - rn, 0) : index + rn + 1] @ m)
+            return self._ring_clearance(self._features[idx] @ m)
+        R, rt, rw = self.ring_core_radius, self.ring_tube_radius, self.wire_radius
+        near = self._wire_tree.query_ball_point(centre, R + rt + rw + 0.005)
+        if not near:
+            d, _ = self._wire_tree.query(centre)
+            return float(d - R - rt - rw)
+        return self._ring_clearance(self._features[near] @ m)
 
-    def _ring_clearance(self, w: np.ndarray, ww: np.ndarray, axis) -> float:
-        """Clearance of the ring (axis (3,)) to wire samples at w (K, 3) from its centre,
-        |w|^2 given (K,)."""
+    @staticmethod
+    def _query_matrix(centre, axis) -> np.ndarray:
+        """M (5, 2) with features @ M = (|w|^2, w . axis) per wire sample, w = sample - centre."""
+        cx, cy, cz = centre.tolist()
+        ax, ay, az = axis.tolist()
+        return np.array(
+            [
+                [-2.0 * cx, ax],
+                [-2.0 * cy, ay],
+                [-2.0 * cz, az],
+                [1.0, 0.0],
+                [cx * cx + cy * cy + cz * cz, -(cx * ax + cy * ay + cz * az)],
+            ]
+        )
+
+    def _ring_clearance(self, p: np.ndarray) -> float:
+        """Clearance of the ring from ``features @ _query_matrix(...)`` of wire samples (K, 2)."""
         R = self.ring_core_radius
-        h = w @ axis
+        ww, h = p[:, 0], p[:, 1]
         # Distance^2 to the ring's core circle: (rho - R)^2 + h^2 = |w|^2 + R^2 - 2 R rho.
         d2 = ww - (2.0 * R) * np.sqrt(np.maximum(ww - h * h, 0.0))
-        return float(
-            np.sqrt(max(float(d2.min()) + R * R, 0.0)) - self.ring_tube_radius - self.wire_radius
-        )
+        c2 = float(d2[d2.argmin()]) + R * R
+        return math.sqrt(max(c2, 0.0)) - self.ring_tube_radius - self.wire_radius
 
     def measure_one(self, centre, axis, hint: int | None = None) -> tuple[float, float, int, float]:
         """:meth:`closest_one` and :meth:`clearance_one` in one pass, for per-step use.
@@ -536,7 +549,9 @@ class Rail:
         the clearance taken over the wire within reach of that point: the same slice on
         a plain stretch, a precomputed set of samples near the wire's ends (with the
         post) and where another stretch of wire passes close (a neck). Only a ring that
-        jumped far from the hint or from the wire takes the global tree searches.
+        jumped far from the hint or from the wire takes the global tree searches. One
+        small matrix product gives every sample's squared distance and height over the
+        ring's plane (precomputed sample features; rounding ~1e-15 m).
 
         Args:
             centre: ring centre, shape (3,).
@@ -544,32 +559,33 @@ class Rail:
             hint: dense-sample index from the previous call (None: search globally).
 
         Returns:
-            ``(s, distance, index, clearance)``, identical to the two separate queries.
+            ``(s, distance, index, clearance)``, as the two separate queries give them.
         """
         local = self._local if self._local is not None else self._prepare_local_search()
         n, rn = len(self._s), self._reach_n
         if hint is not None and 0 <= hint < n:
+            m = self._query_matrix(centre, axis)
             lo = max(hint - rn, 0)
-            w = self._x[lo : hint + rn + 1] - centre
-            ww = np.einsum("ij,ij->i", w, w)
-            k = int(ww.argmin())
+            p = self._features[lo : hint + rn + 1] @ m
+            k = int(p[:, 0].argmin())
             i = lo + k
             # The slice around the hint must also be the clearance slice around i: i may
             # move by a fifth of it (the local sets were computed with that margin).
-            d2k = float(ww[k])
-            if abs(i - hint) <= rn // 5 and d2k < 1.6e-5:
-                rt = -float(w[k] @ self._dense_tangent[i])
-                ds = self._s[1] - self._s[0]
-                along = min(max(rt, -ds), ds)
+            if abs(i - hint) <= rn // 5 and p[k, 0] < 1.6e-5:
+                cx, cy, cz = centre.tolist()
+                x, y, z = self._x[i].tolist()
+                tx, ty, tz = self._dense_tangent[i].tolist()
+                wx, wy, wz = x - cx, y - cy, z - cz
+                rt = -(wx * tx + wy * ty + wz * tz)
+                along = min(max(rt, -self._ds), self._ds)
                 s = float(self._s[i]) + along
                 if not 0.0 <= s <= self.length:  # beyond an end: the end sample is closest
                     along, s = 0.0, float(self._s[i])
-                d = float(np.sqrt(max(d2k - 2.0 * along * rt + along * along, 0.0)))
+                d2 = wx * wx + wy * wy + wz * wz - 2.0 * along * rt + along * along
                 idx = local[i]
                 if idx is not None:
-                    w = self._wire_samples[idx] - centre
-                    ww = np.einsum("ij,ij->i", w, w)
-                return s, d, i, self._ring_clearance(w, ww, axis)
+                    p = self._features[idx] @ m
+                return s, math.sqrt(max(d2, 0.0)), i, self._ring_clearance(p)
         s, d, i = self.closest_one(centre, hint)
         return s, d, i, self.clearance_one(centre, axis, i)
 
@@ -601,6 +617,9 @@ class Rail:
         special = np.bincount(i[far], minlength=n) > 0
         groups = np.split(j, np.searchsorted(i, np.arange(1, n)))
         local: list[np.ndarray | None] = [g if special[k] else None for k, g in enumerate(groups)]
+        w = self._wire_samples
+        self._features = np.column_stack([w, np.einsum("ij,ij->i", w, w), np.ones(len(w))])
+        self._ds = float(ds)
         self._local = local
         return local
 

@@ -48,7 +48,7 @@ def _run_reference(targets, dt=0.04, limits=PSM_LIMITS):
     last = targets[0].copy()
     qs, vs = [q], [v]
     for t in targets:
-        q, v = limiter.advance(q, v, t, (t - last) / dt)
+        q, v = limiter.advance(q, v, t.tolist(), last.tolist())
         last = t
         qs.append(q)
         vs.append(v)
