@@ -1,9 +1,10 @@
 """The simulated PSM holding the ring: the physics half of RingRail (dm_control's Physics).
 
 :class:`PSMArm` owns the MuJoCo model and data, the joint addresses, the IK, the ring's
-pose and the stepping: a joint target becomes a speed-limited servo reference
-(:class:`ringrail.envs.limits.ReferenceLimiter`), interpolated across the physics
-substeps, and every substep's ring-wire contacts are counted. :meth:`PSMArm.rollout`
+pose and the stepping: a joint target becomes a speed-limited reference velocity
+(:class:`ringrail.envs.limits.ReferenceLimiter`), constant over a control period, which
+the servos integrate into their position reference inside MuJoCo (integrated-velocity
+actuators), and every substep's ring-wire contacts are counted. :meth:`PSMArm.rollout`
 runs a whole sequence of joint targets in one ``mujoco.rollout`` call and gives the same
 numbers, bit for bit, as stepping them one by one.
 
@@ -19,8 +20,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from ringrail.envs.closed_form_ik import ClosedFormIK
 from ringrail.envs.limits import ARM_JOINTS, JointLimits, ReferenceLimiter
-from ringrail.envs.psm_kinematics import IKResult, dls_ik
+from ringrail.envs.psm_kinematics import IKResult, dls_ik, rotation_error
 from ringrail.envs.scene import Scene
 from ringrail.errors import InvalidParameterError, SceneError
 from ringrail.geometry.rotations import mat_to_quat
@@ -54,6 +56,7 @@ class PSMArm:
         limits: :class:`~ringrail.envs.limits.JointLimits` read from the model.
         rcm: world position of the remote centre of motion, shape (3,).
         qadr, dadr: qpos / qvel addresses of the six arm joints, shape (6,).
+        qpos_slice, qvel_slice: the same as slices (the joints are contiguous).
         q_target: the current joint target (IK solution), shape (6,).
         ik_error: position error of the last pose target's IK solution, metres.
     """
@@ -70,6 +73,12 @@ class PSMArm:
         self._limiter = ReferenceLimiter(self.limits, self.dt)
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ARM_JOINTS])
         self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in ARM_JOINTS])
+        for adr in (self.qadr, self.dadr):
+            if not np.array_equal(adr, np.arange(adr[0], adr[0] + 6)):
+                raise SceneError(f"the PSM's six joints must be contiguous, got {adr}")
+        # Slices of qpos / qvel: faster than indexing with the address arrays.
+        self.qpos_slice = slice(int(self.qadr[0]), int(self.qadr[0]) + 6)
+        self.qvel_slice = slice(int(self.dadr[0]), int(self.dadr[0]) + 6)
         self._jaw_qadr = np.array(
             [m.jnt_qposadr[m.joint(n).id] for n in ("psm_jaw_left", "psm_jaw_right")]
         )
@@ -87,6 +96,10 @@ class PSMArm:
             )
         self._servo = slice(servo[0], servo[0] + 6)
         self._damper = slice(damper[0], damper[0] + 6)
+        act = [int(m.actuator_actadr[i]) for i in servo]
+        if act != list(range(act[0], act[0] + 6)):
+            raise SceneError(f"the PSM's servo references must be contiguous, got {act}")
+        self._ref = slice(act[0], act[0] + 6)
         self._ring_body = m.body("ring").id
         adr = {
             n: int(m.sensor_adr[m.sensor(n).id])
@@ -100,17 +113,17 @@ class PSMArm:
         self._kin_qadr = np.array([km.jnt_qposadr[km.joint(n).id] for n in ARM_JOINTS])
         kin_dadr = np.array([km.jnt_dofadr[km.joint(n).id] for n in ARM_JOINTS])
         self._kin_site = km.site("ring_center").id
+        self._closed_form = ClosedFormIK(km, self.limits.lower, self.limits.upper)
         # One (6, nv) buffer: mj_jacSite fills its two (contiguous) row blocks in place.
         self._jac_buf = np.zeros((6, km.nv))
         self._jac_cols = slice(0, 6) if np.array_equal(kin_dadr, np.arange(6)) else kin_dadr
-        # Fractions of a control period at the end of each substep (reference interpolation).
-        self._frac = (np.arange(1, self.frame_skip + 1) / self.frame_skip)[:, None]
         self.wrench = np.zeros(6)
         self.q_target = np.zeros(6)
         self.ik_error = 0.0
-        self._q_ref = np.zeros(6)
-        self._v_ref = np.zeros(6)
-        self._last_target = np.zeros(6)
+        # The limiter's state, plain lists of 6 floats (see ReferenceLimiter.advance).
+        self._q_ref = [0.0] * 6
+        self._v_ref = [0.0] * 6
+        self._last_target = [0.0] * 6
 
     @property
     def dt(self) -> float:
@@ -144,17 +157,27 @@ class PSMArm:
         return np.concatenate([d.site_xpos[self._kin_site], quat])
 
     def ik(self, pose: np.ndarray, q_seed: np.ndarray, **kwargs: Any) -> IKResult:
-        """Joint positions placing the ring at ``pose`` (7,, unit quaternion) from ``q_seed``
-        (6,); ``kwargs`` go to :func:`~ringrail.envs.psm_kinematics.dls_ik` (``max_iter``
-        100 unless given)."""
+        """Joint positions placing the ring at ``pose`` (7,, unit quaternion).
+
+        Closed form (:class:`~ringrail.envs.closed_form_ik.ClosedFormIK`, roll nearest
+        ``q_seed`` (6,)); if no exact solution is within the limits, damped least squares
+        from ``q_seed`` (:func:`~ringrail.envs.psm_kinematics.dls_ik`, which ``kwargs``
+        go to; ``max_iter`` 100 unless given) finds the nearest reachable pose.
+        """
+        rot = _quat2mat(pose[3:])
+        q = self._closed_form.solve(pose, q_seed)
+        if q is not None:
+            _, pos, reached = self.jacobian(q)
+            dp = pose[:3] - pos
+            dr = rotation_error(rot, reached)
+            return IKResult(q, math.sqrt(float(dp @ dp)), math.sqrt(float(dr @ dr)), 0, True)
         lim = self.limits
         kwargs.setdefault("max_iter", 100)
-        return dls_ik(
-            self.jacobian, pose[:3], _quat2mat(pose[3:]), q_seed, lim.lower, lim.upper, **kwargs
-        )
+        return dls_ik(self.jacobian, pose[:3], rot, q_seed, lim.lower, lim.upper, **kwargs)
 
     def track(self, pose: np.ndarray, clamp: bool = False) -> np.ndarray:
-        """Make ``pose`` (7,) the new target: IK warm-started from the last target.
+        """Make ``pose`` (7,) the new target, solved by closed-form IK (roll nearest the
+        last target's).
 
         Args:
             pose: ring-centre pose, unit quaternion.
@@ -164,10 +187,22 @@ class PSMArm:
         Returns:
             The target pose actually adopted, shape (7,).
         """
-        # Warm-started from the last solution, a reachable target usually takes one
-        # iteration (lighter damping than a cold solve: the start is already close, and
-        # the Levenberg-Marquardt fallback re-damps if a step ever makes things worse);
-        # 5 bounds the cost of unreachable ones.
+        q = self._closed_form.solve(pose, self.q_target)
+        if q is not None:
+            self.adopt(q)
+            return pose
+        return self._track_iteratively(pose, clamp)
+
+    def adopt(self, q: np.ndarray) -> None:
+        """Make q (6,), an exact IK solution (closed form), the target."""
+        self.q_target = q
+        self.ik_error = 0.0  # exact to rounding (~1e-15 m; checked by the tests)
+
+    def _track_iteratively(self, pose: np.ndarray, clamp: bool) -> np.ndarray:
+        """:meth:`track` for a pose without an exact solution within the limits."""
+        # Warm-started from the last solution (lighter damping than a cold solve: the
+        # start is already close, and the Levenberg-Marquardt fallback re-damps if a step
+        # ever makes things worse); 5 iterations bound the cost.
         lim = self.limits
         res = dls_ik(
             self.jacobian,
@@ -178,25 +213,35 @@ class PSMArm:
             lim.upper,
             max_iter=5,
             damping=3e-4,
-            trust_linear=True,
         )
         if clamp and not res.success:
             _, pos, rot = self.jacobian(res.q)
             pose = np.concatenate([pos, mat_to_quat(rot)])
-            self.ik_error = res.pos_error  # how far short of the command the arm stops
-        elif res.success:
-            # trust_linear reports the linearised residual, which under-states the error
-            # in fast turns (1e-7 m predicted against 0.19 mm real at 3 cm/s in the tight
-            # bend); one forward-kinematics pass (~3 us) measures it.
-            d = self._kin_data
-            d.qpos[self._kin_qadr] = res.q
-            mujoco.mj_kinematics(self._kin_model, d)
-            err = d.site_xpos[self._kin_site] - pose[:3]
-            self.ik_error = math.sqrt(float(err @ err))
-        else:
-            self.ik_error = res.pos_error
+        self.ik_error = res.pos_error  # how far short of the command the arm stops
         self.q_target = res.q
         return pose
+
+    def solve_chain(self, poses: np.ndarray) -> np.ndarray:
+        """Joint targets of a pose trajectory (T, 7), as :meth:`track` row by row would
+        make them (the closed form vectorised over the rows); the arm's target is left at
+        the last row's.
+
+        Returns:
+            shape (T, 6).
+        """
+        q_all = self._closed_form.solve_many(poses, self.q_target)
+        out = np.empty((len(poses), 6))
+        for i, q in enumerate(q_all):
+            if q is None:  # no exact solution: this row and the rest one by one
+                if i:
+                    self.q_target = out[i - 1]
+                for j in range(i, len(poses)):
+                    self.track(poses[j])
+                    out[j] = self.q_target
+                return out
+            out[i] = q
+        self.adopt(q_all[-1])
+        return out
 
     def set_joint_target(self, q: np.ndarray) -> None:
         """Make joint positions q (6,) the target (clipped to the limits)."""
@@ -211,19 +256,19 @@ class PSMArm:
         q = np.asarray(q, dtype=float)
         d.qpos[self.qadr] = q
         d.qpos[self._jaw_qadr] = JAW_GRASP
-        d.ctrl[self._servo] = q
+        d.act[self._ref] = q
         d.ctrl[self._jaw_act] = JAW_GRASP
         self.wrench = np.zeros(6)
         self.q_target = q.copy()
-        self._q_ref = q.copy()
-        self._v_ref = np.zeros(6)
-        self._last_target = q.copy()
+        self._q_ref = q.tolist()
+        self._v_ref = [0.0] * 6
+        self._last_target = q.tolist()
         self.ik_error = 0.0
         mujoco.mj_forward(m, d)
 
     def joint_positions(self) -> np.ndarray:
         """Arm joint positions (yaw ... wrist yaw), shape (6,)."""
-        return self.data.qpos[self.qadr].copy()
+        return self.data.qpos[self.qpos_slice].copy()
 
     def tip_pose(self) -> np.ndarray:
         """Ring-centre pose, shape (7,): x y z qw qx qy qz (world frame, w >= 0).
@@ -274,18 +319,18 @@ class PSMArm:
         }
 
     # ------------------------------------------------------------------ motion
-    def _references(self) -> tuple[np.ndarray, np.ndarray]:
+    def _reference_velocity(self) -> list[float]:
         """Advance the servo reference one control period towards the target.
 
         Returns:
-            ``(positions, velocity)``: the reference at the end of each substep, shape
-            (frame_skip, 6), and its velocity, shape (6,).
+            The reference velocity for the period, 6 floats: the servos' ``ctrl``, which
+            MuJoCo integrates into their reference (``act``) every substep, and their
+            velocity feed-forward.
         """
-        q0, dt = self._q_ref, self.dt
-        target = self.q_target
-        q1, v = self._limiter.advance(q0, self._v_ref, target, (target - self._last_target) / dt)
+        target = self.q_target.tolist()
+        q1, v = self._limiter.advance(self._q_ref, self._v_ref, target, self._last_target)
         self._q_ref, self._v_ref, self._last_target = q1, v, target
-        return q0 + self._frac * (q1 - q0), v
+        return v
 
     def step(self) -> tuple[bool, int]:
         """One control period: ``frame_skip`` physics substeps towards the target.
@@ -295,13 +340,12 @@ class PSMArm:
             contacts in one substep.
         """
         m, d = self.model, self.data
-        refs, v = self._references()
+        v = self._reference_velocity()
+        d.ctrl[self._servo] = v
         d.ctrl[self._damper] = v
-        servo, adr = self._servo, self._s_contacts
-        sd = d.sensordata
-        most = 0
-        for ref in refs:
-            d.ctrl[servo] = ref
+        sd, adr = d.sensordata, self._s_contacts
+        most = 0.0
+        for _ in range(self.frame_skip):
             mujoco.mj_step(m, d)
             n = sd[adr]  # only ring-wire pairs can collide (see assets/scene.xml)
             if n > most:
@@ -328,14 +372,11 @@ class PSMArm:
             ctrl_spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
         one = np.empty(mujoco.mj_stateSize(m, ctrl_spec))
         mujoco.mj_getState(m, d, one, ctrl_spec)
-        control = np.tile(one, (n * k, 1))
-        refs = control[:, self._servo].reshape(n, k, 6)
-        vel = np.empty((n, 6))
+        rows = np.tile(one, (n, 1))
         for i, q in enumerate(q_targets):
             self.q_target = q
-            refs[i], vel[i] = self._references()
-        control[:, self._servo] = refs.reshape(n * k, 6)
-        control[:, self._damper] = np.repeat(vel, k, axis=0)
+            rows[i, self._servo] = rows[i, self._damper] = self._reference_velocity()
+        control = np.repeat(rows, k, axis=0)  # constant within a control period
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, d, state, spec)
