@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from ringrail._cli_types import nonnegative_int, positive_int
+from ringrail._cli_types import existing_file, nonnegative_int, output_dir, positive_int
 from ringrail.errors import InvalidParameterError
 
 __all__ = ["register"]
@@ -42,7 +42,12 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
         help="seeds are first..first+N-1 (default 0)",
     )
     run_options(p)
-    p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
+    p.add_argument(
+        "--out",
+        type=output_dir,
+        default=default_out,
+        help=f"output directory (default {default_out})",
+    )
     p.add_argument(
         "--resume",
         action="store_true",
@@ -72,17 +77,18 @@ def _common(p: argparse.ArgumentParser, default_out: str) -> None:
     )
     rail = p.add_mutually_exclusive_group()
     rail.add_argument(
-        "--rail-seed",
-        type=nonnegative_int,
-        default=None,
-        help="use RailSpec.random(random_state=N) instead of the built-in rail",
-    )
-    rail.add_argument(
         "--rail",
         default=None,
         metavar="RAIL",
-        help="a JSON file (RailSpec.to_dict() form) or a rail name accepted by "
-        "ringrail.geometry.as_rail_spec (e.g. 'default')",
+        help="the rail: 'default', a family name FAMILY:DIFFICULTY:SEED (e.g. spatial:hard:7; "
+        "see docs/rails.md) or a rail JSON file (RailSpec.to_dict() form)",
+    )
+    rail.add_argument(
+        "--rail-seed",
+        type=nonnegative_int,
+        default=None,
+        metavar="N",
+        help="shorthand for --rail planar:medium:N (the same rail as RailSpec.random(N))",
     )
     p.add_argument(
         "--end-tolerance",
@@ -154,6 +160,7 @@ def register(subparsers) -> None:
     _common(p, "runs/evaluate")
     p.add_argument(
         "--demos",
+        type=existing_file,
         default=None,
         metavar="FILE",
         help="use this demonstration file (HDF5) for every seed instead of collecting",
@@ -221,14 +228,19 @@ def register(subparsers) -> None:
         "tune",
         help="grid-search a learner's hyper-parameters on development seeds; write the best as "
         "JSON",
-        description="Evaluates every combination of the [tune] table of --grid on the "
-        "development seeds "
+        description="Evaluates every combination of LEARNER's hyper-parameters listed in the "
+        "[tune] table of --grid (e.g. n_components = [10, 20]) on the development seeds "
         "(through the same runner as sweep), ranks them by success rate (ties: higher mean "
         "minimum clearance) and writes {LEARNER: best settings} to --best, usable with "
         "--learner-kwargs.",
     )
-    t.add_argument("learner", help="the learner to tune")
-    t.add_argument("--grid", required=True, metavar="FILE", help="TOML file with a [tune] table")
+    t.add_argument("learner", metavar="LEARNER", help="the learner to tune (e.g. gmm)")
+    t.add_argument(
+        "--grid",
+        required=True,
+        metavar="FILE",
+        help="TOML file whose [tune] table lists LEARNER's hyper-parameters to search",
+    )
     t.add_argument(
         "--dev-seeds",
         required=True,
@@ -236,7 +248,9 @@ def register(subparsers) -> None:
         type=_seed_range,
         help="development seeds A..B-1 (must lie in 0..999)",
     )
-    t.add_argument("--out", default="runs/tune", help="output directory (default runs/tune)")
+    t.add_argument(
+        "--out", type=output_dir, default="runs/tune", help="output directory (default runs/tune)"
+    )
     t.add_argument(
         "--best",
         default=None,
@@ -268,24 +282,6 @@ def _seed_range(text: str) -> range:
     if not 0 <= a < b:
         raise argparse.ArgumentTypeError(f"expected 0 <= A < B, got {text!r}")
     return range(a, b)
-
-
-def _rail_dict(text: str) -> dict:
-    """``--rail``: a JSON file, or anything ``as_rail_spec`` accepts; as ``RailSpec.to_dict()``."""
-    import json
-    import os
-
-    from ringrail.geometry import as_rail_spec
-
-    if text.endswith(".json") or os.path.sep in text or os.path.isfile(text):
-        try:
-            with open(text, encoding="utf-8") as fh:
-                return as_rail_spec(json.load(fh), name=f"--rail {text!r}").to_dict()
-        except FileNotFoundError:
-            raise FileNotFoundError(f"--rail {text!r}: no such file") from None
-        except json.JSONDecodeError as exc:
-            raise InvalidParameterError(f"--rail {text!r} is not valid JSON: {exc}") from None
-    return as_rail_spec(text, name="--rail").to_dict()
 
 
 def _learner_kwargs(text: str | None, learners) -> dict:
@@ -322,12 +318,13 @@ def _base_config(args):
             f"--end-tolerance must be in [0, 100) mm, got {args.end_tolerance!r}"
         )
     rail = None
-    if args.rail is not None:
-        rail = _rail_dict(args.rail)
-    elif args.rail_seed is not None:
-        from ringrail.geometry import RailSpec
+    if args.rail is not None or args.rail_seed is not None:
+        from ringrail.geometry import as_rail_spec
 
-        rail = RailSpec.random(random_state=args.rail_seed).to_dict()
+        if args.rail is not None:
+            rail = as_rail_spec(args.rail, "--rail").to_dict()
+        else:
+            rail = as_rail_spec(f"planar:medium:{args.rail_seed}", "--rail-seed").to_dict()
     from ringrail.demos import OPERATOR_PRESETS
 
     if args.operator not in OPERATOR_PRESETS:
@@ -433,7 +430,13 @@ def _tune(args) -> int:
     from ringrail.eval.evaluate import EvalConfig
     from ringrail.eval.grid import load_tune_grid
     from ringrail.eval.tune import run_tune
+    from ringrail.learners import available_learners
 
+    known = list(available_learners())
+    if args.learner not in known:
+        raise InvalidParameterError(
+            f"LEARNER: unknown learner {args.learner!r}; available: {known!r}"
+        )
     base = EvalConfig(learners=(args.learner,))
     space, base = load_tune_grid(args.grid, args.learner, base)
     best = run_tune(

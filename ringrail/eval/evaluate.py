@@ -8,6 +8,12 @@ into a result store under ``out`` and builds ``results.json``, ``results.csv``,
 ``report.md``, ``report.html``, the figures and the videos from the stored records
 (:func:`write_evaluation`, also behind ``ringrail report``).
 
+Videos are rendered from the stored per-step arrays of the first seed (its recorded joint
+positions are replayed, :func:`write_seed_videos`) once the workers have exited, not in a
+worker: rendering loads the GL stack (~70 MB) and ffmpeg runs beside it, which on top of
+a full pool was what pushed the run's peak memory past its budget; and with Ray the
+videos land in the driver's ``--out``, whichever node ran the seed.
+
 Random streams: the seed is expanded with :class:`numpy.random.SeedSequence` into
 independent integer seeds for the demonstrations, each learner and the environment's
 resets (:func:`ringrail.eval.demosets.subseed`), so that e.g. adding a learner does not
@@ -26,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ringrail.errors import InvalidParameterError
+from ringrail.eval._procs import release_free_memory
 from ringrail.eval.demosets import collect, subseed
 from ringrail.eval.machine import machine_description
 from ringrail.eval.metrics import METRIC_NAMES
@@ -44,6 +51,7 @@ __all__ = [
     "run_evaluation",
     "subseed",
     "write_evaluation",
+    "write_seed_videos",
 ]
 
 DEFAULT_LEARNERS = ("gmm", "tlfsd", "proposed")
@@ -195,6 +203,7 @@ def _rollout_arrays(r) -> dict:
         "contact": r.contact,
         "clearance": r.clearance,
         "command": r.command,
+        "qpos": r.qpos,  # replayed by the videos
     }
 
 
@@ -213,8 +222,9 @@ def evaluate_seed(
         config: the scenario.
         seed: the evaluation seed (>= 0).
         keep_arrays: also return the per-step arrays of demos and rollouts (for figures).
-        video_dir: when given, render one MP4 per learner and a side-by-side comparison
-            into this directory.
+        video_dir: when given, also write one MP4 per learner and a side-by-side
+            comparison into this directory (:func:`write_seed_videos`; implies
+            ``keep_arrays``).
 
     Returns:
         The seed's record; a learner that raises is a result (its ``error``), not a crash.
@@ -233,7 +243,9 @@ def evaluate_seed(
         demo_set = load_demos(config.demos)
         demo_meta = dict(demo_set.meta)
     spec = _rail_spec(config, demo_meta)
-    env = _make_env(config, spec, render=video_dir is not None, demo_meta=demo_meta)
+    keep_arrays = keep_arrays or video_dir is not None
+    env = _make_env(config, spec, render=False, demo_meta=demo_meta)
+    release_free_memory()  # the scene compiler's scratch, before the fits allocate theirs
     try:
         t0 = time.perf_counter()
         mix_info = None
@@ -304,12 +316,7 @@ def evaluate_seed(
                 "demos": [_demo_arrays(d) for d in demos],
                 "rollouts": {k: _rollout_arrays(v) for k, v in rollouts.items()},
             }
-        videos: list[str] = []
-        if video_dir is not None and rollouts:
-            from ringrail.eval.video import write_rollout_videos
-
-            videos = write_rollout_videos(env, rollouts, Path(video_dir), config)
-        return SeedResult(
+        result = SeedResult(
             scenario=config.scenario,
             seed=seed,
             n_demos=len(demos),
@@ -320,11 +327,60 @@ def evaluate_seed(
             demo_time=demo_time,
             total_time=time.perf_counter() - t_start,
             cpu_time=time.process_time() - cpu_start,
-            videos=tuple(videos),
             arrays=arrays,
         )
     finally:
         env.close()
+    if video_dir is not None:
+        write_seed_videos(config, arrays, video_dir)
+    return result
+
+
+def write_seed_videos(config: EvalConfig, arrays: dict, video_dir: str | os.PathLike) -> list[str]:
+    """Render the videos of a seed from its kept arrays: one per learner and a comparison.
+
+    The recorded joint positions of each rollout (``arrays["rollouts"][name]["qpos"]``,
+    shape (T, 6)) are replayed in a fresh rendering environment of the seed's rail, so
+    the frames show exactly the rollouts that were scored
+    (:func:`ringrail.eval.rollout.iter_rollout_frames`).
+
+    Args:
+        config: the scenario (video size, camera, frame stride, the rail or demo file).
+        arrays: :attr:`SeedResult.arrays` of the seed.
+        video_dir: the directory to write into.
+
+    Returns:
+        The file names written, relative to ``video_dir`` (none if no learner rolled out
+        or the arrays predate recorded joint positions).
+    """
+    from types import SimpleNamespace
+
+    rollouts = {
+        name: SimpleNamespace(**ro)
+        for name, ro in (arrays or {}).get("rollouts", {}).items()
+        if "qpos" in ro
+    }
+    if not rollouts:
+        return []
+    demo_meta = None
+    if config.demos is not None:
+        from ringrail.demos import load_demos
+
+        demo_meta = dict(load_demos(config.demos).meta)
+    from ringrail.eval.video import hstack_videos, write_rollout_videos
+
+    video_dir = Path(video_dir)
+    env = _make_env(config, _rail_spec(config, demo_meta), render=True, demo_meta=demo_meta)
+    try:
+        env.reset(seed=0)  # valid state for every body the replay does not set
+        names = write_rollout_videos(env, rollouts, video_dir, config)
+    finally:
+        env.close()  # its GL contexts, before ffmpeg decodes three videos at once
+        release_free_memory()
+    if len(names) > 1:
+        hstack_videos([video_dir / n for n in names], video_dir / "comparison.mp4")
+        names.append("comparison.mp4")
+    return names
 
 
 def completion_threshold(config: EvalConfig, rail) -> float:
@@ -350,14 +406,17 @@ class SeedTask:
     Attributes:
         config: the scenario.
         seed: the evaluation seed.
-        keep_arrays: keep per-step arrays for figures.
-        video_dir: render videos into this directory (None: no videos).
+        keep_arrays: keep per-step arrays for figures and videos.
     """
 
     config: EvalConfig
     seed: int
     keep_arrays: bool = False
-    video_dir: str | None = None
+
+    @property
+    def shared_rails(self) -> tuple:
+        """The rail of the environment this task builds (for the runner's fork server)."""
+        return () if self.config.demos is not None else (self.config.rail,)
 
     @property
     def key(self) -> str:
@@ -367,14 +426,11 @@ class SeedTask:
             "config": self.config.to_dict(),
             "seed": self.seed,
             "arrays": self.keep_arrays,
-            "video": self.video_dir is not None,
         }
         return task_key(f"seed{self.seed:05d}", spec)
 
     def run(self) -> SeedResult:
-        return evaluate_seed(
-            self.config, self.seed, keep_arrays=self.keep_arrays, video_dir=self.video_dir
-        )
+        return evaluate_seed(self.config, self.seed, keep_arrays=self.keep_arrays)
 
 
 # ---------------------------------------------------------------------------- many seeds
@@ -626,10 +682,8 @@ def run_evaluation(
     check_inputs(config)
     jobs = resolve_jobs(jobs)
     run_dir = RunDirectory(out_dir, resume=resume)
-    video_dir = os.fspath(run_dir.path / "videos") if video else None
     tasks = [
-        SeedTask(config, s, keep_arrays=figures and i == 0, video_dir=video_dir if i == 0 else None)
-        for i, s in enumerate(seeds)
+        SeedTask(config, s, keep_arrays=(figures or video) and i == 0) for i, s in enumerate(seeds)
     ]
     run = {
         "command": "evaluate",
@@ -656,10 +710,10 @@ def run_evaluation(
 
 
 def write_evaluation(out: str | os.PathLike, run: dict, seed_results: Sequence[SeedResult]) -> dict:
-    """Write ``results.json``, ``results.csv``, figures, ``report.md`` and ``report.html``.
+    """Write ``results.json``, ``results.csv``, videos, figures, ``report.md`` and ``.html``.
 
     Everything comes from ``run`` (``run.json``) and the stored records, so ``ringrail
-    report`` rebuilds the same files without running anything.
+    report`` rebuilds the same files without running anything but the video rendering.
 
     Returns:
         The results dict.
@@ -681,8 +735,12 @@ def write_evaluation(out: str | os.PathLike, run: dict, seed_results: Sequence[S
     write_run_json(out, run)
     report.write_json(out / "results.json", results)
     report.write_csv(out / "results.csv", results["records"], METRIC_NAMES)
-    fig_names: list[str] = []
     arrays = seed_results[0].arrays if seed_results else None
+    videos = []
+    if run.get("video", False) and arrays:
+        # Before the figures: matplotlib's memory and the renderer's need not add up.
+        videos = [f"videos/{v}" for v in write_seed_videos(config, arrays, out / "videos")]
+    fig_names: list[str] = []
     if run.get("figures", True) and arrays:
         fig_names = plots.save_all(
             out,
@@ -693,11 +751,6 @@ def write_evaluation(out: str | os.PathLike, run: dict, seed_results: Sequence[S
             arrays["corridor_halfwidth"],
             prefix="fig_",
         )
-    videos = [
-        f"videos/{v}"
-        for v in (seed_results[0].videos if seed_results else ())
-        if (out / "videos" / v).is_file()
-    ]
     report.write_report(out / "report.md", results, figures=fig_names, videos=videos)
     from ringrail.eval.html import write_html_report
 

@@ -12,10 +12,17 @@ A grid spans scenarios as the Cartesian product of its ``[axes]``::
     n_failed = [0, 2, 5]  # demo mixes: failed demos of n_demos
     gmm.n_components = [10, 20]  # a learner's hyper-parameter
 
-and ``ringrail tune LEARNER`` reads the search space from ``[tune.LEARNER]`` (each
-hyper-parameter a non-empty list of values) with the same optional ``[base]`` and
-``rail``/``operator``/``n_failed``/``n_demos`` entries of ``[axes]`` held fixed (one value
-each); its seeds come from ``--dev-seeds``. ``sweep`` ignores a ``[tune]`` table.
+and ``ringrail tune LEARNER`` searches the hyper-parameters of LEARNER listed under
+``[tune]``, each a non-empty list of values::
+
+    [tune]
+    n_components = [10, 20, 40]
+
+with the same optional ``[base]`` and ``rail``/``operator``/``n_failed``/``n_demos``
+entries of ``[axes]`` held fixed (one value each); its seeds come from ``--dev-seeds``.
+A file may instead hold one ``[tune.NAME]`` table per learner (``[tune.gmm]``,
+``[tune.proposed]``; the older form): ``tune LEARNER`` then uses LEARNER's table.
+``sweep`` ignores a ``[tune]`` table.
 
 Every problem is a :class:`~ringrail.errors.GridFileError` naming the file and the key,
 raised before anything runs; each scenario is then checked like any other configuration
@@ -107,22 +114,13 @@ def _seeds(value: Any, where: str) -> list[int]:
 
 
 def _rail(value: Any, where: str, base_dir: Path) -> dict:
-    import json
-
+    """A rail entry (what ``--rail`` takes; JSON paths relative to the grid file) as a dict."""
     from ringrail.geometry import as_rail_spec
 
+    if isinstance(value, str) and value.endswith(".json") and not Path(value).is_absolute():
+        value = os.fspath(base_dir / value)
     try:
-        if isinstance(value, str) and value.endswith(".json"):
-            path = Path(value) if Path(value).is_absolute() else base_dir / value
-            try:
-                return as_rail_spec(json.loads(path.read_text(encoding="utf-8"))).to_dict()
-            except (OSError, json.JSONDecodeError) as exc:
-                raise GridFileError(
-                    f"{where}: rail file {os.fspath(path)!r} cannot be read: {exc}"
-                ) from None
-        return as_rail_spec(value).to_dict()
-    except GridFileError:
-        raise
+        return as_rail_spec(value, "rail").to_dict()
     except (RingRailError, ValueError, TypeError) as exc:
         raise GridFileError(f"{where}: {exc}") from None
 
@@ -232,8 +230,41 @@ def load_grid(path: str | os.PathLike, config) -> Grid:
     return Grid(base=config, scenarios=scenarios, seeds=seeds)
 
 
+def _tune_space(tune: Any, learner: str, where: str) -> dict[str, list]:
+    """``[tune]``'s hyper-parameters of ``learner`` (or those of its ``[tune.LEARNER]``)."""
+    if tune is None:
+        raise GridFileError(
+            f"{where}: no [tune] table; list {learner}'s hyper-parameters to search under "
+            "[tune], e.g. n_components = [10, 20]"
+        )
+    if not isinstance(tune, dict):
+        raise GridFileError(f"{where}: [tune] must be a table, got {tune!r}")
+    if not tune:
+        raise GridFileError(f"{where}: [tune] is empty; list {learner}'s hyper-parameters")
+    sections = {k: v for k, v in tune.items() if isinstance(v, dict)}
+    flat = {k: v for k, v in tune.items() if k not in sections}
+    if flat and sections:
+        raise GridFileError(
+            f"{where}: [tune] mixes hyper-parameters ({sorted(flat)!r}) with per-learner "
+            f"tables ({sorted(sections)!r}); the learner is named on the command line, so "
+            "list its hyper-parameters directly under [tune]"
+        )
+    if flat:
+        space, prefix = flat, "tune"
+    elif learner in sections:  # the older form, one [tune.LEARNER] table per learner
+        space, prefix = sections[learner], f"tune.{learner}"
+    else:
+        raise GridFileError(
+            f"{where}: no hyper-parameters of {learner!r} to search: list them under [tune] "
+            f"(the file's [tune] has tables for {sorted(sections)!r} only)"
+        )
+    if not space:
+        raise GridFileError(f"{where}: [{prefix}] is empty; list {learner}'s hyper-parameters")
+    return {k: _values(v, f"{where}: {prefix}.{k}") for k, v in space.items()}
+
+
 def load_tune_grid(path: str | os.PathLike, learner: str, config) -> tuple[dict[str, list], Any]:
-    """The search space ``[tune.LEARNER]`` of a grid file and the fixed configuration.
+    """The search space of ``learner`` in a grid file's ``[tune]`` and the fixed configuration.
 
     Returns:
         (space, config): hyper-parameter → non-empty list of values, and ``config`` with
@@ -261,11 +292,7 @@ def load_tune_grid(path: str | os.PathLike, learner: str, config) -> tuple[dict[
         fixed[key] = (
             _rail(vals[0], f"{where}: axes.rail", Path(path).parent) if key == "rail" else vals[0]
         )
-    tune = data.get("tune", {})
-    space = tune.get(learner) if isinstance(tune, dict) else None
-    if not isinstance(space, dict) or not space:
-        raise GridFileError(f"{where}: no [tune.{learner}] table of hyper-parameters to search")
-    space = {k: _values(v, f"{where}: tune.{learner}.{k}") for k, v in space.items()}
+    space = _tune_space(data.get("tune"), learner, where)
     try:
         config = replace(config, learners=(learner,), **fixed)
     except (RingRailError, ValueError, TypeError) as exc:

@@ -82,7 +82,6 @@ class SeedResult:
         completion_threshold: progress fraction counted as the rail's end.
         records: one per learner, in the configuration's order.
         demo_time, total_time, cpu_time: seconds (wall-clock, not deterministic).
-        videos: file names written under ``videos/`` for this seed.
         arrays: per-step arrays for figures (not serialised by ``to_dict``), or None.
     """
 
@@ -96,7 +95,6 @@ class SeedResult:
     demo_time: float = float("nan")
     total_time: float = float("nan")
     cpu_time: float = float("nan")
-    videos: tuple[str, ...] = ()
     arrays: dict | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -112,7 +110,6 @@ class SeedResult:
             "demo_time": self.demo_time,
             "total_time": self.total_time,
             "cpu_time": self.cpu_time,
-            "videos": list(self.videos),
         }
 
     @classmethod
@@ -128,7 +125,6 @@ class SeedResult:
             demo_time=_float(d.get("demo_time")),
             total_time=_float(d.get("total_time")),
             cpu_time=_float(d.get("cpu_time")),
-            videos=tuple(d.get("videos", ())),
             arrays=arrays,
         )
 

@@ -39,31 +39,31 @@ from typing import Any, Protocol
 
 from ringrail._validation import check_scalar
 from ringrail.errors import InvalidParameterError, WorkerStartError
-from ringrail.eval._procs import init_worker, interrupt_handling, restore_default_signals
+from ringrail.eval._procs import (
+    init_worker,
+    interrupt_handling,
+    release_free_memory,
+    restore_default_signals,
+)
 from ringrail.eval.machine import usable_cores
 
 __all__ = ["BACKENDS", "Task", "WorkerStartError", "resolve_jobs", "run_tasks"]
 
 BACKENDS = ("local", "ray")
 
-# Imported once in the fork server, so that each worker starts in a fraction of a second.
-# The guard comes first: it makes the fork server die with this process.
-_PRELOAD = (
-    "ringrail.eval._forkserver_guard",
-    "ringrail.eval.evaluate",
-    "ringrail.eval.rollout",
-    "ringrail.envs",
-    "ringrail.demos",
-    "ringrail.learners",
-    "gymnasium",
-    "sklearn.mixture",
-    "scipy.optimize",
-    "threadpoolctl",
-)
+# The fork server imports what the workers need once (shared by every worker), dies with
+# this process and freezes the garbage collector: see the module.
+_PRELOAD = ("ringrail.eval._forkserver_preload",)
 
 
 class Task(Protocol):
-    """What the runner executes."""
+    """What the runner executes.
+
+    A task may also have a ``shared_rails`` attribute: the rails (``RailSpec.to_dict()``,
+    or None for the default rail) of the environments it builds, if known in advance. The
+    local backend's fork server then builds each once, so that every worker shares its
+    compiled scene instead of compiling its own.
+    """
 
     key: str
 
@@ -279,9 +279,12 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
     if method == "forkserver":
-        # The guard reads this to know that its process is our fork server.
+        # The preload module reads these: its process is our fork server, and which
+        # environments to build for every worker to share.
         os.environ["RINGRAIL_FORKSERVER_PARENT"] = str(os.getpid())
+        os.environ["RINGRAIL_FORKSERVER_RAILS"] = _shared_rails([t for _, t in items])
         ctx.set_forkserver_preload(list(_PRELOAD))
+    release_free_memory()  # what the parent's checks freed, before the workers join it
     pool = ProcessPoolExecutor(
         max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker
     )
@@ -297,6 +300,7 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 finish(futures[fut], fut.result())
+        pool.shutdown(wait=True)
     except BrokenProcessPool as exc:
         _stop_pool(pool, pending, futures, finish, 0.0)
         raise WorkerStartError(
@@ -309,11 +313,42 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
     except BaseException:
         _stop_pool(pool, pending, futures, finish, 0.0)
         raise
-    pool.shutdown(wait=True)
+    finally:
+        if method == "forkserver":
+            _stop_fork_server()
+
+
+def _shared_rails(tasks: list[Task], limit: int = 4) -> str:
+    """The JSON list of the tasks' distinct ``shared_rails`` (none if more than ``limit``)."""
+    import json
+
+    rails: list = []
+    for t in tasks:
+        for rail in getattr(t, "shared_rails", ()):
+            if rail not in rails:
+                rails.append(rail)
+    return json.dumps(rails if len(rails) <= limit else [])
+
+
+def _stop_fork_server() -> None:
+    """End the fork server once the pool is done, rather than at interpreter exit.
+
+    It holds a full copy of the preloaded modules (~150 MB once no worker shares its
+    pages), which would otherwise sit beside the videos and figures written next. A later
+    pool starts a new one. ``ForkServer._stop`` is CPython's own (used by its tests);
+    without it the server simply lives on.
+    """
+    from multiprocessing import forkserver
+
+    stop = getattr(getattr(forkserver, "_forkserver", None), "_stop", None)
+    if stop is not None:
+        stop()
 
 
 def _run_task(task: Task):
-    return task.run()
+    record = task.run()
+    release_free_memory()  # the task's freed heap, before the next task's peak
+    return record
 
 
 def _stop_pool(pool, pending, futures, finish, grace: float) -> None:

@@ -6,6 +6,7 @@ import argparse
 import json
 from typing import Any
 
+from ringrail._cli_types import output_dir
 from ringrail.errors import InvalidParameterError
 
 
@@ -48,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", type=output_dir, required=True, help="output directory")
     p.add_argument(
         "--patterns", nargs="+", default=["sine", "cosine"], help="subset of: sine cosine"
     )

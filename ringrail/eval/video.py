@@ -40,6 +40,10 @@ _LED_OFF = np.array([60, 60, 60], np.uint8)
 #: x264 settings: ``veryfast`` encodes ~3x faster than the default ``medium`` at a few
 #: per cent larger files, which are small anyway (tens of kB per second of video).
 X264_ARGS = ("-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p")
+#: One thread per decoder and for the encoder: measured on two cores, the montage of three
+#: 480x360 videos takes as long and ffmpeg's peak resident memory drops from 122 to 95 MB
+#: (these videos are small; the run's memory budget is not).
+THREADS = ("-threads", "1")
 
 
 def _check_frame(frame) -> np.ndarray:
@@ -158,6 +162,7 @@ class VideoWriter:
             "-",
             "-an",
             *X264_ARGS,
+            *THREADS,
             "-f",
             "mp4",
             os.fspath(self._tmp),
@@ -249,7 +254,7 @@ def hstack_videos(inputs: Sequence[str | os.PathLike], path: str | os.PathLike) 
     with atomic_path(path) as tmp:
         cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y"]
         for p in inputs:
-            cmd += ["-i", os.fspath(p)]
+            cmd += [*THREADS, "-i", os.fspath(p)]
         # tpad clones each stream's last frame so every panel is shown to the longest's end.
         chains = "".join(f"[{i}:v]tpad=stop=-1:stop_mode=clone[v{i}];" for i in range(len(inputs)))
         pads = "".join(f"[v{i}]" for i in range(len(inputs)))
@@ -260,6 +265,7 @@ def hstack_videos(inputs: Sequence[str | os.PathLike], path: str | os.PathLike) 
             "[out]",
             "-an",
             *X264_ARGS,
+            *THREADS,
             "-f",
             "mp4",
             os.fspath(tmp),
@@ -284,11 +290,12 @@ def _n_frames(path) -> int:
 
 
 def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[str]:
-    """One video per learner (overview with the close-up inset) and ``comparison.mp4``.
+    """One video per learner: the overview with the close-up inset.
 
     Args:
-        env: the environment the rollouts ran in (``render_mode="rgb_array"``).
-        rollouts: learner name → :class:`~ringrail.eval.rollout.Rollout`.
+        env: an environment of the rollouts' rail with ``render_mode="rgb_array"``.
+        rollouts: learner name → :class:`~ringrail.eval.rollout.Rollout` (or anything with
+            its ``t``, ``contact``, ``pose`` and ``qpos``).
         video_dir: the directory to write into.
         config: an :class:`~ringrail.eval.evaluate.EvalConfig` (``frame_stride``,
             ``video_fps``).
@@ -305,7 +312,4 @@ def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[s
             video_dir / f"{name}.mp4", iter_rollout_frames(env, ro, config.frame_stride, name), fps
         )
         names.append(f"{name}.mp4")
-    if len(names) > 1:
-        hstack_videos([video_dir / n for n in names], video_dir / "comparison.mp4")
-        names.append("comparison.mp4")
     return names

@@ -183,16 +183,25 @@ def test_sweep_writes_one_table(short_rail, tmp_path):
         (["evaluate", "--completion", "1.5"], "--completion"),
         (["evaluate", "--end-tolerance", "-1"], "--end-tolerance"),
         (["evaluate", "--rail", "/nonexistent/rail.json"], "--rail '/nonexistent/rail.json'"),
-        (["evaluate", "--demos", "/nonexistent/demos.h5"], "'/nonexistent/demos.h5'"),
+        (["evaluate", "--rail", "spatial:hard:x"], "--rail must be"),
         (
-            ["evaluate", "--demos", "/nonexistent/demos.h5", "--rail-seed", "3"],
+            ["evaluate", "--demos", "/nonexistent/demos.h5"],
+            "'/nonexistent/demos.h5' does not exist",
+        ),
+        (["evaluate", "--demos", "/"], "'/' is a directory"),
+        (["evaluate", "--out", "/dev/null"], "'/dev/null' is a file, expected a directory"),
+        (["tune", "nope", "--grid", "g.toml", "--dev-seeds", "0:2"], "unknown learner 'nope'"),
+        (
+            ["evaluate", "--demos", __file__, "--rail-seed", "3"],
             "demos and rail cannot be combined",
         ),
     ],
 )
 def test_cli_bad_input_is_reported(argv, message, capsys, tmp_path):
     out = tmp_path / "out"
-    assert main(argv + ["--out", str(out), "--no-progress"]) == 2
+    if "--out" not in argv:
+        argv = argv + ["--out", str(out)]
+    assert main(argv + ["--no-progress"]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()  # rejected before any seed ran or any file was written
 
@@ -239,3 +248,17 @@ def test_demos_file_is_used_for_every_seed(short_rail, tmp_path):
         evaluate.completion_threshold(base, Rail(RailSpec.default()))
     )
     assert "loaded from" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_rail_options_name_one_rail_the_same_way():
+    from ringrail.cli import build_parser
+    from ringrail.eval.commands import _base_config
+    from ringrail.geometry import RailSpec, as_rail_spec
+
+    def rail(*argv):
+        return _base_config(build_parser().parse_args(["evaluate", *argv])).rail
+
+    assert rail() is None  # the built-in default rail
+    by_seed = rail("--rail-seed", "7")
+    assert by_seed == rail("--rail", "planar:medium:7") == RailSpec.random(7).to_dict()
+    assert rail("--rail", "spatial:hard:7") == as_rail_spec("spatial:hard:7").to_dict()

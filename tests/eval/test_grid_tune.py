@@ -85,31 +85,46 @@ def test_grid_file_errors_name_the_file_and_the_key(tmp_path, text, message):
     assert message in str(info.value)
 
 
-def test_tune_grid_needs_its_table_and_fixed_axes(tmp_path):
-    with pytest.raises(GridFileError, match=r"no \[tune.gmm\]"):
-        load_tune_grid(_grid(tmp_path, "[tune.proposed]\nalpha3 = [1]"), "gmm", BASE)
-    with pytest.raises(GridFileError, match="one value for tune"):
-        load_tune_grid(
-            _grid(
-                tmp_path, "[axes]\noperator = ['study', 'novice']\n[tune.gmm]\nn_components = [2]"
-            ),
-            "gmm",
-            BASE,
-        )
-    with pytest.raises(GridFileError, match="tune.gmm.n_components must be a non-empty list"):
-        load_tune_grid(_grid(tmp_path, "[tune.gmm]\nn_components = 2"), "gmm", BASE)
+def test_tune_grid_lists_the_positional_learners_hyper_parameters(tmp_path):
+    # The form: the learner is named on the command line, [tune] lists its space.
     space, config = load_tune_grid(
-        _grid(tmp_path, "[axes]\noperator = ['expert']\n[tune.gmm]\nn_components = [2, 3]"),
+        _grid(tmp_path, "[axes]\noperator = ['expert']\n[tune]\nn_components = [2, 3]"),
         "gmm",
         BASE,
     )
-    assert (
-        space == {"n_components": [2, 3]}
-        and config.operator == "expert"
-        and config.learners == ("gmm",)
-    )
-    with pytest.raises(GridFileError, match="--dev-seeds"):
-        load_tune_grid(_grid(tmp_path, "seeds = [1]\n[tune.gmm]\nn_components = [2]"), "gmm", BASE)
+    assert space == {"n_components": [2, 3]}
+    assert config.operator == "expert" and config.learners == ("gmm",)
+    # The older per-learner tables still work: the positional learner picks its own.
+    two = _grid(tmp_path, "[tune.gmm]\nn_components = [4]\n[tune.proposed]\nalpha3 = [1, 2]")
+    assert load_tune_grid(two, "gmm", BASE)[0] == {"n_components": [4]}
+    assert load_tune_grid(two, "proposed", BASE)[0] == {"alpha3": [1, 2]}
+
+
+@pytest.mark.parametrize(
+    "text, learner, message",
+    [
+        ("[base]\nn_demos = 2", "gmm", "no [tune] table; list gmm's hyper-parameters"),
+        ("[tune.proposed]\nalpha3 = [1]", "gmm", "no hyper-parameters of 'gmm'"),
+        ("[tune]\nn_components = [2]\n[tune.gmm]\nreg = [1]", "gmm", "mixes hyper-parameters"),
+        ("[tune]", "gmm", "[tune] is empty"),
+        ("tune = 3", "gmm", "[tune] must be a table"),
+        ("[tune]\nn_components = 2", "gmm", "tune.n_components must be a non-empty list"),
+        ("[tune.gmm]\nn_components = []", "gmm", "tune.gmm.n_components must be a non-empty"),
+        (
+            "[axes]\noperator = ['study', 'novice']\n[tune]\nn_components = [2]",
+            "gmm",
+            "one value for tune",
+        ),
+        ("seeds = [1]\n[tune]\nn_components = [2]", "gmm", "--dev-seeds"),
+    ],
+)
+def test_tune_grid_errors_name_the_file_and_the_key(tmp_path, text, learner, message):
+    with pytest.raises(GridFileError, match="grid file") as info:
+        load_tune_grid(_grid(tmp_path, text), learner, BASE)
+    assert message in str(info.value)
+
+
+def test_a_missing_grid_file_is_named(tmp_path):
     with pytest.raises(GridFileError, match="does not exist"):
         load_grid(tmp_path / "nope.toml", BASE)
 
@@ -132,7 +147,7 @@ def test_sweep_grid_and_tune_end_to_end(tmp_path, rail_file, capsys):
         grid.read_text()
         .replace("seeds = [0]", "")
         .replace("[axes]", "[tune]")
-        .replace("gmm.n_components", "gmm.n_components")
+        .replace("gmm.n_components", "n_components")  # the learner is the positional
     )
     out = tmp_path / "sweep"
     assert (

@@ -1,4 +1,4 @@
-"""Result writers, video encoding and the LED overlay (no MuJoCo needed)."""
+"""Result writers, video encoding, the LED overlay and the replay behind the videos."""
 
 import csv
 import json
@@ -145,3 +145,31 @@ def test_writer_error_inside_block_leaves_no_file(tmp_path):
             w.append(np.zeros((16, 16, 3), np.uint8))
             raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_replayed_frames_depend_only_on_the_recorded_rollout(session_env):
+    # The videos are rendered after the run, in a fresh environment, from the stored joint
+    # positions: the frames must not depend on the state the environment was left in.
+    from types import SimpleNamespace
+
+    from ringrail.eval.rollout import render_rollout
+
+    env = session_env(render_mode="rgb_array", width=96, height=72, action_mode="pose")
+    _, info = env.reset(seed=0, options={"init_noise": 0.0})
+    n = 12
+    traj = np.tile(info["tip_pose"], (n, 1))
+    traj[:, 0] += np.linspace(0.0, 0.004, n)  # 4 mm along x
+    rec = env.unwrapped.execute(traj)
+    ro = SimpleNamespace(
+        t=np.arange(n) * env.unwrapped.dt,
+        contact=rec["contact"],
+        pose=rec["pose"],
+        qpos=rec["qpos"],
+    )
+    after_run = render_rollout(env, ro, frame_stride=4, label="x")
+    env.reset(seed=7)  # another state: initial noise, the ring elsewhere
+    fresh = render_rollout(env, ro, frame_stride=4, label="x")
+    assert len(after_run) == len(fresh) == 4
+    for a, b in zip(after_run, fresh):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(after_run[0], after_run[-1])  # the replay moves the arm

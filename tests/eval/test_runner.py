@@ -123,7 +123,6 @@ def test_records_round_trip_exactly_with_nan_and_arrays(tmp_path):
             LearnerRecord("x", {"success": 0.0}, error="ValueError: no"),
         ),
         mix={"pool": 4},
-        videos=("gmm.mp4",),
         arrays={"demos": [{"t": np.arange(3.0)}], "rollouts": {}, "w": 0.25, "none": None},
     )
     store = ResultStore(tmp_path)
