@@ -196,11 +196,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                     raise
                 print(f"{command}: error: {_one_line(exc)}", file=sys.stderr)
                 return exit_status(exc)
-    except TerminationRequested:
-        print(f"{command}: terminated (SIGTERM)", file=sys.stderr)
+    except TerminationRequested as exc:
+        if not getattr(exc, "reported", False):  # the runner's own line says more
+            print(f"{command}: terminated (SIGTERM)", file=sys.stderr)
         return EXIT_TERMINATED
-    except KeyboardInterrupt:
-        print(f"{command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        if not getattr(exc, "reported", False):
+            print(f"{command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

@@ -22,7 +22,8 @@ one.
 
 Interrupts: the first Ctrl-C or SIGTERM cancels queued tasks, waits at most ``grace``
 seconds for running ones (storing those that finish), stops the workers, prints one line
-and re-raises (the ``ringrail`` command exits 130 or 143); a second one exits at once.
+and re-raises the interrupt marked ``reported = True`` (the ``ringrail`` command then exits
+130 or 143 without a line of its own); a second one exits at once.
 Every child process dies with its parent, also on ``kill -9``
 (:mod:`ringrail.eval._procs`).
 """
@@ -234,6 +235,7 @@ def run_tasks(
                     f" (kept in {os.fspath(store.root)!r}; rerun with --resume)" if store else ""
                 )
                 (log or _stderr)(f"{desc}: {kind}; {n_done} of {len(tasks)} tasks finished{where}")
+                exc.reported = True  # the ``ringrail`` command prints no second line
                 raise
     finally:
         bar.close()

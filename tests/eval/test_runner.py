@@ -371,7 +371,9 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
     finally:
         proc.kill()
     assert proc.returncode == 143  # the ringrail command's status for SIGTERM
-    assert "terminated" in err and "--resume" in err and "Traceback" not in err
+    # One line: the runner's, with the resume hint (the command adds none of its own).
+    lines = [line for line in err.splitlines() if "terminated" in line]
+    assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
     _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
 
 
