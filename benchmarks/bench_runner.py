@@ -14,6 +14,10 @@ printed; quote it with the figures.
 
     python benchmarks/bench_runner.py                  # 40 seeds on a short rail
     python benchmarks/bench_runner.py --rail default   # the default rail (~10x slower)
+    python benchmarks/bench_runner.py --parts ray      # one part (each < 3 min when idle)
+
+The local pool's own start-up (its fork server importing what the workers need, then the
+workers) is part of every local run; it is timed apart once (``fork server start-up``).
 
 Target (issue 12): Ray within 15 % of the local pool on 2 CPUs, start-up excluded (the
 ratio of alternating ray / local runs, so that both see the same background load).
@@ -51,6 +55,19 @@ def _same(a, b) -> bool:
     return [json.dumps(r.deterministic()) for r in a] == [json.dumps(r.deterministic()) for r in b]
 
 
+def _server_start(config) -> float:
+    """Seconds for a fresh interpreter to import the fork server's preload (and build the rail)."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, RINGRAIL_FORKSERVER_RAILS=json.dumps([config.rail]))
+    t0 = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-c", "import ringrail.eval._forkserver_preload"], env=env, check=True
+    )
+    return time.perf_counter() - t0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -62,11 +79,19 @@ def main(argv=None) -> int:
         default="short",
         help="rail of the tasks: a 6.5 cm test rail (~1 s/task) or the default (~10 s/task)",
     )
-    parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurements")
+    parser.add_argument(
+        "--parts",
+        default="local,ray,cluster",
+        help="comma-separated parts to run: local (jobs 1 and 2), ray (alternating ray/local "
+        "pairs), cluster (two nodes); default all",
+    )
     parser.add_argument(
         "--repeats", type=int, default=3, help="alternating ray/local pairs (default 3)"
     )
     args = parser.parse_args(argv)
+    parts = set(args.parts.split(","))
+    if not parts <= {"local", "ray", "cluster"}:
+        parser.error(f"--parts: expected local, ray and/or cluster, got {args.parts!r}")
 
     from ringrail.eval.evaluate import EvalConfig, SeedTask
     from ringrail.eval.machine import machine_description
@@ -80,8 +105,11 @@ def main(argv=None) -> int:
     run_tasks([SeedTask(config, 10_000)], jobs=1, progress=False)  # imports, model compilation, EGL
     print(f"warm-up task (imports included): {time.perf_counter() - t0:.1f} s")
 
+    server_start = _server_start(config)
+    print(f"fork server start-up (preload imports + the tasks' rail): {server_start:.1f} s")
+
     results, rates = {}, {}
-    for jobs in (1, 2):
+    for jobs in (1, 2) if "local" in parts else ():
         t0 = time.perf_counter()
         results[f"local {jobs}"] = run_tasks(tasks, jobs=jobs, progress=False)
         wall = time.perf_counter() - t0
@@ -90,18 +118,20 @@ def main(argv=None) -> int:
             f"local --jobs {jobs}: {wall:.1f} s for {len(tasks)} tasks = "
             f"{rates[f'local {jobs}']:.3f} tasks/s"
         )
-    cpu = [r.cpu_time for r in results["local 1"]]
-    print(
-        f"per-task CPU time (jobs 1): median {sorted(cpu)[len(cpu) // 2]:.2f} s; "
-        f"record size ~{len(json.dumps(results['local 1'][0].to_dict()))} bytes of JSON"
-    )
+    if "local" in parts:
+        cpu = [r.cpu_time for r in results["local 1"]]
+        print(
+            f"per-task CPU time (jobs 1): median {sorted(cpu)[len(cpu) // 2]:.2f} s; "
+            f"record size ~{len(json.dumps(results['local 1'][0].to_dict()))} bytes of JSON"
+        )
 
-    if not args.no_ray:
+    if parts & {"ray", "cluster"}:
         try:
             import ray
         except ImportError:
             print("ray: not installed (pip install 'ringrail[ray]'); skipped")
             return 0
+    if "ray" in parts:
         t0 = time.perf_counter()
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
         print(f"ray start-up (local instance, 2 CPUs): {time.perf_counter() - t0:.1f} s")
@@ -112,26 +142,30 @@ def main(argv=None) -> int:
             print(f"ray worker warm-up (2 tasks): {time.perf_counter() - t0:.1f} s")
             # Alternate the two backends so that both see the same background load (the
             # machine is shared); the ratio of each pair is the figure to quote.
-            ratios = []
+            ratios, net_ratios = [], []
             for r in range(args.repeats):
                 t0 = time.perf_counter()
                 results["ray"] = run_tasks(tasks, backend="ray", progress=False)
                 t_ray = time.perf_counter() - t0
                 t0 = time.perf_counter()
-                run_tasks(tasks, jobs=2, progress=False)
+                results["local 2 (pairs)"] = run_tasks(tasks, jobs=2, progress=False)
                 t_local = time.perf_counter() - t0
                 ratios.append(t_ray / t_local)
+                net_ratios.append(t_ray / (t_local - server_start))
                 print(
                     f"pair {r + 1}: ray, 2 CPUs {t_ray:.1f} s ({len(tasks) / t_ray:.3f} tasks/s); "
-                    f"local --jobs 2 {t_local:.1f} s; ray/local wall time {ratios[-1]:.2f}"
+                    f"local --jobs 2 {t_local:.1f} s; ray/local wall time {ratios[-1]:.2f}, "
+                    f"{net_ratios[-1]:.2f} without the local fork server's start-up"
                 )
             print(
                 f"ray/local wall-time ratio, median of {len(ratios)} pairs: "
-                f"{statistics.median(ratios):.2f} (target <= 1.15)"
+                f"{statistics.median(ratios):.2f}; both without start-up "
+                f"{statistics.median(net_ratios):.2f} (target <= 1.15)"
             )
         finally:
             ray.shutdown()
 
+    if "cluster" in parts:
         from ray.cluster_utils import Cluster
 
         t0 = time.perf_counter()
@@ -160,8 +194,9 @@ def main(argv=None) -> int:
             ray.shutdown()
             cluster.shutdown()
 
+    ref_name = next(iter(results), None)
     for name, res in results.items():
-        print(f"records identical to local --jobs 1: {name}: {_same(results['local 1'], res)}")
+        print(f"records identical to {ref_name}: {name}: {_same(results[ref_name], res)}")
     print(f"load average after: {_load()}")
     return 0
 
