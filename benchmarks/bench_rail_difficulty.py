@@ -23,6 +23,18 @@ import time
 import numpy as np
 
 
+def rail_interval(rates: list[float], n_boot: int = 2000) -> tuple[float, float]:
+    """95 % bootstrap interval of the mean failure rate, resampling whole rails.
+
+    Demonstrations on one rail are not independent (a rail with one bad bend fails
+    most of its demos), so the rails are the units resampled.
+    """
+    rates_arr = np.asarray(rates, dtype=float)
+    rng = np.random.default_rng(0)
+    means = rates_arr[rng.integers(0, len(rates_arr), (n_boot, len(rates_arr)))].mean(axis=1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--families", nargs="*", default=None)
@@ -82,6 +94,8 @@ def main() -> None:
                 op = ScriptedTeleoperator.from_preset("study", random_state=seed)
                 ds = collect_demos(env, op, args.demos, seed=seed)
                 env.close()
+                row["rails"][-1]["failed"] = sum(int(d.failed) for d in ds)
+                row["rails"][-1]["demos"] = len(ds)
                 for d in ds:
                     row["demos"] += 1
                     row["failed"] += int(d.failed)
@@ -97,11 +111,13 @@ def main() -> None:
                         stat[0] += int(ok)
                         stat[1] += 1
             rows.append(row)
+            lo, hi = rail_interval([r["failed"] / r["demos"] for r in row["rails"]])
             lrn = "  ".join(f"{k} {v[0]}/{v[1]}" for k, v in row["learners"].items())
+            rate = 100 * row["failed"] / max(row["demos"], 1)
             print(
                 f"{fam:8s} {lvl:6s} demos failed {row['failed']:3d}/{row['demos']:3d} "
-                f"({100 * row['failed'] / max(row['demos'], 1):5.1f} %), contact steps "
-                f"{100 * row['contact_steps'] / max(row['steps'], 1):5.2f} %  {lrn}",
+                f"({rate:5.1f} %, rails' 95 % interval {100 * lo:4.1f}-{100 * hi:4.1f}), "
+                f"contact steps {100 * row['contact_steps'] / max(row['steps'], 1):5.2f} %  {lrn}",
                 flush=True,
             )
     print(

@@ -1,4 +1,4 @@
-"""Figures of a DemoSet: paths in the rail's plane over the wire, and clearance over time.
+"""Figures of a DemoSet: paths over the wire in plan and height profile, clearance over time.
 
 matplotlib is imported on first use, with the non-interactive Agg backend unless a
 backend was already chosen, so this works headless.
@@ -16,34 +16,7 @@ import numpy as np
 from ringrail.demos.data import DemoSet
 from ringrail.errors import InvalidParameterError
 
-__all__ = ["rail_plane", "plot_demos"]
-
-
-def rail_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Best-fitting plane of a curve (principal components of its points).
-
-    Args:
-        points: Centreline points, shape (N, 3).
-
-    Returns:
-        ``(origin, basis)``: origin (3,) and orthonormal in-plane axes (2, 3), oriented so
-        the plane's normal ``basis[0] x basis[1]`` points along world +z when possible.
-    """
-    points = np.asarray(points, dtype=float)
-    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 3:
-        raise InvalidParameterError(
-            f"points must have shape (N >= 3, 3), got shape {points.shape!r}"
-        )
-    origin = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - origin, full_matrices=False)
-    basis = vt[:2].copy()
-    if np.cross(basis[0], basis[1])[2] < 0:
-        basis[1] = -basis[1]
-    return origin, basis
-
-
-def _project(p: np.ndarray, origin: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    return (np.asarray(p)[..., :3] - origin) @ basis.T
+__all__ = ["plot_demos"]
 
 
 def plot_demos(
@@ -54,11 +27,12 @@ def plot_demos(
     title: str | None = None,
     max_legend: int = 10,
 ):
-    """Draw every demonstration over the wire in the rail's plane, and its clearance.
+    """Draw every demonstration over the wire, in 3-D, and its clearance.
 
-    Left: ring-centre paths projected onto the rail's best-fitting plane, the wire drawn
-    at its true width, contact steps as red dots. Right: clearance (mm) against time,
-    contact steps in red, the contact threshold (0) dashed.
+    Left: ring-centre paths in the two views of :class:`ringrail.geometry.plot.RailViews`
+    (the plan, world x-y, with the wire at its true width, over the height profile
+    z against the wire's arc length s), contact steps as red dots. Right: clearance (mm)
+    against time, contact steps in red, the contact threshold (0) dashed.
 
     Args:
         demo_set: The demonstrations.
@@ -91,16 +65,22 @@ def plot_demos(
 
         rail = Rail(RailSpec.from_dict(spec))
 
+    from ringrail.geometry.plot import RailViews
+
     s = np.linspace(0.0, float(rail.length), 800)
     centre = np.asarray(rail.point(s))
-    origin, basis = rail_plane(centre)
-    c2 = _project(centre, origin, basis)
+    views = RailViews(centre)
+    c2 = views.plan(centre)
     t2 = np.gradient(c2, axis=0)
     n2 = np.stack([-t2[:, 1], t2[:, 0]], axis=1)
     n2 /= np.linalg.norm(n2, axis=1, keepdims=True)
     wire_r = float(getattr(getattr(rail, "spec", None), "wire_radius", 0.0) or 0.0)
 
-    fig, (ax, axc) = plt.subplots(1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1.25, 1]})
+    fig = plt.figure(figsize=(13, 6.4))
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.25, 1], height_ratios=[3, 1])
+    ax = fig.add_subplot(grid[0, 0])
+    axc = fig.add_subplot(grid[:, 1])
+    axz = fig.add_subplot(grid[1, 0])
     mm = 1000.0
     if wire_r > 0:
         band = np.concatenate([c2 + wire_r * n2, (c2 - wire_r * n2)[::-1]])
@@ -108,31 +88,32 @@ def plot_demos(
     else:
         ax.plot(c2[:, 0] * mm, c2[:, 1] * mm, color="0.55", lw=2, label="wire")
     ax.plot(c2[:, 0] * mm, c2[:, 1] * mm, color="0.3", lw=0.6, ls="--")
+    wire_z = views.profile(centre) * mm
+    axz.plot(wire_z[:, 0], wire_z[:, 1], color="0.3", lw=0.8, ls="--", label="wire")
     colours = plt.get_cmap("tab10")
+    first_failed = next((j for j, d in enumerate(demo_set) if d.failed), None)
     for i, demo in enumerate(demo_set):
-        p2 = _project(demo.pose, origin, basis) * mm
+        p2 = views.plan(demo.pose) * mm
+        pz = views.profile(demo.pose) * mm
         colour = colours(i % 10)
         label = f"demo {i} ({'failed' if demo.failed else 'ok'})" if i < max_legend else None
         ax.plot(p2[:, 0], p2[:, 1], color=colour, lw=1.0, label=label)
+        axz.plot(pz[:, 0], pz[:, 1], color=colour, lw=0.8)
         axc.plot(demo.t, demo.clearance * mm, color=colour, lw=1.0)
         if demo.failed:
             c = demo.contact
-            ax.scatter(
-                p2[c, 0],
-                p2[c, 1],
-                s=9,
-                color="red",
-                zorder=5,
-                label="contact"
-                if i == next(j for j, d in enumerate(demo_set) if d.failed)
-                else None,
-            )
+            label = "contact" if i == first_failed else None
+            ax.scatter(p2[c, 0], p2[c, 1], s=9, color="red", zorder=5, label=label)
+            axz.scatter(pz[c, 0], pz[c, 1], s=6, color="red", zorder=5)
             axc.scatter(demo.t[c], demo.clearance[c] * mm, s=6, color="red", zorder=5)
     ax.set_aspect("equal")
-    ax.set_xlabel("rail plane u (mm)")
-    ax.set_ylabel("rail plane v (mm)")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
     ax.legend(fontsize=7, loc="best")
-    ax.set_title("ring-centre paths over the wire")
+    ax.set_title("ring-centre paths over the wire: plan")
+    axz.set_xlabel("arc length along the wire s (mm)")
+    axz.set_ylabel("z (mm)")
+    axz.set_title("height profile", fontsize=9)
     axc.axhline(0.0, color="red", ls="--", lw=0.8)
     axc.set_xlabel("time (s)")
     axc.set_ylabel("clearance (mm)")

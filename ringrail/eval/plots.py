@@ -1,7 +1,8 @@
 """Figures of an evaluation (matplotlib, Agg backend, written atomically as PNG).
 
-* :func:`plot_paths` — ring-centre path of every learner over the demonstrations in the
-  rail's plane, with the failure regions (the study's Fig. 7);
+* :func:`plot_paths` — ring-centre path of every learner over the demonstrations, in plan
+  over the height profile (3-D rails lose nothing), with the failure regions (the
+  study's Fig. 7);
 * :func:`plot_quaternions` and :func:`plot_euler` — orientation over time as quaternion
   components and as roll/pitch/yaw (Figs. 8–11);
 * :func:`plot_clearance` — ring-to-wire clearance over time;
@@ -24,7 +25,6 @@ from ringrail._atomic import atomic_path
 __all__ = [
     "LEARNER_COLOURS",
     "continuous_quaternions",
-    "plane_basis",
     "plot_clearance",
     "plot_euler",
     "plot_paths",
@@ -62,33 +62,8 @@ def _save(fig, path) -> Path:
     return Path(path)
 
 
-def plane_basis(points) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, str]]:
-    """A 2-D frame of the plane that best fits ``points`` (the rail's plane).
-
-    A rail lying (nearly) horizontally is shown in world X–Y, as in the study; otherwise
-    the two principal directions of the points are used.
-
-    Args:
-        points: shape (N, 3).
-
-    Returns:
-        origin (3,), e1 (3,), e2 (3,), axis labels.
-    """
-    p = np.asarray(points, dtype=float)
-    origin = p.mean(axis=0)
-    _, _, vt = np.linalg.svd(p - origin, full_matrices=False)
-    normal = vt[2]
-    if abs(normal[2]) > 0.9:
-        return origin * [0, 0, 1], np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), ("X (m)", "Y (m)")
-    return origin, vt[0], vt[1], ("rail-plane u (m)", "rail-plane v (m)")
-
-
-def _project(xyz, origin, e1, e2) -> np.ndarray:
-    d = np.asarray(xyz, dtype=float) - origin
-    return np.column_stack([d @ e1, d @ e2])
-
-
 def _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend: bool) -> None:
+    """One view (plan or profile) of the wire, the demonstrations and the rollouts."""
     if corridor_halfwidth:
         # Disc-swept band in data units (a thick line's width would be in points).
         from matplotlib.collections import PatchCollection
@@ -138,51 +113,64 @@ def plot_paths(
     title: str | None = None,
     focus=None,
 ) -> Path:
-    """Ring-centre paths in the rail's plane with the failure regions (two panels).
+    """Ring-centre paths with the failure regions, in plan and in height profile.
 
+    Both views are those of :class:`ringrail.geometry.plot.RailViews`: the plan (world
+    x-y, left) over the height profile (z against the arc length s of the nearest wire
+    point, below it), so a 3-D rail's climbs and dips are shown, not projected away.
     The safe corridor (ring centre within ``corridor_halfwidth`` of the wire's centreline,
     for a ring perpendicular to the wire) is shaded green; outside it the ring touches the
     wire. The demonstrations' contact-labelled steps, the failure regions the learners are
     given, are red; a learner's own contact steps are marked with crosses. The right panel
-    zooms on ``focus`` (default: the learners' point of smallest clearance).
+    zooms the plan on ``focus`` (default: the learners' point of smallest clearance).
 
     Args:
         path: the PNG to write.
-        rail_points: shape (N, 3), the wire's centreline.
+        rail_points: shape (N, 3), the wire's centreline, in order.
         demos: demonstrations (``pose``, ``contact``).
         rollouts: learner name → rollout (``pose``, ``contact``, optionally ``clearance``).
         corridor_halfwidth: metres, e.g. ring inner radius minus wire radius.
         title: figure title.
         focus: shape (3,), world point to zoom on.
     """
+    from ringrail.geometry.plot import RailViews
+
     plt = _pyplot()
     rail = np.asarray(rail_points, dtype=float)
-    origin, e1, e2, labels = plane_basis(rail)
-    r2 = _project(rail, origin, e1, e2)
-    demos2 = [
-        (_project(_get(d, "pose")[:, :3], origin, e1, e2), np.asarray(_get(d, "contact"), bool))
-        for d in demos
-    ]
-    rollouts2 = {
-        n: (_project(_get(r, "pose")[:, :3], origin, e1, e2), np.asarray(_get(r, "contact"), bool))
-        for n, r in rollouts.items()
-    }
+    views = RailViews(rail)
+
+    def both(obj):
+        pose, contact = _get(obj, "pose")[:, :3], np.asarray(_get(obj, "contact"), bool)
+        return (views.plan(pose), contact), (views.profile(pose), contact)
+
+    demos_v = [both(d) for d in demos]
+    rollouts_v = {n: both(r) for n, r in rollouts.items()}
     if focus is None:
         focus = _tightest_point(rollouts)
-    fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1.6, 1]})
+    fig = plt.figure(figsize=(13, 7.2))
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[3, 1])
+    ax, az, ah = (
+        fig.add_subplot(grid[0, 0]),
+        fig.add_subplot(grid[0, 1]),
+        fig.add_subplot(grid[1, :]),
+    )
+    r2 = views.plan(rail)
+    demos2 = [d[0] for d in demos_v]
+    rollouts2 = {n: r[0] for n, r in rollouts_v.items()}
     _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend=True)
-    ax.set_xlabel(labels[0])
-    ax.set_ylabel(labels[1])
-    ax.set_title("whole rail")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.set_title("whole rail, plan")
+    _draw_profile(ah, views, demos_v, rollouts_v, corridor_halfwidth)
     if focus is not None:
-        c2 = _project(np.asarray(focus, dtype=float)[None, :], origin, e1, e2)[0]
+        c2 = views.plan(np.asarray(focus, dtype=float)[None, :])[0]
         half = 4.0 * (corridor_halfwidth or 0.003)
         _draw_paths(az, r2, demos2, rollouts2, corridor_halfwidth, legend=False)
         az.set_aspect("equal", adjustable="box")  # fixed limits: let the box, not the data, adapt
         az.set_xlim(c2[0] - half, c2[0] + half)
         az.set_ylim(c2[1] - half, c2[1] + half)
-        az.set_title("zoom on the learners' smallest clearance")
-        az.set_xlabel(labels[0])
+        az.set_title("zoom on the learners' smallest clearance (plan)")
+        az.set_xlabel("X (m)")
         ax.add_patch(
             _pyplot().Rectangle(
                 (c2[0] - half, c2[1] - half),
@@ -196,8 +184,38 @@ def plot_paths(
         )
     else:
         az.set_visible(False)
-    fig.suptitle(title or "Ring-centre path in the rail's plane (x: learner contact steps)")
+    fig.suptitle(title or "Ring-centre paths: plan and height profile (x: learner contact steps)")
+    fig.tight_layout()
     return _save(fig, path)
+
+
+def _draw_profile(ax, views, demos_v, rollouts_v, corridor_halfwidth) -> None:
+    """Heights z against the wire's arc length s: the wire, its corridor and the paths."""
+    wire = views.profile(views.centreline)
+    if corridor_halfwidth:
+        ax.fill_between(
+            wire[:, 0],
+            wire[:, 1] - corridor_halfwidth,
+            wire[:, 1] + corridor_halfwidth,
+            color="#c8ecc8",
+            alpha=0.6,
+            lw=0,
+        )
+    ax.plot(wire[:, 0], wire[:, 1], color="0.2", lw=1.0, ls="--")
+    for _, (p, c) in demos_v:
+        ax.plot(p[:, 0], p[:, 1], color="0.55", lw=0.8, alpha=0.8)
+        if c.any():
+            ax.scatter(p[c, 0], p[c, 1], s=9, color="tab:red", alpha=0.7, zorder=3)
+    for i, (name, (_, (p, c))) in enumerate(rollouts_v.items()):
+        col = _colour(name, i)
+        ax.plot(p[:, 0], p[:, 1], color=col, lw=1.5, zorder=4)
+        if c.any():
+            ax.scatter(p[c, 0], p[c, 1], marker="x", s=22, color=col, zorder=5)
+    ax.set_xlim(0.0, views.length)
+    ax.set_xlabel("arc length along the wire s (m)")
+    ax.set_ylabel("Z (m)")
+    ax.set_title("height profile", fontsize=9)
+    ax.grid(alpha=0.3)
 
 
 def _tightest_point(rollouts: Mapping[str, object]):

@@ -1,9 +1,13 @@
-"""Pictures of rails: a plan view coloured by height over the wire's height profile.
+"""Pictures of rails and of paths along them: the plan over the developed height profile.
 
-A 3-D wire is drawn as two views that together show all of it: the plan (x, y as seen
-from above, like the trainer's overhead camera), coloured by height, and the height
-profile z(s) developed along the arc length below it. Narrow passages (where a centred
-ring has less than its nominal clearance) are drawn red and the tightest bend is marked.
+A 3-D wire, and any path that follows it, is drawn as two views that together show all
+of it: the plan (world x, y as seen from above, like the trainer's overhead camera) and
+the height profile z(s) developed along the wire's arc length s. :class:`RailViews` maps
+points into both views; every path figure of the package (the rails' contact sheets, the
+demonstrations' and the evaluation's path figures) draws with it, so none loses the
+height of a spatial rail (a projection on the rail's best-fit plane would). In
+:func:`draw_rail` the plan is coloured by height, narrow passages (where a centred ring
+has less than its nominal clearance) are drawn red and the tightest bend is marked.
 matplotlib is imported on first use (Agg unless pyplot is already loaded).
 """
 
@@ -15,9 +19,60 @@ from typing import Any
 
 import numpy as np
 
+from ringrail._validation import check_array
 from ringrail.geometry.rail import Rail
 
 MM = 1000.0
+# Spacing (metres) of the centreline samples a path's arc length is read from.
+_VIEW_STEP = 2e-4
+
+
+class RailViews:
+    """Plan and developed-profile coordinates of points along one wire.
+
+    ``plan(p)`` is the world (x, y) of each point; ``profile(p)`` is (s, z): the arc
+    length of the centreline point nearest to it and its own height. A path along the
+    wire is thus drawn at its true height over the wire's height profile z(s), whatever
+    the wire's shape. The nearest point is searched over the whole centreline: a threaded
+    ring's centre is always nearest its own stretch of wire (a ring on one leg of a
+    narrow passage is at most its clearance, ~3 mm, from that leg and farther from the
+    other, which passes at least two wire and two ring-tube radii plus 1 mm away).
+
+    Args:
+        rail: a :class:`~ringrail.geometry.Rail`, or its centreline as points in order,
+            shape (N, 3), metres.
+    """
+
+    def __init__(self, rail: Rail | np.ndarray) -> None:
+        from scipy.spatial import cKDTree
+
+        if isinstance(rail, Rail):
+            s = np.append(np.arange(0.0, rail.length, _VIEW_STEP), rail.length)
+            centre = rail.point(s)
+        else:
+            pts = check_array(rail, "rail", ndim=2, shape=(None, 3), min_rows=2)
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+            s = np.append(np.arange(0.0, arc[-1], _VIEW_STEP), arc[-1])
+            centre = np.column_stack([np.interp(s, arc, pts[:, k]) for k in range(3)])
+        self.s = s  # shape (n,), arc length of each centreline sample
+        self.centreline = centre  # shape (n, 3)
+        self._tree = cKDTree(centre)
+
+    @property
+    def length(self) -> float:
+        """The centreline's arc length, metres."""
+        return float(self.s[-1])
+
+    @staticmethod
+    def plan(points: np.ndarray) -> np.ndarray:
+        """World (x, y) of points shape (M, >= 3) (poses too): shape (M, 2), metres."""
+        return np.asarray(points, dtype=float)[..., :2]
+
+    def profile(self, points: np.ndarray) -> np.ndarray:
+        """(s, z) of points shape (M, >= 3) (poses too): shape (M, 2), metres."""
+        p = np.asarray(points, dtype=float)[..., :3]
+        _, idx = self._tree.query(p.reshape(-1, 3))
+        return np.column_stack([self.s[idx], p.reshape(-1, 3)[:, 2]]).reshape(*p.shape[:-1], 2)
 
 
 def _pyplot():

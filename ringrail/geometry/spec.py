@@ -9,6 +9,7 @@ never imports :mod:`ringrail.geometry.rail`.
 
 from __future__ import annotations
 
+import functools
 import numbers
 from dataclasses import dataclass
 from typing import Any
@@ -48,6 +49,18 @@ def _default_pieces() -> list[tuple[float, float]]:
         a(0.035, 70),
         s(0.015),
     ]
+
+
+@functools.lru_cache(maxsize=1)
+def _default_control_points() -> tuple[tuple[float, ...], ...]:
+    xy = paths.turtle_path(_default_pieces())
+    pts = paths.lift(xy, DEFAULT_WIRE_HEIGHT, bump=0.003, n_bumps=1.5)
+    return tuple(map(tuple, pts.tolist()))
+
+
+@functools.lru_cache(maxsize=1)
+def _default_spec() -> RailSpec:
+    return RailSpec(control_points=_default_control_points(), name="default")
 
 
 @dataclass(frozen=True)
@@ -155,9 +168,9 @@ class RailSpec:
         Omega's 8 mm feet (``Rail(spec).summary["min_bend_radius"]``).
         Keyword overrides (e.g. ``ring_inner_radius=0.005``) replace fields.
         """
-        xy = paths.turtle_path(_default_pieces())
-        pts = paths.lift(xy, DEFAULT_WIRE_HEIGHT, bump=0.003, n_bumps=1.5)
-        kwargs: dict[str, Any] = {"control_points": tuple(map(tuple, pts)), "name": "default"}
+        if not overrides and cls is RailSpec:
+            return _default_spec()  # a frozen value: every caller may share one
+        kwargs: dict[str, Any] = {"control_points": _default_control_points(), "name": "default"}
         kwargs.update(overrides)
         return cls(**kwargs)
 

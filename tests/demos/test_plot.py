@@ -1,4 +1,4 @@
-"""The plot helper draws into the rail's plane and writes the file atomically."""
+"""The plot helper draws paths in plan and height profile and writes the file atomically."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ringrail.demos import Demonstration, DemoSet
-from ringrail.demos.plot import plot_demos, rail_plane
+from ringrail.demos.plot import plot_demos
 
 
 class _TiltedCircleRail:
@@ -23,16 +23,6 @@ class _TiltedCircleRail:
     def point(self, s):
         th = np.asarray(s) / 0.05
         return 0.05 * (np.cos(th)[..., None] * self.u + np.sin(th)[..., None] * self.v)
-
-
-def test_rail_plane_recovers_the_plane():
-    rail = _TiltedCircleRail()
-    origin, basis = rail_plane(rail.point(np.linspace(0, rail.length, 100)))
-    normal = np.cross(basis[0], basis[1])
-    np.testing.assert_allclose(abs(normal @ np.cross(rail.u, rail.v)), 1.0, atol=1e-9)
-    assert normal[2] > 0
-    with pytest.raises(ValueError, match="points must have shape"):
-        rail_plane(np.zeros((5, 2)))
 
 
 def test_plot_demos_writes_png(tmp_path):
@@ -55,12 +45,16 @@ def test_plot_demos_writes_png(tmp_path):
     fig = plot_demos(ds, rail=rail, out=out)
     assert out.stat().st_size > 10_000
     assert os.listdir(tmp_path) == ["demos.png"]
-    ax, axc = fig.axes[:2]
-    # The paths are drawn in plane coordinates: the circle's diameter (100 mm) is visible.
-    line = ax.lines[-1].get_xydata()
-    assert np.ptp(line[:, 0]) == pytest.approx(100, rel=0.05) or np.ptp(
-        line[:, 1]
-    ) == pytest.approx(100, rel=0.05)
+    ax, axc, axz = fig.axes[:3]
+    # Plan: world x-y of the tilted half circle (100 mm wide, 50 cos 30 deg = 43.3 mm deep).
+    plan = ax.lines[-1].get_xydata()
+    assert np.ptp(plan[:, 0]) == pytest.approx(100, rel=0.02)
+    assert np.ptp(plan[:, 1]) == pytest.approx(43.3, rel=0.02)
+    # Profile: the height (50 sin 30 deg sin th, 0..25 mm) against the arc length, which the
+    # best-fit-plane projection of the old figure lost.
+    prof = axz.lines[-1].get_xydata()
+    np.testing.assert_allclose(prof[:, 1], pose[:, 2] * 1000, atol=1e-9)
+    np.testing.assert_allclose(prof[:, 0], s * 1000, atol=0.5)
     assert "2 with contact" in fig._suptitle.get_text()
     with pytest.raises(ValueError, match="non-empty DemoSet"):
         plot_demos(DemoSet([]), rail=rail)

@@ -39,10 +39,24 @@ def test_continuous_quaternions_removes_sign_flips():
     assert plots.continuous_quaternions(flipped, reference=q[0]) == pytest.approx(q)
 
 
-def test_plane_basis_uses_xy_for_a_flat_rail():
-    pts = np.column_stack([np.linspace(0, 1, 50), np.sin(np.linspace(0, 3, 50)), np.full(50, 0.03)])
-    _, e1, e2, labels = plots.plane_basis(pts)
-    assert labels == ("X (m)", "Y (m)") and e1 @ e2 == 0
+def test_paths_figure_shows_the_height_of_a_spatial_rail(tmp_path, monkeypatch):
+    s = np.linspace(0, 1, 120)
+    rail = np.column_stack([0.1 * s, 0.02 * np.sin(6 * s), 0.03 + 0.01 * np.sin(9 * s)])
+    pose = np.column_stack([rail + [0, 0, 0.001], np.tile(_q(_R0), (120, 1))])
+    roll = {"t": s, "pose": pose, "contact": np.zeros(120, bool), "clearance": np.full(120, 1e-3)}
+    figs = []
+    real_save = plots._save
+    monkeypatch.setattr(plots, "_save", lambda f, path: figs.append(f) or real_save(f, path))
+    plots.plot_paths(tmp_path / "p.png", rail, [roll], {"gmm": roll}, 0.003)
+    profile = next(a for a in figs[0].axes if a.get_title() == "height profile")
+    # The rollout is drawn at its own height, 1 mm over the wire, along the whole wire.
+    z = profile.lines[-1].get_xydata()
+    np.testing.assert_allclose(z[:, 1], pose[:, 2], atol=1e-12)
+    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(rail, axis=0), axis=1))])
+    # s is that of the nearest wire point: 1 mm over a wire climbing at up to 42 deg, it is
+    # up to 0.7 mm along the wire from the point below.
+    np.testing.assert_allclose(z[:, 0], arc, atol=1e-3)
+    assert (tmp_path / "p.png").stat().st_size > 5000
 
 
 def test_every_figure_is_written(tmp_path):

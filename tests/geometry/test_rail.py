@@ -153,6 +153,15 @@ def test_spec_round_trip_json():
     assert Rail(again).length == pytest.approx(Rail(spec).length, abs=1e-15)
 
 
+def test_default_spec_is_built_once_and_overrides_still_apply():
+    # Every env made with rail=None asks for it: one shared frozen value.
+    assert RailSpec.default() is RailSpec.default()
+    wider = RailSpec.default(ring_inner_radius=0.0045)
+    assert wider.ring_inner_radius == 0.0045 and wider.name == "default"
+    assert wider.control_points == RailSpec.default().control_points
+    assert RailSpec.default().ring_inner_radius != 0.0045
+
+
 def test_random_is_seeded_and_valid():
     a, b, c = RailSpec.random(5), RailSpec.random(5), RailSpec.random(6)
     assert a == b
