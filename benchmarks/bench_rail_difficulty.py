@@ -3,14 +3,18 @@
 For every family and level, a few rails (test seeds, >= 1000 by default: the families
 were designed on seeds 0-999) get demonstrations from the scripted ``study`` operator
 (the preset the evaluation uses); a demonstration fails if the ring touches the wire
-at any step. With ``--learners``, the evaluation protocol (:func:`ringrail.eval.evaluate.
-evaluate_seed`: 5 demonstrations, fit, roll out on the PSM) is also run on each rail,
-and each learner's success count is printed, to see whether the learners disagree.
+at any step. The failure rate's 95 % interval is a bootstrap over rails (the demos of
+one rail share its hard places, so the rail is the unit). With ``--eval-seeds K``, the
+evaluation protocol (:func:`ringrail.eval.evaluate.evaluate_seed`: 5 study
+demonstrations, fit, roll out on the PSM) also runs K seeds on each rail, and each
+learner's successes are printed with Wilson intervals, to see whether the learners
+disagree (``--demos 0`` runs the protocol only).
 
 Prints one table row per family and level::
 
-    nice -n 5 python benchmarks/bench_rail_difficulty.py --rails 3 --demos 10
-    nice -n 5 python benchmarks/bench_rail_difficulty.py --rails 3 --levels hard --learners
+    /work/tools/heavy python benchmarks/bench_rail_difficulty.py --rails 16 --demos 8
+    /work/tools/heavy python benchmarks/bench_rail_difficulty.py --rails 8 --levels hard \
+        --demos 0 --eval-seeds 1
 """
 
 from __future__ import annotations
@@ -44,9 +48,7 @@ def main() -> None:
         "--first-seed", type=int, default=1000, help="rail seeds are first..first+rails-1"
     )
     p.add_argument("--demos", type=int, default=10, help="study demonstrations per rail")
-    p.add_argument(
-        "--learners", action="store_true", help="also run the evaluation protocol per rail"
-    )
+    p.add_argument("--eval-seeds", type=int, default=0, help="evaluation seeds per rail (0: none)")
     p.add_argument("--json", default=None, help="also write the records here")
     args = p.parse_args()
 
@@ -54,6 +56,8 @@ def main() -> None:
 
     import ringrail  # noqa: F401
     from ringrail.demos import ScriptedTeleoperator, collect_demos
+    from ringrail.eval.aggregate import wilson_interval
+    from ringrail.eval.evaluate import EvalConfig, evaluate_seed
     from ringrail.geometry import FAMILIES, Rail, as_rail_spec
 
     fams = args.families or list(FAMILIES)
@@ -90,29 +94,50 @@ def main() -> None:
                         },
                     }
                 )
-                env = gym.make("ringrail/RingRail-v0", rail=spec, action_mode="pose")
-                op = ScriptedTeleoperator.from_preset("study", random_state=seed)
-                ds = collect_demos(env, op, args.demos, seed=seed)
-                env.close()
-                row["rails"][-1]["failed"] = sum(int(d.failed) for d in ds)
-                row["rails"][-1]["demos"] = len(ds)
-                for d in ds:
-                    row["demos"] += 1
-                    row["failed"] += int(d.failed)
-                    row["contact_steps"] += int(np.sum(d.contact))
-                    row["steps"] += len(d.contact)
-                if args.learners:
-                    from ringrail.eval.evaluate import EvalConfig, evaluate_seed
-
-                    res = evaluate_seed(EvalConfig(rail=spec.to_dict(), scenario=name), seed)
-                    for rec in res["records"]:
-                        ok = bool(rec["metrics"].get("success")) if rec["error"] is None else False
-                        stat = row["learners"].setdefault(rec["learner"], [0, 0])
+                if args.demos:
+                    # The limit is the operator's (below), not gym.make's default 1,000 steps.
+                    env = gym.make(
+                        "ringrail/RingRail-v0",
+                        rail=spec,
+                        action_mode="pose",
+                        max_episode_steps=10**6,
+                    )
+                    op = ScriptedTeleoperator.from_preset("study", random_state=seed)
+                    u = env.unwrapped  # the operator's own time limit, as the evaluation's
+                    budget = op.suggested_steps(u.rail, u.dt)
+                    ds = collect_demos(env, op, args.demos, seed=seed, max_steps=budget)
+                    env.close()
+                    row["rails"][-1]["failed"] = sum(int(d.failed) for d in ds)
+                    row["rails"][-1]["demos"] = len(ds)
+                    for d in ds:
+                        row["demos"] += 1
+                        row["failed"] += int(d.failed)
+                        row["contact_steps"] += int(np.sum(d.contact))
+                        row["steps"] += len(d.contact)
+                # Evaluation seeds differ from the rail seed's demos: 10 * rail seed + k.
+                for k in range(args.eval_seeds):
+                    res = evaluate_seed(
+                        EvalConfig(rail=spec.to_dict(), scenario=name), 10 * seed + k
+                    )
+                    for rec in res.records:
+                        ok = rec.error is None and bool(rec.metrics.get("success"))
+                        row["rails"][-1].setdefault("success", {}).setdefault(rec.learner, [])
+                        row["rails"][-1]["success"][rec.learner].append(int(ok))
+                        stat = row["learners"].setdefault(rec.learner, [0, 0])
                         stat[0] += int(ok)
                         stat[1] += 1
             rows.append(row)
-            lo, hi = rail_interval([r["failed"] / r["demos"] for r in row["rails"]])
-            lrn = "  ".join(f"{k} {v[0]}/{v[1]}" for k, v in row["learners"].items())
+            lo, hi = (
+                rail_interval([r["failed"] / r["demos"] for r in row["rails"]])
+                if args.demos
+                else (float("nan"),) * 2
+            )
+            lrn = "  ".join(
+                "{} {}/{} ({:.0f}-{:.0f} %)".format(
+                    k, v[0], v[1], *(100 * x for x in wilson_interval(v[0], v[1]))
+                )
+                for k, v in row["learners"].items()
+            )
             rate = 100 * row["failed"] / max(row["demos"], 1)
             print(
                 f"{fam:8s} {lvl:6s} demos failed {row['failed']:3d}/{row['demos']:3d} "
@@ -122,7 +147,8 @@ def main() -> None:
             )
     print(
         f"rail seeds {args.first_seed}..{args.first_seed + args.rails - 1}, "
-        f"{args.demos} study demos per rail, load {os.getloadavg()[0]:.1f} "
+        f"{args.demos} study demos and {args.eval_seeds} evaluation seeds per rail, "
+        f"load {os.getloadavg()[0]:.1f} "
         f"({os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s"
     )
     if args.json:

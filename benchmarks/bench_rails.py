@@ -10,9 +10,14 @@ the environment refuses it, or the carried ring touches the wire or does not rea
 
 Prints the unusable count, the redraws the reach check asked for, and sampling times
 (median, 90th percentile), per family and level. Run on test seeds (>= 1000: the
-families were designed on seeds 0-999)::
+families were designed on seeds 0-999). With ``--json``, the records accumulate in that
+file (written atomically every 10 rails) and seeds already in it are skipped, so a long
+run goes in resumable chunks, and the table covers every rail in the file::
 
-    nice -n 5 python benchmarks/bench_rails.py --seeds 1000 --first-seed 1000
+    for first in $(seq 1000 100 1900); do
+        /work/tools/heavy python benchmarks/bench_rails.py --seeds 100 --first-seed $first \
+            --json rails_1000.json
+    done
 """
 
 from __future__ import annotations
@@ -42,8 +47,14 @@ def main() -> None:
 
     levels = list(families.LEVELS)
     records = []
+    if args.json and os.path.exists(args.json):
+        with open(args.json, encoding="utf-8") as fh:
+            records = json.load(fh)
+    done = {r["seed"] for r in records}
+    todo = [s for s in range(args.first_seed, args.first_seed + args.seeds) if s not in done]
+    print(f"{len(records)} rails already in {args.json}, {len(todo)} to check", flush=True)
     t_all = time.perf_counter()
-    for k, seed in enumerate(range(args.first_seed, args.first_seed + args.seeds)):
+    for k, seed in enumerate(todo):
         fam = families.FAMILIES[seed % 4]
         lvl = levels[(seed // 4) % 3]
         reaches = []
@@ -58,7 +69,7 @@ def main() -> None:
             reaches.append(reach)
             return reach.problem
 
-        rec = {"seed": seed, "family": fam, "level": lvl, "problem": None}
+        rec: dict = {"seed": seed, "family": fam, "level": lvl, "problem": None}
         t0 = time.perf_counter()
         try:
             spec = families.sample(fam, lvl, seed, usable=counting)
@@ -83,6 +94,7 @@ def main() -> None:
         )
         rec.update({key: summary[key] for key in keys})
         if not args.no_env:
+            t_env = time.perf_counter()
             try:
                 env = RingRailEnv(rail=spec, action_mode="pose")
                 env.reset(seed=0, options={"init_noise": 0.0})
@@ -98,19 +110,21 @@ def main() -> None:
                     )
             except Exception as exc:
                 rec["problem"] = f"environment: {exc}"
+            rec["env_check_s"] = time.perf_counter() - t_env
         records.append(rec)
+        if args.json and (k + 1) % 10 == 0:  # a partial file: a killed run resumes from it
+            atomic_write_text(args.json, json.dumps(records, indent=1))
         if (k + 1) % 50 == 0:
             bad = sum(r["problem"] is not None for r in records)
             print(
                 f"  {k + 1} rails, {bad} unusable, {time.perf_counter() - t_all:.0f} s", flush=True
             )
-            if args.json:  # a partial file, so that a long run can be read while it goes
-                atomic_write_text(args.json, json.dumps(records, indent=1))
 
+    seeds = [r["seed"] for r in records]
     print(
-        f"\nseeds {args.first_seed}..{args.first_seed + args.seeds - 1}, "
-        f"load {os.getloadavg()[0]:.1f} "
-        f"(1-min, {os.cpu_count()} cores), {time.perf_counter() - t_all:.0f} s"
+        f"\nthis run: {len(todo)} rails in {time.perf_counter() - t_all:.0f} s, "
+        f"load {os.getloadavg()[0]:.1f} (1-min, {os.cpu_count()} cores); "
+        f"table: {len(records)} rails, seeds {min(seeds, default='-')}..{max(seeds, default='-')}"
     )
     print(
         f"{'family':8s} {'level':6s} {'rails':>5s} {'unusable':>8s} {'redraws':>7s} "
@@ -131,6 +145,12 @@ def main() -> None:
             )
     bad = [r for r in records if r["problem"] is not None]
     print(f"total: {len(records)} rails, {len(bad)} unusable")
+    t_env = [r["env_check_s"] for r in records if "env_check_s" in r]
+    if t_env:
+        print(
+            f"env check (build + carry) on {len(t_env)} rails: median {np.median(t_env):.2f} s, "
+            f"p90 {np.percentile(t_env, 90):.2f} s"
+        )
     for r in bad[:20]:
         print(f"  seed {r['seed']} {r['family']}:{r['level']}: {r['problem']}")
     if args.json:

@@ -8,14 +8,19 @@ Four families, each a recipe of arcs (bent as a wire bender would) lifted into 3
     the wire (0.15-0.20 -> 0.22-0.30 m).
 ``omega``
     Gentle bends with Omega loops whose two legs pass close together at the neck.
-    Difficulty narrows the neck (leg-to-leg centreline gap 10.0-10.4 -> 8.2-8.6 mm: a
-    centred ring keeps 3 mm on a lone wire, ~1.3 mm to the other leg at the hardest),
-    tightens the loops' feet (radius 12-14 -> 8-9 mm) and adds a second loop from
-    difficulty 0.5.
+    Difficulty adds loops (1 at easy, 2 from 0.5, 3 at hard: each loop turns the ring
+    through about a full turn with two reversals of the bend, and the loops are what
+    makes the family hard), then, from 0.5 on, narrows the neck (leg-to-leg centreline
+    gap 10.2-10.6 -> 8.2-8.6 mm: a centred ring keeps 3 mm on a lone wire, ~1.3 mm to
+    the other leg at the hardest) and tightens the loops' feet (radius 12-14 -> 8-9 mm).
 ``tight``
-    Runs of tight bends, mostly S-bends. Difficulty tightens them (nominal radius
-    15 -> 6.5 mm; the ring's core radius is 5 mm), adds more (3 -> 6), turns each further
-    (60-90 -> 100-150 deg) and shortens the straights between them (6-10 -> 2-4 mm).
+    Runs of tight bends, mostly S-bends. Difficulty adds more (3, 4 at medium, 9 at
+    hard), tightens them (nominal radius 15 -> 9 mm; the ring's core radius is 5 mm),
+    turns each further (60-90 -> 100-150 deg), shortens the straights between them
+    (6-10 -> 2-4 mm) and, at hard, puts a gentle turn before every third instead of every
+    second. The number of bends matters more than their radius: the operators slow
+    down in bends, and during tuning nine 8 mm bends failed fewer demonstrations per
+    bend than five 11.5 mm ones.
 ``spatial``
     A 3-D wire that climbs, dips and bends while it does, so the ring must tilt and
     turn about the wire. Its height profile is a long climb and descent (0.8-1.5
@@ -23,6 +28,10 @@ Four families, each a recipe of arcs (bent as a wire bender would) lifted into 3
     ~0.15 -> ~0.55, i.e. 9 -> 33 deg) and makes the dips shorter (2-3 -> 4-6 per wire, so
     crests and troughs bend sharply); in plan it is bent like ``tight`` at the same
     difficulty.
+
+The numbers were tuned so that the scripted ``study`` operator's demonstrations fail more
+often from easy to medium to hard in every family, on development rails (seeds 0-7);
+docs/rails.md reports the rates on test rails (seeds >= 1000).
 
 Difficulty is a number in [0, 1] or a level name (:data:`LEVELS`: easy 0, medium 0.5,
 hard 1). A candidate is built into a :class:`~ringrail.geometry.Rail` (which refuses an
@@ -112,9 +121,12 @@ def _planar(rng: np.random.Generator, d: float) -> tuple[list, dict]:
 
 def _omega(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
-    n_loops = 1 + int(d >= 0.5)
+    # Loops are what make an Omega rail hard for the scripted operator (each one turns the
+    # ring through ~360 deg with two reversals); the neck narrows from medium on.
+    n_loops = 1 + int(d >= 0.5) + int(d >= 1.0)
     target = rng.uniform(0.06, 0.10) + 0.11 * n_loops
-    gap_hi = _lerp(0.0104, 0.0086, d)
+    d = max(0.0, 2.0 * d - 1.0)
+    gap_hi = _lerp(0.0106, 0.0086, d)
     loops_at = set(range(2, 2 + 2 * n_loops, 2))
     k = 0
     while _length(pieces) < target - 0.015 or k < max(loops_at):
@@ -132,10 +144,10 @@ def _omega(rng: np.random.Generator, d: float) -> tuple[list, dict]:
 
 def _tight(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
-    n_tight = 3 + int(round(3 * d))
-    r_tight = _lerp(0.015, 0.0065, d)
+    n_tight = int(3.5 + 6 * d**3)  # 3, 4, 9 at easy, medium, hard
+    r_tight = _lerp(0.015, 0.009, d)
     for k in range(n_tight):
-        if k % 2 == 0:
+        if k % (2 + int(d)) == 0:  # a gentle turn before every second (hard: third) one
             heading = _turns(rng, pieces, heading, (0.02, 0.04), (30, 90), straight_p=0.3)
         # A tight arc with a short straight after it; turns alternate in sense more
         # often than not (S-bends), and turn further with difficulty.

@@ -48,7 +48,11 @@ def test_sampled_rails_are_usable_in_the_env(family):
 
 @pytest.fixture(scope="module")
 def spatial_env():
-    env = gym.make("ringrail/RingRail-v0", rail="spatial:hard:1003", action_mode="pose")
+    # A hard rail is ~0.39 m long: the careful expert needs ~1,000 of its 2,100 suggested
+    # steps, more than gym.make's default limit of 1,000.
+    env = gym.make(
+        "ringrail/RingRail-v0", rail="spatial:hard:1003", action_mode="pose", max_episode_steps=2500
+    )
     yield env
     env.close()
 
@@ -81,7 +85,9 @@ def test_spatial_rail_followed_in_3d(spatial_env):
 @pytest.mark.parametrize("preset", ["expert", "study", "novice"])
 def test_teleoperator_presets_follow_a_spatial_rail(spatial_env, preset):
     op = ScriptedTeleoperator.from_preset(preset, random_state=1)
-    ds = collect_demos(spatial_env, op, 2, seed=1)
+    u = spatial_env.unwrapped
+    # The operator's own time limit, as the evaluation gives it.
+    ds = collect_demos(spatial_env, op, 2, seed=1, max_steps=op.suggested_steps(u.rail, u.dt))
     for demo in ds:
         assert demo.progress[-1] > 0.98  # reaches the end of the climbing, twisting wire
         assert np.ptp(demo.pose[:, 2]) > 0.005
