@@ -30,6 +30,34 @@ import time
 import numpy as np
 
 
+def print_properties(records: list[dict], levels: list[str], fams: tuple[str, ...]) -> None:
+    """Medians of the measured properties per family and level, as a Markdown table."""
+    print(
+        "\n| family | level | rails | length (m) | min bend radius (mm) | narrowest gap (mm) "
+        "| centred clearance (mm) | max tilt (deg) | twist (deg) | height range (mm) "
+        "| reach margin (min) |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    )
+    for fam in fams:
+        for lvl in levels:
+            rs = [r for r in records if r["family"] == fam and r["level"] == lvl and "length" in r]
+            if not rs:
+                continue
+
+            def med(key: str, scale: float = 1.0, rs: list[dict] = rs) -> float:
+                return float(np.median([scale * r[key] for r in rs]))
+
+            gap = med("narrowest_gap", 1e3)
+            margins = [r["margin"] for r in rs]
+            print(
+                f"| {fam} | {lvl} | {len(rs)} | {med('length'):.3f} "
+                f"| {med('min_bend_radius', 1e3):.1f} "
+                f"| {'-' if not np.isfinite(gap) else f'{gap:.1f}'} "
+                f"| {med('min_threaded_clearance', 1e3):.2f} | {med('max_tilt_deg'):.0f} "
+                f"| {med('total_twist_deg'):.0f} | {med('height_range', 1e3):.1f} "
+                f"| {np.median(margins):.1f} ({min(margins):.1f}) |"
+            )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=100, help="number of seeds (rails)")
@@ -153,6 +181,7 @@ def main() -> None:
         )
     for r in bad[:20]:
         print(f"  seed {r['seed']} {r['family']}:{r['level']}: {r['problem']}")
+    print_properties(records, levels, families.FAMILIES)
     if args.json:
         atomic_write_text(args.json, json.dumps(records, indent=1))
 

@@ -33,10 +33,11 @@ class RailViews:
     ``plan(p)`` is the world (x, y) of each point; ``profile(p)`` is (s, z): the arc
     length of the centreline point nearest to it and its own height. A path along the
     wire is thus drawn at its true height over the wire's height profile z(s), whatever
-    the wire's shape. The nearest point is searched over the whole centreline: a threaded
-    ring's centre is always nearest its own stretch of wire (a ring on one leg of a
-    narrow passage is at most its clearance, ~3 mm, from that leg and farther from the
-    other, which passes at least two wire and two ring-tube radii plus 1 mm away).
+    the wire's shape. The nearest point is searched over the whole centreline; for a
+    threaded ring it is on the ring's own stretch of wire wherever two stretches pass
+    more than twice its clearance apart (6 mm for the default sizes; the families'
+    narrowest necks are 8.2 mm), since its centre is at most its clearance from that
+    stretch.
 
     Args:
         rail: a :class:`~ringrail.geometry.Rail`, or its centreline as points in order,

@@ -47,6 +47,11 @@ def test_difficulty_grades_what_each_family_says():
     assert _mean("spatial", "hard", "total_twist_deg") > 2 * _mean(
         "planar", "hard", "total_twist_deg"
     )
+    # What makes a rail hard for the scripted operator: Omega loops (1 / 2 / 3, each
+    # ~0.1 m of wire) and the number of tight bends (3 / 4 / 9).
+    lengths = [_mean("omega", level, "length") for level in ("easy", "medium", "hard")]
+    assert lengths[0] + 0.1 < lengths[1] < lengths[2] - 0.03
+    assert _mean("tight", "hard", "length") > 1.4 * _mean("tight", "medium", "length")
 
 
 def test_names_and_their_errors():
