@@ -8,7 +8,9 @@ one rail share its hard places, so the rail is the unit). With ``--eval-seeds K`
 evaluation protocol (:func:`ringrail.eval.evaluate.evaluate_seed`: 5 study
 demonstrations, fit, roll out on the PSM) also runs K seeds on each rail, and each
 learner's successes are printed with Wilson intervals, to see whether the learners
-disagree (``--demos 0`` runs the protocol only).
+disagree (``--demos 0`` runs the protocol only). ``--merge A.json B.json ...`` prints
+one Markdown table over the rails of several runs (e.g. chunks of seeds, or one family
+per run), with a bootstrap comparison of adjacent levels.
 
 Prints one table row per family and level::
 
@@ -39,6 +41,69 @@ def rail_interval(rates: list[float], n_boot: int = 2000) -> tuple[float, float]
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
+def level_difference(a: list[float], b: list[float], n_boot: int = 4000) -> tuple[float, ...]:
+    """Bootstrap of mean(b) - mean(a) over rails (each level's rails resampled on its own).
+
+    Returns:
+        (difference, 2.5th percentile, 97.5th percentile, fraction of resamples <= 0).
+    """
+    rng = np.random.default_rng(1)
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ma = xa[rng.integers(0, len(xa), (n_boot, len(xa)))].mean(axis=1)
+    mb = xb[rng.integers(0, len(xb), (n_boot, len(xb)))].mean(axis=1)
+    d = mb - ma
+    return (
+        float(xb.mean() - xa.mean()),
+        float(np.percentile(d, 2.5)),
+        float(np.percentile(d, 97.5)),
+        float(np.mean(d <= 0)),
+    )
+
+
+def summarize(paths: list[str]) -> None:
+    """One Markdown table over the rails of several runs' JSON files, by family and level."""
+    from ringrail.eval.aggregate import wilson_interval
+
+    cells: dict[tuple[str, str], list[dict]] = {}
+    for path in paths:
+        with open(path, encoding="utf-8") as fh:
+            for row in json.load(fh):
+                cells.setdefault((row["family"], row["level"]), []).extend(row["rails"])
+    print("| family | level | rails | demos failed | rate | rails' 95 % interval | learners |")
+    print("|---|---|---|---|---|---|---|")
+    for (fam, lvl), rails in cells.items():
+        demo_rails = [r for r in rails if "demos" in r]
+        failed = sum(r["failed"] for r in demo_rails)
+        n = sum(r["demos"] for r in demo_rails)
+        rate = "-" if not n else f"{100 * failed / n:.1f} %"
+        lo, hi = rail_interval([r["failed"] / r["demos"] for r in demo_rails]) if n else (0, 0)
+        wins: dict[str, list[int]] = {}
+        for r in rails:
+            for name, ok in r.get("success", {}).items():
+                wins.setdefault(name, []).extend(ok)
+        lrn = ", ".join(
+            "{} {}/{} ({:.0f}-{:.0f} %)".format(
+                k, sum(v), len(v), *(100 * x for x in wilson_interval(sum(v), len(v)))
+            )
+            for k, v in wins.items()
+        )
+        interval = f"{100 * lo:.1f}-{100 * hi:.1f} %" if n else "-"
+        print(f"| {fam} | {lvl} | {len(rails)} | {failed}/{n} | {rate} | {interval} | {lrn} |")
+    print("\nAdjacent levels: rate difference (95 % bootstrap over rails), P(difference <= 0)")
+    for fam in dict.fromkeys(f for f, _ in cells):
+        for a, b in (("easy", "medium"), ("medium", "hard")):
+            ra, rb = cells.get((fam, a)), cells.get((fam, b))
+            if not ra or not rb or "demos" not in ra[0] or "demos" not in rb[0]:
+                continue
+            d, lo, hi, p = level_difference(
+                [r["failed"] / r["demos"] for r in ra], [r["failed"] / r["demos"] for r in rb]
+            )
+            print(
+                f"  {fam:8s} {a} -> {b}: {100 * d:+5.1f} points "
+                f"({100 * lo:+5.1f} to {100 * hi:+5.1f}), P = {p:.4f}"
+            )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--families", nargs="*", default=None)
@@ -50,7 +115,11 @@ def main() -> None:
     p.add_argument("--demos", type=int, default=10, help="study demonstrations per rail")
     p.add_argument("--eval-seeds", type=int, default=0, help="evaluation seeds per rail (0: none)")
     p.add_argument("--json", default=None, help="also write the records here")
+    p.add_argument("--merge", nargs="+", default=None, help="only summarise these runs' JSON files")
     args = p.parse_args()
+    if args.merge:
+        summarize(args.merge)
+        return
 
     import gymnasium as gym
 

@@ -125,15 +125,15 @@ def _omega(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     # ring through ~360 deg with two reversals); the neck narrows from medium on.
     n_loops = 1 + int(d >= 0.5) + int(d >= 1.0)
     target = rng.uniform(0.06, 0.10) + 0.11 * n_loops
-    d = max(0.0, 2.0 * d - 1.0)
-    gap_hi = _lerp(0.0106, 0.0086, d)
+    d_neck = max(0.0, 2.0 * d - 1.0)  # 0 up to medium, 1 at hard
+    gap_hi = _lerp(0.0106, 0.0086, d_neck)
     loops_at = set(range(2, 2 + 2 * n_loops, 2))
     k = 0
     while _length(pieces) < target - 0.015 or k < max(loops_at):
         k += 1
         if k in loops_at:
-            foot = rng.uniform(_lerp(0.012, 0.008, d), _lerp(0.014, 0.009, d))
-            bulb = rng.uniform(_lerp(0.016, 0.013, d), _lerp(0.019, 0.015, d))
+            foot = rng.uniform(_lerp(0.012, 0.008, d_neck), _lerp(0.014, 0.009, d_neck))
+            bulb = rng.uniform(_lerp(0.016, 0.013, d_neck), _lerp(0.019, 0.015, d_neck))
             gap = rng.uniform(gap_hi - 0.0004, gap_hi)
             pieces += paths.omega_loop(foot, bulb, paths.omega_neck_for_gap(foot, bulb, gap))
             pieces.append(paths.straight(rng.uniform(0.006, 0.012)))
