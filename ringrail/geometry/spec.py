@@ -52,10 +52,10 @@ def _default_pieces() -> list[tuple[float, float]]:
 
 
 @functools.lru_cache(maxsize=1)
-def _default_control_points() -> tuple[tuple[float, ...], ...]:
+def _default_control_points() -> tuple[tuple[float, float, float], ...]:
     xy = paths.turtle_path(_default_pieces())
     pts = paths.lift(xy, DEFAULT_WIRE_HEIGHT, bump=0.003, n_bumps=1.5)
-    return tuple(map(tuple, pts.tolist()))
+    return tuple((float(x), float(y), float(z)) for x, y, z in pts)
 
 
 @functools.lru_cache(maxsize=1)
