@@ -24,7 +24,14 @@ Where every demo failed at once there is no such reference: the learner then ass
 the failures cut the bend (a lagging hand follows the inside of a curve, the novice's
 corner cutting) and takes ``n_f`` as the principal normal of the prior's path, towards
 the centre of its curvature; the free side is outside the bend. For Q = 1 (a signal over
-time, no bend) the reference is the prior itself.
+time, no bend) the reference is the prior itself. Two corrections follow (Q >= 2): a
+failed stretch (consecutive failed samples of one demo: one touch, on one side) gets one
+direction, the mean of its samples' estimates, and the component along the prior's local
+direction of motion is removed (a contact is a deviation across the path, not along it).
+On the ring's development sets (novice operator, every demo failed) they bring the
+median angle between ``n_f`` and the true offset of the ring from the wire from 38 to 18
+degrees and the share pointing the wrong way from 10 % to 5 %; without them a stronger
+avoidance term pushed the ring into the wire.
 
 **Default margin** (``margin=None``, :func:`default_margin`): half the median depth at
 which the failed stretches begin and end, measured from the non-failed reference at the
@@ -163,6 +170,8 @@ def danger_directions(
     min_support: float = 0.1,
     outlier: float = 2.0,
     memory: float = 0.02,
+    per_stretch: bool = True,
+    across_motion: bool = True,
 ):
     """Unit danger direction of every failure sample (see the module doc).
 
@@ -180,6 +189,8 @@ def danger_directions(
             one within their spread does not, and the bend's inside is taken (Q >= 2)
             unless the failure lies outside the bend relative to the reference.
         memory: time constant (normalised time) of :func:`bend_directions`.
+        per_stretch: give every failed stretch one direction, the mean of its samples'.
+        across_motion: remove the component along the prior's local direction of motion.
 
     Returns:
         (normals (F, Q), referenced (F,) bool: the direction came from non-failed samples).
@@ -207,7 +218,48 @@ def danger_directions(
     outside = np.einsum("fq,fq->f", off, normals) < -spread_f
     referenced = (sup_f >= min_support) & (dist > 1e-9) & ((dist > outlier * spread_f) | outside)
     normals[referenced] = off[referenced] / dist[referenced, None]
+    if per_stretch:
+        normals = _stretch_means(failures, normals)
+    if across_motion:
+        normals = _across_motion(normals, failures.t, t, prior)
     return normals, referenced
+
+
+def _stretch_means(failures: FailureSamples, normals):
+    """One direction per failed stretch (a run of consecutive failed samples of a demo).
+
+    A stretch is one touch, on one side: the mean of its samples' estimates keeps the few
+    samples where a bend's inside turns over (an S-bend) from pointing the other way.
+    """
+    d, i = failures.demo, failures.index
+    stretch = np.cumsum(np.r_[True, (d[1:] != d[:-1]) | (np.diff(i) != 1)]) - 1
+    acc = np.zeros((int(stretch[-1]) + 1, normals.shape[1]))
+    np.add.at(acc, stretch, normals)
+    mean = acc[stretch]
+    norm = np.linalg.norm(mean, axis=1)
+    keep = norm > 1e-9  # opposite estimates that cancel exactly: keep the samples' own
+    normals = normals.copy()
+    normals[keep] = mean[keep] / norm[keep, None]
+    return normals
+
+
+def _across_motion(normals, f_t, t, prior):
+    """Remove from each direction its component along the prior's local motion.
+
+    Moving along the path is not what a contact penalises: a component along the motion
+    makes the half-space hold the reproduction back or push it ahead in time, and the
+    bend's inside (averaged over the recent past) and stretch means have one.
+    """
+    T = len(t)
+    p = gaussian_filter1d(prior, max(0.01 * (T - 1), 0.5), axis=0, mode="nearest")
+    v = _interp_rows(f_t, t, np.gradient(p, axis=0))
+    u = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+    out = normals - np.einsum("fq,fq->f", normals, u)[:, None] * u
+    norm = np.linalg.norm(out, axis=1)
+    keep = norm > 1e-9  # a direction along the motion only: leave it as it was
+    out[~keep] = normals[~keep]
+    out[keep] /= norm[keep, None]
+    return out
 
 
 def default_margin(

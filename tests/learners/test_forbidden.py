@@ -7,6 +7,12 @@ import pytest
 from scipy.ndimage import gaussian_filter1d
 
 from ringrail.learners import make_learner
+from ringrail.learners.failures import (
+    FailureSamples,
+    _across_motion,
+    _stretch_means,
+    danger_directions,
+)
 
 
 def _half_circle_set(rng, n_succ, n_fail, centres=None, T=120, amp=0.8, noise=0.01):
@@ -208,6 +214,39 @@ def test_every_demo_cuts_the_corner_and_the_reproduction_clears_it(seed):
     default = make_learner("proposed", random_state=0).fit(X, L).reproduce(300)
     gmm = make_learner("gmm", random_state=0).fit(X, L).reproduce(300)
     assert _corner_radius(default) > _corner_radius(gmm)  # the right side, too little
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_danger_directions_point_into_the_obstacle_across_the_path(seed):
+    # The obstacle is the disc inside the corner: at a failed sample x_f the true danger
+    # direction is -x_f / |x_f|. One direction per stretch, across the motion, is closer
+    # to it than the samples' own bend normals (median 7 degrees, 90th percentile 24-44).
+    X, L = _corner_cut_set(np.random.default_rng(seed))
+    prop = make_learner("proposed", random_state=0, margin=0.1).fit(X, L)
+    F, n = prop.failure_points_, prop.danger_directions_
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
+    cos = np.einsum("fq,fq->f", n, -F / np.linalg.norm(F, axis=1)[:, None])
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    assert np.median(angle) < 5.5 and np.percentile(angle, 90) < 15.0
+
+
+def test_a_failed_stretch_has_one_direction_across_the_motion():
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 1.0, 200)
+    fails = FailureSamples(
+        t=t[50:60], x=rng.standard_normal((10, 3)), demo=np.zeros(10, int), index=np.arange(10)
+    )
+    normals = rng.standard_normal((10, 3))
+    prior = np.c_[t, np.zeros_like(t), np.zeros_like(t)]  # motion along x
+    Z = prior[None] + 0.01 * rng.standard_normal((3, 200, 3))
+    labels = np.zeros((3, 200), bool)
+    out = _across_motion(_stretch_means(fails, normals), fails.t, t, prior)
+    np.testing.assert_allclose(out, np.broadcast_to(out[0], out.shape))
+    np.testing.assert_allclose(out[:, 0], 0.0, atol=1e-9)
+    mean = normals.mean(axis=0)
+    np.testing.assert_allclose(out[0, 1:], mean[1:] / np.linalg.norm(mean[1:]))
+    full, _ = danger_directions(fails, Z, labels, t, prior)
+    np.testing.assert_allclose(np.abs(full[:, 0]), 0.0, atol=1e-9)
 
 
 def test_a_failure_on_the_far_side_does_not_move_the_reproduction():
