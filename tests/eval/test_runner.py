@@ -81,7 +81,6 @@ def test_records_round_trip_exactly_with_nan_and_arrays(tmp_path):
             LearnerRecord("x", {"success": 0.0}, error="ValueError: no"),
         ),
         mix={"pool": 4},
-        videos=("gmm.mp4",),
         arrays={"demos": [{"t": np.arange(3.0)}], "rollouts": {}, "w": 0.25, "none": None},
     )
     store = ResultStore(tmp_path)
@@ -317,7 +316,9 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, short_rail_json):
     finally:
         proc.kill()
     assert proc.returncode == 143  # the ringrail command's status for SIGTERM
-    assert "terminated" in err and "--resume" in err and "Traceback" not in err
+    # One line: the runner's, with the resume hint (the command adds none of its own).
+    lines = [line for line in err.splitlines() if "terminated" in line]
+    assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
     wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
