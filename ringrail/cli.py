@@ -3,7 +3,7 @@
 Each subsystem contributes its subcommands through a ``register(subparsers)`` function
 in its own commands module, so that this file stays a thin dispatcher and heavy imports
 (MuJoCo, scikit-learn, matplotlib) happen only when a command runs. A commands module
-must import none of them at module level (tests/test_cli.py checks): every ``ringrail``
+must import none of them at module level (tests/test_imports.py checks): every ``ringrail``
 invocation builds the parser.
 
 Errors and exit status (documented in the README):
@@ -21,10 +21,8 @@ Errors and exit status (documented in the README):
   :class:`~ringrail.errors.TerminationRequested` so the same clean-up runs as for Ctrl-C).
 
 Errors 1 and 2 print one line, ``ringrail COMMAND: error: ...``, naming the option or
-path. Any other exception is a bug in ringrail and shows its traceback. (Transitional:
-a plain ``ValueError`` raised by a ``raise`` statement in ringrail's own modules is still
-treated as an argument error, exit 2, until every module raises the classes of
-:mod:`ringrail.errors`; one raised inside a library is a bug.)
+path. Any other exception, a plain ``ValueError`` included, is a bug in ringrail and
+shows its traceback: every deliberate check raises a class of :mod:`ringrail.errors`.
 """
 
 from __future__ import annotations
@@ -107,26 +105,7 @@ def exit_status(exc: BaseException) -> int:
         return EXIT_USAGE  # raised by a command about its output option, no OS error behind
     if isinstance(exc, OSError):
         return EXIT_USAGE if exc.errno in _PATH_ERRNOS else EXIT_FAILURE
-    if _is_unmigrated_value_error(exc):
-        return EXIT_USAGE
     return EXIT_FAILURE
-
-
-def _is_unmigrated_value_error(exc: BaseException) -> bool:
-    """A plain ``ValueError`` raised by a ``raise`` statement in ringrail's own code.
-
-    Transitional: such a statement is a deliberate check about an argument that has not
-    yet been moved to :class:`~ringrail.errors.InvalidParameterError` (issue 14). A
-    ``ValueError`` raised inside numpy, scipy or any other library is a bug and keeps
-    its traceback.
-    """
-    if type(exc) is not ValueError or exc.__traceback__ is None:
-        return False
-    tb = exc.__traceback__
-    while tb.tb_next is not None:
-        tb = tb.tb_next
-    module = tb.tb_frame.f_globals.get("__name__", "")
-    return module == "ringrail" or module.startswith("ringrail.")
 
 
 def _one_line(exc: BaseException) -> str:
@@ -189,11 +168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             command = f"ringrail {args.command}"
             try:
                 return int(args.func(args) or 0)
-            except (RingRailError, OSError, ValueError) as exc:
-                if isinstance(exc, ValueError) and not (
-                    isinstance(exc, RingRailError) or _is_unmigrated_value_error(exc)
-                ):
-                    raise
+            except (RingRailError, OSError) as exc:
                 print(f"{command}: error: {_one_line(exc)}", file=sys.stderr)
                 return exit_status(exc)
     except TerminationRequested as exc:

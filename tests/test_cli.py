@@ -92,9 +92,10 @@ _ERRORS = {
     "multiline": InvalidParameterError("first line\n   second line"),
 }
 _ERRORS["full"].errno = errno.ENOSPC
-# A deliberate ``raise ValueError`` in a ringrail module not yet migrated to errors.py.
-_LEGACY = {"__name__": "ringrail._legacy_example"}
-exec("def check():\n    raise ValueError('--n must be >= 1, got 0')", _LEGACY)
+# A plain ``raise ValueError`` as if in a ringrail module: every deliberate check raises a
+# RingRailError, so this is a bug too.
+_PLAIN_IN_RINGRAIL = {"__name__": "ringrail._plain_example"}
+exec("def check():\n    raise ValueError('--n must be >= 1, got 0')", _PLAIN_IN_RINGRAIL)
 
 
 def _boom_module(events: list) -> types.ModuleType:
@@ -108,8 +109,8 @@ def _boom_module(events: list) -> types.ModuleType:
             raise RuntimeError("a bug")
         if args.kind == "plainvalue":
             raise ValueError("a plain ValueError is a bug too")
-        if args.kind == "legacy":
-            _LEGACY["check"]()
+        if args.kind == "plain-in-ringrail":
+            _PLAIN_IN_RINGRAIL["check"]()
         if args.kind == "ctrl-c":
             raise KeyboardInterrupt
         if args.kind == "sigterm":
@@ -147,7 +148,6 @@ def boom(monkeypatch):
         ("rename", 1, "Invalid cross-device link: 'a.tmp' -> 'b'"),
         ("eio", 1, "[Errno 5] Input/output error"),
         ("multiline", 2, "first line second line"),
-        ("legacy", 2, "--n must be >= 1, got 0"),
         ("ctrl-c", 130, "interrupted"),
         ("sigterm", 143, "terminated (SIGTERM)"),
     ],
@@ -160,27 +160,21 @@ def test_errors_are_one_line_with_their_exit_status(boom, capsys, kind, status, 
     assert captured.out == ""
 
 
-@pytest.mark.parametrize("kind,exc", [("bug", RuntimeError), ("plainvalue", ValueError)])
+@pytest.mark.parametrize(
+    "kind,exc",
+    [("bug", RuntimeError), ("plainvalue", ValueError), ("plain-in-ringrail", ValueError)],
+)
 def test_anything_else_is_a_bug_with_a_traceback(boom, kind, exc):
     with pytest.raises(exc):
         cli.main(["boom", kind])
 
 
-def test_numpy_value_error_is_a_bug_but_a_ringrail_raise_is_an_argument_error(boom, capsys):
+def test_a_value_error_from_numpy_is_a_failed_run_not_a_usage_error():
     import numpy as np
 
-    err = None
-    try:
-        np.reshape(np.zeros(3), (2, 2))  # raised inside numpy
-    except ValueError as exc:
-        err = exc
-    assert cli.exit_status(err) == 1 and not cli._is_unmigrated_value_error(err)
-    # A deliberate ``raise ValueError`` in a ringrail module (not yet migrated).
-    try:
-        _LEGACY["check"]()
-    except ValueError as exc:
-        err = exc
-    assert cli._is_unmigrated_value_error(err) and cli.exit_status(err) == 2
+    with pytest.raises(ValueError) as info:
+        np.reshape(np.zeros(3), (2, 2))
+    assert cli.exit_status(info.value) == 1
 
 
 def test_sigterm_handler_is_installed_while_running_and_restored(boom):
