@@ -57,39 +57,23 @@ def demo_file(scenario: RingScenario, seed: int, cache_dir) -> Path:
     Returns:
         Path of the HDF5 file (written atomically by ``save_demos``).
     """
-    import gymnasium as gym
-
-    import ringrail  # noqa: F401  (registers the env id)
-    from ringrail.demos import ScriptedTeleoperator, save_demos
-    from ringrail.eval.evaluate import collect, subseed
-    from ringrail.geometry import RailSpec
+    from ringrail.demos import save_demos
+    from ringrail.eval.evaluate import EvalConfig, _make_env, _rail_spec, scenario_demo_set
 
     path = Path(cache_dir) / f"{scenario.key()}_{seed}.h5"
     if path.exists():
         return path
     path.parent.mkdir(parents=True, exist_ok=True)
-    rail = _rail_dict(scenario.rail_seed)
-    spec = RailSpec.default() if rail is None else RailSpec.from_dict(rail)
-    # The same env and sub-seeds as ringrail.eval.evaluate.evaluate_seed.
-    env = gym.make(
-        "ringrail/RingRail-v0", rail=spec, max_episode_steps=1_000_000, action_mode="pose"
+    config = EvalConfig(
+        operator=scenario.operator,
+        n_failed=scenario.n_failed,
+        n_demos=scenario.n_demos,
+        rail=_rail_dict(scenario.rail_seed),
     )
+    # The env and the set of ringrail.eval.evaluate.evaluate_seed, by the same code.
+    env = _make_env(config, _rail_spec(config), render=False)
     try:
-        if scenario.n_failed is None:
-            op = ScriptedTeleoperator.from_preset(
-                scenario.operator, random_state=subseed(seed, "demos")
-            )
-            demo_set = collect(env, op, scenario.n_demos, seed=subseed(seed, "demos", 1))
-        else:
-            from ringrail.eval.demosets import mixed_demo_set
-
-            demo_set, _ = mixed_demo_set(
-                env,
-                scenario.operator,
-                scenario.n_demos,
-                scenario.n_failed,
-                seed=subseed(seed, "pool"),
-            )
+        demo_set, _ = scenario_demo_set(config, env, seed)
     finally:
         env.close()
     save_demos(demo_set, path)

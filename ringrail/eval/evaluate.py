@@ -213,6 +213,30 @@ def _nan_metrics() -> dict:
     return m
 
 
+def scenario_demo_set(config: EvalConfig, env, seed: int):
+    """The demonstrations of ``seed`` in ``config``'s scenario, made in ``env``.
+
+    The operator preset with the sub-seeds ``"demos"`` (operator) and ``("demos", 1)``
+    (resets); or, when ``config.n_failed`` is set, a mix of exactly that many failed
+    demonstrations from the sub-seed ``"pool"`` (:func:`ringrail.eval.demosets.mixed_demo_set`).
+
+    Returns:
+        ``(demo_set, mix_info)``; ``mix_info`` is None unless the set is a mix.
+    """
+    from ringrail.demos import ScriptedTeleoperator
+
+    if config.n_failed is None:
+        operator = ScriptedTeleoperator.from_preset(
+            config.operator, random_state=subseed(seed, "demos")
+        )
+        return collect(env, operator, config.n_demos, seed=subseed(seed, "demos", 1)), None
+    from ringrail.eval.demosets import mixed_demo_set
+
+    return mixed_demo_set(
+        env, config.operator, config.n_demos, config.n_failed, seed=subseed(seed, "pool")
+    )
+
+
 def evaluate_seed(
     config: EvalConfig, seed: int, *, keep_arrays: bool = False, video_dir: str | None = None
 ) -> SeedResult:
@@ -229,7 +253,7 @@ def evaluate_seed(
     Returns:
         The seed's record; a learner that raises is a result (its ``error``), not a crash.
     """
-    from ringrail.demos import ScriptedTeleoperator, load_demos
+    from ringrail.demos import load_demos
     from ringrail.eval.rollout import rollout_learner
     from ringrail.learners import make_learner
 
@@ -250,21 +274,7 @@ def evaluate_seed(
         t0 = time.perf_counter()
         mix_info = None
         if config.demos is None:
-            if config.n_failed is None:
-                operator = ScriptedTeleoperator.from_preset(
-                    config.operator, random_state=subseed(seed, "demos")
-                )
-                demo_set = collect(env, operator, config.n_demos, seed=subseed(seed, "demos", 1))
-            else:
-                from ringrail.eval.demosets import mixed_demo_set
-
-                demo_set, mix_info = mixed_demo_set(
-                    env,
-                    config.operator,
-                    config.n_demos,
-                    config.n_failed,
-                    seed=subseed(seed, "pool"),
-                )
+            demo_set, mix_info = scenario_demo_set(config, env, seed)
         demo_time = time.perf_counter() - t0
         demos = list(demo_set)
         threshold = completion_threshold(config, env.unwrapped.rail)
