@@ -252,24 +252,25 @@ _EXPERT = TeleopParams(
     drift_sigma=8e-5,
     tilt_sigma=0.01,
 )
+_INTERMEDIATE = TeleopParams(
+    speed=0.025,
+    speed_variation=0.12,
+    curvature_slowdown=0.006,
+    lookahead=0.12,
+    reaction_delay=0.2,
+    feedback_gain=1.0,
+    lag_tau=0.3,
+    tremor_pos=1e-4,
+    tremor_rot=4e-3,
+    drift_sigma=2.5e-4,
+    tilt_sigma=0.03,
+)
 
 OPERATOR_PRESETS: dict[str, TeleopParams] = {
     # Anticipating, slows down in bends, quick corrections, steady hand: no contact.
     "expert": _EXPERT,
     # Faster, less anticipation and slowing, more lag and noise: near misses in bends.
-    "intermediate": TeleopParams(
-        speed=0.025,
-        speed_variation=0.12,
-        curvature_slowdown=0.006,
-        lookahead=0.12,
-        reaction_delay=0.2,
-        feedback_gain=1.0,
-        lag_tau=0.3,
-        tremor_pos=1e-4,
-        tremor_rot=4e-3,
-        drift_sigma=2.5e-4,
-        tilt_sigma=0.03,
-    ),
+    "intermediate": _INTERMEDIATE,
     # Fast, no anticipation, no slowing, slow and delayed corrections: contacts in bends.
     "novice": TeleopParams(
         speed_variation=0.2,
@@ -283,19 +284,12 @@ OPERATOR_PRESETS: dict[str, TeleopParams] = {
     "perturbed": _EXPERT.with_failure_modes("transient_push"),
     # The study's protocol: same initial pose every time, occasional disturbances on the
     # master, an operator at the edge of their skill in the tight bends: a mix of
-    # successful and failed demonstrations (its own, milder, pushes and corner cutting).
-    "study": TeleopParams(
+    # successful and failed demonstrations (its own, milder, pushes and corner cutting):
+    # the intermediate hand, a little faster and laggier.
+    "study": dataclasses.replace(
+        _INTERMEDIATE,
         speed=0.026,
-        speed_variation=0.12,
-        curvature_slowdown=0.006,
-        lookahead=0.12,
-        reaction_delay=0.2,
-        feedback_gain=1.0,
         lag_tau=0.32,
-        tremor_pos=1e-4,
-        tremor_rot=4e-3,
-        drift_sigma=2.5e-4,
-        tilt_sigma=0.03,
         disturbance_rate=0.15,
         disturbance_force=3.0,
         disturbance_duration=0.3,
