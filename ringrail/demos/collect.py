@@ -7,11 +7,13 @@ of MuJoCo at import time.
 from __future__ import annotations
 
 import copy
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from ringrail._validation import check_scalar
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.demos.labels import LabelModel, label_seed
 from ringrail.demos.teleop import ScriptedTeleoperator
@@ -106,15 +108,7 @@ def _joint_positions(u: Any, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
 
 def _step_budget(env: Any, max_steps: int | None) -> int:
     if max_steps is not None:
-        if (
-            not isinstance(max_steps, (int, np.integer))
-            or isinstance(max_steps, bool)
-            or max_steps < 1
-        ):
-            raise InvalidParameterError(
-                f"max_steps must be a positive integer or None, got {max_steps!r}"
-            )
-        return int(max_steps)
+        return check_scalar(max_steps, "max_steps", numbers.Integral, min_val=1)
     spec = getattr(env, "spec", None)
     limit = getattr(spec, "max_episode_steps", None)
     if limit is None:
@@ -244,13 +238,10 @@ def collect_demos(
 
     if not isinstance(operator, ScriptedTeleoperator):
         raise InvalidParameterError(f"operator must be a ScriptedTeleoperator, got {operator!r}")
-    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-        raise InvalidParameterError(f"n must be a positive integer, got {n!r}")
+    n = check_scalar(n, "n", numbers.Integral, min_val=1)
     if seed is None:
         seed = int(operator.rng.integers(2**63 - 1))
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise InvalidParameterError(f"seed must be a non-negative integer or None, got {seed!r}")
-    seed = int(seed)
+    seed = check_scalar(seed, "seed", numbers.Integral, min_val=0)
     budget = _step_budget(env, max_steps)
     mode = getattr(env.unwrapped, "action_mode", "pose")
     if mode not in ("pose", "delta"):

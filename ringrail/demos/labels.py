@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ringrail._validation import check_bool, check_scalar
 from ringrail.demos.data import Demonstration, DemoSet
 from ringrail.errors import InvalidParameterError
 
@@ -78,25 +79,14 @@ class LabelModel:
             raise InvalidParameterError(
                 f"labels model must be one of {list(_MODELS)!r}, got {self.model!r}"
             )
-        for name, low, high, open_low in (
-            ("fps", 0.0, math.inf, True),
-            ("latency", 0.0, math.inf, False),
-            ("miss_rate", 0.0, 1.0, False),
-            ("false_alarm_rate", 0.0, 1.0, False),
+        for name, high, closed in (
+            ("fps", None, "neither"),
+            ("latency", None, "left"),
+            ("miss_rate", 1, "both"),
+            ("false_alarm_rate", 1, "both"),
         ):
-            value = getattr(self, name)
-            ok = (
-                isinstance(value, (int, float))
-                and not isinstance(value, bool)
-                and math.isfinite(value)
-            )
-            if not ok or value < low or value > high or (open_low and value == low):
-                raise InvalidParameterError(
-                    f"{name} must be a finite number in {'(' if open_low else '['}{low}, {high}], "
-                    f"got {value!r}"
-                )
-        if not isinstance(self.pixels, bool):
-            raise InvalidParameterError(f"pixels must be a bool, got {self.pixels!r}")
+            check_scalar(getattr(self, name), name, min_val=0, max_val=high, closed=closed)
+        check_bool(self.pixels, "pixels")
         if self.pixels and self.model != "camera":
             raise InvalidParameterError("pixels=True needs model='camera'")
 

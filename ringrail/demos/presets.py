@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ringrail._validation import check_scalar
 from ringrail.errors import InvalidParameterError
 
 __all__ = ["TeleopParams", "OPERATOR_PRESETS", "FAILURE_MODES"]
@@ -157,15 +158,8 @@ class TeleopParams:
 
     def __post_init__(self) -> None:
         for name in self._POSITIVE + self._NON_NEGATIVE:
-            value = getattr(self, name)
-            ok = (
-                isinstance(value, (int, float))
-                and not isinstance(value, bool)
-                and math.isfinite(value)
-            )
-            if not ok or value < 0 or (name in self._POSITIVE and value == 0):
-                kind = "positive" if name in self._POSITIVE else "non-negative"
-                raise InvalidParameterError(f"{name} must be a {kind} finite number, got {value!r}")
+            closed = "neither" if name in self._POSITIVE else "left"
+            check_scalar(getattr(self, name), name, min_val=0, closed=closed)
         band = tuple(self.tremor_band)
         if (
             len(band) != 2

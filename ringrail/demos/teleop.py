@@ -43,12 +43,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ringrail._validation import check_random_state
+from ringrail._validation import check_random_state, check_scalar
 from ringrail.demos import noise
 from ringrail.demos._quat import quat_conj, quat_from_rotvec, quat_mul, quat_to_rotvec
 from ringrail.demos.presets import OPERATOR_PRESETS, TeleopParams
@@ -204,12 +205,8 @@ class ScriptedTeleoperator:
         if mode == "delta":
             self._max_dpos = float(u.max_delta_pos)
             self._max_drot = float(u.max_delta_rot)
-        if n_steps is not None and (
-            not isinstance(n_steps, (int, np.integer)) or isinstance(n_steps, bool) or n_steps < 1
-        ):
-            raise InvalidParameterError(
-                f"n_steps must be a positive integer or None, got {n_steps!r}"
-            )
+        if n_steps is not None:
+            n_steps = check_scalar(n_steps, "n_steps", numbers.Integral, min_val=1)
         rng = self.rng if random_state is None else check_random_state(random_state)
         p = self.params
         self._env = u

@@ -216,7 +216,7 @@ def test_collect_cli_end_to_end(tmp_path, capsys):
 
 def test_bad_arguments(env):
     op = ScriptedTeleoperator.from_preset("expert")
-    with pytest.raises(ValueError, match="n must be a positive integer"):
+    with pytest.raises(ValueError, match=r"n must be an int in the range \[1, inf\)"):
         collect_demos(env, op, 0, seed=0)
     with pytest.raises(ValueError, match="seed must be"):
         collect_demos(env, op, 1, seed=-1)

@@ -82,7 +82,7 @@ def test_bad_use_raises(env):
         ScriptedTeleoperator.from_preset("pro")
     with pytest.raises(ValueError, match="unknown teleoperator parameters"):
         ScriptedTeleoperator(speeed=1.0)
-    with pytest.raises(ValueError, match="speed must be a positive"):
+    with pytest.raises(ValueError, match=r"speed must be a finite number in the range \(0, inf\)"):
         TeleopParams(speed=0.0)
     with pytest.raises(ValueError, match="disturbance_target"):
         TeleopParams(disturbance_target="hand")
