@@ -4,9 +4,10 @@ overhead over raw physics, Gymnasium Reacher-v5 for reference, and off-screen re
 Run:  python benchmarks/bench_env.py [--steps 1000] [--trials 5]
 
 Pins itself to one CPU core (rendering excepted). Env steps and raw physics are timed in
-adjacent chunks of 100 steps, so that a busy shared machine slows both alike; medians
-and best chunks are printed (the best chunk is the least disturbed measurement, as
-``timeit`` recommends).
+adjacent chunks of 100 steps, so that a busy shared machine slows both alike: each chunk
+of env steps is replayed with raw ``mj_step`` calls from the same start state with the
+same controls (the very same substeps). Medians and best chunks are printed (the best
+chunk is the least disturbed measurement, as ``timeit`` recommends).
 """
 
 from __future__ import annotations
@@ -70,8 +71,11 @@ def teleop_actions(env, n: int, seed: int, speed: float = 0.015) -> np.ndarray:
 def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
     """Time env steps and raw physics in adjacent chunks, so both see the same load.
 
-    Each chunk of ``chunk`` env steps is followed at once by ``chunk * frame_skip``
-    ``mj_step`` calls on the same model and data; the per-chunk ratio is the overhead.
+    Each chunk of ``chunk`` env steps is followed at once by the same physics replayed
+    with raw ``mj_step`` calls: the state at the chunk's start restored, then for each
+    env step its controls written and ``frame_skip`` steps taken (the same substeps
+    from the same state); then the env's own end state is restored. The per-chunk ratio
+    is the overhead.
     """
     import mujoco
 
@@ -79,35 +83,54 @@ def bench_env(steps: int, trials: int, chunk: int = 100) -> dict:
 
     env = RingRailEnv()
     m, d = env.model, env.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start, end = (np.empty(mujoco.mj_stateSize(m, spec)) for _ in range(2))
     acts, wrap = teleop_actions(env, steps, 0)
-    env_t, phys_t, zero_t, ratios, contacts, n_steps = [], [], [], [], 0, 0
+    env_t, phys_t, zero_t, ratios = [], [], [], []
     zero = np.zeros(6, dtype=np.float32)
+    controls: list[np.ndarray] = []
+    elapsed = 0.0
+
+    def replay() -> None:
+        # Raw physics: the same substeps from the same state, then back to the env's.
+        nonlocal elapsed
+        n = len(controls)
+        if n == 0:
+            return
+        mujoco.mj_getState(m, d, end, spec)
+        mujoco.mj_setState(m, d, start, spec)
+        t0 = time.perf_counter()
+        for ctrl in controls:
+            d.ctrl[:] = ctrl
+            for _ in range(env.frame_skip):
+                mujoco.mj_step(m, d)
+        phys = (time.perf_counter() - t0) / (n * env.frame_skip)
+        mujoco.mj_setState(m, d, end, spec)
+        env_t.append(elapsed / n)
+        phys_t.append(phys)
+        ratios.append((elapsed / n) / (env.frame_skip * phys))
+        controls.clear()
+        elapsed = 0.0
+
+    contacts, n_steps = 0, 0
     for trial in range(trials):
         env.reset(seed=trial, options={"init_noise": 0.0})
-        k = 0
-        while k < steps:
-            elapsed, n = 0.0, 0
-            for a, w in zip(acts[k : k + chunk], wrap[k : k + chunk]):
-                if w:
+        mujoco.mj_getState(m, d, start, spec)
+        for a, w in zip(acts, wrap):
+            if w or len(controls) == chunk:
+                replay()
+                if w:  # the wrap-around step is a reset
                     env.reset(seed=trial, options={"init_noise": 0.0})
+                mujoco.mj_getState(m, d, start, spec)
+                if w:
                     continue
-                t0 = time.perf_counter()
-                info = env.step(a)[4]
-                elapsed += time.perf_counter() - t0
-                contacts += info["contact"]
-                n += 1
-            k += chunk
-            if n == 0:
-                continue
-            n_steps += n
-            # Raw physics on the very same model and data, from the state the env left.
             t0 = time.perf_counter()
-            for _ in range(n * env.frame_skip):
-                mujoco.mj_step(m, d)
-            phys = (time.perf_counter() - t0) / (n * env.frame_skip)
-            env_t.append(elapsed / n)
-            phys_t.append(phys)
-            ratios.append((elapsed / n) / (env.frame_skip * phys))
+            info = env.step(a)[4]
+            elapsed += time.perf_counter() - t0
+            controls.append(d.ctrl.copy())
+            contacts += info["contact"]
+            n_steps += 1
+        replay()
         env.reset(seed=trial)
         t0 = time.perf_counter()
         for _ in range(chunk):

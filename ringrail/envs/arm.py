@@ -34,6 +34,9 @@ JAW_GRASP = 0.12
 # far larger wrenches make MuJoCo's solver diverge and reset the state.
 MAX_FORCE = 50.0
 MAX_TORQUE = 0.5
+# The servo reference MuJoCo integrates and the limiter's may differ by this much (rad,
+# m) before the arm adopts MuJoCo's: rounding leaves them ~1e-15 apart per step.
+REFERENCE_SYNC_TOL = 1e-7
 
 
 def _quat2mat(q: np.ndarray) -> np.ndarray:
@@ -332,6 +335,18 @@ class PSMArm:
         self._q_ref, self._v_ref, self._last_target = q1, v, target
         return v
 
+    def _sync_reference(self) -> None:
+        """Adopt MuJoCo's servo reference if something else moved it.
+
+        Stepping through the arm, MuJoCo's integrated reference (``act``) follows the
+        limiter's to rounding (~1e-15 rad per step). If the data was stepped or set
+        from outside (or MuJoCo reset an unstable state), the reference is where
+        ``act`` says, and the limiter continues from there.
+        """
+        act = self.data.act[self._ref].tolist()
+        if any(abs(a - q) > REFERENCE_SYNC_TOL for a, q in zip(act, self._q_ref)):
+            self._q_ref = act
+
     def step(self) -> tuple[bool, int]:
         """One control period: ``frame_skip`` physics substeps towards the target.
 
@@ -340,6 +355,7 @@ class PSMArm:
             contacts in one substep.
         """
         m, d = self.model, self.data
+        self._sync_reference()
         v = self._reference_velocity()
         d.ctrl[self._servo] = v
         d.ctrl[self._damper] = v
@@ -373,6 +389,7 @@ class PSMArm:
         one = np.empty(mujoco.mj_stateSize(m, ctrl_spec))
         mujoco.mj_getState(m, d, one, ctrl_spec)
         rows = np.tile(one, (n, 1))
+        self._sync_reference()  # as the first step would; later steps find nothing to do
         for i, q in enumerate(q_targets):
             self.q_target = q
             rows[i, self._servo] = rows[i, self._damper] = self._reference_velocity()

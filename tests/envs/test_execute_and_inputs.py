@@ -150,3 +150,25 @@ def test_a_mujoco_state_reset_is_reported(env, tmp_path, monkeypatch):
 def test_reset_options_must_be_a_dict(env, options):
     with pytest.raises(InvalidParameterError, match="options"):
         env.reset(seed=0, options=options)
+
+
+def test_a_servo_reference_moved_outside_the_env_is_adopted(env):
+    """Raw mj_steps with a reference velocity move MuJoCo's servo reference (act); the
+    next env steps continue from there and bring the arm back to its target."""
+    import mujoco
+
+    env.reset(seed=0, options={"init_noise": 0.0})
+    d = env.data
+    target = env.arm.q_target.copy()
+    d.ctrl[:6] = 0.5  # the six servos' reference velocity, rad/s (m/s)
+    for _ in range(50):
+        mujoco.mj_step(env.model, d)
+    moved = d.act[:6].copy()
+    assert np.abs(moved - target).max() > 0.04
+    hold = np.zeros(6, dtype=np.float32)
+    env.step(hold)
+    # No jump back: the first step starts from where the reference was moved to.
+    assert np.abs(d.act[:6] - moved).max() <= env.arm.limits.velocity.max() * env.dt
+    for _ in range(30):
+        env.step(hold)
+    np.testing.assert_allclose(d.act[:6], target, atol=1e-9)
