@@ -112,6 +112,9 @@ class PSMArm:
         self._s_pos = slice(adr["ring_pos"], adr["ring_pos"] + 3)
         self._s_quat = slice(adr["ring_quat"], adr["ring_quat"] + 4)
         self._s_axis = slice(adr["ring_axis"], adr["ring_axis"] + 3)
+        if adr["ring_quat"] != adr["ring_pos"] + 3:
+            raise SceneError("the ring's position and orientation sensors must be adjacent")
+        self._s_pose = slice(adr["ring_pos"], adr["ring_pos"] + 7)
         km = self._kin_model
         self._kin_qadr = np.array([km.jnt_qposadr[km.joint(n).id] for n in ARM_JOINTS])
         kin_dadr = np.array([km.jnt_dofadr[km.joint(n).id] for n in ARM_JOINTS])
@@ -279,11 +282,10 @@ class PSMArm:
         Read from the frame sensors, i.e. at the start of the last physics substep, as
         MuJoCo's ``site_xpos`` is after ``mj_step``.
         """
-        sd = self.data.sensordata
-        quat = sd[self._s_quat]
-        if quat[0] < 0:  # one sign convention everywhere: w >= 0
-            quat = -quat
-        return np.concatenate([sd[self._s_pos], quat])
+        pose = self.data.sensordata[self._s_pose].copy()
+        if pose[3] < 0:  # one sign convention everywhere: w >= 0
+            pose[3:] *= -1.0
+        return pose
 
     def ring_axis(self) -> np.ndarray:
         """Ring axis (its local z) in the world, unit, shape (3,)."""

@@ -266,6 +266,7 @@ class RingRailEnv(gym.Env):
             self.model.vis.quality.shadowsize = 0
             self.model.vis.quality.offsamples = 0
         self._led = self.model.geom("led").id
+        self._led_on = None  # unknown: the first set_led writes the colour
         lim = self.arm.limits
         self._near_lower, self._near_upper = lim.lower + 1e-3, lim.upper - 1e-3
 
@@ -651,7 +652,10 @@ class RingRailEnv(gym.Env):
     # ------------------------------------------------------------------ rendering
     def set_led(self, on: bool) -> None:
         """Light (or darken) the trainer's LED in rendered frames; steps set it from contact."""
-        self.model.geom_rgba[self._led] = LED_ON if on else LED_OFF
+        on = bool(on)
+        if on != self._led_on:  # (writing the colour every step costs more than this test)
+            self.model.geom_rgba[self._led] = LED_ON if on else LED_OFF
+            self._led_on = on
 
     def render(self):
         if self.render_mode is None:

@@ -523,15 +523,9 @@ class Rail:
         """M (5, 2) with features @ M = (|w|^2, w . axis) per wire sample, w = sample - centre."""
         cx, cy, cz = centre.tolist()
         ax, ay, az = axis.tolist()
-        return np.array(
-            [
-                [-2.0 * cx, ax],
-                [-2.0 * cy, ay],
-                [-2.0 * cz, az],
-                [1.0, 0.0],
-                [cx * cx + cy * cy + cz * cz, -(cx * ax + cy * ay + cz * az)],
-            ]
-        )
+        m = (-2.0 * cx, ax, -2.0 * cy, ay, -2.0 * cz, az, 1.0, 0.0)
+        tail = (cx * cx + cy * cy + cz * cz, -(cx * ax + cy * ay + cz * az))
+        return np.array(m + tail).reshape(5, 2)
 
     def _ring_clearance(self, p: np.ndarray) -> float:
         """Clearance of the ring from ``features @ _query_matrix(...)`` of wire samples (K, 2)."""
