@@ -148,3 +148,36 @@ def test_jacobians_match_finite_differences(env):
         np.testing.assert_allclose(jac_np, fd, atol=1e-6)
         np.testing.assert_allclose(jac_mj, fd, atol=1e-6)
         np.testing.assert_allclose(pos, kin.fk(q)[:3, 3], atol=1e-12)
+
+
+def test_closed_form_ik_is_exact_continuous_and_vectorised_bit_for_bit(env):
+    from ringrail.envs.closed_form_ik import ClosedFormIK
+
+    arm = env.arm
+    lim = arm.limits
+    ik = ClosedFormIK(arm._kin_model, lim.lower, lim.upper)
+    rng = np.random.default_rng(4)
+    qs = rng.uniform(lim.lower, lim.upper, (200, 6))
+    qs[:, 2] = rng.uniform(0.05, lim.upper[2], 200)  # the wrist below the RCM
+    poses = np.array([arm.fk_pose(q) for q in qs])
+    for q, pose in zip(qs, poses):
+        sol = ik.solve(pose, q + rng.normal(0.0, 0.05, 6))
+        assert sol is not None
+        reached = arm.fk_pose(sol)
+        np.testing.assert_allclose(reached[:3], pose[:3], atol=1e-12)
+        assert abs(abs(reached[3:] @ pose[3:]) - 1.0) < 1e-12  # the same rotation
+        np.testing.assert_allclose(sol, q, atol=1e-9)  # the configuration near the seed
+        if q[3] + 2 * np.pi <= lim.upper[3]:  # roll: the 2 pi multiple nearest the seed
+            shifted = q.copy()
+            shifted[3] += 2 * np.pi
+            assert ik.solve(pose, shifted)[3] == pytest.approx(shifted[3], abs=1e-9)
+    # Whole trajectory at once: row for row what solve gives, seeded by the previous row.
+    many = ik.solve_many(poses, qs[0])
+    seed = qs[0]
+    for pose, row in zip(poses, many):
+        one = ik.solve(pose, seed)
+        np.testing.assert_array_equal(row, one)
+        seed = one
+    far = poses[0].copy()
+    far[2] -= 0.5  # half a metre below the RCM's reach
+    assert ik.solve(far, qs[0]) is None
