@@ -34,35 +34,14 @@ from ringrail.eval.records import (
 from ringrail.eval.report import deterministic_part, load_results
 from ringrail.eval.runner import run_tasks
 from ringrail.eval.store import ResultStore, RunDirectory
-from ringrail.geometry import RailSpec
 
-SHORT = RailSpec(
-    control_points=(
-        (-0.03, 0, 0.03),
-        (-0.015, 0, 0.03),
-        (0, 0.008, 0.03),
-        (0.015, 0, 0.031),
-        (0.03, 0, 0.03),
-    ),
-    name="short",
-)
+from .._signals import process_group, spawn, wait_for
+from ._rails import SHORT
+
 FAST = EvalConfig(rail=SHORT.to_dict(), learners=("gmm",), n_demos=2)
 
 
-def _default_sigint() -> None:
-    # The child must take Ctrl-C even when this test run was started with SIGINT ignored
-    # (a background job, nohup): an ignored disposition is inherited through exec.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-@pytest.fixture(scope="module")
-def rail_json(tmp_path_factory):
-    path = tmp_path_factory.mktemp("rail") / "short.json"
-    path.write_text(json.dumps(SHORT.to_dict()))
-    return path
-
-
-def _cli(rail_json, out, *extra):
+def _cli(short_rail_json, out, *extra):
     return [
         sys.executable,
         "-m",
@@ -71,7 +50,7 @@ def _cli(rail_json, out, *extra):
         "--out",
         str(out),
         "--rail",
-        str(rail_json),
+        str(short_rail_json),
         "--learners",
         "gmm",
         "--n-demos",
@@ -82,30 +61,9 @@ def _cli(rail_json, out, *extra):
     ]
 
 
-def _wait_for(predicate, timeout=120.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
 def _stored(out: Path) -> int:
     tasks = out.parent / f".{out.name}.partial" / "tasks"
     return len(list(tasks.glob("*.json"))) if tasks.is_dir() else 0
-
-
-def _group(pgid: int) -> list[str]:
-    """Live (non-zombie) processes of a process group."""
-    done = subprocess.run(
-        ["ps", "-o", "stat=,cmd=", "-g", str(pgid)], capture_output=True, text=True
-    )
-    return [
-        line
-        for line in done.stdout.splitlines()
-        if line.strip() and not line.strip().startswith("Z")
-    ]
 
 
 # ------------------------------------------------------------------------ records
@@ -123,7 +81,6 @@ def test_records_round_trip_exactly_with_nan_and_arrays(tmp_path):
             LearnerRecord("x", {"success": 0.0}, error="ValueError: no"),
         ),
         mix={"pool": 4},
-        videos=("gmm.mp4",),
         arrays={"demos": [{"t": np.arange(3.0)}], "rollouts": {}, "w": 0.25, "none": None},
     )
     store = ResultStore(tmp_path)
@@ -175,6 +132,7 @@ def test_run_tasks_refuses_bad_arguments_before_running():
 # ------------------------------------------------------------------ store, resume, commit
 
 
+@pytest.mark.slow
 def test_resume_reuses_stored_tasks_and_report_rebuilds_from_the_store(tmp_path, monkeypatch):
     out = tmp_path / "run"
     first = run_evaluation(FAST, [0, 1], out, jobs=1, video=False, figures=True, progress=False)
@@ -288,7 +246,7 @@ def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json):
+def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, short_rail_json):
     out = tmp_path / "run"
     driver = tmp_path / "driver.py"
     # The library API under a __main__ guard; the exit status is the script's own.
@@ -296,10 +254,9 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
         textwrap.dedent(f"""
         import sys
         from ringrail.eval.evaluate import EvalConfig, run_evaluation
-        from ringrail.geometry import RailSpec
         import json
         if __name__ == "__main__":
-            rail = json.load(open({str(rail_json)!r}))
+            rail = json.load(open({str(short_rail_json)!r}))
             config = EvalConfig(rail=rail, learners=("gmm",), n_demos=2)
             try:
                 run_evaluation(config, range(12), {str(out)!r}, jobs=2, video=False, figures=False)
@@ -307,16 +264,9 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
                 sys.exit(130)
     """)
     )
-    proc = subprocess.Popen(
-        [sys.executable, str(driver)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=_default_sigint,
-    )
+    proc = spawn([sys.executable, str(driver)], new_session=True)
     try:
-        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGINT)  # to the parent only, as a supervisor would
         _, err = proc.communicate(timeout=60)
     finally:
@@ -326,23 +276,20 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, rail_json
     assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err
     kept = _stored(out)
     assert 1 <= kept < 12 and not out.exists()  # queued tasks cancelled; nothing committed
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
 @pytest.mark.slow
-def test_second_sigint_exits_at_once(tmp_path, rail_json):
+def test_second_sigint_exits_at_once(tmp_path, short_rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+    proc = spawn(
+        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
+        new_session=True,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=_default_sigint,
     )
     try:
-        _wait_for(
-            lambda: len(_group(proc.pid)) >= 4, what="the workers to start"
+        wait_for(
+            lambda: len(process_group(proc.pid)) >= 4, what="the workers to start"
         )  # parent, tracker, server, worker
         proc.send_signal(signal.SIGINT)
         time.sleep(0.3)
@@ -351,53 +298,54 @@ def test_second_sigint_exits_at_once(tmp_path, rail_json):
     finally:
         proc.kill()
     assert proc.returncode in (-signal.SIGINT, 130)
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
 @pytest.mark.slow
-def test_sigterm_is_handled_like_ctrl_c(tmp_path, rail_json):
+def test_sigterm_is_handled_like_ctrl_c(tmp_path, short_rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        _cli(rail_json, out, "--seeds", "12", "--jobs", "2"),
+    proc = spawn(
+        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
+        new_session=True,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=_default_sigint,
     )
     try:
-        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
     assert proc.returncode == 143  # the ringrail command's status for SIGTERM
-    assert "terminated" in err and "--resume" in err and "Traceback" not in err
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the workers to exit")
+    # One line: the runner's, with the resume hint (the command adds none of its own).
+    lines = [line for line in err.splitlines() if "terminated" in line]
+    assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the workers to exit")
 
 
 @pytest.mark.slow
-def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_json):
+def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, short_rail_json):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        _cli(rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"),
+    proc = spawn(
+        _cli(
+            short_rail_json, out, "--seeds", "4", "--jobs", "2", "--video", "--video-size", "64x48"
+        ),
+        new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        start_new_session=True,
     )
     try:
-        _wait_for(lambda: _stored(out) >= 1, what="a first finished task")
-        assert len(_group(proc.pid)) >= 3  # parent, fork server, workers (and maybe ffmpeg)
+        wait_for(lambda: _stored(out) >= 1, what="a first finished task")
+        assert len(process_group(proc.pid)) >= 3  # parent, fork server, workers (and maybe ffmpeg)
         proc.kill()
         proc.wait(timeout=10)
     finally:
         proc.kill()
     # every child (workers, fork server, resource tracker, ffmpeg) dies with the parent
-    _wait_for(lambda: not _group(proc.pid), timeout=20, what="the children to die")
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the children to die")
     kept = _stored(out)
     assert not out.exists() and kept >= 1
     resume = _cli(
-        rail_json,
+        short_rail_json,
         out,
         "--seeds",
         "4",
@@ -416,13 +364,14 @@ def test_kill_9_leaves_no_children_and_resume_finishes_the_run(tmp_path, rail_js
 
 
 @pytest.mark.slow
-def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, rail_json):
+def test_unguarded_script_gets_an_error_naming_the_fix(tmp_path, short_rail_json):
     script = tmp_path / "plain.py"
     script.write_text(
         textwrap.dedent(f"""
         import json
         from ringrail.eval.evaluate import EvalConfig, run_evaluation
-        config = EvalConfig(rail=json.load(open({str(rail_json)!r})), learners=("gmm",), n_demos=2)
+        rail = json.load(open({str(short_rail_json)!r}))
+        config = EvalConfig(rail=rail, learners=("gmm",), n_demos=2)
         out = {str(tmp_path / "out")!r}
         run_evaluation(config, [0, 1], out, jobs=2, video=False, figures=False, progress=False)
     """)
