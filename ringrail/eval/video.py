@@ -174,6 +174,7 @@ class VideoWriter:
             stderr=subprocess.PIPE,
             preexec_fn=die_with_parent,
         )
+        _widen_pipe(self._proc.stdin, 3 * h * w)
         self._shape = shape
 
     def append(self, frame) -> None:
@@ -225,6 +226,26 @@ class VideoWriter:
                     with contextlib.suppress(Exception):
                         stream.close()
         self._atomic.__exit__(exc_type, exc, tb)
+
+
+def _widen_pipe(stream, frame_bytes: int) -> None:
+    """Let the pipe to ffmpeg hold a whole frame (Linux; else a no-op).
+
+    With the default 64 kB buffer every frame's write waits for ffmpeg to read it, so
+    rendering and encoding take turns; with room for a frame the next one is rendered
+    while ffmpeg encodes (on two cores). Capped by ``/proc/sys/fs/pipe-max-size``.
+    """
+    import fcntl
+
+    set_size = getattr(fcntl, "F_SETPIPE_SZ", None)
+    if set_size is None:
+        return
+    try:
+        cap = int(Path("/proc/sys/fs/pipe-max-size").read_text())
+    except (OSError, ValueError):
+        cap = 1 << 20
+    with contextlib.suppress(OSError):
+        fcntl.fcntl(stream.fileno(), set_size, min(cap, max(frame_bytes, 1 << 16)))
 
 
 def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float) -> Path:
