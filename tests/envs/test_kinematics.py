@@ -25,11 +25,12 @@ def test_asset_loads_alone_with_dvrk_limits_and_home_key(name):
     np.testing.assert_array_equal(ranges, dvrk)
     np.testing.assert_array_equal(ranges[:, 0], LOWER)  # read from the MJCF at import
     np.testing.assert_array_equal(ranges[:, 1], UPPER)
-    ctrl = np.array([m.actuator(n + "_servo").ctrlrange for n in JOINT_NAMES])
-    np.testing.assert_array_equal(ctrl, ranges)  # inherited by the servos
+    ref = np.array([m.actuator(n + "_servo").actrange for n in JOINT_NAMES])
+    np.testing.assert_array_equal(ref, ranges)  # inherited by the servos' references
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
     np.testing.assert_allclose(d.qpos[:6], [0, 0, 0.1, 0, 0, 0])
+    np.testing.assert_allclose(d.act[:6], d.qpos[:6])  # the servos hold the home pose
     # The arm never collides: only the env's ring and wire geoms may.
     assert not m.geom_contype.any() and not m.geom_conaffinity.any()
 
@@ -128,7 +129,7 @@ def test_numpy_ik_agrees(env):
 def test_jacobians_match_finite_differences(env):
     """The IK's MuJoCo Jacobian (env.arm.jacobian) and the numpy one agree with central
     differences of the numpy forward kinematics."""
-    from ringrail.envs.psm_kinematics import _rot_error
+    from ringrail.envs.psm_kinematics import rotation_error
 
     kin = PSMKinematics(env.rcm, env.rail_spec.ring_core_radius)
     rng = np.random.default_rng(4)
@@ -141,7 +142,7 @@ def test_jacobians_match_finite_differences(env):
             dq[i] = h
             tp, tm = kin.fk(q + dq), kin.fk(q - dq)
             fd[:3, i] = (tp[:3, 3] - tm[:3, 3]) / (2 * h)
-            fd[3:, i] = _rot_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
+            fd[3:, i] = rotation_error(tp[:3, :3], tm[:3, :3]) / (2 * h)
         jac_np, _ = kin.jacobian(q)
         jac_mj, pos, rot = env.arm.jacobian(q)
         np.testing.assert_allclose(jac_np, fd, atol=1e-6)
