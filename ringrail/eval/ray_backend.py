@@ -5,8 +5,8 @@ learner's failure is already a result inside the record). With ``address`` the r
 joins an existing cluster (``ray.init(address=...)``: ``"auto"``, ``"host:6379"`` or a Ray
 Client ``"ray://host:10001"``); without, it starts a local Ray instance with ``jobs`` CPUs
 and shuts it down at the end. Every node needs the same ringrail installed (the tasks
-are pickled by reference to its modules); videos are written by the node that renders
-them, so a multi-node run with videos needs ``--out`` on a shared file system.
+are pickled by reference to its modules); tasks write no files (the driver stores the
+records and renders the videos afterwards), so ``--out`` need not be shared.
 
 Records come back to the driver, which stores each one as it arrives, exactly as for the
 local pool. Ray supervises its own workers: they stop with the driver, also on

@@ -92,6 +92,18 @@ def test_videos_decode_with_expected_frames_and_size(cli_run):
 
 
 @pytest.mark.slow
+def test_report_renders_the_videos_again_from_the_store(cli_run):
+    # The videos come from the first seed's stored arrays, not from a worker's state.
+    videos = cli_run / "videos"
+    before = {p.name: iio.imread(p).shape for p in videos.glob("*.mp4")}
+    for p in videos.glob("*.mp4"):
+        p.unlink()
+    assert main(["report", str(cli_run)]) == 0
+    assert {p.name: iio.imread(p).shape for p in videos.glob("*.mp4")} == before
+    assert len(before) == 4
+
+
+@pytest.mark.slow
 def test_same_seed_same_results_for_any_jobs(cli_run, tmp_path):
     spec = SHORT
     config = EvalConfig(rail=spec.to_dict())
