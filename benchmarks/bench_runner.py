@@ -194,8 +194,10 @@ def main(argv=None) -> int:
             ray.shutdown()
             cluster.shutdown()
 
-    ref_name = next(iter(results), None)
-    for name, res in results.items():
+    if len(results) == 1:  # one part alone: compare it with the local pool
+        results = {"local 2 (reference)": run_tasks(tasks, jobs=2, progress=False), **results}
+    ref_name = next(iter(results))
+    for name, res in list(results.items())[1:]:
         print(f"records identical to {ref_name}: {name}: {_same(results[ref_name], res)}")
     print(f"load average after: {_load()}")
     return 0
