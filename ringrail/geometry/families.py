@@ -4,8 +4,9 @@ Four families, each a recipe of arcs (bent as a wire bender would) lifted into 3
 
 ``planar``
     General bends on a gently undulating wire. Difficulty tightens the bends (smallest
-    nominal radius 30 -> 8 mm), widens the turns (up to 60 -> 130 deg) and lengthens
-    the wire (0.15-0.20 -> 0.22-0.30 m).
+    nominal radius 30 -> 7 mm), widens the turns (up to 60 -> 130 deg) and lengthens
+    the wire (0.15-0.20 -> 0.30-0.38 m: on shorter hard rails the three default
+    learners all succeeded).
 ``omega``
     Gentle bends with Omega loops whose two legs pass close together at the neck.
     Difficulty adds loops (1 at easy, 2 from 0.5, 3 at hard: each loop turns the ring
@@ -110,8 +111,8 @@ def _length(pieces: list) -> float:
 
 def _planar(rng: np.random.Generator, d: float) -> tuple[list, dict]:
     pieces, heading = [paths.straight(0.015)], 0.0
-    target = rng.uniform(_lerp(0.15, 0.22, d), _lerp(0.20, 0.30, d))
-    r_lo = _lerp(0.030, 0.008, d)
+    target = rng.uniform(_lerp(0.15, 0.30, d), _lerp(0.20, 0.38, d))
+    r_lo = _lerp(0.030, 0.007, d)
     while _length(pieces) < target - 0.015:
         heading = _turns(
             rng, pieces, heading, (r_lo, r_lo * 2.5), (_lerp(20, 50, d), _lerp(60, 130, d))
