@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -181,6 +182,10 @@ def main() -> None:
         )
     for r in bad[:20]:
         print(f"  seed {r['seed']} {r['family']}:{r['level']}: {r['problem']}")
+    joints = Counter(r["limiting_joint"] for r in records if "limiting_joint" in r)
+    print(
+        "joint limiting the reach margin:", ", ".join(f"{j} {n}" for j, n in joints.most_common())
+    )
     print_properties(records, levels, families.FAMILIES)
     if args.json:
         atomic_write_text(args.json, json.dumps(records, indent=1))
