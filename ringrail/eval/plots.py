@@ -63,7 +63,7 @@ def _save(fig, path) -> Path:
 
 
 def _draw_paths(ax, r2, demos2, rollouts2, corridor_halfwidth, legend: bool) -> None:
-    """One view (plan or profile) of the wire, the demonstrations and the rollouts."""
+    """The plan view of the wire, its corridor, the demonstrations and the rollouts."""
     if corridor_halfwidth:
         # Disc-swept band in data units (a thick line's width would be in points).
         from matplotlib.collections import PatchCollection
