@@ -68,7 +68,8 @@ STUDY_SEED = 0
 #: alignment or plain linear resampling of the demos.
 ABLATIONS: dict[str, dict[str, Any]] = {
     "full (defaults)": {},
-    "no J_imit failure term (alpha2=0)": {"alpha2": 0.0},
+    # alpha2 defaults to 0 (docs/learners.md): this row adds the DMM mode back.
+    "with the J_imit failure term (alpha2=0.1)": {"alpha2": 0.1},
     "no J_avoid (alpha3=0)": {"alpha3": 0.0},
     "no J_smooth (alpha4=0)": {"alpha4": 0.0},
     "no J_grad (alpha5=0)": {"alpha5": 0.0},

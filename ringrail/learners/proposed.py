@@ -25,9 +25,9 @@ on the failure times), thinned evenly in time to at most k = ``n_near``.
 ``avoid="side"`` (default): phi_f = max(0, n_f . (X_t - p_f(t)) + margin)^2, a one-sided
 half-space on the side the failure deviated to, ``margin`` behind the failure's own
 position (danger directions n_f, the transported points p_f and the data-driven margin:
-:mod:`ringrail.learners.failures`). The DMM mode's weight a2 is applied per step, times
-the failed demos' local share of non-failed samples: where they failed, their mode is
-not evidence of a good state.
+:mod:`ringrail.learners.failures`). The DMM mode's weight a2 (default 0, see the class
+doc) is applied per step, times the failed demos' local share of non-failed samples:
+where they failed, their mode is not evidence of a good state.
 
 ``avoid="hinge"`` (the previous default): phi = max(0, d_max - d)^2 over the same pairs.
 Two refinements make "near" mean "near in the sense of the task" (both also used by
@@ -217,7 +217,11 @@ class ProposedLearner(BaseLearner):
 
     Args:
         alpha1: weight of |X - m_s|^2 (default 1.0).
-        alpha2: weight of |X - m_f|^2, the DMM mode (default 0.1).
+        alpha2: weight of |X - m_f|^2, the DMM mode (default 0.0: measured on the 2-D
+            study's development seeds, the mode jumps between the donut mixture's
+            components when the demos are time-warped and pulled the reproduction off
+            (proposed at or below TLFSD in 7 / 20 sine seeds with 0.1, 20 / 20 with 0);
+            0.1 was 0.0006 better on the main scenario; the ring's sets do not change).
         alpha3: weight of the failure avoidance term (default 1000.0).
         alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-8).
         alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
@@ -257,7 +261,7 @@ class ProposedLearner(BaseLearner):
     def __init__(
         self,
         alpha1: float = 1.0,
-        alpha2: float = 0.1,
+        alpha2: float = 0.0,
         alpha3: float = 1000.0,
         alpha4: float = 1e-8,
         alpha5: float = 1e-3,
