@@ -32,6 +32,8 @@ from ringrail.errors import (
     TerminationRequested,
 )
 
+from ._signals import spawn
+
 HEAVY = ("scipy", "matplotlib", "trimesh", "mujoco", "sklearn", "h5py")
 
 
@@ -55,16 +57,9 @@ def _heavy(names: set[str]) -> list[str]:
     return sorted(n for n in names if n.split(".")[0] in HEAVY)
 
 
-@pytest.mark.parametrize("option", ["--version", "--help"])
-def test_version_and_help_import_no_heavy_module(option):
-    assert _heavy(_imported_modules(["-m", "ringrail", option], "ringrail.cli")) == []
-
-
-@pytest.mark.parametrize("module", cli.COMMAND_MODULES)
-def test_commands_modules_import_no_heavy_module(module):
-    """Every command builds the whole parser: registering must stay light."""
-    code = f"import {module}"  # a statement: -X importtime does not time importlib calls
-    assert _heavy(_imported_modules(["-c", code], module)) == []
+def test_version_imports_no_heavy_module():
+    # --help and every command module are checked in tests/test_imports.py.
+    assert _heavy(_imported_modules(["-m", "ringrail", "--version"], "ringrail.cli")) == []
 
 
 def test_version_and_help_in_process(capsys):
@@ -217,9 +212,7 @@ def test_real_sigterm_exits_143_with_one_line(tmp_path):
         sys.exit(cli.main(["wait"]))
     """)
     )
-    proc = subprocess.Popen(
-        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    proc = spawn([sys.executable, str(script)])
     try:
         assert proc.stdout.readline() == "ready\n"
         proc.send_signal(signal.SIGTERM)

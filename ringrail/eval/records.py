@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ringrail.errors import InvalidParameterError
+
 __all__ = [
     "CellResult",
     "LearnerRecord",
@@ -82,7 +84,6 @@ class SeedResult:
         completion_threshold: progress fraction counted as the rail's end.
         records: one per learner, in the configuration's order.
         demo_time, total_time, cpu_time: seconds (wall-clock, not deterministic).
-        videos: file names written under ``videos/`` for this seed.
         arrays: per-step arrays for figures (not serialised by ``to_dict``), or None.
     """
 
@@ -96,7 +97,6 @@ class SeedResult:
     demo_time: float = float("nan")
     total_time: float = float("nan")
     cpu_time: float = float("nan")
-    videos: tuple[str, ...] = ()
     arrays: dict | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -112,7 +112,6 @@ class SeedResult:
             "demo_time": self.demo_time,
             "total_time": self.total_time,
             "cpu_time": self.cpu_time,
-            "videos": list(self.videos),
         }
 
     @classmethod
@@ -128,7 +127,6 @@ class SeedResult:
             demo_time=_float(d.get("demo_time")),
             total_time=_float(d.get("total_time")),
             cpu_time=_float(d.get("cpu_time")),
-            videos=tuple(d.get("videos", ())),
             arrays=arrays,
         )
 
@@ -189,7 +187,9 @@ def record_from_dict(d: Mapping[str, Any], arrays: dict | None = None):
     """The record a ``to_dict()`` came from (dispatching on its ``kind``)."""
     kind = d.get("kind")
     if kind not in RECORD_TYPES:
-        raise ValueError(f"record kind must be one of {sorted(RECORD_TYPES)!r}, got {kind!r}")
+        raise InvalidParameterError(
+            f"record kind must be one of {sorted(RECORD_TYPES)!r}, got {kind!r}"
+        )
     return RECORD_TYPES[kind].from_dict(d, arrays)
 
 
@@ -210,7 +210,9 @@ def flatten_arrays(tree: Any, prefix: str = "") -> dict[str, np.ndarray]:
             out[f"{prefix}~emptydict"] = np.zeros(0)
         for k, v in tree.items():
             if "/" in str(k) or str(k).startswith(("#", "~")):
-                raise ValueError(f"array key {k!r} must not contain '/' or start with '#'/'~'")
+                raise InvalidParameterError(
+                    f"array key {k!r} must not contain '/' or start with '#'/'~'"
+                )
             out.update(flatten_arrays(v, f"{prefix}{k}/"))
     elif isinstance(tree, (list, tuple)):
         if not tree:

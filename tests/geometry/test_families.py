@@ -31,6 +31,7 @@ def _mean(family, level, key, seeds=range(3)):
     return np.mean([Rail(families.sample(family, level, s)).summary[key] for s in seeds])
 
 
+@pytest.mark.slow
 def test_difficulty_grades_what_each_family_says():
     # Bends tighten (planar, tight), the Omega's neck narrows, the spatial wire climbs.
     assert _mean("planar", "hard", "min_bend_radius") < 0.6 * _mean(
@@ -47,6 +48,11 @@ def test_difficulty_grades_what_each_family_says():
     assert _mean("spatial", "hard", "total_twist_deg") > 2 * _mean(
         "planar", "hard", "total_twist_deg"
     )
+    # What makes a rail hard for the scripted operator: Omega loops (1 / 2 / 3, each
+    # ~0.1 m of wire) and the number of tight bends (3 / 4 / 9).
+    lengths = [_mean("omega", level, "length") for level in ("easy", "medium", "hard")]
+    assert lengths[0] + 0.1 < lengths[1] < lengths[2] - 0.03
+    assert _mean("tight", "hard", "length") > 1.4 * _mean("tight", "medium", "length")
 
 
 def test_names_and_their_errors():

@@ -1,8 +1,6 @@
 """Rail geometry against analytic answers."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -153,6 +151,15 @@ def test_spec_round_trip_json():
     assert Rail(again).length == pytest.approx(Rail(spec).length, abs=1e-15)
 
 
+def test_default_spec_is_built_once_and_overrides_still_apply():
+    # Every env made with rail=None asks for it: one shared frozen value.
+    assert RailSpec.default() is RailSpec.default()
+    wider = RailSpec.default(ring_inner_radius=0.0045)
+    assert wider.ring_inner_radius == 0.0045 and wider.name == "default"
+    assert wider.control_points == RailSpec.default().control_points
+    assert RailSpec.default().ring_inner_radius != 0.0045
+
+
 def test_random_is_seeded_and_valid():
     a, b, c = RailSpec.random(5), RailSpec.random(5), RailSpec.random(6)
     assert a == b
@@ -215,13 +222,3 @@ def test_impossible_rails_raise_scene_error():
             control_points=tuple(map(tuple, np.column_stack([x, np.zeros(6), np.full(6, 0.004)])))
         )
     assert issubclass(SceneError, ValueError)
-
-
-def test_geometry_does_not_import_mujoco():
-    code = (
-        "import sys, ringrail.geometry as g, ringrail.geometry.families as f; "
-        "g.Rail(g.RailSpec.default()); f.sample('spatial', 'hard', 3); "
-        "print('mujoco' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
