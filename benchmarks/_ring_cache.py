@@ -22,13 +22,15 @@ class RingScenario:
     Attributes:
         operator: teleoperator preset.
         n_failed: exact number of failed demonstrations (a "mix"), or None: as they come.
-        rail_seed: ``RailSpec.random(random_state=rail_seed)``, or None for the default rail.
+        rail_seed: ``RailSpec.random(random_state=rail_seed)`` for an int, a named rail
+            (``"family:difficulty:seed"``, e.g. ``"omega:easy:1000"``) for a string, or
+            None for the default rail.
         n_demos: demonstrations per set.
     """
 
     operator: str = "study"
     n_failed: int | None = None
-    rail_seed: int | None = None
+    rail_seed: int | str | None = None
     n_demos: int = 5
 
     @property
@@ -46,9 +48,13 @@ class RingScenario:
 
 
 def _rail_dict(rail_seed):
-    from ringrail.geometry import RailSpec
+    from ringrail.geometry import RailSpec, as_rail_spec
 
-    return None if rail_seed is None else RailSpec.random(random_state=rail_seed).to_dict()
+    if rail_seed is None:
+        return None
+    if isinstance(rail_seed, str):
+        return as_rail_spec(rail_seed).to_dict()
+    return RailSpec.random(random_state=rail_seed).to_dict()
 
 
 def demo_file(scenario: RingScenario, seed: int, cache_dir) -> Path:

@@ -86,9 +86,10 @@ def main(argv=None) -> int:
     p.add_argument(
         "--rails",
         nargs="+",
-        type=int,
+        type=lambda v: int(v) if v.isdigit() else v,
         default=None,
-        help="RailSpec.random seeds (default: the built-in rail)",
+        help="RailSpec.random seeds or rail names such as omega:easy:1000 "
+        "(default: the built-in rail)",
     )
     p.add_argument(
         "--learner",
