@@ -442,7 +442,7 @@ class RingRailEnv(gym.Env):
                 f"action_mode={self.action_mode!r}, "
                 f"got shape {a.shape!r}: {action!r}"
             )
-        a = a.astype(float)  # a copy: the caller's array is never kept or changed
+        a = a.astype(float, copy=False)
         if not np.isfinite(a).all():  # no reduction: a sum of huge finite entries overflows
             raise InvalidParameterError(f"action must be finite, got {action!r}")
         return a
