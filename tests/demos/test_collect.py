@@ -38,6 +38,7 @@ def novice_set(env):
     return collect_demos(env, ScriptedTeleoperator.from_preset("novice"), 3, seed=0)
 
 
+@pytest.mark.slow
 def test_same_seed_identical_demoset(env, tmp_path):
     a = collect_demos(
         env, ScriptedTeleoperator.from_preset("study", random_state=1), 2, seed=7, max_steps=60
@@ -53,6 +54,7 @@ def test_same_seed_identical_demoset(env, tmp_path):
     assert load_demos(tmp_path / "a.h5") == a
 
 
+@pytest.mark.slow
 def test_records_and_metadata(env, novice_set):
     u = env.unwrapped
     m = novice_set.meta
@@ -75,6 +77,7 @@ def test_records_and_metadata(env, novice_set):
         assert np.all(np.diff(d.progress) > -0.05)  # moves forward along the rail
 
 
+@pytest.mark.slow
 def test_labels_agree_with_replay_in_a_fresh_env(novice_set, tmp_path):
     # The fresh env is rebuilt from the saved file's metadata alone.
     save_demos(novice_set, tmp_path / "novice.h5")
@@ -92,6 +95,7 @@ def test_labels_agree_with_replay_in_a_fresh_env(novice_set, tmp_path):
     assert any(d.failed for d in novice_set)  # the comparison covered contact steps
 
 
+@pytest.mark.slow
 def test_instrument_disturbances_replay_with_the_recorded_wrench():
     env = _env(max_steps=250)
     try:
@@ -116,6 +120,7 @@ def expert_set(env):
     return collect_demos(env, ScriptedTeleoperator.from_preset("expert"), 3, seed=0)
 
 
+@pytest.mark.slow
 def test_expert_never_touches(expert_set):
     ds = expert_set
     assert not any(d.failed for d in ds)
@@ -123,6 +128,7 @@ def test_expert_never_touches(expert_set):
     assert min(d.min_clearance for d in ds) > 0.0005
 
 
+@pytest.mark.slow
 def test_novice_fails_in_hard_places(env, novice_set):
     assert all(d.failed for d in novice_set)
     loc = contact_localisation(novice_set, env.unwrapped.rail)
@@ -210,7 +216,7 @@ def test_collect_cli_end_to_end(tmp_path, capsys):
 
 def test_bad_arguments(env):
     op = ScriptedTeleoperator.from_preset("expert")
-    with pytest.raises(ValueError, match="n must be a positive integer"):
+    with pytest.raises(ValueError, match=r"n must be an int in the range \[1, inf\)"):
         collect_demos(env, op, 0, seed=0)
     with pytest.raises(ValueError, match="seed must be"):
         collect_demos(env, op, 1, seed=-1)
@@ -222,6 +228,7 @@ def test_bad_arguments(env):
     joint.close()
 
 
+@pytest.mark.slow
 def test_delta_mode_records_the_same_motion(env):
     delta = gym.make("ringrail/RingRail-v0", action_mode="delta", max_episode_steps=3000)
     try:

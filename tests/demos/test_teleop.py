@@ -9,17 +9,8 @@ import pytest
 
 from ringrail.demos import OPERATOR_PRESETS, ScriptedTeleoperator, TeleopParams
 
+from .helpers import QUIET
 from .kinematic_env import KinematicRingEnv
-
-QUIET = dict(
-    speed_variation=0.0,
-    tremor_pos=0.0,
-    tremor_rot=0.0,
-    drift_sigma=0.0,
-    tilt_sigma=0.0,
-    tilt_bias=0.0,
-    disturbance_rate=0.0,
-)
 
 
 def _run(env, op, n_steps, seed=0, random_state=None):
@@ -42,6 +33,7 @@ def env():
     return KinematicRingEnv()
 
 
+@pytest.mark.slow
 def test_noise_free_operator_threads_the_whole_rail(env):
     op = ScriptedTeleoperator(
         TeleopParams(speed=0.03, curvature_slowdown=0.03, lookahead=0.2, lag_tau=0.15, **QUIET)
@@ -52,6 +44,7 @@ def test_noise_free_operator_threads_the_whole_rail(env):
     np.testing.assert_allclose(np.linalg.norm(actions[:, 3:], axis=1), 1.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_lag_cuts_corners_in_proportion_to_speed(env):
     # The model's mechanism for failures in bends: cross-track error grows with speed.
     errs = []
@@ -89,7 +82,7 @@ def test_bad_use_raises(env):
         ScriptedTeleoperator.from_preset("pro")
     with pytest.raises(ValueError, match="unknown teleoperator parameters"):
         ScriptedTeleoperator(speeed=1.0)
-    with pytest.raises(ValueError, match="speed must be a positive"):
+    with pytest.raises(ValueError, match=r"speed must be a finite number in the range \(0, inf\)"):
         TeleopParams(speed=0.0)
     with pytest.raises(ValueError, match="disturbance_target"):
         TeleopParams(disturbance_target="hand")
@@ -166,6 +159,7 @@ def test_orientation_error_is_a_tilt_of_the_ring_with_the_documented_std():
     assert rho == pytest.approx(np.exp(-1), abs=0.1)
 
 
+@pytest.mark.slow
 def test_speed_variation_is_a_mean_one_log_normal_modulation():
     env = KinematicRingEnv(dt=0.02)
     op = ScriptedTeleoperator(

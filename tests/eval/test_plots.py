@@ -59,6 +59,7 @@ def test_paths_figure_shows_the_height_of_a_spatial_rail(tmp_path, monkeypatch):
     assert (tmp_path / "p.png").stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_every_figure_is_written(tmp_path):
     s = np.linspace(0, 1, 80)
     rail = np.column_stack([0.1 * s, 0.02 * np.sin(6 * s), np.full_like(s, 0.03)])
