@@ -169,10 +169,15 @@ def bench_construct(n: int = 5) -> tuple[float, float]:
 
 
 def bench_execute(trials: int, speed: float = 0.015) -> dict:
-    """``execute`` of the whole default rail at ``speed`` m/s against the same number of raw
-    ``mj_step`` calls from the same start state (adjacent, so both see the same load)."""
+    """``execute`` of the whole default rail at ``speed`` m/s against raw ``mj_step`` calls
+    from the same start state (adjacent, so both see the same load): the same number of
+    substeps replaying the controls the rollout applied (the same physics), and, as before,
+    free-running with the arm's reset controls."""
+    from unittest import mock
+
     import mujoco
 
+    from ringrail.envs import arm as arm_module
     from ringrail.envs.ring_rail_v0 import RingRailEnv
 
     env = RingRailEnv(action_mode="pose")
@@ -180,7 +185,13 @@ def bench_execute(trials: int, speed: float = 0.015) -> dict:
     n = int((r.s_end - r.s_start) / (speed * env.dt))
     traj = r.threaded_pose(np.linspace(r.s_start, r.s_end, n))
     m, d = env.model, env.data
-    ex_t, phys_t = [], []
+    # One untimed run records the controls the rollout applies (one row per substep).
+    rollout = arm_module.mj_rollout.rollout
+    with mock.patch.object(arm_module.mj_rollout, "rollout", wraps=rollout) as spy:
+        env.reset(seed=0, options={"init_noise": 0.0})
+        env.execute(traj)
+    periods = spy.call_args.args[3][:: env.frame_skip]  # constant within a control period
+    ex_t, replay_t, free_t = [], [], []
     for _ in range(trials):
         env.reset(seed=0, options={"init_noise": 0.0})
         t0 = time.perf_counter()
@@ -188,17 +199,27 @@ def bench_execute(trials: int, speed: float = 0.015) -> dict:
         ex_t.append(time.perf_counter() - t0)
         env.reset(seed=0, options={"init_noise": 0.0})
         t0 = time.perf_counter()
+        for ctrl in periods:
+            d.ctrl[:] = ctrl
+            for _ in range(env.frame_skip):
+                mujoco.mj_step(m, d)
+        replay_t.append(time.perf_counter() - t0)
+        env.reset(seed=0, options={"init_noise": 0.0})
+        t0 = time.perf_counter()
         for _ in range(n * env.frame_skip):
             mujoco.mj_step(m, d)
-        phys_t.append(time.perf_counter() - t0)
+        free_t.append(time.perf_counter() - t0)
     env.close()
-    ratios = [a / b for a, b in zip(ex_t, phys_t)]
+    ratios = [a / b for a, b in zip(ex_t, replay_t)]
+    free_ratios = [a / b for a, b in zip(ex_t, free_t)]
     return {
         "steps": n,
         "execute_s": statistics.median(ex_t),
-        "mj_step_s": statistics.median(phys_t),
+        "mj_step_s": statistics.median(replay_t),
+        "free_s": statistics.median(free_t),
         "overhead": statistics.median(ratios),
         "overhead_min": min(ratios),
+        "free_overhead": statistics.median(free_ratios),
     }
 
 
@@ -292,9 +313,13 @@ def main(argv=None) -> int:
     print(
         f"execute(whole default rail at 1.5 cm/s, {x['steps']} steps): "
         f"{x['execute_s'] * 1e3:.0f} ms median; "
-        f"raw mj_step x {x['steps']} x frame_skip from the same state: "
-        f"{x['mj_step_s'] * 1e3:.0f} ms; "
+        f"raw mj_step x {x['steps']} x frame_skip from the same state replaying its "
+        f"controls: {x['mj_step_s'] * 1e3:.0f} ms; "
         f"overhead {x['overhead']:.2f}x median, {x['overhead_min']:.2f}x best trial"
+    )
+    print(
+        f"  against free-running raw mj_steps (arm holding its reset pose): "
+        f"{x['free_s'] * 1e3:.0f} ms; overhead {x['free_overhead']:.2f}x median"
     )
     reacher = bench_reacher(args.steps, args.trials)
     print(f"Gymnasium Reacher-v5 (same run, same core): {reacher:.0f} steps/s")
