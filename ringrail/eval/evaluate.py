@@ -352,7 +352,7 @@ def write_seed_videos(config: EvalConfig, arrays: dict, video_dir: str | os.Path
     The recorded joint positions of each rollout (``arrays["rollouts"][name]["qpos"]``,
     shape (T, 6)) are replayed in a fresh rendering environment of the seed's rail, so
     the frames show exactly the rollouts that were scored
-    (:func:`ringrail.eval.rollout.iter_rollout_frames`).
+    (:func:`ringrail.eval.rollout.iter_lockstep_frames`).
 
     Args:
         config: the scenario (video size, camera, frame stride, the rail or demo file).
@@ -377,20 +377,16 @@ def write_seed_videos(config: EvalConfig, arrays: dict, video_dir: str | os.Path
         from ringrail.demos import load_demos
 
         demo_meta = dict(load_demos(config.demos).meta)
-    from ringrail.eval.video import hstack_videos, write_rollout_videos
+    from ringrail.eval.video import write_rollout_videos
 
     video_dir = Path(video_dir)
     env = _make_env(config, _rail_spec(config, demo_meta), render=True, demo_meta=demo_meta)
     try:
         env.reset(seed=0)  # valid state for every body the replay does not set
-        names = write_rollout_videos(env, rollouts, video_dir, config)
+        return write_rollout_videos(env, rollouts, video_dir, config)
     finally:
-        env.close()  # its GL contexts, before ffmpeg decodes three videos at once
+        env.close()  # its GL contexts
         release_free_memory()
-    if len(names) > 1:
-        hstack_videos([video_dir / n for n in names], video_dir / "comparison.mp4")
-        names.append("comparison.mp4")
-    return names
 
 
 def completion_threshold(config: EvalConfig, rail) -> float:

@@ -8,13 +8,13 @@ near). The last target is then held for ``settle_time`` seconds (default 0.5 s),
 robot finishing its motion would, so that the controller's lag does not cut the rail's
 end short; those steps are scored like the others. Per step it records the reached pose,
 the contact flag (the LED), clearance, progress and tracking error; videos replay the
-recorded joint positions (:func:`iter_rollout_frames`).
+recorded joint positions (:func:`iter_lockstep_frames`).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +24,7 @@ from ringrail.eval.metrics import rollout_metrics
 
 __all__ = [
     "Rollout",
+    "iter_lockstep_frames",
     "iter_rollout_frames",
     "render_rollout",
     "reproduction_steps",
@@ -168,11 +169,7 @@ def iter_rollout_frames(
 ) -> Iterator[np.ndarray]:
     """Frames of a recorded rollout, replayed from its joint positions, one at a time.
 
-    Replaying the recorded ``qpos`` (kinematically, ``mj_forward``) rather than
-    re-simulating guarantees that the video shows exactly the rollout that was scored.
-    The contact LED and a caption are painted on every frame; with ``close_up`` a second
-    camera that follows the ring (centred on the ring, 4 cm away) is shown as an inset
-    in the bottom-right corner, its border red while the ring touches the wire.
+    One rollout of :func:`iter_lockstep_frames` (see there).
 
     Args:
         env: the environment the rollout ran in, with ``render_mode="rgb_array"``.
@@ -183,6 +180,36 @@ def iter_rollout_frames(
 
     Yields:
         (H, W, 3) uint8 frames.
+    """
+    for frames in iter_lockstep_frames(env, {label: rollout}, frame_stride, close_up):
+        yield frames[label]
+
+
+def iter_lockstep_frames(
+    env, rollouts: Mapping[str, Rollout], frame_stride: int = 1, close_up: bool = True
+) -> Iterator[dict[str, np.ndarray]]:
+    """Frames of several recorded rollouts in step, replayed from their joint positions.
+
+    Replaying the recorded ``qpos`` (kinematically, ``mj_forward``) rather than
+    re-simulating guarantees that the video shows exactly the rollout that was scored, and
+    lets one environment show several rollouts frame by frame (each frame sets the whole
+    replayed state), so a side-by-side comparison is assembled from the rendered frames.
+    The contact LED and a caption (the rollout's name and time) are painted on every
+    frame; with ``close_up`` a second camera that follows the ring (centred on the ring,
+    4 cm away) is rendered at the inset's size and shown in the bottom-right corner, its
+    border red while the ring touches the wire.
+
+    Args:
+        env: the environment the rollouts ran in, with ``render_mode="rgb_array"``.
+        rollouts: caption → record; the yielded dicts keep this order.
+        frame_stride: render every k-th control step (k >= 1); each rollout's last step is
+            always shown.
+        close_up: add the inset.
+
+    Yields:
+        For frame index i = 0, 1, ... up to the longest rollout's frame count: caption →
+        (H, W, 3) uint8 frame, for the rollouts that have an i-th frame (a rollout that
+        has ended is absent).
     """
     import mujoco
 
@@ -196,35 +223,44 @@ def iter_rollout_frames(
         raise InvalidParameterError(
             f"frame_stride must be a positive integer, got {frame_stride!r}"
         )
+    steps = {}
+    for name, ro in rollouts.items():
+        idx = list(range(0, len(ro.t), frame_stride))
+        if idx[-1] != len(ro.t) - 1:
+            idx.append(len(ro.t) - 1)
+        steps[name] = idx
     u = env.unwrapped
-    idx = list(range(0, len(rollout.t), frame_stride))
-    if idx[-1] != len(rollout.t) - 1:
-        idx.append(len(rollout.t) - 1)
     qadr = np.asarray(u.qpos_adr, dtype=int)
     renderer = camera = None
     try:
-        for k in idx:
-            contact = bool(rollout.contact[k])
-            u.set_led(contact)  # the scene's own LED geom, seen by the overview camera
-            u.data.qpos[qadr] = rollout.qpos[k]
-            u.data.qvel[:] = 0.0
-            mujoco.mj_forward(u.model, u.data)
-            frame = np.asarray(env.render(), dtype=np.uint8)
-            if close_up:
-                if renderer is None:
-                    h, w = frame.shape[:2]
-                    renderer = mujoco.Renderer(
-                        u.model,
-                        height=max(8, (h * 2 // 5) // 2 * 2),
-                        width=max(8, (w * 2 // 5) // 2 * 2),
-                    )
-                    camera = mujoco.MjvCamera()
-                    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-                    camera.distance, camera.azimuth, camera.elevation = 0.04, 90.0, -35.0
-                camera.lookat[:] = rollout.pose[k, :3]
-                renderer.update_scene(u.data, camera=camera)
-                frame = inset(frame, renderer.render(), contact)
-            yield annotate_frame(frame, contact, label, float(rollout.t[k]))
+        for i in range(max(len(idx) for idx in steps.values())):
+            frames = {}
+            for name, ro in rollouts.items():
+                if i >= len(steps[name]):
+                    continue
+                k = steps[name][i]
+                contact = bool(ro.contact[k])
+                u.set_led(contact)  # the scene's own LED geom, seen by the overview camera
+                u.data.qpos[qadr] = ro.qpos[k]
+                u.data.qvel[:] = 0.0
+                mujoco.mj_forward(u.model, u.data)
+                frame = np.asarray(env.render(), dtype=np.uint8)
+                if close_up:
+                    if renderer is None:
+                        h, w = frame.shape[:2]
+                        renderer = mujoco.Renderer(
+                            u.model,
+                            height=max(8, (h * 2 // 5) // 2 * 2),
+                            width=max(8, (w * 2 // 5) // 2 * 2),
+                        )
+                        camera = mujoco.MjvCamera()
+                        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+                        camera.distance, camera.azimuth, camera.elevation = 0.04, 90.0, -35.0
+                    camera.lookat[:] = ro.pose[k, :3]
+                    renderer.update_scene(u.data, camera=camera)
+                    frame = inset(frame, renderer.render(), contact)
+                frames[name] = annotate_frame(frame, contact, name, float(ro.t[k]))
+            yield frames
     finally:
         if renderer is not None:
             renderer.close()

@@ -2,8 +2,8 @@
 
 Frames are (H, W, 3) uint8 RGB arrays. Nothing holds a whole video in memory: each
 frame goes to the encoder (H.264, x264 preset ``veryfast``) as soon as it is rendered,
-and the side-by-side comparison is assembled by ffmpeg's ``hstack`` filter from the
-per-learner files, without rendering again. The ffmpeg child writes to a hidden
+and the side-by-side comparison is encoded from the same rendered frames, in the same pass
+(:func:`write_rollout_videos`). The ffmpeg child writes to a hidden
 temporary (renamed into place only after it exits cleanly) and is killed with its parent,
 so ``kill -9`` leaves neither a growing file nor an orphaned encoder.
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 import contextlib
 import os
 import subprocess
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +29,6 @@ from ringrail.eval._procs import die_with_parent
 __all__ = [
     "VideoWriter",
     "annotate_frame",
-    "hstack_videos",
     "inset",
     "write_rollout_videos",
     "write_video",
@@ -40,9 +39,10 @@ _LED_OFF = np.array([60, 60, 60], np.uint8)
 #: x264 settings: ``veryfast`` encodes ~3x faster than the default ``medium`` at a few
 #: per cent larger files, which are small anyway (tens of kB per second of video).
 X264_ARGS = ("-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p")
-#: One thread per decoder and for the encoder: measured on two cores, the montage of three
-#: 480x360 videos takes as long and ffmpeg's peak resident memory drops from 122 to 95 MB
-#: (these videos are small; the run's memory budget is not).
+#: One thread per encoder: four run at once beside the renderer on two cores, and x264's
+#: frame threads each hold frames (measured on an earlier three-input montage: ffmpeg's
+#: peak resident memory 122 -> 95 MB, as fast); these videos are small, the run's memory
+#: budget is not.
 THREADS = ("-threads", "1")
 
 
@@ -260,58 +260,16 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: floa
     return Path(path)
 
 
-def hstack_videos(inputs: Sequence[str | os.PathLike], path: str | os.PathLike) -> Path:
-    """Montage videos of one height left to right (shorter ones hold their last frame).
+def write_rollout_videos(
+    env, rollouts: dict, video_dir: Path, config, comparison: str | None = "comparison.mp4"
+) -> list[str]:
+    """One video per learner (the overview with the close-up inset) and a side-by-side one.
 
-    Decodes and re-encodes the given files with ffmpeg's ``hstack``; nothing is rendered.
-
-    Returns:
-        The path written.
-    """
-    import imageio_ffmpeg
-
-    if len(inputs) < 2:
-        raise InvalidParameterError(f"inputs must name at least two videos, got {list(inputs)!r}")
-    with atomic_path(path) as tmp:
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y"]
-        for p in inputs:
-            cmd += [*THREADS, "-i", os.fspath(p)]
-        # tpad clones each stream's last frame so every panel is shown to the longest's end.
-        chains = "".join(f"[{i}:v]tpad=stop=-1:stop_mode=clone[v{i}];" for i in range(len(inputs)))
-        pads = "".join(f"[v{i}]" for i in range(len(inputs)))
-        cmd += [
-            "-filter_complex",
-            f"{chains}{pads}hstack=inputs={len(inputs)}:shortest=1[out]",
-            "-map",
-            "[out]",
-            "-an",
-            *X264_ARGS,
-            *THREADS,
-            "-f",
-            "mp4",
-            os.fspath(tmp),
-        ]
-        longest = max(_n_frames(p) for p in inputs)
-        cmd[-3:-3] = ["-frames:v", str(longest)]
-        done = subprocess.run(
-            cmd, stdin=subprocess.DEVNULL, capture_output=True, preexec_fn=die_with_parent
-        )
-        if done.returncode != 0:
-            raise OutputPathError(
-                f"{os.fspath(path)!r}: ffmpeg failed: "
-                f"{done.stderr.decode(errors='replace').strip()[-500:]}"
-            )
-    return Path(path)
-
-
-def _n_frames(path) -> int:
-    import imageio_ffmpeg
-
-    return int(imageio_ffmpeg.count_frames_and_secs(os.fspath(path))[0])
-
-
-def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[str]:
-    """One video per learner: the overview with the close-up inset.
+    The rollouts are rendered in step (:func:`~ringrail.eval.rollout.iter_lockstep_frames`)
+    and every frame goes to its learner's encoder and, placed left to right, to the
+    comparison's encoder, so the comparison costs neither a decode of the learners' files
+    nor a second rendering; a rollout that has ended holds its last frame there. The
+    files are committed together: an error leaves none of them.
 
     Args:
         env: an environment of the rollouts' rail with ``render_mode="rgb_array"``.
@@ -320,17 +278,33 @@ def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[s
         video_dir: the directory to write into.
         config: an :class:`~ringrail.eval.evaluate.EvalConfig` (``frame_stride``,
             ``video_fps``).
+        comparison: file name of the side-by-side video (written when there are at least
+            two rollouts), or None for none.
 
     Returns:
-        The file names written, relative to ``video_dir``.
+        The file names written, relative to ``video_dir`` (the learners' in order, then the
+        comparison).
     """
-    from ringrail.eval.rollout import iter_rollout_frames
+    from ringrail.eval.rollout import iter_lockstep_frames
 
+    if comparison is not None and comparison in {f"{name}.mp4" for name in rollouts}:
+        raise InvalidParameterError(f"comparison {comparison!r} is also a learner's video")
     fps = config.video_fps or 1.0 / (env.unwrapped.dt * config.frame_stride)
-    names = []
-    for name, ro in rollouts.items():
-        write_video(
-            video_dir / f"{name}.mp4", iter_rollout_frames(env, ro, config.frame_stride, name), fps
-        )
-        names.append(f"{name}.mp4")
+    names = [f"{name}.mp4" for name in rollouts]
+    with contextlib.ExitStack() as stack:
+        writers = {
+            name: stack.enter_context(VideoWriter(Path(video_dir) / file, fps))
+            for name, file in zip(rollouts, names)
+        }
+        both = None
+        if comparison is not None and len(rollouts) > 1:
+            both = stack.enter_context(VideoWriter(Path(video_dir) / comparison, fps))
+            names.append(comparison)
+        last: dict[str, np.ndarray] = {}
+        for frames in iter_lockstep_frames(env, rollouts, config.frame_stride):
+            for name, frame in frames.items():
+                writers[name].append(frame)
+            last.update(frames)
+            if both is not None:
+                both.append(np.hstack([last[name] for name in rollouts]))
     return names

@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from ringrail.eval import report
-from ringrail.eval.video import VideoWriter, annotate_frame, hstack_videos, inset, write_video
+from ringrail.eval.video import (
+    VideoWriter,
+    annotate_frame,
+    inset,
+    write_rollout_videos,
+    write_video,
+)
 
 
 def _results():
@@ -116,19 +122,6 @@ def test_video_decodes_with_expected_count_and_size(tmp_path):
     assert math.isclose(iio.immeta(tmp_path / "v.mp4")["fps"], 10.0)
 
 
-def test_hstack_holds_the_shorter_video_and_does_not_rescale(tmp_path):
-    dark = [np.full((40, 48, 3), 20, np.uint8)] * 9
-    light = [np.full((40, 32, 3), 220, np.uint8)] * 4
-    write_video(tmp_path / "a.mp4", dark, fps=10)
-    write_video(tmp_path / "b.mp4", light, fps=10)
-    hstack_videos([tmp_path / "a.mp4", tmp_path / "b.mp4"], tmp_path / "ab.mp4")
-    both = iio.imread(tmp_path / "ab.mp4")
-    assert both.shape == (9, 40, 80, 3)
-    assert both[8, :, 48:].mean() > 200 and both[8, :, :48].mean() < 40  # last frame held
-    with pytest.raises(ValueError, match="at least two"):
-        hstack_videos([tmp_path / "a.mp4"], tmp_path / "x.mp4")
-
-
 def test_inset_border_shows_contact():
     frame = np.zeros((60, 80, 3), np.uint8)
     close = np.full((20, 30, 3), 7, np.uint8)
@@ -147,25 +140,29 @@ def test_writer_error_inside_block_leaves_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_replayed_frames_depend_only_on_the_recorded_rollout(session_env):
-    # The videos are rendered after the run, in a fresh environment, from the stored joint
-    # positions: the frames must not depend on the state the environment was left in.
+def _short_rollout(env, n=12):
+    """A recorded rollout of ``n`` steps moving the tip 4 mm along x, as the videos see it."""
     from types import SimpleNamespace
 
-    from ringrail.eval.rollout import render_rollout
-
-    env = session_env(render_mode="rgb_array", width=96, height=72, action_mode="pose")
     _, info = env.reset(seed=0, options={"init_noise": 0.0})
-    n = 12
     traj = np.tile(info["tip_pose"], (n, 1))
-    traj[:, 0] += np.linspace(0.0, 0.004, n)  # 4 mm along x
+    traj[:, 0] += np.linspace(0.0, 0.004, n)
     rec = env.unwrapped.execute(traj)
-    ro = SimpleNamespace(
+    return SimpleNamespace(
         t=np.arange(n) * env.unwrapped.dt,
         contact=rec["contact"],
         pose=rec["pose"],
         qpos=rec["qpos"],
     )
+
+
+def test_replayed_frames_depend_only_on_the_recorded_rollout(session_env):
+    # The videos are rendered after the run, in a fresh environment, from the stored joint
+    # positions: the frames must not depend on the state the environment was left in.
+    from ringrail.eval.rollout import render_rollout
+
+    env = session_env(render_mode="rgb_array", width=96, height=72, action_mode="pose")
+    ro = _short_rollout(env)
     after_run = render_rollout(env, ro, frame_stride=4, label="x")
     env.reset(seed=7)  # another state: initial noise, the ring elsewhere
     fresh = render_rollout(env, ro, frame_stride=4, label="x")
@@ -173,3 +170,44 @@ def test_replayed_frames_depend_only_on_the_recorded_rollout(session_env):
     for a, b in zip(after_run, fresh):
         np.testing.assert_array_equal(a, b)
     assert not np.array_equal(after_run[0], after_run[-1])  # the replay moves the arm
+
+
+def test_lockstep_videos_and_comparison_in_one_pass(session_env, tmp_path):
+    # Rendered in step, each learner's frames are exactly its own replay's; the comparison
+    # is those frames left to right, the shorter rollout holding its last frame.
+    from types import SimpleNamespace
+
+    from ringrail.eval.rollout import iter_lockstep_frames, render_rollout
+
+    env = session_env(render_mode="rgb_array", width=96, height=72, action_mode="pose")
+    long = _short_rollout(env)
+    short = SimpleNamespace(**{k: v[:5] for k, v in vars(long).items()})  # steps 0 and 4
+    short.qpos = short.qpos[::-1].copy()  # another motion: the arm goes back
+    assert not long.contact.any()
+    short.contact = np.ones(5, bool)  # b's LED and inset border are red, a's are not
+    rollouts = {"a": long, "b": short}
+    steps = list(iter_lockstep_frames(env, rollouts, frame_stride=4))
+    assert [list(f) for f in steps] == [["a", "b"], ["a", "b"], ["a"], ["a"]]  # 0 4 8 11
+    for name, ro in rollouts.items():
+        alone = render_rollout(env, ro, frame_stride=4, label=name)
+        with_other = [f[name] for f in steps if name in f]
+        assert len(alone) == len(with_other)
+        for x, y in zip(alone, with_other):
+            np.testing.assert_array_equal(x, y)
+
+    config = SimpleNamespace(frame_stride=4, video_fps=10.0)
+    names = write_rollout_videos(env, rollouts, tmp_path, config)
+    assert names == ["a.mp4", "b.mp4", "comparison.mp4"]
+    a, b = iio.imread(tmp_path / "a.mp4"), iio.imread(tmp_path / "b.mp4")
+    both = iio.imread(tmp_path / "comparison.mp4")
+    assert a.shape == (4, 72, 96, 3) and b.shape == (2, 72, 96, 3)
+    assert both.shape == (4, 72, 192, 3)
+    err = lambda x, y: float(np.abs(x.astype(float) - y).mean())  # noqa: E731 (lossy codec)
+    a_last, b_last = steps[3]["a"], steps[1]["b"]
+    held, left = both[3, :, 96:], both[3, :, :96]
+    assert 2 * err(held, b_last) < err(held, a_last)  # b's last frame held, red LED and all
+    assert 2 * err(left, a_last) < err(left, b_last)
+
+    with pytest.raises(ValueError, match="comparison"):
+        write_rollout_videos(env, rollouts, tmp_path / "x", config, comparison="a.mp4")
+    assert not (tmp_path / "x").exists()
