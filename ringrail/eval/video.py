@@ -2,8 +2,8 @@
 
 Frames are (H, W, 3) uint8 RGB arrays. Nothing holds a whole video in memory: each
 frame goes to the encoder (H.264, x264 preset ``veryfast``) as soon as it is rendered,
-and the side-by-side comparison is assembled by ffmpeg's ``hstack`` filter from the
-per-learner files, without rendering again. The ffmpeg child writes to a hidden
+and the side-by-side comparison is encoded from the same rendered frames, in the same pass
+(:func:`write_rollout_videos`). The ffmpeg child writes to a hidden
 temporary (renamed into place only after it exits cleanly) and is killed with its parent,
 so ``kill -9`` leaves neither a growing file nor an orphaned encoder.
 
@@ -29,7 +29,6 @@ from ringrail.eval._procs import die_with_parent
 __all__ = [
     "VideoWriter",
     "annotate_frame",
-    "hstack_videos",
     "inset",
     "write_rollout_videos",
     "write_video",
@@ -39,10 +38,20 @@ _LED_ON = np.array([255, 30, 30], np.uint8)
 _LED_OFF = np.array([60, 60, 60], np.uint8)
 #: x264 settings: ``veryfast`` encodes ~3x faster than the default ``medium`` at a few
 #: per cent larger files, which are small anyway (tens of kB per second of video).
-X264_ARGS = ("-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p")
-#: One thread per decoder and for the encoder: measured on two cores, the montage of three
-#: 480x360 videos takes as long and ffmpeg's peak resident memory drops from 122 to 95 MB
-#: (these videos are small; the run's memory budget is not).
+X264_ARGS = (
+    "-c:v",
+    "libx264",
+    "-preset",
+    "veryfast",
+    "-crf",
+    "23",
+    "-pix_fmt",
+    "yuv420p",
+)
+#: One thread per encoder: four run at once beside the renderer on two cores, and x264's
+#: frame threads each hold frames (measured on an earlier three-input montage: ffmpeg's
+#: peak resident memory 122 -> 95 MB, as fast); these videos are small, the run's memory
+#: budget is not.
 THREADS = ("-threads", "1")
 
 
@@ -84,7 +93,10 @@ def annotate_frame(
         draw.text((4, 2), text, fill=(255, 255, 255))
     # The LED is drawn last so that a caption never hides it on small frames.
     draw.ellipse(
-        [cx - r, cy - r, cx + r, cy + r], fill=colour, outline=(255, 255, 255), width=max(1, r // 6)
+        [cx - r, cy - r, cx + r, cy + r],
+        fill=colour,
+        outline=(255, 255, 255),
+        width=max(1, r // 6),
     )
     return np.asarray(img)
 
@@ -120,25 +132,71 @@ class VideoWriter:
     Odd frame sizes are padded by one black row/column (yuv420p needs even sizes) instead
     of being rescaled, so a decoded frame has the rendered pixels.
 
+    With ``panels``, the frames are equally wide panels placed left to right, and the
+    same ffmpeg process also writes panel i, cropped out and cut after its frame count, to
+    its own file: one process encodes all of them (measured on a synthetic 1440x360
+    stream with three panels: 161 MB PSS against 270 MB for four processes).
+
     Args:
         path: the ``.mp4`` to write.
         fps: frames per second, > 0.
+        panels: optional (path, n_frames) per panel, left to right.
     """
 
-    def __init__(self, path: str | os.PathLike, fps: float):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        fps: float,
+        panels: Sequence[tuple[str | os.PathLike, int]] = (),
+    ):
         if not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
             raise InvalidParameterError(f"fps must be positive, got {fps!r}")
         self.path, self.fps = Path(path), float(fps)
+        self.panels = [(Path(p), int(n)) for p, n in panels]
+        if any(n < 1 for _, n in self.panels):
+            raise InvalidParameterError(f"panels need at least one frame each, got {panels!r}")
         self.n_frames = 0
         self._proc: subprocess.Popen | None = None
         self._shape: tuple[int, ...] | None = None
-        self._atomic = None
-        self._tmp: Path | None = None
+        self._stack: contextlib.ExitStack | None = None
+        self._tmp: list[Path] = []
 
     def __enter__(self) -> VideoWriter:
-        self._atomic = atomic_path(self.path)
-        self._tmp = self._atomic.__enter__()
+        with contextlib.ExitStack() as stack:
+            self._tmp = [
+                stack.enter_context(atomic_path(p))
+                for p in [self.path, *(p for p, _ in self.panels)]
+            ]
+            self._stack = stack.pop_all()
         return self
+
+    def _outputs(self, w: int) -> list[str]:
+        """ffmpeg's arguments after its input: the encoder(s) and the temporary file(s)."""
+        encode = ["-an", *X264_ARGS, *THREADS, "-f", "mp4"]
+        if not self.panels:
+            return [*encode, os.fspath(self._tmp[0])]
+        n = len(self.panels)
+        if w % (2 * n):
+            raise InvalidParameterError(
+                f"frames {w} pixels wide do not split into {n} panels of even width"
+            )
+        pw = w // n
+        graph = f"[0:v]split={n + 1}[all]" + "".join(f"[s{i}]" for i in range(n)) + ";"
+        graph += ";".join(
+            f"[s{i}]crop={pw}:ih:{i * pw}:0,trim=end_frame={k}[p{i}]"
+            for i, (_, k) in enumerate(self.panels)
+        )
+        args = [
+            "-filter_complex",
+            graph,
+            "-map",
+            "[all]",
+            *encode,
+            os.fspath(self._tmp[0]),
+        ]
+        for i, tmp in enumerate(self._tmp[1:]):
+            args += ["-map", f"[p{i}]", *encode, os.fspath(tmp)]
+        return args
 
     def _start(self, shape: tuple[int, ...]) -> None:
         import imageio_ffmpeg
@@ -160,12 +218,7 @@ class VideoWriter:
             f"{self.fps}",
             "-i",
             "-",
-            "-an",
-            *X264_ARGS,
-            *THREADS,
-            "-f",
-            "mp4",
-            os.fspath(self._tmp),
+            *self._outputs(w),
         ]
         self._proc = subprocess.Popen(
             cmd,
@@ -218,14 +271,14 @@ class VideoWriter:
                     proc.kill()
                     proc.wait()
         except BaseException as err:
-            self._atomic.__exit__(type(err), err, err.__traceback__)
+            self._stack.__exit__(type(err), err, err.__traceback__)
             raise
         finally:
             if proc is not None:
                 for stream in (proc.stdin, proc.stderr):
                     with contextlib.suppress(Exception):
                         stream.close()
-        self._atomic.__exit__(exc_type, exc, tb)
+        self._stack.__exit__(exc_type, exc, tb)
 
 
 def _widen_pipe(stream, frame_bytes: int) -> None:
@@ -260,58 +313,20 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: floa
     return Path(path)
 
 
-def hstack_videos(inputs: Sequence[str | os.PathLike], path: str | os.PathLike) -> Path:
-    """Montage videos of one height left to right (shorter ones hold their last frame).
+def write_rollout_videos(
+    env,
+    rollouts: dict,
+    video_dir: Path,
+    config,
+    comparison: str | None = "comparison.mp4",
+) -> list[str]:
+    """One video per learner (the overview with the close-up inset) and a side-by-side one.
 
-    Decodes and re-encodes the given files with ffmpeg's ``hstack``; nothing is rendered.
-
-    Returns:
-        The path written.
-    """
-    import imageio_ffmpeg
-
-    if len(inputs) < 2:
-        raise InvalidParameterError(f"inputs must name at least two videos, got {list(inputs)!r}")
-    with atomic_path(path) as tmp:
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y"]
-        for p in inputs:
-            cmd += [*THREADS, "-i", os.fspath(p)]
-        # tpad clones each stream's last frame so every panel is shown to the longest's end.
-        chains = "".join(f"[{i}:v]tpad=stop=-1:stop_mode=clone[v{i}];" for i in range(len(inputs)))
-        pads = "".join(f"[v{i}]" for i in range(len(inputs)))
-        cmd += [
-            "-filter_complex",
-            f"{chains}{pads}hstack=inputs={len(inputs)}:shortest=1[out]",
-            "-map",
-            "[out]",
-            "-an",
-            *X264_ARGS,
-            *THREADS,
-            "-f",
-            "mp4",
-            os.fspath(tmp),
-        ]
-        longest = max(_n_frames(p) for p in inputs)
-        cmd[-3:-3] = ["-frames:v", str(longest)]
-        done = subprocess.run(
-            cmd, stdin=subprocess.DEVNULL, capture_output=True, preexec_fn=die_with_parent
-        )
-        if done.returncode != 0:
-            raise OutputPathError(
-                f"{os.fspath(path)!r}: ffmpeg failed: "
-                f"{done.stderr.decode(errors='replace').strip()[-500:]}"
-            )
-    return Path(path)
-
-
-def _n_frames(path) -> int:
-    import imageio_ffmpeg
-
-    return int(imageio_ffmpeg.count_frames_and_secs(os.fspath(path))[0])
-
-
-def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[str]:
-    """One video per learner: the overview with the close-up inset.
+    The rollouts are rendered in step (:func:`~ringrail.eval.rollout.iter_lockstep_frames`)
+    and every frame goes to its learner's encoder and, placed left to right, to the
+    comparison's encoder, so the comparison costs neither a decode of the learners' files
+    nor a second rendering; a rollout that has ended holds its last frame there. The
+    files are committed together: an error leaves none of them.
 
     Args:
         env: an environment of the rollouts' rail with ``render_mode="rgb_array"``.
@@ -320,17 +335,47 @@ def write_rollout_videos(env, rollouts: dict, video_dir: Path, config) -> list[s
         video_dir: the directory to write into.
         config: an :class:`~ringrail.eval.evaluate.EvalConfig` (``frame_stride``,
             ``video_fps``).
+        comparison: file name of the side-by-side video (written when there are at least
+            two rollouts), or None for none.
 
     Returns:
-        The file names written, relative to ``video_dir``.
+        The file names written, relative to ``video_dir`` (the learners' in order, then the
+        comparison).
     """
-    from ringrail.eval.rollout import iter_rollout_frames
+    from ringrail.eval.rollout import iter_lockstep_frames
 
+    if comparison is not None and comparison in {f"{name}.mp4" for name in rollouts}:
+        raise InvalidParameterError(f"comparison {comparison!r} is also a learner's video")
     fps = config.video_fps or 1.0 / (env.unwrapped.dt * config.frame_stride)
-    names = []
-    for name, ro in rollouts.items():
-        write_video(
-            video_dir / f"{name}.mp4", iter_rollout_frames(env, ro, config.frame_stride, name), fps
-        )
-        names.append(f"{name}.mp4")
-    return names
+    names = [f"{name}.mp4" for name in rollouts]
+    lockstep = iter_lockstep_frames(env, rollouts, config.frame_stride)
+    if comparison is None or len(rollouts) < 2:
+        with contextlib.ExitStack() as stack:
+            writers = {
+                name: stack.enter_context(VideoWriter(Path(video_dir) / file, fps))
+                for name, file in zip(rollouts, names)
+            }
+            for frames in lockstep:
+                for name, frame in frames.items():
+                    writers[name].append(frame)
+        return names
+    # One encoder process for all four files (memory): it receives the comparison frames
+    # and crops each learner's panel out, cut after that learner's own frame count.
+    stride = config.frame_stride
+    counts = [
+        len(range(0, len(ro.t), stride)) + ((len(ro.t) - 1) % stride != 0)
+        for ro in rollouts.values()
+    ]
+    panels = [(Path(video_dir) / file, n) for file, n in zip(names, counts)]
+    last: dict[str, np.ndarray] = {}
+    with VideoWriter(Path(video_dir) / comparison, fps, panels=panels) as both:
+        for frames in lockstep:
+            last.update(frames)
+            both.append(np.hstack([_even(last[name]) for name in rollouts]))
+    return [*names, comparison]
+
+
+def _even(frame: np.ndarray) -> np.ndarray:
+    """Pad a (H, W, 3) frame by a black row/column to even sizes (yuv420p panels)."""
+    h, w = frame.shape[:2]
+    return np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0))) if h % 2 or w % 2 else frame
