@@ -37,12 +37,16 @@ __all__ = [
 _LED_ON = np.array([255, 30, 30], np.uint8)
 _LED_OFF = np.array([60, 60, 60], np.uint8)
 #: x264 settings: ``veryfast`` encodes ~3x faster than the default ``medium`` at a few
-#: per cent larger files, which are small anyway (tens of kB per second of video).
+#: per cent larger files, which are small anyway (tens of kB per second of video); no
+#: B-frames and no rate-control lookahead, because the frames x264 holds for them are most
+#: of its memory (four encoders at once count against the run's memory budget).
 X264_ARGS = (
     "-c:v",
     "libx264",
     "-preset",
     "veryfast",
+    "-x264-params",
+    "bframes=0:rc-lookahead=0",
     "-crf",
     "23",
     "-pix_fmt",
