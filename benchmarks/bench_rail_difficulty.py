@@ -14,8 +14,8 @@ per run), with a bootstrap comparison of adjacent levels.
 
 Prints one table row per family and level::
 
-    /work/tools/heavy python benchmarks/bench_rail_difficulty.py --rails 16 --demos 8
-    /work/tools/heavy python benchmarks/bench_rail_difficulty.py --rails 8 --levels hard \
+    python benchmarks/bench_rail_difficulty.py --rails 16 --demos 8
+    python benchmarks/bench_rail_difficulty.py --rails 8 --levels hard \
         --demos 0 --eval-seeds 1
 """
 

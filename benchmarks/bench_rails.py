@@ -15,7 +15,7 @@ file (written atomically every 10 rails) and seeds already in it are skipped, so
 run goes in resumable chunks, and the table covers every rail in the file::
 
     for first in $(seq 1000 100 1900); do
-        /work/tools/heavy python benchmarks/bench_rails.py --seeds 100 --first-seed $first \
+        python benchmarks/bench_rails.py --seeds 100 --first-seed $first \
             --json rails_1000.json
     done
 """
