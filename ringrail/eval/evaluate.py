@@ -22,6 +22,7 @@ change the demonstrations.
 
 from __future__ import annotations
 
+import numbers
 import os
 import time
 import traceback
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ringrail._validation import check_scalar
 from ringrail.errors import InvalidParameterError
 from ringrail.eval._procs import release_free_memory
 from ringrail.eval.demosets import collect, subseed
@@ -257,9 +259,7 @@ def evaluate_seed(
     from ringrail.eval.rollout import rollout_learner
     from ringrail.learners import make_learner
 
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidParameterError(f"seed must be a non-negative integer, got {seed!r}")
-    seed = int(seed)
+    seed = check_scalar(seed, "seed", numbers.Integral, min_val=0)
     t_start = time.perf_counter()
     cpu_start = time.process_time()
     demo_meta = None
@@ -447,12 +447,12 @@ def validate_seeds(seeds: Sequence[int]) -> list[int]:
     seeds = list(seeds)
     if not seeds:
         raise InvalidParameterError("seeds must not be empty")
-    for s in seeds:
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
-            raise InvalidParameterError(f"seeds must be non-negative integers, got {s!r}")
+    seeds = [
+        check_scalar(s, f"seeds[{i}]", numbers.Integral, min_val=0) for i, s in enumerate(seeds)
+    ]
     if len(set(seeds)) != len(seeds):
         raise InvalidParameterError(f"seeds must not repeat, got {seeds!r}")
-    return [int(s) for s in seeds]
+    return seeds
 
 
 def check_inputs(config: EvalConfig) -> None:

@@ -13,12 +13,14 @@ recorded joint positions (:func:`iter_lockstep_frames`).
 
 from __future__ import annotations
 
+import numbers
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ringrail._validation import check_scalar
 from ringrail.errors import InvalidParameterError
 from ringrail.eval.metrics import rollout_metrics
 
@@ -215,14 +217,7 @@ def iter_lockstep_frames(
 
     from ringrail.eval.video import annotate_frame, inset
 
-    if (
-        isinstance(frame_stride, bool)
-        or not isinstance(frame_stride, (int, np.integer))
-        or frame_stride < 1
-    ):
-        raise InvalidParameterError(
-            f"frame_stride must be a positive integer, got {frame_stride!r}"
-        )
+    frame_stride = check_scalar(frame_stride, "frame_stride", numbers.Integral, min_val=1)
     steps = {}
     for name, ro in rollouts.items():
         idx = list(range(0, len(ro.t), frame_stride))
