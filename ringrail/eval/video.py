@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ringrail._atomic import atomic_path
+from ringrail._validation import check_scalar
 from ringrail.errors import InvalidParameterError, OutputPathError
 from ringrail.eval._procs import die_with_parent
 
@@ -153,9 +154,8 @@ class VideoWriter:
         fps: float,
         panels: Sequence[tuple[str | os.PathLike, int]] = (),
     ):
-        if not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
-            raise InvalidParameterError(f"fps must be positive, got {fps!r}")
-        self.path, self.fps = Path(path), float(fps)
+        self.path = Path(path)
+        self.fps = check_scalar(fps, "fps", min_val=0.0, closed="neither")
         self.panels = [(Path(p), int(n)) for p, n in panels]
         if any(n < 1 for _, n in self.panels):
             raise InvalidParameterError(f"panels need at least one frame each, got {panels!r}")

@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from ringrail._validation import check_random_state, check_scalar
+from ringrail._validation import check_random_state, check_scalar, validate_params
 from ringrail.errors import InvalidParameterError, SceneError
 from ringrail.geometry import paths
 from ringrail.geometry.rail import Rail
@@ -247,8 +247,7 @@ def sample(
         raise InvalidParameterError(f"family must be one of {list(FAMILIES)!r}, got {family!r}")
     d = difficulty_value(difficulty)
     max_tries = check_scalar(max_tries, "max_tries", numbers.Integral, min_val=1)
-    if usable is not None and not callable(usable):
-        raise InvalidParameterError(f"usable must be None or a callable, got {usable!r}")
+    validate_params({"usable": usable}, {"usable": [None, "callable"]})
     level = difficulty if isinstance(difficulty, str) else f"{d:g}"
     if isinstance(random_state, numbers.Integral) and not isinstance(random_state, bool):
         seed = check_scalar(random_state, "random_state", numbers.Integral, min_val=0)

@@ -144,6 +144,8 @@ def test_sweep_writes_one_table(short_rail_json, tmp_path):
             "expert",
             "--n-demos",
             "2",
+            "--jobs",
+            "1",  # in this process (pools: test_same_seed_same_results_for_any_jobs)
             "--no-progress",
         ]
     )
@@ -221,6 +223,7 @@ def test_demos_file_is_used_for_every_seed(tmp_path):
         EvalConfig(demos=str(path), learners=("gmm", "proposed")),
         [0, 1],
         tmp_path / "out",
+        jobs=1,
         video=False,
         figures=False,
         progress=False,

@@ -1,4 +1,4 @@
-"""The Ray backend on a local Ray instance: the same records as the local pool.
+"""The Ray backend on a local Ray instance: the same records as a local run.
 
 Skipped when Ray is not installed (``pip install "ringrail[ray]"``; CI installs it). One
 Ray instance is started for the module: starting one takes seconds.
@@ -50,5 +50,5 @@ def test_ray_gives_the_records_of_the_local_pool(ray_instance, tmp_path):
     on_ray = run_tasks(tasks, backend="ray", store=store, progress=False)
     assert _same(local, on_ray)
     assert all(t.key in store for t in tasks)  # stored as they arrived
-    pool = run_tasks(tasks, jobs=2, progress=False)
-    assert _same(local, pool)
+    # The local pool gives the records of jobs=1 too: test_study2d's worker test (these
+    # cells) and test_evaluate_e2e's any-jobs test (a seed) check it, without Ray.

@@ -112,8 +112,9 @@ def test_video_decodes_with_expected_count_and_size(tmp_path):
     assert abs(float(video[4, :37].mean()) - 40.0) < 6.0  # the frame's own grey level
     with pytest.raises(ValueError, match="no frames"):
         write_video(tmp_path / "e.mp4", [], fps=10)
-    with pytest.raises(ValueError, match="fps"):
-        write_video(tmp_path / "e.mp4", frames, fps=0)
+    for fps in (0, True, float("nan")):
+        with pytest.raises(ValueError, match="fps must be a finite number"):
+            write_video(tmp_path / "e.mp4", frames, fps=fps)
     with pytest.raises(ValueError, match="shape"):
         write_video(tmp_path / "e.mp4", [frames[0], np.zeros((20, 20, 3), np.uint8)], fps=10)
     assert not (tmp_path / "e.mp4").exists() and not list(

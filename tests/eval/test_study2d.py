@@ -284,7 +284,7 @@ def test_worker_processes_give_the_same_numbers():
         ablation=False,
         learner_kwargs=kw,
     )
-    one = run_study(**common)["results"]["per_seed"]
+    one = run_study(jobs=1, **common)["results"]["per_seed"]  # in this process
     two = run_study(jobs=2, **common)["results"]["per_seed"]
     for a, b in zip(one, two, strict=True):
         assert (a["seed"], a["method"]) == (b["seed"], b["method"])

@@ -1,6 +1,7 @@
 """Rail families: determinism per seed, graded difficulty, names, exact feasibility checks."""
 
 import ast
+import functools
 import pathlib
 
 import numpy as np
@@ -27,8 +28,14 @@ def test_family_sampling_is_deterministic_per_seed(family):
     assert rail.summary["min_bend_radius"] >= a.ring_core_radius
 
 
+@functools.cache
+def _summary(family, level, seed):
+    # Each rail once: the grading test reads several keys of the same rails.
+    return Rail(families.sample(family, level, seed)).summary
+
+
 def _mean(family, level, key, seeds=range(3)):
-    return np.mean([Rail(families.sample(family, level, s)).summary[key] for s in seeds])
+    return np.mean([_summary(family, level, s)[key] for s in seeds])
 
 
 @pytest.mark.slow
@@ -72,6 +79,8 @@ def test_names_and_their_errors():
         families.sample("zigzag", "hard", 0)
     with pytest.raises(InvalidParameterError, match="max_tries"):
         families.sample("planar", "hard", 0, max_tries=0)
+    with pytest.raises(InvalidParameterError, match="usable must be None or a callable, got 3"):
+        families.sample("planar", "hard", 0, usable=3)
 
 
 def test_json_path_form(tmp_path):
