@@ -139,7 +139,12 @@ def test_min_bend_radius_is_found_between_samples():
     ]
     rail = Rail(RailSpec(control_points=pts))
     r, s = rail.min_bend_radius()
-    brute = 1.0 / rail.curvature(np.linspace(0.0, rail.length, 2_000_001)).max()
+    # Brute force in two stages: a 0.5 um grid over the whole rail, then a 10^4 x finer one
+    # around its sharpest sample (one 2,000,001-sample pass took ~2 s).
+    grid = np.linspace(0.0, rail.length, 200_001)
+    k, h = int(np.argmax(rail.curvature(grid))), grid[1]
+    fine = np.linspace(max(0.0, grid[k] - 5 * h), min(rail.length, grid[k] + 5 * h), 100_001)
+    brute = 1.0 / rail.curvature(fine).max()
     assert brute * (1 - 1e-3) <= r <= brute * (1 + 1e-9)
     assert rail.curvature(s) == pytest.approx(1.0 / r, rel=1e-6)
     # A hairpin 0.4 mm wide: its bend (~0.3 mm) is tighter than the wire itself (1 mm).
