@@ -30,6 +30,7 @@ import json
 import os
 import statistics
 import time
+from pathlib import Path
 
 
 def _load() -> str:
@@ -37,18 +38,11 @@ def _load() -> str:
 
 
 def _short_rail() -> dict:
-    from ringrail.geometry import RailSpec
+    """The eval tests' 6 cm rail, read from their file (benchmarks do not import tests)."""
+    from ringrail.geometry import as_rail_spec
 
-    return RailSpec(
-        control_points=(
-            (-0.03, 0, 0.03),
-            (-0.015, 0, 0.03),
-            (0, 0.008, 0.03),
-            (0.015, 0, 0.031),
-            (0.03, 0, 0.03),
-        ),
-        name="short",
-    ).to_dict()
+    path = Path(__file__).resolve().parents[1] / "tests" / "eval" / "short_rail.json"
+    return as_rail_spec(path).to_dict()
 
 
 def _same(a, b) -> bool:

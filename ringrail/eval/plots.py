@@ -255,28 +255,33 @@ def _time(obj) -> np.ndarray:
     return np.asarray(_get(obj, "t"), dtype=float)
 
 
+def _plot_over_time(axes, demos: Sequence, rollouts: Mapping[str, object], series) -> None:
+    """Column k of ``series(pose)`` against time on ``axes[k]``: demos grey, rollouts coloured.
+
+    Args:
+        axes: one axis per column of the series.
+        demos, rollouts: as for :func:`plot_quaternions`.
+        series: pose of shape (T, 7) -> shape (T, len(axes)).
+    """
+    for i, d in enumerate(demos):
+        y = series(_get(d, "pose"))
+        for k, ax in enumerate(axes):
+            label = "demonstrations" if i == 0 and k == 0 else None
+            ax.plot(_time(d), y[:, k], color="0.6", lw=0.7, label=label)
+    for i, (name, r) in enumerate(rollouts.items()):
+        y = series(_get(r, "pose"))
+        for k, ax in enumerate(axes):
+            label = name if k == 0 else None
+            ax.plot(_time(r), y[:, k], color=_colour(name, i), lw=1.5, label=label)
+
+
 def plot_quaternions(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
     """Quaternion components of the ring orientation over time (the study's Fig. 8)."""
     plt = _pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     ref = _get(demos[0], "pose")[0, 3:] if len(demos) else None
     names = ["qw", "qx", "qy", "qz"]
-    for i, d in enumerate(demos):
-        q = continuous_quaternions(_get(d, "pose")[:, 3:], ref)
-        for k, ax in enumerate(axes):
-            ax.plot(
-                _time(d),
-                q[:, k],
-                color="0.6",
-                lw=0.7,
-                label="demonstrations" if i == 0 and k == 0 else None,
-            )
-    for i, (name, r) in enumerate(rollouts.items()):
-        q = continuous_quaternions(_get(r, "pose")[:, 3:], ref)
-        for k, ax in enumerate(axes):
-            ax.plot(
-                _time(r), q[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None
-            )
+    _plot_over_time(axes, demos, rollouts, lambda pose: continuous_quaternions(pose[:, 3:], ref))
     for k, ax in enumerate(axes):
         ax.set_ylabel(names[k])
         ax.grid(alpha=0.3)
@@ -315,22 +320,7 @@ def plot_euler(path, demos: Sequence, rollouts: Mapping[str, object]) -> Path:
     """Roll, pitch and yaw over time (the study's Figs. 9–11), in degrees."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    for i, d in enumerate(demos):
-        e = np.degrees(euler_angles(_get(d, "pose")[:, 3:]))
-        for k, ax in enumerate(axes):
-            ax.plot(
-                _time(d),
-                e[:, k],
-                color="0.6",
-                lw=0.7,
-                label="demonstrations" if i == 0 and k == 0 else None,
-            )
-    for i, (name, r) in enumerate(rollouts.items()):
-        e = np.degrees(euler_angles(_get(r, "pose")[:, 3:]))
-        for k, ax in enumerate(axes):
-            ax.plot(
-                _time(r), e[:, k], color=_colour(name, i), lw=1.5, label=name if k == 0 else None
-            )
+    _plot_over_time(axes, demos, rollouts, lambda pose: np.degrees(euler_angles(pose[:, 3:])))
     for ax, lab in zip(axes, ["roll (deg)", "pitch (deg)", "yaw, about Z (deg)"]):
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
