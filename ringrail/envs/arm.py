@@ -37,6 +37,10 @@ MAX_TORQUE = 0.5
 # The servo reference MuJoCo integrates and the limiter's may differ by this much (rad,
 # m) before the arm adopts MuJoCo's: rounding leaves them ~1e-15 apart per step.
 REFERENCE_SYNC_TOL = 1e-7
+# MuJoCo resets the state when the simulation becomes unstable and counts it here.
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 def _quat2mat(q: np.ndarray) -> np.ndarray:
@@ -130,6 +134,23 @@ class PSMArm:
         self._q_ref = [0.0] * 6
         self._v_ref = [0.0] * 6
         self._last_target = [0.0] * 6
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the data read every step (a property access builds a new one)."""
+        # A memoryview reads a Python float ~2x faster than indexing the numpy array.
+        self._sensors = memoryview(self.data.sensordata)
+        self._warnings = self.data.warning.number
+
+    def __getstate__(self) -> dict:
+        # Views of the data are bound again to the copy's own data.
+        state = self.__dict__.copy()
+        del state["_sensors"], state["_warnings"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     @property
     def dt(self) -> float:
@@ -315,6 +336,12 @@ class PSMArm:
         self.wrench = w
         self.data.xfrc_applied[self._ring_body] = w
 
+    def unstable_resets(self) -> int:
+        """How often MuJoCo has reset the state as unstable (bad qpos/qvel/qacc) since the
+        data was last reset."""
+        n = self._warnings
+        return int(n[_BADQPOS] + n[_BADQVEL] + n[_BADQACC])
+
     def mujoco_warnings(self) -> dict[str, int]:
         """MuJoCo's warning counters that are non-zero (e.g. ``{"mjWARN_BADQACC": 1}``)."""
         return {
@@ -346,8 +373,10 @@ class PSMArm:
         ``act`` says, and the limiter continues from there.
         """
         act = self.data.act[self._ref].tolist()
-        if any(abs(a - q) > REFERENCE_SYNC_TOL for a, q in zip(act, self._q_ref)):
-            self._q_ref = act
+        for a, q in zip(act, self._q_ref):  # (a loop: any() over a generator costs 2x)
+            if abs(a - q) > REFERENCE_SYNC_TOL:
+                self._q_ref = act
+                return
 
     def step(self) -> tuple[bool, int]:
         """One control period: ``frame_skip`` physics substeps towards the target.
@@ -361,10 +390,10 @@ class PSMArm:
         v = self._reference_velocity()
         d.ctrl[self._servo] = v
         d.ctrl[self._damper] = v
-        sd, adr = d.sensordata, self._s_contacts
+        sd, adr, step = self._sensors, self._s_contacts, mujoco.mj_step
         most = 0.0
         for _ in range(self.frame_skip):
-            mujoco.mj_step(m, d)
+            step(m, d)
             n = sd[adr]  # only ring-wire pairs can collide (see assets/scene.xml)
             if n > most:
                 most = n

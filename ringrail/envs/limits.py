@@ -122,25 +122,43 @@ class ReferenceLimiter:
             ``(q_next, v)``: the reference at the end of the period and its velocity
             during it, lists of 6 floats.
         """
+        # min()/max() spelled as conditional expressions (same values, ties included:
+        # ``b if b < a else a`` is min(a, b)): builtin calls cost ~3x more, 6 joints x 10.
         dt = self.dt
         q_next, v_next = [0.0] * 6, [0.0] * 6
         for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a), q, vp, goal, last) in enumerate(
             zip(self._rows, q_ref, v_ref, target, last_target)
         ):
-            vt = min(max((goal - last) / dt, -vmax), vmax)
+            vt = (goal - last) / dt
+            vt = -vmax if -vmax > vt else vt
+            vt = vmax if vmax < vt else vt
             rel = goal - q - vt * dt  # how far short of the target moving along with it
             dist = abs(rel)
             # Land on the target this period if the next can stop there (dist <= a dt^2),
             # else close at the braking speed.
             closing = dist / dt
             if dist > a_dt2:
-                closing = min(max(math.sqrt(two_a * dist) - half, 0.0), closing)
+                brake = math.sqrt(two_a * dist) - half
+                brake = 0.0 if brake < 0.0 else brake
+                closing = closing if closing < brake else brake
             v = vt + closing if rel >= 0.0 else vt - closing
-            v = min(v, max(math.sqrt(two_a * max(hi - q, 0.0)) - half, 0.0))
-            v = max(v, -max(math.sqrt(two_a * max(q - lo, 0.0)) - half, 0.0))
-            v = min(max(v, vp - a_dt), vp + a_dt, vmax)
-            v = max(v, -vmax)
-            x = min(max(q + v * dt, lo), hi)
+            room = hi - q  # never so fast towards a limit that braking could not stop
+            brake = math.sqrt(two_a * (0.0 if room < 0.0 else room)) - half
+            brake = 0.0 if brake < 0.0 else brake
+            v = brake if brake < v else v
+            room = q - lo
+            brake = math.sqrt(two_a * (0.0 if room < 0.0 else room)) - half
+            brake = -(0.0 if brake < 0.0 else brake)
+            v = brake if brake > v else v
+            bound = vp - a_dt  # the acceleration limit, then the speed limit
+            v = bound if bound > v else v
+            bound = vp + a_dt
+            v = bound if bound < v else v
+            v = vmax if vmax < v else v
+            v = -vmax if -vmax > v else v
+            x = q + v * dt
+            x = lo if lo > x else x
+            x = hi if hi < x else x
             q_next[i], v_next[i] = x, (x - q) / dt
         return q_next, v_next
 

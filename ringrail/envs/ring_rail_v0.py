@@ -42,15 +42,6 @@ MAX_TARGET_GAP = 3e-3
 # Quaternion entries of pose targets beyond this are refused by execute() (a pose with
 # such numbers is a bug upstream, not a rotation).
 MAX_QUAT_ENTRY = 1e6
-# MuJoCo resets the state when the simulation becomes unstable and counts it here.
-_RESET_WARNINGS = tuple(
-    int(w)
-    for w in (
-        mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADQACC,
-    )
-)
 _OBS_VEL = np.array([10, 10, 1, 10, 10, 10.0])
 
 _PARAMETER_CONSTRAINTS = {
@@ -397,7 +388,7 @@ class RingRailEnv(gym.Env):
         self.arm.reset(res.q)
         self._target_pose = self.tip_pose()
         self._contact, self._n_contacts, self._physics_reset = False, 0, False
-        self._resets = self._reset_count()
+        self._resets = self.arm.unstable_resets()
         self.set_led(False)
         self._meas = None
         self._measure()
@@ -430,33 +421,41 @@ class RingRailEnv(gym.Env):
         return self._obs(), self._info()
 
     # ------------------------------------------------------------------ stepping
-    def _validate_action(self, action) -> np.ndarray:
-        a = np.asarray(action)
-        if a.dtype.kind not in "biuf":
-            raise InvalidParameterError(
-                f"action must be a real numeric array of shape {self._action_shape}, got {action!r}"
-            )
+    def _validate_action(self, action) -> list[float]:
+        """The action as a list of floats, after checking its dtype, shape and values."""
+        a = action if type(action) is np.ndarray else np.asarray(action)
+        kind = a.dtype.kind
+        if kind != "f":
+            if kind not in "biu":
+                raise InvalidParameterError(
+                    f"action must be a real numeric array of shape {self._action_shape}, "
+                    f"got {action!r}"
+                )
+            a = a.astype(float)
         if a.shape != self._action_shape:
             raise InvalidParameterError(
                 f"action must have shape {self._action_shape} for "
                 f"action_mode={self.action_mode!r}, "
                 f"got shape {a.shape!r}: {action!r}"
             )
-        a = a.astype(float, copy=False)
-        if not np.isfinite(a).all():  # no reduction: a sum of huge finite entries overflows
+        # Python floats from here on (float32 values exactly, as astype(float) gives them):
+        # on six numbers scalar code beats numpy's per-call cost. Each value is tested
+        # on its own, not through a sum, which huge finite entries would overflow.
+        v = a.tolist()
+        if not all(map(math.isfinite, v)):
             raise InvalidParameterError(f"action must be finite, got {action!r}")
-        return a
+        return v
 
-    def _pose_from_action(self, a: np.ndarray) -> np.ndarray | None:
-        # Scalar Python: on 3- and 4-vectors numpy's per-call cost exceeds the arithmetic.
+    def _pose_from_action(self, v: list[float]) -> np.ndarray | None:
+        # Scalar Python: on 3- and 4-vectors numpy's per-call cost exceeds the arithmetic;
+        # min()/max() spelled as conditional expressions (same values, cheaper).
         lo, hi = self._pos_lo, self._pos_hi
         if self.action_mode == "pose":  # the position is clipped into the box, like delta's
-            v = a.tolist()
-            pos = [min(max(v[i], lo[i]), hi[i]) for i in range(3)]
+            pos = [lo[i] if lo[i] > v[i] else (hi[i] if hi[i] < v[i] else v[i]) for i in (0, 1, 2)]
             return self._check_pose(np.array(pos + v[3:]), "action")
-        if not a.any():  # hold: the target (and so its IK solution) is unchanged
+        if not any(v):  # hold: the target (and so its IK solution) is unchanged
             return None
-        v = [min(max(x, -1.0), 1.0) for x in a.tolist()]
+        v = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in v]
         tx, ty, tz, qw, qx, qy, qz = self._target_pose.tolist()
         mx, my, mz = self._meas_pose[:3].tolist()
         gx, gy, gz = tx - mx, ty - my, tz - mz
@@ -465,11 +464,10 @@ class RingRailEnv(gym.Env):
             f = MAX_TARGET_GAP / g
             tx, ty, tz = mx + gx * f, my + gy * f, mz + gz * f
         step = self.max_delta_pos
-        pos = [
-            min(max(base + x * step, lo[i]), hi[i])
-            for i, (base, x) in enumerate(((tx, v[0]), (ty, v[1]), (tz, v[2])))
-        ]
-        rx, ry, rz = (x * self.max_delta_rot for x in v[3:])
+        pos = [tx + v[0] * step, ty + v[1] * step, tz + v[2] * step]
+        pos = [lo[i] if lo[i] > x else (hi[i] if hi[i] < x else x) for i, x in enumerate(pos)]
+        rot = self.max_delta_rot
+        rx, ry, rz = v[3] * rot, v[4] * rot, v[5] * rot
         angle = math.sqrt(rx * rx + ry * ry + rz * rz)
         if angle > 0.0:
             # quat = exp(rotvec / 2) * quat (a rotation in the world frame), renormalised.
@@ -503,14 +501,14 @@ class RingRailEnv(gym.Env):
         a = self._validate_action(action)
         arm = self.arm
         if self.action_mode == "joint":
-            arm.set_joint_target(a)
+            arm.set_joint_target(np.array(a))
             self._target_pose = arm.fk_pose(arm.q_target)
         else:
             pose = self._pose_from_action(a)
             if pose is not None:  # None: a zero delta holds the current target
                 self._target_pose = arm.track(pose, clamp=self.action_mode == "delta")
         self._contact, self._n_contacts = arm.step()
-        resets = self._reset_count()
+        resets = self.arm.unstable_resets()
         self._physics_reset, self._resets = resets != self._resets, resets
         self.set_led(self._contact)
         self._measure()
@@ -522,11 +520,6 @@ class RingRailEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), bool(terminated), False, info
-
-    def _reset_count(self) -> int:
-        """How often MuJoCo has reset the unstable simulation since the last reset()."""
-        n = self.data.warning.number
-        return int(n[_RESET_WARNINGS[0]] + n[_RESET_WARNINGS[1]] + n[_RESET_WARNINGS[2]])
 
     def _measure(self) -> None:
         """Read the ring pose and its rail-relative quantities once per step."""
@@ -623,7 +616,7 @@ class RingRailEnv(gym.Env):
         arm = self.arm
         targets = np.array([self._check_pose(tr[i], f"traj[{i}]") for i in range(n)])
         rec = arm.rollout(arm.solve_chain(targets))
-        resets = self._reset_count()
+        resets = self.arm.unstable_resets()
         self._physics_reset, self._resets = resets != self._resets, resets
         clearance, progress, threaded = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
         meas = self._meas

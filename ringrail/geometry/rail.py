@@ -558,28 +558,32 @@ class Rail:
         local = self._local if self._local is not None else self._prepare_local_search()
         n, rn = len(self._s), self._reach_n
         if hint is not None and 0 <= hint < n:
+            cx, cy, cz = centre.tolist()
             m = self._query_matrix(centre, axis)
-            lo = max(hint - rn, 0)
-            p = self._features[lo : hint + rn + 1] @ m
-            k = int(p[:, 0].argmin())
+            lo = hint - rn if hint > rn else 0
+            p = self._features[lo : hint + rn + 1].dot(m)
+            ww = p[:, 0]
+            k = int(ww.argmin())
             i = lo + k
             # The slice around the hint must also be the clearance slice around i: i may
             # move by a fifth of it (the local sets were computed with that margin).
-            if abs(i - hint) <= rn // 5 and p[k, 0] < 1.6e-5:
-                cx, cy, cz = centre.tolist()
-                x, y, z = self._x[i].tolist()
-                tx, ty, tz = self._dense_tangent[i].tolist()
+            if abs(i - hint) <= rn // 5 and ww[k] < 1.6e-5:
+                # Scalar Python on the samples' plain-list copies (no numpy scalars).
+                x, y, z = self._x_list[i]
+                tx, ty, tz = self._tangent_list[i]
                 wx, wy, wz = x - cx, y - cy, z - cz
                 rt = -(wx * tx + wy * ty + wz * tz)
-                along = min(max(rt, -self._ds), self._ds)
-                s = float(self._s[i]) + along
+                ds = self._ds
+                along = -ds if -ds > rt else (ds if ds < rt else rt)  # clipped to +-ds
+                s_i = self._s_list[i]
+                s = s_i + along
                 if not 0.0 <= s <= self.length:  # beyond an end: the end sample is closest
-                    along, s = 0.0, float(self._s[i])
+                    along, s = 0.0, s_i
                 d2 = wx * wx + wy * wy + wz * wz - 2.0 * along * rt + along * along
                 idx = local[i]
                 if idx is not None:
-                    p = self._features[idx] @ m
-                return s, math.sqrt(max(d2, 0.0)), i, self._ring_clearance(p)
+                    p = self._features[idx].dot(m)
+                return s, math.sqrt(0.0 if d2 < 0.0 else d2), i, self._ring_clearance(p)
         s, d, i = self.closest_one(centre, hint)
         return s, d, i, self.clearance_one(centre, axis, i)
 
@@ -614,6 +618,9 @@ class Rail:
         w = self._wire_samples
         self._features = np.column_stack([w, np.einsum("ij,ij->i", w, w), np.ones(len(w))])
         self._ds = float(ds)
+        self._x_list = self._x.tolist()
+        self._tangent_list = self._dense_tangent.tolist()
+        self._s_list = self._s.tolist()
         self._local = local
         return local
 
