@@ -64,6 +64,7 @@ class PSMArm:
         rcm: world position of the remote centre of motion, shape (3,).
         qadr, dadr: qpos / qvel addresses of the six arm joints, shape (6,).
         qpos_slice, qvel_slice: the same as slices (the joints are contiguous).
+        qpos_view, qvel_view: read-only live views of the six joints' qpos / qvel, shape (6,).
         q_target: the current joint target (IK solution), shape (6,).
         ik_error: position error of the last pose target's IK solution, metres.
     """
@@ -138,14 +139,21 @@ class PSMArm:
 
     def _bind_views(self) -> None:
         """Views of the data read every step (a property access builds a new one)."""
+        d = self.data
+        self._sensordata, self._ctrl = d.sensordata, d.ctrl
         # A memoryview reads a Python float ~2x faster than indexing the numpy array.
-        self._sensors = memoryview(self.data.sensordata)
-        self._warnings = self.data.warning.number
+        self._sensors = memoryview(d.sensordata)
+        self._warnings = d.warning.number
+        self.qpos_view = d.qpos[self.qpos_slice]
+        self.qvel_view = d.qvel[self.qvel_slice]
+        for view in (self.qpos_view, self.qvel_view):
+            view.flags.writeable = False
 
     def __getstate__(self) -> dict:
         # Views of the data are bound again to the copy's own data.
         state = self.__dict__.copy()
-        del state["_sensors"], state["_warnings"]
+        for name in ("_sensordata", "_ctrl", "_sensors", "_warnings", "qpos_view", "qvel_view"):
+            del state[name]
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -303,14 +311,14 @@ class PSMArm:
         Read from the frame sensors, i.e. at the start of the last physics substep, as
         MuJoCo's ``site_xpos`` is after ``mj_step``.
         """
-        pose = self.data.sensordata[self._s_pose].copy()
+        pose = self._sensordata[self._s_pose].copy()
         if pose[3] < 0:  # one sign convention everywhere: w >= 0
             pose[3:] *= -1.0
         return pose
 
     def ring_axis(self) -> np.ndarray:
         """Ring axis (its local z) in the world, unit, shape (3,)."""
-        return self.data.sensordata[self._s_axis].copy()
+        return self._sensordata[self._s_axis].copy()
 
     def set_wrench(self, wrench: np.ndarray) -> None:
         """Apply a force (N) and torque (N m), world frame, at the ring; shape (6,).
@@ -388,8 +396,9 @@ class PSMArm:
         m, d = self.model, self.data
         self._sync_reference()
         v = self._reference_velocity()
-        d.ctrl[self._servo] = v
-        d.ctrl[self._damper] = v
+        ctrl = self._ctrl
+        ctrl[self._servo] = v
+        ctrl[self._damper] = v
         sd, adr, step = self._sensors, self._s_contacts, mujoco.mj_step
         most = 0.0
         for _ in range(self.frame_skip):

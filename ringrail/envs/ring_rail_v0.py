@@ -528,18 +528,18 @@ class RingRailEnv(gym.Env):
         self._meas = self.task.measure(self._meas_pose[:3], self.arm.ring_axis(), hint)
 
     def _obs(self) -> np.ndarray:
-        d, arm = self.data, self.arm
+        arm = self.arm
         obs = np.empty(20)
         obs[:7] = self._meas_pose
-        obs[7:13] = d.qpos[arm.qpos_slice]
-        obs[13:19] = d.qvel[arm.qvel_slice]
+        obs[7:13] = arm.qpos_view
+        obs[13:19] = arm.qvel_view
         obs[19] = self._meas.progress
         # In-place clip (np.clip's wrapper costs more than the work on 20 numbers).
         np.maximum(obs, self._obs_lo, out=obs)
         return np.minimum(obs, self._obs_hi, out=obs)
 
     def _info(self) -> dict:
-        q = self.data.qpos[self.arm.qpos_slice].copy()
+        q = self.arm.qpos_view.copy()
         m = self._meas
         return {
             "contact": bool(self._contact),

@@ -27,7 +27,7 @@ GOAL_TOLERANCE = 5e-4
 THREAD_SPACING = 5e-4
 
 
-@dataclass
+@dataclass(slots=True)
 class Measurement:
     """The ring relative to the wire at one instant.
 
@@ -74,6 +74,7 @@ class RingRailTask:
         # the wire itself differs by < 0.02 mm on the tightest bends).
         self._fast_radius2 = (0.9 * rail.ring_core_radius) ** 2
         self._wire, self._wire_start, self._wire_ds = _wire_polyline(rail)
+        self._wire_list = self._wire.tolist()  # for the scalar fast path
         # A crossing of a threaded ring's disc is within 2 core radii of the closest
         # point in space, so within ~pi core radii along the wire on any bend the ring
         # can pass; the window looks a little further.
@@ -89,7 +90,8 @@ class RingRailTask:
         """
         rail = self.rail
         s, _, index, clearance = rail.measure_one(centre, axis, hint)
-        progress = min(max((s - rail.s_start) / self._span, 0.0), 1.0)
+        progress = (s - rail.s_start) / self._span
+        progress = 0.0 if progress < 0.0 else (1.0 if progress > 1.0 else progress)
         return Measurement(s, progress, clearance, self.threaded(centre, axis, s), index)
 
     def threaded(self, centre: np.ndarray, axis: np.ndarray, s: float) -> bool:
@@ -108,8 +110,8 @@ class RingRailTask:
         if 0 < j < len(wire) - 1:
             cx, cy, cz = centre.tolist()
             nx, ny, nz = axis.tolist()
-            ax, ay, az = wire[j - 1].tolist()
-            bx, by, bz = wire[j + 1].tolist()
+            ax, ay, az = self._wire_list[j - 1]
+            bx, by, bz = self._wire_list[j + 1]
             ha = (ax - cx) * nx + (ay - cy) * ny + (az - cz) * nz
             hb = (bx - cx) * nx + (by - cy) * ny + (bz - cz) * nz
             if (ha <= 0.0) != (hb <= 0.0):
