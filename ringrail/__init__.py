@@ -20,14 +20,19 @@ if (
     os.environ["MUJOCO_GL"] = "egl"
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
+from gymnasium.envs.registration import WrapperSpec as _WrapperSpec
 from gymnasium.envs.registration import register as _register
 
 from ringrail.errors import DemoFileError, NotFittedError, RingRailError, SceneError
 
+# No fixed max_episode_steps: without an explicit one, gym.make's time limit is the
+# env's default_max_episode_steps, derived from the rail (see ringrail.envs.time_limit).
 _register(
     id="ringrail/RingRail-v0",
     entry_point="ringrail.envs.ring_rail_v0:RingRailEnv",
-    max_episode_steps=1000,
+    additional_wrappers=(
+        _WrapperSpec("RailTimeLimit", "ringrail.envs.time_limit:rail_time_limit", {}),
+    ),
 )
 
 __all__ = ["__version__", "RingRailError", "NotFittedError", "DemoFileError", "SceneError"]

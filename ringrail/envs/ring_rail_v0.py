@@ -39,6 +39,14 @@ REACH_TOL = 5e-4
 # pushing against the wire cannot wind the target up (free-motion tracking lag is
 # < 0.5 mm even at the largest delta, so this never binds away from contact).
 MAX_TARGET_GAP = 3e-3
+# gym.make's default time limit (without max_episode_steps): the time a careful operator
+# needs to pass the rail (the nominal pace below: the slowest operator preset's, the
+# expert's; its demos take 1.00-1.02x it on development rails), EPISODE_SLACK times over,
+# and never less than the fixed 1000 steps (40 s) of earlier versions.
+NOMINAL_SPEED = 0.018  # m/s on straight wire
+BEND_SLOWDOWN = 0.015  # m: speed / (1 + BEND_SLOWDOWN * curvature) in bends
+EPISODE_SLACK = 1.15
+MIN_EPISODE_STEPS = 1000
 # Quaternion entries of pose targets beyond this are refused by execute() (a pose with
 # such numbers is a bug upstream, not a rotation).
 MAX_QUAT_ENTRY = 1e6
@@ -136,8 +144,9 @@ class RingRailEnv(gym.Env):
     ## Episode End
     ``terminated`` when the ring, threaded, has its closest centreline point within
     0.5 mm of the end of the task segment (progress > 0.998 on the default rail), or
-    when it derails. ``truncated`` by ``max_episode_steps`` (1000 via ``gym.make``, i.e.
-    40 s at the default 25 Hz).
+    when it derails. ``truncated`` by ``gym.make``'s ``max_episode_steps``; without one,
+    by :attr:`default_max_episode_steps`, derived from the rail (a careful operator's
+    traversal time, ``EPISODE_SLACK`` times over, at least 1000 steps = 40 s at 25 Hz).
 
     ## Info
     Every ``reset`` and ``step`` returns: ``"contact"`` (bool, ring-wire contact during
@@ -179,7 +188,9 @@ class RingRailEnv(gym.Env):
     returns per-step records; :meth:`set_external_wrench` applies a force/torque to the
     ring (its lateral stiffness against the servos is ~9 N/mm); :meth:`tip_pose`,
     :meth:`joint_positions`, :meth:`ik`, :meth:`set_led`; attributes ``arm``, ``task``,
-    ``rail``, ``rail_spec``, ``rcm``, ``model``, ``data``, ``dt``, ``qpos_adr``. The env
+    ``rail``, ``rail_spec``, ``rcm``, ``model``, ``data``, ``dt``, ``qpos_adr``,
+    ``default_max_episode_steps`` (the time limit ``gym.make`` applies unless given
+    ``max_episode_steps``; see :mod:`ringrail.envs.time_limit`). The env
     pickles (the rail is rebuilt from its spec).
 
     Rendering off-screen needs a GL platform chosen before MuJoCo is imported: importing
@@ -187,7 +198,8 @@ class RingRailEnv(gym.Env):
 
     ## Version History
     - v0: initial version (ringrail 0.1.0). Since 0.2: joint speed limits, ``threaded``
-      / ``derailed`` / ``physics_reset`` info, ``derail_penalty``.
+      / ``derailed`` / ``physics_reset`` info, ``derail_penalty``; ``gym.make``'s default
+      time limit derived from the rail (1000 steps on the default rail, as before).
     """
 
     # render_fps is reset per instance to 1 / dt (25 at the default frame_skip).
@@ -284,6 +296,11 @@ class RingRailEnv(gym.Env):
         if "q_start" not in scene.memo:
             scene.memo["q_start"] = self._check_reachability()
         self._q_start = scene.memo["q_start"]
+        if "traversal_time" not in scene.memo:
+            scene.memo["traversal_time"] = self.task.traversal_time(NOMINAL_SPEED, BEND_SLOWDOWN)
+        self.default_max_episode_steps = max(
+            MIN_EPISODE_STEPS, math.ceil(EPISODE_SLACK * scene.memo["traversal_time"] / self.dt)
+        )
         self._renderer = None
         self._human = None
         self._reset_internal(self.rail.threaded_pose(self.rail.s_start))

@@ -132,6 +132,15 @@ class RingRailTask:
         p = w[cross] + (h0 / (h0 - h1))[:, None] * (w[cross + 1] - w[cross])  # on the plane
         return bool((np.einsum("ij,ij->i", p, p) < self._disc_radius**2).any())
 
+    def traversal_time(self, speed: float, bend_slowdown: float) -> float:
+        """Seconds to pass the task segment at ``speed`` (m/s), slowed in bends to
+        ``speed / (1 + bend_slowdown * curvature)`` (``bend_slowdown`` in metres), plus one
+        second to settle."""
+        rail = self.rail
+        s = np.linspace(rail.s_start, rail.s_end, max(2, int(self._span / 1e-3) + 1))
+        pace = (1.0 + bend_slowdown * np.asarray(rail.curvature(s))) / speed
+        return float(np.sum(0.5 * (pace[1:] + pace[:-1]) * np.diff(s))) + 1.0
+
     def reward(self, progress_before: float, m: Measurement, contact: bool) -> float:
         """Progress gain times ``progress_scale``, minus the contact and derail penalties.
 

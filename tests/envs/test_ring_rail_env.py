@@ -7,6 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ringrail  # noqa: F401  (registers the id)
+from ringrail.demos import ScriptedTeleoperator, collect_demos
 from ringrail.envs.ring_rail_v0 import MAX_TARGET_GAP, RingRailEnv
 from ringrail.errors import SceneError
 from ringrail.geometry import Rail, RailSpec
@@ -40,8 +41,43 @@ def test_gym_make_registration_and_truncation():
         obs, r, term, trunc, info = e.step(np.zeros(6, dtype=np.float32))
     assert trunc and not term
     assert e.spec.max_episode_steps == 5
-    assert gym.spec("ringrail/RingRail-v0").max_episode_steps == 1000
     e.close()
+
+
+def _time_limits(env):
+    found = []
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.wrappers.TimeLimit):
+            found.append(env.spec.max_episode_steps)
+        env = env.env
+    return found
+
+
+def test_default_time_limit_follows_the_rail(default_env):
+    # The registry fixes no limit; the default rail keeps the 1000 steps it always had.
+    assert gym.spec("ringrail/RingRail-v0").max_episode_steps is None
+    assert _time_limits(default_env) == [1000] == [default_env.spec.max_episode_steps]
+    # A long hard rail: the careful expert's nominal traversal fits with >= 10 % to spare.
+    long = gym.make("ringrail/RingRail-v0", rail="spatial:hard:1003")
+    u = long.unwrapped
+    nominal = ScriptedTeleoperator.from_preset("expert").suggested_steps(u.rail, u.dt, factor=1.0)
+    assert _time_limits(long) == [u.default_max_episode_steps] == [long.spec.max_episode_steps]
+    assert u.default_max_episode_steps >= 1.1 * nominal > 1000
+    # An explicit limit, shorter or longer, is the only one.
+    for steps in (7, 5000):
+        e = gym.make("ringrail/RingRail-v0", rail="spatial:hard:1003", max_episode_steps=steps)
+        assert _time_limits(e) == [steps] == [e.spec.max_episode_steps]
+        assert _time_limits(gym.make(e.spec)) == [steps]  # re-made from its spec
+    long.close()
+
+
+@pytest.mark.slow
+def test_expert_demo_on_a_long_hard_rail_is_not_truncated():
+    # Test rail; with the old fixed 1000-step limit this demo was cut off.
+    env = gym.make("ringrail/RingRail-v0", rail="planar:hard:1001", action_mode="pose")
+    (demo,) = collect_demos(env, ScriptedTeleoperator.from_preset("expert"), 1, seed=0)
+    assert demo.completed and 1000 < len(demo) < env.spec.max_episode_steps
+    env.close()
 
 
 def test_reset_info_and_obs(env):
