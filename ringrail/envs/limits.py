@@ -98,6 +98,10 @@ class ReferenceLimiter:
                 a * dt * dt,
                 0.5 * a * dt,
                 2.0 * a,
+                # Farther than this from a limit its braking bound exceeds the speed limit,
+                # so it cannot change v (the speed clamp below gives the same value); the
+                # 1e-9 keeps rounding on the safe side.
+                (limits.velocity + 0.5 * a * dt) ** 2 / (2.0 * a) * (1.0 + 1e-9),
             )
         ]
 
@@ -126,7 +130,7 @@ class ReferenceLimiter:
         # ``b if b < a else a`` is min(a, b)): builtin calls cost ~3x more, 6 joints x 10.
         dt = self.dt
         q_next, v_next = [0.0] * 6, [0.0] * 6
-        for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a), q, vp, goal, last) in enumerate(
+        for i, ((lo, hi, vmax, a_dt, a_dt2, half, two_a, free), q, vp, goal, last) in enumerate(
             zip(self._rows, q_ref, v_ref, target, last_target)
         ):
             vt = (goal - last) / dt
@@ -143,13 +147,15 @@ class ReferenceLimiter:
                 closing = closing if closing < brake else brake
             v = vt + closing if rel >= 0.0 else vt - closing
             room = hi - q  # never so fast towards a limit that braking could not stop
-            brake = math.sqrt(two_a * (0.0 if room < 0.0 else room)) - half
-            brake = 0.0 if brake < 0.0 else brake
-            v = brake if brake < v else v
+            if room < free:
+                brake = math.sqrt(two_a * (0.0 if room < 0.0 else room)) - half
+                brake = 0.0 if brake < 0.0 else brake
+                v = brake if brake < v else v
             room = q - lo
-            brake = math.sqrt(two_a * (0.0 if room < 0.0 else room)) - half
-            brake = -(0.0 if brake < 0.0 else brake)
-            v = brake if brake > v else v
+            if room < free:
+                brake = math.sqrt(two_a * (0.0 if room < 0.0 else room)) - half
+                brake = -(0.0 if brake < 0.0 else brake)
+                v = brake if brake > v else v
             bound = vp - a_dt  # the acceleration limit, then the speed limit
             v = bound if bound > v else v
             bound = vp + a_dt
