@@ -66,6 +66,11 @@ def test_env_pickles_and_continues_identically(env):
         env.step(np.full(6, 0.3, dtype=np.float32))
     copy = pickle.loads(pickle.dumps(env))
     assert copy.rail_spec == env.rail_spec
+    # The arm's views of the data read the copy's own data, not the original's.
+    for view, name in ((copy.arm.qpos_view, "qpos"), (copy.arm._sensordata, "sensordata")):
+        assert np.shares_memory(view, getattr(copy.data, name))
+        assert not np.shares_memory(view, getattr(env.data, name))
+    assert copy.arm._warnings.ctypes.data == copy.data.warning.number.ctypes.data
     act = np.array([0.5, -0.2, 0.1, 0.0, 0.3, 0.0], dtype=np.float32)
     for _ in range(5):
         a, b = env.step(act), copy.step(act)
