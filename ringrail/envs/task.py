@@ -27,7 +27,7 @@ GOAL_TOLERANCE = 5e-4
 THREAD_SPACING = 5e-4
 
 
-@dataclass
+@dataclass(slots=True)
 class Measurement:
     """The ring relative to the wire at one instant.
 
@@ -74,6 +74,7 @@ class RingRailTask:
         # the wire itself differs by < 0.02 mm on the tightest bends).
         self._fast_radius2 = (0.9 * rail.ring_core_radius) ** 2
         self._wire, self._wire_start, self._wire_ds = _wire_polyline(rail)
+        self._wire_list = self._wire.tolist()  # for the scalar fast path
         # A crossing of a threaded ring's disc is within 2 core radii of the closest
         # point in space, so within ~pi core radii along the wire on any bend the ring
         # can pass; the window looks a little further.
@@ -89,7 +90,8 @@ class RingRailTask:
         """
         rail = self.rail
         s, _, index, clearance = rail.measure_one(centre, axis, hint)
-        progress = min(max((s - rail.s_start) / self._span, 0.0), 1.0)
+        progress = (s - rail.s_start) / self._span
+        progress = 0.0 if progress < 0.0 else (1.0 if progress > 1.0 else progress)
         return Measurement(s, progress, clearance, self.threaded(centre, axis, s), index)
 
     def threaded(self, centre: np.ndarray, axis: np.ndarray, s: float) -> bool:
@@ -108,8 +110,8 @@ class RingRailTask:
         if 0 < j < len(wire) - 1:
             cx, cy, cz = centre.tolist()
             nx, ny, nz = axis.tolist()
-            ax, ay, az = wire[j - 1].tolist()
-            bx, by, bz = wire[j + 1].tolist()
+            ax, ay, az = self._wire_list[j - 1]
+            bx, by, bz = self._wire_list[j + 1]
             ha = (ax - cx) * nx + (ay - cy) * ny + (az - cz) * nz
             hb = (bx - cx) * nx + (by - cy) * ny + (bz - cz) * nz
             if (ha <= 0.0) != (hb <= 0.0):
@@ -129,6 +131,15 @@ class RingRailTask:
         h0, h1 = h[cross], h[cross + 1]
         p = w[cross] + (h0 / (h0 - h1))[:, None] * (w[cross + 1] - w[cross])  # on the plane
         return bool((np.einsum("ij,ij->i", p, p) < self._disc_radius**2).any())
+
+    def traversal_time(self, speed: float, bend_slowdown: float) -> float:
+        """Seconds to pass the task segment at ``speed`` (m/s), slowed in bends to
+        ``speed / (1 + bend_slowdown * curvature)`` (``bend_slowdown`` in metres), plus one
+        second to settle."""
+        rail = self.rail
+        s = np.linspace(rail.s_start, rail.s_end, max(2, int(self._span / 1e-3) + 1))
+        pace = (1.0 + bend_slowdown * np.asarray(rail.curvature(s))) / speed
+        return float(np.sum(0.5 * (pace[1:] + pace[:-1]) * np.diff(s))) + 1.0
 
     def reward(self, progress_before: float, m: Measurement, contact: bool) -> float:
         """Progress gain times ``progress_scale``, minus the contact and derail penalties.
