@@ -54,6 +54,7 @@ import numpy as np
 from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from ringrail._validation import Interval, StrOptions, check_scalar, validate_params
 from ringrail.errors import InvalidParameterError
@@ -168,6 +169,16 @@ def _grid_ks(k_max: int) -> list[int]:
     return ks
 
 
+def _fold_masks(groups: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """Two folds of alternating demonstrations: [(train, test), (test, train)] masks, or
+    None with fewer than two demonstrations."""
+    ids = np.unique(groups)
+    if len(ids) < 2:
+        return None
+    test = np.isin(groups, ids[1::2])
+    return [(~test, test), (test, ~test)]
+
+
 def fit_time_gmm(
     t: np.ndarray,
     Z: np.ndarray,
@@ -182,57 +193,65 @@ def fit_time_gmm(
     selection: str = "bic",
     groups: np.ndarray | None = None,
 ) -> tuple[GaussianMixture, dict]:
-    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC or by
-    held-out likelihood.
+    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC, by
+    held-out likelihood or by held-out reproduction error.
 
     Args:
         t: shape (n,) inputs (normalised time).
         Z: shape (n, Q) outputs.
-        max_components: cap of the BIC search.
+        max_components: cap of the K search.
         reg_covar: added to covariance diagonals.
-        bic_samples: size of the evenly strided (in time order) subsample used for BIC.
-        n_components: fixed K (skips the BIC search) when not None.
+        bic_samples: size of the evenly strided (in time order) subsample the search
+            scores K on.
+        n_components: fixed K (skips the search) when not None.
         seed: integer seed for scikit-learn.
         max_iter: EM iteration limit.
         max_fit_samples: the final refit uses at most this many samples (evenly
             strided in time order; neighbouring samples of a trajectory carry almost
             the same information).
-        selection: "bic" or "heldout": minus the log-likelihood of held-out
-            demonstrations, two folds of alternating demos (``groups``), each scored
-            by a mixture fitted on the other fold. Neighbouring samples of one demo are
-            nearly copies of each other, so only whole demos held out measure how well
-            K generalises; BIC counts every sample as independent evidence and, on the
-            subsample, under-fits long winding paths. Needs >= 2 groups, else BIC.
-        groups: shape (n,) demo index of each sample (for "heldout").
+        selection: "bic"; "heldout": minus the log-likelihood of held-out
+            demonstrations; or "reproduction": the mean squared distance of held-out
+            demonstrations from the GMR mean of the others. Both held-out scores use
+            two folds of alternating demos (``groups``), each scored by mixtures fitted
+            on the other fold: neighbouring samples of one demo are nearly copies of
+            each other, so only whole demos held out measure how well K generalises.
+            Both need >= 2 groups, else BIC is used. See the module doc.
+        groups: shape (n,) demo index of each sample (for the held-out selections).
 
     Returns:
-        (mixture, info) where info has "bic" {K: score} (the selection score, lower
-        is better), "selection" and "n_components".
+        (mixture, info) where info has "bic" {K: score} (the selection's score, lower
+        is better), "selection" (the one used) and "n_components".
     """
     if selection not in SELECTIONS:
         raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {selection!r}")
     data = np.column_stack([np.asarray(t, float), np.asarray(Z, float)])
-    n = len(data)
+    n, d = data.shape
+    if groups is not None and np.shape(groups) != (n,):
+        raise InvalidParameterError(
+            f"groups must have shape ({n},) (one demo index per sample), got shape "
+            f"{np.shape(groups)!r}"
+        )
     order = np.argsort(data[:, 0], kind="stable")
     stride = max(1, int(np.ceil(n / bic_samples)))
     sub = data[order[::stride]]
     folds = None
-    if selection == "heldout" and groups is not None:
-        g = np.asarray(groups)[order[::stride]]
-        ids = np.unique(g)
-        if len(ids) >= 2:
-            fold_of = {k: i % 2 for i, k in enumerate(ids)}
-            f = np.array([fold_of[k] for k in g])
-            folds = [(f != i, f == i) for i in (0, 1)]
+    if selection != "bic" and groups is not None:
+        folds = _fold_masks(np.asarray(groups)[order[::stride]])
     if folds is None:
         selection = "bic"
     # A full covariance in d = Q + 1 dimensions needs about d samples: more components
-    # than that are unidentifiable. The BIC search is capped there (max_components is a
-    # cap, not a request); a fixed n_components above it is refused.
-    k_max_fixed = max(1, len(sub) // max(2, data.shape[1]))
-    k_max = min(int(max_components), k_max_fixed)
-    bics: dict[int, float] = {}
+    # than that are unidentifiable. The search is capped there (max_components is a
+    # cap, not a request), on the smaller training fold for the held-out selections;
+    # a fixed n_components above it is refused.
+    per_component = max(2, d)
+    k_max_fixed = max(1, len(sub) // per_component)
+    k_max_search = k_max_fixed
+    if folds is not None:
+        k_max_search = max(1, min(int(train.sum()) for train, _ in folds) // per_component)
+    k_max = min(int(max_components), k_max_search)
+    scores: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
+    pairs = folds or []
 
     def em(rows, k):
         k_eff = min(k, len(rows))
@@ -249,59 +268,51 @@ def fit_time_gmm(
             random_state=seed,
         ).fit(rows)
 
+    def fitted(k: int) -> GaussianMixture:
+        if k not in fits:
+            fits[k] = em(sub, k)
+        return fits[k]
+
     def evaluate(k: int) -> float:
-        if k not in bics:
-            fits[k] = gm = em(sub, k)
-            if folds is None:
-                bics[k] = float(gm.bic(sub))
-            else:
-                bics[k] = -sum(
-                    float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in folds
-                )
-        return bics[k]
+        if k in scores:
+            return scores[k]
+        if selection == "bic":
+            scores[k] = float(fitted(k).bic(sub))
+        elif selection == "heldout":
+            scores[k] = -sum(
+                (float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in pairs),
+                0.0,
+            )
+        else:  # "reproduction"
+            err = 0.0
+            for train, test in pairs:
+                mean = GMR.from_mixture(em(sub[train], k)).predict(sub[test, 0])
+                err += float(np.sum((sub[test, 1:] - mean) ** 2))
+            scores[k] = err / len(sub)
+        return scores[k]
 
     search_iter = min(max_iter, 50)
     search_tol = 1e-2
 
-    with warnings.catch_warnings():
-        # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.
+    # Every matrix is tiny (d x d): multi-threaded BLAS only adds synchronisation (the
+    # learners' fit limits it too; this covers direct calls).
+    with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+        # EM on tiny or degenerate subsamples may stop at max_iter; the score still ranks it.
         warnings.simplefilter("ignore", ConvergenceWarning)
         if n_components is not None:
             best = int(n_components)
             if best > k_max_fixed:
                 raise InvalidParameterError(
-                    f"n_components={n_components!r} needs at least {best * max(2, data.shape[1])} "
-                    "samples "
-                    f"(each full-covariance component needs about {max(2, data.shape[1])}), but "
-                    "the fit "
-                    f"uses {len(sub)}; choose n_components <= {k_max_fixed} or None (BIC)"
+                    f"n_components={n_components!r} needs at least {best * per_component} "
+                    f"samples (each full-covariance component needs about {per_component}), "
+                    f"but the fit uses {len(sub)}; choose n_components <= {k_max_fixed} or "
+                    "None (search)"
                 )
-            evaluate(best)
+        elif selection == "reproduction":
+            best = _search_plateau(_grid_ks(k_max), evaluate)
         else:
-            # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap)
-            # until BIC rises; then a local search on the grid around the coarse
-            # optimum: step to the better grid neighbour while BIC keeps falling.
-            grid = _grid_ks(k_max)
-            coarse = sorted(set([k for k in grid if k in (1, 2, 4)] + grid[6::3] + [k_max]))
-            found: int | None = None
-            for k in coarse:
-                value = evaluate(k)
-                if found is not None and value >= bics[found]:
-                    break
-                found = k
-            if found is None:
-                raise InvalidParameterError(
-                    "BIC search has no candidate component count "
-                    f"(max_components={max_components!r})"
-                )
-            i = grid.index(found)
-            for step in (-1, 1):
-                j = i + step
-                while 0 <= j < len(grid) and evaluate(grid[j]) < bics[found]:
-                    found = grid[j]
-                    j += step
-            best = min(bics, key=bics.__getitem__)
-        start = fits[best]
+            best = _search_minimum(_grid_ks(k_max), evaluate)
+        start = fitted(best)
         fit_stride = max(1, int(np.ceil(n / max_fit_samples)))
         if fit_stride < stride or not start.converged_:
             full = GaussianMixture(
@@ -317,7 +328,56 @@ def fit_time_gmm(
             ).fit(data[order[::fit_stride]])
         else:
             full = start
-    return full, {"bic": bics, "selection": selection, "n_components": int(full.n_components)}
+    return full, {"bic": scores, "selection": selection, "n_components": int(full.n_components)}
+
+
+def _search_minimum(grid: list[int], evaluate) -> int:
+    """K of the lowest score found by a coarse-to-fine search of ``grid``.
+
+    A coarse pass on the roughly doubling grid points (1, 2, 4, 8, 17, 35, cap) until the
+    score rises, then a local search around the coarse optimum: step to the better grid
+    neighbour while the score keeps falling.
+    """
+    coarse = sorted(set([k for k in grid if k in (1, 2, 4)] + grid[6::3] + [grid[-1]]))
+    found = coarse[0]
+    evaluate(found)
+    for k in coarse[1:]:
+        if evaluate(k) >= evaluate(found):
+            break
+        found = k
+    i = grid.index(found)
+    for step in (-1, 1):
+        j = i + step
+        while 0 <= j < len(grid) and evaluate(grid[j]) < evaluate(found):
+            found = grid[j]
+            j += step
+    return found
+
+
+def _search_plateau(grid: list[int], evaluate) -> int:
+    """K of the lowest score on ``grid``, walked upwards until the score has reached its
+    plateau: stop once two grid points in a row fail to improve the best score by
+    ``PLATEAU_RTOL`` (the reproduction error falls steeply while components are missing
+    and then stays flat, so a long walk only costs time)."""
+    best = grid[0]
+    evaluate(best)
+    stale = 0
+    for k in grid[1:]:
+        value = evaluate(k)
+        if value < (1.0 - PLATEAU_RTOL) * evaluate(best):
+            stale = 0
+        else:
+            stale += 1
+        if value < evaluate(best):
+            best = k
+        if stale >= 2:
+            break
+    return best
+
+
+# Relative improvement of the held-out reproduction error below which a larger K counts
+# as the plateau (see _search_plateau).
+PLATEAU_RTOL = 0.01
 
 
 @dataclass(frozen=True)
@@ -410,7 +470,7 @@ def fit_gmr(
     return gmr, info
 
 
-SELECTIONS = ("bic", "heldout")
+SELECTIONS = ("bic", "heldout", "reproduction")
 
 # The GMM hyper-parameters every learner has; each adds them to its constraints.
 GMM_CONSTRAINTS: dict[str, list] = {

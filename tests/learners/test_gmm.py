@@ -113,3 +113,56 @@ def test_identical_gmm_fits_are_made_once(monkeypatch):
     # Other settings are another fit.
     make_learner("tlfsd", random_state=1, n_components=3).fit(X, L)
     assert len(calls) == 6
+
+
+def _winding_demos(seed: int, n_demos: int = 5, n_steps: int = 50):
+    """One and a half turns of a circle, each demo offset by its own smooth drift (correlated over
+    time, as an operator's deviation is), plus a little white noise."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0, 1, n_steps)
+    phase = 3 * np.pi * s
+    demos = []
+    for _ in range(n_demos):
+        drift = 0.2 * rng.normal(size=(1, 2)) * np.sin(np.pi * s)[:, None]
+        noise = 0.002 * rng.normal(size=(n_steps, 2))
+        demos.append(np.column_stack([np.cos(phase), np.sin(phase)]) + drift + noise)
+    t = np.tile(s, n_demos)
+    groups = np.repeat(np.arange(n_demos), n_steps)
+    return t, np.concatenate(demos), groups
+
+
+def test_reproduction_selection_is_deterministic_and_fits_a_winding_path_finer_than_bic():
+    t, Z, groups = _winding_demos(0)
+    kw = dict(max_components=16, groups=groups)
+    _, bic = fit_time_gmm(t, Z, selection="bic", **kw)
+    gm, rep = fit_time_gmm(t, Z, selection="reproduction", **kw)
+    gm2, rep2 = fit_time_gmm(t, Z, selection="reproduction", seed=5, **kw)
+    assert rep["selection"] == "reproduction" and bic["selection"] == "bic"
+    # BIC weighs the demos' smooth drift as evidence against more components.
+    assert rep["n_components"] > bic["n_components"]
+    assert rep2["n_components"] == rep["n_components"] and rep2["bic"] == rep["bic"]
+    np.testing.assert_array_equal(gm.means_, gm2.means_)
+    # The held-out reproduction error falls as the bends get their components.
+    assert rep["bic"][rep["n_components"]] < rep["bic"][bic["n_components"]]
+    # Finer K follows the demos' mean more closely.
+    mean = Z.reshape(5, -1, 2).mean(axis=0)
+    s = t[:50]
+    fine = np.abs(GMR.from_mixture(gm).predict(s) - mean).max()
+    coarse_gm, _ = fit_time_gmm(t, Z, n_components=bic["n_components"])
+    coarse = np.abs(GMR.from_mixture(coarse_gm).predict(s) - mean).max()
+    assert fine < coarse
+
+
+def test_held_out_selections_fall_back_to_bic_with_one_demo_and_refuse_bad_arguments():
+    t, Z, groups = _winding_demos(1, n_demos=1)
+    _, info = fit_time_gmm(t, Z, selection="reproduction", groups=groups, max_components=8)
+    assert info["selection"] == "bic"
+    with pytest.raises(ValueError, match="selection must be one of"):
+        fit_time_gmm(t, Z, selection="aic")
+    with pytest.raises(ValueError, match=r"groups must have shape \(50,\)"):
+        fit_time_gmm(t, Z, selection="reproduction", groups=groups[:-1])
+    X = [Z[:, :1]]
+    with pytest.raises(ValueError, match="selection"):
+        make_learner("gmm", selection="cv").fit(X)
+    with pytest.raises(ValueError, match="selection"):
+        make_learner("gmm", selection=None).fit(X)
