@@ -10,10 +10,11 @@ is printed beside its defaults; report the test-split figures of both
 Usage::
 
     python benchmarks/tune_learners.py --seeds 6 --jobs 2          # seeds 0-5 (development)
-    python benchmarks/tune_learners.py --seeds 4 --scenarios novice mix5 --rails 3 7
+    python benchmarks/tune_learners.py --seeds 4 --rails default planar:medium:2 omega:easy:3
 
 Development split (see docs/learners.md, "Protocol"): seeds 0-999, the default rail and
-the generated rails 3 and 7.
+the named development rails ``planar:medium:2`` and ``omega:easy:3`` (earlier sessions:
+``RailSpec.random`` rails 3 and 7).
 """
 
 from __future__ import annotations
@@ -31,10 +32,21 @@ from bench_failures import SCENARIOS, run
 
 # Defaults first; the same number of candidates for every learner.
 CANDIDATES = {
-    "gmm": [{}, {"selection": "heldout"}, {"n_components": 30}, {"n_components": 40}],
+    "gmm": [
+        {},
+        {"selection": "bic", "max_components": 40},  # the default before "reproduction"
+        {"n_components": 40},
+        {"n_components": 60},
+    ],
     "tlfsd": [{}, {"k_elastic": 1e-3}, {"k_elastic": 1e-1}, {"max_repulsion": 0.5}],
     "proposed": [{}, {"margin": 0.001}, {"margin": 0.002}, {"alpha3": 100.0}],
 }
+
+
+def _rail(text: str) -> int | str | None:
+    if text == "default":
+        return None
+    return int(text) if text.isdigit() else text
 
 
 def main(argv=None) -> int:
@@ -47,9 +59,10 @@ def main(argv=None) -> int:
     p.add_argument(
         "--rails",
         nargs="+",
-        type=int,
+        type=_rail,
         default=None,
-        help="RailSpec.random seeds; default rail when omitted",
+        help="RailSpec.random seeds, rail names such as planar:medium:2, or 'default' (the "
+        "built-in rail, also used when omitted)",
     )
     p.add_argument("--budget", type=int, default=4, help="settings per learner (defaults included)")
     p.add_argument("--jobs", type=int, default=1)

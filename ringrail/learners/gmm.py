@@ -4,23 +4,50 @@ The mixture is fitted by scikit-learn's EM (:class:`sklearn.mixture.GaussianMixt
 full covariances), initialised from equal slices of time (deterministic), ``tol=1e-3``
 (``tol=1e-2`` during the K search).
 
-Number of components K: by BIC over K = 1 .. ``max_components`` (default cap 40; the
-grid is 1..6, then steps of ~25 %: 8, 10, 13, 17, 22, 28, 35, 40), evaluated on an
-evenly strided (in time) subsample of at most ``bic_samples`` points (default 2000).
-The search is coarse-to-fine: first the roughly doubling grid points 1, 2, 4, 8, 17,
-35 and the cap, until BIC rises, then a local search on the grid around the coarse
-optimum (step to the better neighbour while BIC falls); the lowest BIC wins. Search
-fits stop after 50 EM iterations or at ``tol=1e-2``. Neighbouring samples of a
-trajectory are strongly correlated, so BIC on every raw sample over-counts the
-evidence and runs to the cap; the subsample bounds both that and the cost. The chosen
-K is refitted (``tol=1e-3``, warm-started from the search fit) on at most 4000
-(strided) samples when the data have more samples than the BIC subsample, or when the
-search fit had not converged; otherwise (e.g. the 2-D study's 6 x 200 samples) the
-search fit is kept: refitting those at ``tol=1e-3`` moved the 2-D study's mean RMSEs
-(seeds 0-7) by at most 0.0011 (``gmm`` on the sine, 0.0709 -> 0.0698).
-Each component is locally linear in t, so a long, winding path needs many: on the
-default rail (34 cm of wire, sub-millimetre clearance, ~400-step demos) BIC picks
-K ~ 20-30, and a cap of 12 cut the bends enough to touch the wire.
+Number of components K, searched on the grid K = 1 .. 6, then steps of ~25 % (8, 10, 13,
+17, 22, 28, 35, 44, 55, 69, 87, ...) up to ``max_components`` (a cap, not a request),
+each candidate scored on an evenly strided (in time) subsample of at most
+``bic_samples`` points (default 2000) by one of three ``selection`` criteria:
+
+``"reproduction"`` (the ``gmm`` learner's default)
+    the held-out reproduction error: the demonstrations are split into two folds of
+    alternating demos; a mixture with K components is fitted on each fold and its GMR
+    mean is compared with the other fold's samples (mean squared distance, both folds
+    summed). This is what a reproduction is judged by, and whole demos held out are the
+    only honest test: neighbouring samples of one demo are nearly copies. The error
+    falls steeply while a bend lacks components and then stays flat, so the grid is
+    walked upwards until two grid points in a row improve the best score by less than
+    1 %, and the lowest score wins. On the ring task's development sets it picks
+    K ~ 44-63 on the default rail (34 cm of wire) and ~ 28-44 on the shorter
+    development rails, against BIC's 17-28. Where the demos differ widely the
+    error's floor (their spread) hides what a bend gains and the walk stops early
+    (K = 8 on one 5-of-5-failed development set); with ``max_components=40`` it stops
+    at the cap on the default rail, and did no better there than a fixed K = 40.
+``"bic"`` (the default of the mixtures inside ``tlfsd`` and ``proposed``)
+    the Bayesian information criterion on the subsample, searched coarse-to-fine: the
+    roughly doubling grid points 1, 2, 4, 8, 17, 35 and the cap until BIC rises, then
+    the better neighbour while BIC falls. A trajectory's samples are strongly
+    correlated (consecutive samples, and each operator's smooth deviation from the
+    mean path), so the likelihood gain of a finer mean path is small against the
+    penalty, and BIC under-fits long winding paths: K ~ 22 on the default rail, whose
+    GMR then cuts the bends (kinematic minimum clearance of the reproduction < 0 on
+    29 of 54 development sets, against 21 of 54 with "reproduction"). An effective
+    sample size would raise the penalty relative to the fit and pick even fewer.
+``"heldout"``
+    minus the log-likelihood of the held-out fold under the other fold's mixture. It
+    punishes the narrow covariances that a fold of two or three demos gives a fine
+    mixture, and picked K = 2-5 on the default rail's development sets (0/8 rollouts).
+
+The held-out criteria need >= 2 demonstrations (``groups``), else BIC is used; their
+cap is also bounded by the smaller fold (about d = Q + 1 samples per component).
+Search fits stop after 50 EM iterations or at ``tol=1e-2``. The chosen K is refitted
+(``tol=1e-3``, warm-started from the search fit) on at most 4000 (strided) samples when
+the data have more samples than the subsample, or when the search fit had not
+converged; otherwise (e.g. the 2-D study's 6 x 200 samples) the search fit is kept:
+refitting those at ``tol=1e-3`` moved the 2-D study's mean RMSEs (seeds 0-7) by at most
+0.0011 (``gmm`` on the sine, 0.0709 -> 0.0698). Each component is locally linear in t,
+so a long, winding path needs many: a cap of 12 cut the default rail's bends enough to
+touch the wire.
 
 ``reg_covar`` (default 1e-6, in the learner's standardised units: a standard deviation
 of 0.1 % of the data's spread) is added to every covariance diagonal, *time included*.
@@ -488,12 +515,15 @@ class GMMLearner(BaseLearner):
     the reproduction is the GMR conditional mean.
 
     Args:
-        max_components: cap of the BIC search over K (default 40).
+        max_components: cap of the search over K (default 100; the search stops at
+            the held-out error's plateau well below it, see the module doc).
         reg_covar: covariance regularisation in standardised units (default 1e-6).
-        bic_samples: subsample size for the BIC search (default 2000).
+        bic_samples: subsample size for the search (default 2000).
         n_components: fix K instead of choosing it (default None).
-        selection: how K is chosen: "bic" (default) or "heldout" (likelihood of
-            held-out demonstrations, :func:`fit_time_gmm`).
+        selection: how K is chosen: "reproduction" (default: held-out GMR
+            reproduction error), "bic" or "heldout" (held-out likelihood); see
+            :func:`fit_time_gmm`. ``selection="bic", max_components=40`` is the
+            previous default (and what ``tlfsd``/``proposed`` use for their mixtures).
         align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
             (see :mod:`ringrail.learners.preprocess`).
         dtw_band: Sakoe-Chiba band of the DTW as a fraction of the longer demo (default
@@ -503,7 +533,9 @@ class GMMLearner(BaseLearner):
         random_state: None, int or numpy Generator.
 
     Fitted attributes (besides :class:`BaseLearner`'s): ``gmr_`` (:class:`GMR` in
-    standardised units), ``n_components_``, ``bic_`` ({K: BIC}).
+    standardised units), ``n_components_``, ``bic_`` ({K: score} of the selection,
+    lower is better), ``selection_`` (the criterion used: "bic" when the held-out ones
+    had fewer than two demos).
     """
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
@@ -514,11 +546,11 @@ class GMMLearner(BaseLearner):
 
     def __init__(
         self,
-        max_components: int = 40,
+        max_components: int = 100,
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
         n_components: int | None = None,
-        selection: str = "bic",
+        selection: str = "reproduction",
         align: str = "auto",
         dtw_band: float | None = 0.1,
         n_samples: int | None = None,
@@ -546,6 +578,7 @@ class GMMLearner(BaseLearner):
         )
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
+        self.selection_ = info["selection"]
 
     def _predict_standardised(self, t):
         return self.gmr_.predict(t)

@@ -78,6 +78,12 @@ def test_gmm_learner_conditional_mean_tracks_the_data():
     assert np.sqrt(np.mean((Y[:, 0] - np.sin(2 * np.pi * s)) ** 2)) < 0.05
     mean, cov = learner.predict_distribution(150)
     np.testing.assert_allclose(mean, Y)
+    # The gmm learner chooses K by held-out reproduction error; the mixtures inside
+    # tlfsd and proposed keep BIC.
+    assert learner.selection_ == "reproduction"
+    assert learner.bic_[learner.n_components_] == min(learner.bic_.values())
+    for other in ("tlfsd", "proposed"):
+        assert make_learner(other).gmm_settings().selection == "bic"
     assert cov.shape == (150, 1, 1) and np.all(cov > 0)
     with pytest.raises(ValueError, match="max_components"):
         make_learner("gmm", max_components=0).fit(X)
