@@ -11,6 +11,8 @@ Usage::
 
     python benchmarks/tune_learners.py --seeds 6 --jobs 2          # seeds 0-5 (development)
     python benchmarks/tune_learners.py --seeds 4 --rails default planar:medium:2 omega:easy:3
+    # the same in chunks (one rail each, --json), then the score over all of them:
+    python benchmarks/tune_learners.py --summarise /tmp/tune_*.json
 
 Development split (see docs/learners.md, "Protocol"): seeds 0-999, the default rail and
 the named development rails ``planar:medium:2`` and ``omega:easy:3`` (earlier sessions:
@@ -69,8 +71,26 @@ def main(argv=None) -> int:
     p.add_argument(
         "--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache")
     )
-    p.add_argument("--json", default=None)
+    p.add_argument("--json", default=None, help="write the records here (atomically)")
+    p.add_argument(
+        "--summarise",
+        nargs="+",
+        default=None,
+        metavar="JSON",
+        help="score the records of earlier --json outputs (chunks of one tuning run, e.g. "
+        "one per rail) instead of running",
+    )
     args = p.parse_args(argv)
+    if args.summarise:
+        records, learners = [], {}
+        for path in args.summarise:
+            with open(path) as f:
+                chunk = json.load(f)
+            records += chunk["records"]
+            learners.update(chunk["learners"])
+        print(f"{len(records)} records from {len(args.summarise)} file(s)")
+        summarise(records, learners)
+        return 0
     if args.first_seed + args.seeds > 1000:
         p.error("tuning uses development seeds only (0-999)")
     if not 1 <= args.budget <= min(len(c) for c in CANDIDATES.values()):
@@ -88,7 +108,24 @@ def main(argv=None) -> int:
         f"development seeds {seeds[0]}-{seeds[-1]}, scenarios {[s.label for s in scenarios]}, "
         f"budget {args.budget} settings per learner, wall {time.perf_counter() - t0:.0f} s"
     )
-    best = {}
+    best = summarise(records, learners)
+    if args.json:
+        from ringrail._atomic import atomic_write_text
+
+        atomic_write_text(
+            args.json,
+            json.dumps({"records": records, "learners": learners, "best": best}),
+        )
+    return 0
+
+
+def summarise(records: list[dict], learners: dict[str, dict]) -> dict[str, dict]:
+    """Print each setting's development score; returns the best kwargs per learner.
+
+    A setting scores (successes, median minimum clearance); the better tuple wins, the
+    earlier setting (the defaults first) on a tie.
+    """
+    best: dict[str, tuple] = {}
     for label, spec in learners.items():
         rs = [r for r in records if r["label"] == label]
         ok = sum(r["success"] for r in rs)
@@ -104,13 +141,7 @@ def main(argv=None) -> int:
     print("defaults vs tuned (development score):")
     for name, (score, kw) in best.items():
         print(f"  {name}: tuned {json.dumps(kw)} ({score[0]:.0f} successes)")
-    if args.json:
-        from ringrail._atomic import atomic_write_text
-
-        atomic_write_text(
-            args.json, json.dumps({"records": records, "best": {k: v[1] for k, v in best.items()}})
-        )
-    return 0
+    return {k: v[1] for k, v in best.items()}
 
 
 if __name__ == "__main__":
