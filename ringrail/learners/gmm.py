@@ -247,7 +247,8 @@ def fit_time_gmm(
 
     Returns:
         (mixture, info) where info has "bic" {K: score} (the selection's score, lower
-        is better), "selection" (the one used) and "n_components".
+        is better; with a fixed ``n_components`` only its BIC, or nothing for the
+        held-out selections), "selection" (the one used) and "n_components".
     """
     if selection not in SELECTIONS:
         raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {selection!r}")
@@ -335,6 +336,8 @@ def fit_time_gmm(
                     f"but the fit uses {len(sub)}; choose n_components <= {k_max_fixed} or "
                     "None (search)"
                 )
+            if selection == "bic":
+                evaluate(best)  # its BIC is reported; the held-out scores would cost fits
         elif selection == "reproduction":
             best = _search_plateau(_grid_ks(k_max), evaluate)
         else:
@@ -416,7 +419,9 @@ class GMMSettings:
         reg_covar: covariance regularisation (standardised units).
         bic_samples: subsample size of the search.
         n_components: fixed K, or None to search.
-        selection: how the search scores K, "bic" or "heldout" (:func:`fit_time_gmm`).
+        selection: how the search scores K: "bic" (the default here, used by the
+            mixtures inside ``tlfsd`` and ``proposed``), "heldout" or "reproduction"
+            (the ``gmm`` learner's default), see :func:`fit_time_gmm`.
     """
 
     max_components: int = 40
@@ -468,7 +473,7 @@ def fit_gmr(
         Z: shape (n, Q) samples.
         rng: the fit's generator; one integer is drawn from it for scikit-learn (drawn
             on a cache hit too, so later draws do not depend on the cache).
-        groups: shape (n,) demo index of each sample (``selection="heldout"``).
+        groups: shape (n,) demo index of each sample (the held-out selections).
 
     Returns:
         (gmr, info): the :class:`GMR` of the fitted mixture and ``fit_time_gmm``'s info.
