@@ -171,6 +171,7 @@ def danger_directions(
     outlier: float = 2.0,
     memory: float = 0.02,
     per_stretch: bool = True,
+    stretch_window: float | None = None,
     across_motion: bool = True,
 ):
     """Unit danger direction of every failure sample (see the module doc).
@@ -190,6 +191,8 @@ def danger_directions(
             unless the failure lies outside the bend relative to the reference.
         memory: time constant (normalised time) of :func:`bend_directions`.
         per_stretch: give every failed stretch one direction, the mean of its samples'.
+        stretch_window: with ``per_stretch``, average only the stretch's samples within
+            this many units of normalised time of each sample (None: the whole stretch).
         across_motion: remove the component along the prior's local direction of motion.
 
     Returns:
@@ -219,23 +222,35 @@ def danger_directions(
     referenced = (sup_f >= min_support) & (dist > 1e-9) & ((dist > outlier * spread_f) | outside)
     normals[referenced] = off[referenced] / dist[referenced, None]
     if per_stretch:
-        normals = _stretch_means(failures, normals)
+        normals = _stretch_means(failures, normals, stretch_window)
     if across_motion:
         normals = _across_motion(normals, failures.t, t, prior)
     return normals, referenced
 
 
-def _stretch_means(failures: FailureSamples, normals):
+def _stretch_means(failures: FailureSamples, normals, window: float | None = None):
     """One direction per failed stretch (a run of consecutive failed samples of a demo).
 
     A stretch is one touch, on one side: the mean of its samples' estimates keeps the few
     samples where a bend's inside turns over (an S-bend) from pointing the other way.
+    With ``window`` (normalised time), each sample takes the mean of its stretch's
+    samples within +-window of it instead: a long stretch that slides along the wire
+    through an S-bend changes side, and its whole mean points the wrong way on one half.
     """
     d, i = failures.demo, failures.index
     stretch = np.cumsum(np.r_[True, (d[1:] != d[:-1]) | (np.diff(i) != 1)]) - 1
-    acc = np.zeros((int(stretch[-1]) + 1, normals.shape[1]))
-    np.add.at(acc, stretch, normals)
-    mean = acc[stretch]
+    if window is None:
+        acc = np.zeros((int(stretch[-1]) + 1, normals.shape[1]))
+        np.add.at(acc, stretch, normals)
+        mean = acc[stretch]
+    else:
+        # Box mean within the stretch by cumulative sums over the time-ordered samples
+        # of each stretch (samples of a stretch are consecutive in ``failures``).
+        csum = np.vstack([np.zeros((1, normals.shape[1])), np.cumsum(normals, axis=0)])
+        key = stretch * 4.0 + failures.t  # t in [0, 1]: sorts by stretch, then time
+        lo = np.searchsorted(key, key - window, side="left")
+        hi = np.searchsorted(key, key + window, side="right")
+        mean = csum[hi] - csum[lo]
     norm = np.linalg.norm(mean, axis=1)
     keep = norm > 1e-9  # opposite estimates that cancel exactly: keep the samples' own
     normals = normals.copy()

@@ -257,7 +257,8 @@ class ProposedLearner(BaseLearner):
     d_max in use), ``costs_`` (the four terms at the solution), ``n_iter_``,
     ``optimize_seconds_``, ``success_gmr_`` (GMR of the prior, standardised units, or
     None), ``dmm_`` (the fitted DonutMixtureModel, or None without failed demos),
-    ``failure_points_`` (F, Q) data units, ``danger_directions_`` (F, Q) unit vectors
+    ``failure_points_`` (F, Q) data units, ``failure_t_`` (F,) their normalised times,
+    ``failure_demo_`` (F,) the demo each comes from, ``danger_directions_`` (F, Q) unit vectors
     ("side"), ``referenced_`` (F,) bool: the direction came from non-failed samples.
     """
 
@@ -384,6 +385,8 @@ class ProposedLearner(BaseLearner):
         self.m_f_ = None if m_f is None else self._unscale(m_f)
         self.margin_ = margin * self.scale_
         self.failure_points_ = self._unscale(fails.x) if len(fails) else np.zeros((0, Q))
+        self.failure_t_ = fails.t
+        self.failure_demo_ = fails.demo
 
     def _avoid_term(self, fails, Z, labels, t, prior):
         """The failure term of ``self.avoid`` and its margin (standardised units)."""
