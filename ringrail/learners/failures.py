@@ -24,14 +24,21 @@ Where every demo failed at once there is no such reference: the learner then ass
 the failures cut the bend (a lagging hand follows the inside of a curve, the novice's
 corner cutting) and takes ``n_f`` as the principal normal of the prior's path, towards
 the centre of its curvature; the free side is outside the bend. For Q = 1 (a signal over
-time, no bend) the reference is the prior itself. Two corrections follow (Q >= 2): a
-failed stretch (consecutive failed samples of one demo: one touch, on one side) gets one
-direction, the mean of its samples' estimates, and the component along the prior's local
-direction of motion is removed (a contact is a deviation across the path, not along it).
-On the ring's development sets (novice operator, every demo failed) they bring the
-median angle between ``n_f`` and the true offset of the ring from the wire from 38 to 18
-degrees and the share pointing the wrong way from 10 % to 5 %; without them a stronger
-avoidance term pushed the ring into the wire.
+time, no bend) the reference is the prior itself. Two corrections follow (Q >= 2): the
+samples of a failed stretch (consecutive failed samples of one demo: one touch) are
+averaged within +-``stretch_window`` (0.03 in normalised time) of each other, and the
+component along the prior's local direction of motion is removed (a contact is a
+deviation across the path, not along it). On the ring's development sets (novice
+operator, every demo failed) they bring the median angle between ``n_f`` and the true
+offset of the ring from the wire from 38 to 18 degrees and the share pointing the wrong
+way from 10 % to 5 %; without them a stronger avoidance term pushed the ring into the
+wire. The average is windowed, not over the whole stretch: a novice's touch can slide
+along the wire through an S-bend and change side, and one mean for the whole stretch
+then pointed the wrong way on one half; the half-spaces of that half and of the other
+demos (which failed on the right side) could not both hold, and the optimiser escaped
+by moving the ring off the wire sideways-down or by turning it (development seeds 0-39,
+``benchmarks/bench_danger_directions.py``: novice 23/40 with the whole-stretch mean,
+34/40 with the 0.03 window; 0.01, 0.02 and 0.05 gave 16, 17 and 17 of seeds 0-19 vs 18).
 
 **Default margin** (``margin=None``, :func:`default_margin`): half the median depth at
 which the failed stretches begin and end, measured from the non-failed reference at the
@@ -171,7 +178,7 @@ def danger_directions(
     outlier: float = 2.0,
     memory: float = 0.02,
     per_stretch: bool = True,
-    stretch_window: float | None = None,
+    stretch_window: float | None = 0.03,
     across_motion: bool = True,
 ):
     """Unit danger direction of every failure sample (see the module doc).
@@ -192,7 +199,8 @@ def danger_directions(
         memory: time constant (normalised time) of :func:`bend_directions`.
         per_stretch: give every failed stretch one direction, the mean of its samples'.
         stretch_window: with ``per_stretch``, average only the stretch's samples within
-            this many units of normalised time of each sample (None: the whole stretch).
+            this many units of normalised time of each sample (default 0.03; None: the
+            whole stretch).
         across_motion: remove the component along the prior's local direction of motion.
 
     Returns:

@@ -267,3 +267,31 @@ def test_a_failure_on_the_far_side_does_not_move_the_reproduction():
     without = make_learner("proposed", random_state=0, alpha2=0.0).fit(X, None)
     np.testing.assert_allclose(with_f.m_s_, without.m_s_, atol=1e-9)
     np.testing.assert_allclose(with_f.reproduce(100), without.reproduce(100), atol=1e-9)
+
+
+def test_a_stretch_that_changes_side_keeps_each_sides_direction():
+    # One failed demo slides along the successes' path and crosses it: +y for t in
+    # [0.40, 0.53), -y for [0.53, 0.60] (a long touch through an S-bend). The whole
+    # stretch's mean points +y everywhere, the wrong way on its second part; the mean
+    # within +-stretch_window of each sample keeps both sides.
+    rng = np.random.default_rng(4)
+    t = np.linspace(0.0, 1.0, 201)
+    path = np.c_[t, np.zeros_like(t)]
+    Z = np.stack([path + 0.01 * rng.standard_normal(path.shape) for _ in range(4)])
+    failed = path.copy()
+    side = np.where(t < 0.53, 0.5, -0.5)
+    lab = (t >= 0.40) & (t <= 0.60)
+    failed[lab, 1] = side[lab]
+    Z = np.concatenate([Z, failed[None]])
+    labels = np.zeros((5, len(t)), bool)
+    labels[4] = lab
+    fails = FailureSamples(
+        t=t[lab], x=failed[lab], demo=np.full(lab.sum(), 4), index=np.flatnonzero(lab)
+    )
+    true_side = np.sign(side[lab])
+    whole, _ = danger_directions(fails, Z, labels, t, path, stretch_window=None)
+    assert np.all(np.sign(whole[:, 1]) == 1.0)  # the -y part points the wrong way
+    local, _ = danger_directions(fails, Z, labels, t, path, stretch_window=0.03)
+    away = np.abs(fails.t - 0.53) > 0.03
+    np.testing.assert_array_equal(np.sign(local[away, 1]), true_side[away])
+    np.testing.assert_allclose(np.abs(local[away, 1]), 1.0, atol=1e-6)
