@@ -24,14 +24,21 @@ Where every demo failed at once there is no such reference: the learner then ass
 the failures cut the bend (a lagging hand follows the inside of a curve, the novice's
 corner cutting) and takes ``n_f`` as the principal normal of the prior's path, towards
 the centre of its curvature; the free side is outside the bend. For Q = 1 (a signal over
-time, no bend) the reference is the prior itself. Two corrections follow (Q >= 2): a
-failed stretch (consecutive failed samples of one demo: one touch, on one side) gets one
-direction, the mean of its samples' estimates, and the component along the prior's local
-direction of motion is removed (a contact is a deviation across the path, not along it).
-On the ring's development sets (novice operator, every demo failed) they bring the
-median angle between ``n_f`` and the true offset of the ring from the wire from 38 to 18
-degrees and the share pointing the wrong way from 10 % to 5 %; without them a stronger
-avoidance term pushed the ring into the wire.
+time, no bend) the reference is the prior itself. Two corrections follow (Q >= 2): the
+samples of a failed stretch (consecutive failed samples of one demo: one touch) are
+averaged within +-``stretch_window`` (0.03 in normalised time) of each other, and the
+component along the prior's local direction of motion is removed (a contact is a
+deviation across the path, not along it). On the ring's development sets (novice
+operator, every demo failed) they bring the median angle between ``n_f`` and the true
+offset of the ring from the wire from 38 to 18 degrees and the share pointing the wrong
+way from 10 % to 5 %; without them a stronger avoidance term pushed the ring into the
+wire. The average is windowed, not over the whole stretch: a novice's touch can slide
+along the wire through an S-bend and change side, and one mean for the whole stretch
+then pointed the wrong way on one half; the half-spaces of that half and of the other
+demos (which failed on the right side) could not both hold, and the optimiser escaped
+by moving the ring off the wire sideways-down or by turning it (development seeds 0-39,
+``benchmarks/bench_danger_directions.py``: novice 23/40 with the whole-stretch mean,
+34/40 with the 0.03 window; 0.01, 0.02 and 0.05 gave 16, 17 and 17 of seeds 0-19 vs 18).
 
 **Default margin** (``margin=None``, :func:`default_margin`): half the median depth at
 which the failed stretches begin and end, measured from the non-failed reference at the
@@ -171,6 +178,7 @@ def danger_directions(
     outlier: float = 2.0,
     memory: float = 0.02,
     per_stretch: bool = True,
+    stretch_window: float | None = 0.03,
     across_motion: bool = True,
 ):
     """Unit danger direction of every failure sample (see the module doc).
@@ -190,6 +198,9 @@ def danger_directions(
             unless the failure lies outside the bend relative to the reference.
         memory: time constant (normalised time) of :func:`bend_directions`.
         per_stretch: give every failed stretch one direction, the mean of its samples'.
+        stretch_window: with ``per_stretch``, average only the stretch's samples within
+            this many units of normalised time of each sample (default 0.03; None: the
+            whole stretch).
         across_motion: remove the component along the prior's local direction of motion.
 
     Returns:
@@ -219,23 +230,35 @@ def danger_directions(
     referenced = (sup_f >= min_support) & (dist > 1e-9) & ((dist > outlier * spread_f) | outside)
     normals[referenced] = off[referenced] / dist[referenced, None]
     if per_stretch:
-        normals = _stretch_means(failures, normals)
+        normals = _stretch_means(failures, normals, stretch_window)
     if across_motion:
         normals = _across_motion(normals, failures.t, t, prior)
     return normals, referenced
 
 
-def _stretch_means(failures: FailureSamples, normals):
+def _stretch_means(failures: FailureSamples, normals, window: float | None = None):
     """One direction per failed stretch (a run of consecutive failed samples of a demo).
 
     A stretch is one touch, on one side: the mean of its samples' estimates keeps the few
     samples where a bend's inside turns over (an S-bend) from pointing the other way.
+    With ``window`` (normalised time), each sample takes the mean of its stretch's
+    samples within +-window of it instead: a long stretch that slides along the wire
+    through an S-bend changes side, and its whole mean points the wrong way on one half.
     """
     d, i = failures.demo, failures.index
     stretch = np.cumsum(np.r_[True, (d[1:] != d[:-1]) | (np.diff(i) != 1)]) - 1
-    acc = np.zeros((int(stretch[-1]) + 1, normals.shape[1]))
-    np.add.at(acc, stretch, normals)
-    mean = acc[stretch]
+    if window is None:
+        acc = np.zeros((int(stretch[-1]) + 1, normals.shape[1]))
+        np.add.at(acc, stretch, normals)
+        mean = acc[stretch]
+    else:
+        # Box mean within the stretch by cumulative sums over the time-ordered samples
+        # of each stretch (samples of a stretch are consecutive in ``failures``).
+        csum = np.vstack([np.zeros((1, normals.shape[1])), np.cumsum(normals, axis=0)])
+        key = stretch * 4.0 + failures.t  # t in [0, 1]: sorts by stretch, then time
+        lo = np.searchsorted(key, key - window, side="left")
+        hi = np.searchsorted(key, key + window, side="right")
+        mean = csum[hi] - csum[lo]
     norm = np.linalg.norm(mean, axis=1)
     keep = norm > 1e-9  # opposite estimates that cancel exactly: keep the samples' own
     normals = normals.copy()
