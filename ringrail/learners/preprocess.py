@@ -66,6 +66,9 @@ __all__ = [
     "resample_labels",
     "uniform_in_time",
     "align_demos",
+    "guard_mask",
+    "register_warp",
+    "apply_warp",
     "poses_to_features",
     "features_to_poses",
     "quat_log",
@@ -75,6 +78,9 @@ __all__ = [
 
 ALIGN_METHODS = ("auto", "dtw", "linear")
 DTW_BAND = 0.1
+REGISTER_BASIS = 3
+REGISTER_RIDGE = 0.01
+REGISTER_GUARD = 0.5
 MAX_SAMPLES = 10_000
 """Largest common time grid: every learner's cost grows with it (GMR, DMM modes and
 failure pairs per grid point) and demonstrations sampled finer carry no more shape."""
@@ -474,6 +480,126 @@ def align_demos(
         ).astype(int),
         failure_index=np.concatenate([np.flatnonzero(lab) for lab in labels]).astype(int),
     )
+
+
+def guard_mask(labels: np.ndarray, grow: float = REGISTER_GUARD) -> np.ndarray:
+    """Steps usable for registration: not failed, and not beside a failed stretch.
+
+    A failure label marks only where the deviation crossed the line; the deviation rises
+    and falls on either side of the labelled stretch. Each stretch is therefore widened
+    on both sides by ``grow`` times its own length (so the guard scales with the
+    failure, not with a fixed time constant).
+
+    Args:
+        labels: shape (T,) bool.
+        grow: widening of each failed stretch on each side, as a fraction of its length.
+
+    Returns:
+        shape (T,) bool, True where the sample may be used.
+    """
+    labels = np.asarray(labels, dtype=bool)
+    bad = labels.copy()
+    idx = np.flatnonzero(labels)
+    if idx.size:
+        breaks = np.flatnonzero(np.diff(idx) > 1)
+        starts = np.r_[idx[0], idx[breaks + 1]]
+        ends = np.r_[idx[breaks], idx[-1]]
+        for a, b in zip(starts, ends):
+            e = int(np.ceil(grow * (b - a + 1)))
+            bad[max(0, a - e) : b + e + 1] = True
+    return ~bad
+
+
+def register_warp(
+    reference: np.ndarray,
+    series: np.ndarray,
+    weights: np.ndarray,
+    n_basis: int = REGISTER_BASIS,
+    ridge: float = REGISTER_RIDGE,
+) -> np.ndarray:
+    """Smooth monotone time warp that maps a series onto a reference (curve registration).
+
+    Both are sampled on the same normalised grid s = linspace(0, 1, T). The warp gives
+    the reference time of each series sample::
+
+        g(s) = s + sum_k c_k sin(k pi s) / (k pi),   k = 1 .. n_basis,
+
+    so g(0) = 0, g(1) = 1, and g'(s) = 1 + sum_k c_k cos(k pi s) > 0 for
+    |c_k| <= 0.8 / n_basis (monotone). The coefficients minimise
+    sum_s w_s |x(s) - r(g(s))|^2 + ridge T sum_k c_k^2 (scipy least squares, analytic
+    Jacobian): a low-dimensional warp can shift a demo's pace but cannot absorb a
+    localised deviation the way DTW does, and the weights leave the failures out.
+
+    Args:
+        reference: shape (T, Q) the reference curve on the grid (smooth, e.g. a GMR mean).
+        series: shape (T, Q) the series on the grid.
+        weights: shape (T,) >= 0, e.g. :func:`guard_mask` of the series' labels.
+        n_basis: number of sine terms.
+        ridge: penalty on the coefficients (per sample), in squared data units.
+
+    Returns:
+        shape (T,) g(s), strictly increasing from 0 to 1 (the identity if fewer usable
+        samples than coefficients).
+    """
+    from scipy.optimize import least_squares
+
+    reference = np.asarray(reference, dtype=float)
+    series = np.asarray(series, dtype=float)
+    T, Q = series.shape
+    s = np.linspace(0.0, 1.0, T)
+    k = np.arange(1, n_basis + 1)
+    basis = np.sin(np.pi * np.outer(s, k)) / (np.pi * k)  # (T, K)
+    w = np.sqrt(np.clip(np.asarray(weights, dtype=float), 0.0, None))
+    if np.count_nonzero(w) <= n_basis:
+        return s
+    slope = np.gradient(reference, s, axis=0)  # (T, Q)
+
+    def at(g, values):
+        return np.stack([np.interp(g, s, values[:, q]) for q in range(Q)], axis=1)
+
+    def residuals(c):
+        g = s + basis @ c
+        fit = (w[:, None] * (series - at(g, reference))).ravel()
+        return np.concatenate([fit, np.sqrt(ridge * T) * c])
+
+    def jacobian(c):
+        g = s + basis @ c
+        d = -(w[:, None] * at(g, slope))[:, :, None] * basis[:, None, :]  # (T, Q, K)
+        return np.vstack([d.reshape(T * Q, n_basis), np.sqrt(ridge * T) * np.eye(n_basis)])
+
+    bound = 0.8 / n_basis
+    res = least_squares(
+        residuals, np.zeros(n_basis), jac=jacobian, bounds=(-bound, bound), method="trf"
+    )
+    return s + basis @ res.x
+
+
+def apply_warp(series: np.ndarray, labels: np.ndarray, g: np.ndarray):
+    """Resample a series onto the reference grid through the warp g of :func:`register_warp`.
+
+    Args:
+        series: shape (T, Q) on the grid s.
+        labels: shape (T,) bool.
+        g: shape (T,) increasing reference time of each sample.
+
+    Returns:
+        (warped (T, Q), warped_labels (T,) bool): the series at reference times
+        linspace(0, 1, T); a reference step is failed when a series sample on either
+        side of it failed, so no failure is lost.
+    """
+    T = len(g)
+    grid = np.linspace(0.0, 1.0, T)
+    pos = np.interp(grid, g, grid) * (T - 1)  # series index of each reference step
+    warped = np.stack(
+        [np.interp(pos, np.arange(T), series[:, q]) for q in range(series.shape[1])], axis=1
+    )
+    labels = np.asarray(labels, dtype=bool)
+    lo = np.floor(pos).astype(int)
+    out = labels[lo] | labels[np.minimum(lo + 1, T - 1)]
+    # A failed sample whose neighbours on the reference grid both fall elsewhere (a
+    # compressed stretch) still marks its nearest reference step.
+    out[np.clip(np.rint(g[labels] * (T - 1)).astype(int), 0, T - 1)] = True
+    return warped, out
 
 
 def poses_to_features(poses, rotation_length: float = 0.01, q_ref=None):

@@ -11,6 +11,11 @@ From aligned, standardised demos (see :mod:`ringrail.learners.base`):
   (:class:`ringrail.learners.dmm.DonutMixtureModel`, exploration ``epsilon``).
 * failure points F: every failure-labelled raw sample x_f of the failed demos, at the
   normalised time t_f it was aligned to.
+* registration (``register_failed``): when the demos were only resampled linearly
+  (Q = 1), each failed demo is first warped in time onto m_s by a smooth monotone warp
+  fitted on its non-failed steps (:func:`ringrail.learners.preprocess.register_warp`),
+  so that its failures (t_f) and the DMM see it on the successes' clock. Under DTW
+  alignment the demos already share the reference's clock and nothing is done.
 
 The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
 
@@ -70,7 +75,7 @@ from __future__ import annotations
 
 import numbers
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -79,6 +84,7 @@ from scipy.optimize import minimize
 
 from ringrail._validation import Interval, StrOptions
 from ringrail.errors import InvalidParameterError
+from ringrail.learners import preprocess
 from ringrail.learners.base import BaseLearner, register_learner
 from ringrail.learners.dmm import DonutMixtureModel, escape_directions
 from ringrail.learners.failures import (
@@ -245,6 +251,14 @@ class ProposedLearner(BaseLearner):
             task, 0.05 let constraints of the bend's two ends push the ring off the
             wire); the DMM's escape directions use a kernel of std max(time_window, 0.05).
         n_near: failure points per time step for the failure term (default 32).
+        register_failed: warp each failed demo in time onto m_s before anything is
+            learnt from it (:func:`ringrail.learners.preprocess.register_warp` on its
+            non-failed steps, away from the failed stretches): True, False, or None
+            (default) = only when the demos were aligned linearly (``align`` "linear",
+            or "auto" with Q = 1), i.e. when nothing matched their pace. Without it, a
+            failed demo that ran ahead of the successes has its failure offsets measured
+            at the wrong phase: on the 2-D study's time-warped development seeds 0-39
+            proposed <= tlfsd in 37 / 31 of 40 (sine / cosine) without, 40 / 39 with.
         max_components, reg_covar, bic_samples: GMM settings for both mixtures
             (defaults 40, 1e-6, 2000).
         n_components: fix K of both mixtures instead of BIC (default None).
@@ -258,7 +272,9 @@ class ProposedLearner(BaseLearner):
     ``optimize_seconds_``, ``success_gmr_`` (GMR of the prior, standardised units, or
     None), ``dmm_`` (the fitted DonutMixtureModel, or None without failed demos),
     ``failure_points_`` (F, Q) data units, ``danger_directions_`` (F, Q) unit vectors
-    ("side"), ``referenced_`` (F,) bool: the direction came from non-failed samples.
+    ("side"), ``referenced_`` (F,) bool: the direction came from non-failed samples,
+    ``warps_`` ({demo index: (T,) prior time of each of its grid steps} for the
+    registered failed demos, or None).
     """
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
@@ -274,6 +290,7 @@ class ProposedLearner(BaseLearner):
         "epsilon": [Interval(numbers.Real, 0, 1, closed="both")],
         "time_window": [Interval(numbers.Real, 0, None, closed="neither")],
         "n_near": [Interval(numbers.Integral, 1, None, closed="left")],
+        "register_failed": ["boolean", None],
         "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
         "tol": [Interval(numbers.Real, 0, None, closed="neither")],
     }
@@ -292,6 +309,7 @@ class ProposedLearner(BaseLearner):
         epsilon: float = 1.0,
         time_window: float = 0.01,
         n_near: int = 32,
+        register_failed: bool | None = None,
         max_components: int = 40,
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
@@ -315,6 +333,7 @@ class ProposedLearner(BaseLearner):
         self.epsilon = epsilon
         self.time_window = time_window
         self.n_near = n_near
+        self.register_failed = register_failed
         self.max_components = max_components
         self.reg_covar = reg_covar
         self.bic_samples = bic_samples
@@ -346,21 +365,10 @@ class ProposedLearner(BaseLearner):
             index=np.asarray(aligned.failure_index, int),
         )
         m_s = self._fit_prior(Z, labels, t, rng)
-        self.dmm_ = None  # a refit on a set without failures must not keep an old DMM
-        m_f = self._fit_dmm(Z, labels, t, rng) if failed.any() else None
-        targets: list[tuple[float | np.ndarray, np.ndarray]] = []
-        if m_s is not None and self.alpha1 > 0:
-            targets.append((self.alpha1, m_s))
-        if m_f is not None and self.alpha2 > 0:
-            # The DMM mode is evidence of a good state only where the failed demos did
-            # not fail: weighting it by their local share of non-failed samples stops it
-            # pulling the reproduction towards the failures (on the 2-D study's crest,
-            # by ~alpha2 / (alpha1 + alpha2) of the bump).
-            share = kernel_reference(Z[failed], labels[failed], t, self.time_window)[2]
-            w2 = self.alpha2 * share if m_s is not None else np.full(T, float(self.alpha2))
-            targets.append((w2, m_f))
-        if not targets:  # e.g. alpha2 = 0 and every step failed: imitate the DMM mode anyway
-            targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
+        self.warps_ = None
+        if m_s is not None and failed.any() and self._registers(aligned):
+            Z, labels, fails = self._register_failed(Z, labels, fails, m_s)
+        targets, m_f = self._imitation_targets(Z, labels, t, rng, m_s)
         prior = m_s if m_s is not None else m_f
 
         self.danger_directions_ = np.zeros((0, Q))
@@ -384,6 +392,47 @@ class ProposedLearner(BaseLearner):
         self.m_f_ = None if m_f is None else self._unscale(m_f)
         self.margin_ = margin * self.scale_
         self.failure_points_ = self._unscale(fails.x) if len(fails) else np.zeros((0, Q))
+
+    def _registers(self, aligned) -> bool:
+        """Whether the failed demos are registered to the prior (see ``register_failed``)."""
+        if self.register_failed is None:
+            return aligned.reference < 0  # linear alignment: nothing matched their pace
+        return bool(self.register_failed)
+
+    def _register_failed(self, Z, labels, fails, m_s):
+        """The failed demos warped in time onto the prior m_s (:func:`register_warp` on
+        their guarded non-failed steps), their labels, and the failure times mapped."""
+        Z, labels = Z.copy(), labels.copy()
+        t_new = fails.t.copy()
+        self.warps_ = {}
+        for n in np.flatnonzero(labels.any(axis=1)):
+            g = preprocess.register_warp(m_s, Z[n], preprocess.guard_mask(labels[n]))
+            Z[n], labels[n] = preprocess.apply_warp(Z[n], labels[n], g)
+            mine = fails.demo == n
+            t_new[mine] = np.interp(fails.t[mine], np.linspace(0.0, 1.0, len(g)), g)
+            self.warps_[int(n)] = g
+        return Z, labels, replace(fails, t=t_new)
+
+    def _imitation_targets(self, Z, labels, t, rng, m_s):
+        """J_imit's (weight, target) pairs and m_f (standardised, (T, Q) or None)."""
+        T = len(t)
+        failed = labels.any(axis=1)
+        self.dmm_ = None  # a refit on a set without failures must not keep an old DMM
+        m_f = self._fit_dmm(Z, labels, t, rng) if failed.any() else None
+        targets: list[tuple[float | np.ndarray, np.ndarray]] = []
+        if m_s is not None and self.alpha1 > 0:
+            targets.append((self.alpha1, m_s))
+        if m_f is not None and self.alpha2 > 0:
+            # The DMM mode is evidence of a good state only where the failed demos did
+            # not fail: weighting it by their local share of non-failed samples stops it
+            # pulling the reproduction towards the failures (on the 2-D study's crest,
+            # by ~alpha2 / (alpha1 + alpha2) of the bump).
+            share = kernel_reference(Z[failed], labels[failed], t, self.time_window)[2]
+            w2 = self.alpha2 * share if m_s is not None else np.full(T, float(self.alpha2))
+            targets.append((w2, m_f))
+        if not targets:  # e.g. alpha2 = 0 and every step failed: imitate the DMM mode anyway
+            targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
+        return targets, m_f
 
     def _avoid_term(self, fails, Z, labels, t, prior):
         """The failure term of ``self.avoid`` and its margin (standardised units)."""

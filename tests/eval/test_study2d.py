@@ -331,3 +331,29 @@ def test_time_warp_and_lengths_are_opt_in_and_labelled_in_task_phase():
     assert res["error"] is None and res["Y"].shape == (200, 1)
     with pytest.raises(ValueError, match="time_warp"):
         ScenarioConfig("sine", time_warp=1.0)
+
+
+def test_proposed_registers_time_warped_failed_demos_to_the_successes_clock():
+    from ringrail.learners import make_learner
+
+    sc = generate_scenario("cosine", random_state=4, time_warp=0.2)
+    learner = make_learner("proposed", random_state=4).fit(sc.X, sc.labels)
+    assert set(learner.warps_) == set(sc.failed_demos)
+    # The successes' own clocks average to the prior's: compare each registered demo's
+    # warp with its true phase relative to that average.
+    succ = [n for n in range(len(sc.X)) if n not in sc.failed_demos]
+    s = np.linspace(0.0, 1.0, len(next(iter(learner.warps_.values()))))
+    mean_succ = np.mean([np.interp(s, sc.t[n], sc.phase[n]) for n in succ], axis=0)
+    before, after = [], []
+    for n, g in learner.warps_.items():
+        phase = np.interp(s, sc.t[n], sc.phase[n])
+        target = np.interp(phase, mean_succ, s)  # the prior's time of that phase
+        before.append(np.abs(s - target).max())
+        after.append(np.abs(g - target).max())
+    assert max(after) < 0.015 and max(before) > 0.03, (before, after)
+    assert sum(after) < 0.4 * sum(before), (before, after)
+    unregistered = make_learner("proposed", random_state=4, register_failed=False)
+    assert unregistered.fit(sc.X, sc.labels).warps_ is None
+    # Paths in Q >= 2 are DTW-aligned to a successful demo already: no registration.
+    paths = [np.hstack([t[:, None], x]) for t, x in zip(sc.t, sc.X)]
+    assert make_learner("proposed", random_state=4).fit(paths, sc.labels).warps_ is None

@@ -229,3 +229,49 @@ def test_dtw_of_one_dimensional_series(band):
         np.sin(4 * s)[:, None], np.sin(4 * s[::2] ** 1.1)[:, None], band=band
     )
     assert i[0] == j[0] == 0 and i[-1] == 59 and j[-1] == 29
+
+
+def _warp(s, c):
+    k = np.arange(1, len(c) + 1)
+    return s + (np.sin(np.pi * np.outer(s, k)) / (np.pi * k)) @ np.asarray(c)
+
+
+def test_register_warp_recovers_a_smooth_warp_and_ignores_masked_failures():
+    s = np.linspace(0.0, 1.0, 200)
+    ref = np.stack([np.sin(2 * np.pi * s), np.cos(3 * np.pi * s)], axis=1)
+    g_true = _warp(s, [-0.15, 0.05, 0.02])
+    series = np.stack([np.sin(2 * np.pi * g_true), np.cos(3 * np.pi * g_true)], axis=1)
+    # A failure bump the labels mark: left out by the guard, it must not bend the warp.
+    labels = np.abs(s - 0.3) < 0.04
+    series[:, 0] += 0.6 * np.exp(-0.5 * ((s - 0.3) / 0.03) ** 2)
+    g = preprocess.register_warp(ref, series, preprocess.guard_mask(labels), ridge=0.0)
+    assert np.max(np.abs(g - g_true)) < 2e-3
+    assert np.all(np.diff(g) > 0) and g[0] == 0.0 and g[-1] == 1.0
+    # With the failed steps weighted in, the bump pulls the warp off (the guard matters).
+    g_all = preprocess.register_warp(ref, series, np.ones(200), ridge=0.0)
+    assert np.max(np.abs(g_all - g_true)) > 5 * np.max(np.abs(g - g_true))
+    warped, lab = preprocess.apply_warp(series, labels, g)
+    inside = ~preprocess.guard_mask(lab)
+    np.testing.assert_allclose(warped[~inside], ref[~inside], atol=0.02)
+    # The failed stretch is marked exactly where its samples were mapped to, unbroken.
+    idx = np.flatnonzero(lab)
+    span = np.rint(g[labels][[0, -1]] * 199).astype(int)
+    assert abs(idx[0] - span[0]) <= 1 and abs(idx[-1] - span[1]) <= 1
+    assert np.array_equal(idx, np.arange(idx[0], idx[-1] + 1))
+
+
+def test_guard_mask_grows_each_stretch_by_its_length():
+    labels = np.zeros(100, dtype=bool)
+    labels[20:30] = True  # 10 steps -> 5 either side
+    labels[70:72] = True  # 2 steps -> 1 either side
+    ok = preprocess.guard_mask(labels, grow=0.5)
+    assert np.array_equal(np.flatnonzero(~ok), np.r_[15:35, 69:73])
+    assert preprocess.guard_mask(np.zeros(5, dtype=bool)).all()
+
+
+def test_register_warp_is_the_identity_without_enough_samples():
+    s = np.linspace(0.0, 1.0, 50)
+    ref = np.sin(2 * np.pi * s)[:, None]
+    w = np.zeros(50)
+    w[:3] = 1.0
+    np.testing.assert_array_equal(preprocess.register_warp(ref, ref + 0.1, w), s)
