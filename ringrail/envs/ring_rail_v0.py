@@ -39,18 +39,17 @@ REACH_TOL = 5e-4
 # pushing against the wire cannot wind the target up (free-motion tracking lag is
 # < 0.5 mm even at the largest delta, so this never binds away from contact).
 MAX_TARGET_GAP = 3e-3
+# gym.make's default time limit (without max_episode_steps): the time a careful operator
+# needs to pass the rail (the nominal pace below: the slowest operator preset's, the
+# expert's; its demos take 1.00-1.02x it on development rails), EPISODE_SLACK times over,
+# and never less than the fixed 1000 steps (40 s) of earlier versions.
+NOMINAL_SPEED = 0.018  # m/s on straight wire
+BEND_SLOWDOWN = 0.015  # m: speed / (1 + BEND_SLOWDOWN * curvature) in bends
+EPISODE_SLACK = 1.15
+MIN_EPISODE_STEPS = 1000
 # Quaternion entries of pose targets beyond this are refused by execute() (a pose with
 # such numbers is a bug upstream, not a rotation).
 MAX_QUAT_ENTRY = 1e6
-# MuJoCo resets the state when the simulation becomes unstable and counts it here.
-_RESET_WARNINGS = tuple(
-    int(w)
-    for w in (
-        mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADQACC,
-    )
-)
 _OBS_VEL = np.array([10, 10, 1, 10, 10, 10.0])
 
 _PARAMETER_CONSTRAINTS = {
@@ -145,8 +144,9 @@ class RingRailEnv(gym.Env):
     ## Episode End
     ``terminated`` when the ring, threaded, has its closest centreline point within
     0.5 mm of the end of the task segment (progress > 0.998 on the default rail), or
-    when it derails. ``truncated`` by ``max_episode_steps`` (1000 via ``gym.make``, i.e.
-    40 s at the default 25 Hz).
+    when it derails. ``truncated`` by ``gym.make``'s ``max_episode_steps``; without one,
+    by :attr:`default_max_episode_steps`, derived from the rail (a careful operator's
+    traversal time, ``EPISODE_SLACK`` times over, at least 1000 steps = 40 s at 25 Hz).
 
     ## Info
     Every ``reset`` and ``step`` returns: ``"contact"`` (bool, ring-wire contact during
@@ -188,7 +188,9 @@ class RingRailEnv(gym.Env):
     returns per-step records; :meth:`set_external_wrench` applies a force/torque to the
     ring (its lateral stiffness against the servos is ~9 N/mm); :meth:`tip_pose`,
     :meth:`joint_positions`, :meth:`ik`, :meth:`set_led`; attributes ``arm``, ``task``,
-    ``rail``, ``rail_spec``, ``rcm``, ``model``, ``data``, ``dt``, ``qpos_adr``. The env
+    ``rail``, ``rail_spec``, ``rcm``, ``model``, ``data``, ``dt``, ``qpos_adr``,
+    ``default_max_episode_steps`` (the time limit ``gym.make`` applies unless given
+    ``max_episode_steps``; see :mod:`ringrail.envs.time_limit`). The env
     pickles (the rail is rebuilt from its spec).
 
     Rendering off-screen needs a GL platform chosen before MuJoCo is imported: importing
@@ -196,7 +198,8 @@ class RingRailEnv(gym.Env):
 
     ## Version History
     - v0: initial version (ringrail 0.1.0). Since 0.2: joint speed limits, ``threaded``
-      / ``derailed`` / ``physics_reset`` info, ``derail_penalty``.
+      / ``derailed`` / ``physics_reset`` info, ``derail_penalty``; ``gym.make``'s default
+      time limit derived from the rail (1000 steps on the default rail, as before).
     """
 
     # render_fps is reset per instance to 1 / dt (25 at the default frame_skip).
@@ -293,6 +296,11 @@ class RingRailEnv(gym.Env):
         if "q_start" not in scene.memo:
             scene.memo["q_start"] = self._check_reachability()
         self._q_start = scene.memo["q_start"]
+        if "traversal_time" not in scene.memo:
+            scene.memo["traversal_time"] = self.task.traversal_time(NOMINAL_SPEED, BEND_SLOWDOWN)
+        self.default_max_episode_steps = max(
+            MIN_EPISODE_STEPS, math.ceil(EPISODE_SLACK * scene.memo["traversal_time"] / self.dt)
+        )
         self._renderer = None
         self._human = None
         self._reset_internal(self.rail.threaded_pose(self.rail.s_start))
@@ -397,7 +405,7 @@ class RingRailEnv(gym.Env):
         self.arm.reset(res.q)
         self._target_pose = self.tip_pose()
         self._contact, self._n_contacts, self._physics_reset = False, 0, False
-        self._resets = self._reset_count()
+        self._resets = self.arm.unstable_resets()
         self.set_led(False)
         self._meas = None
         self._measure()
@@ -430,33 +438,41 @@ class RingRailEnv(gym.Env):
         return self._obs(), self._info()
 
     # ------------------------------------------------------------------ stepping
-    def _validate_action(self, action) -> np.ndarray:
-        a = np.asarray(action)
-        if a.dtype.kind not in "biuf":
-            raise InvalidParameterError(
-                f"action must be a real numeric array of shape {self._action_shape}, got {action!r}"
-            )
+    def _validate_action(self, action) -> list[float]:
+        """The action as a list of floats, after checking its dtype, shape and values."""
+        a = action if type(action) is np.ndarray else np.asarray(action)
+        kind = a.dtype.kind
+        if kind != "f":
+            if kind not in "biu":
+                raise InvalidParameterError(
+                    f"action must be a real numeric array of shape {self._action_shape}, "
+                    f"got {action!r}"
+                )
+            a = a.astype(float)
         if a.shape != self._action_shape:
             raise InvalidParameterError(
                 f"action must have shape {self._action_shape} for "
                 f"action_mode={self.action_mode!r}, "
                 f"got shape {a.shape!r}: {action!r}"
             )
-        a = a.astype(float, copy=False)
-        if not np.isfinite(a).all():  # no reduction: a sum of huge finite entries overflows
+        # Python floats from here on (float32 values exactly, as astype(float) gives them):
+        # on six numbers scalar code beats numpy's per-call cost. Each value is tested
+        # on its own, not through a sum, which huge finite entries would overflow.
+        v = a.tolist()
+        if not all(map(math.isfinite, v)):
             raise InvalidParameterError(f"action must be finite, got {action!r}")
-        return a
+        return v
 
-    def _pose_from_action(self, a: np.ndarray) -> np.ndarray | None:
-        # Scalar Python: on 3- and 4-vectors numpy's per-call cost exceeds the arithmetic.
+    def _pose_from_action(self, v: list[float]) -> np.ndarray | None:
+        # Scalar Python: on 3- and 4-vectors numpy's per-call cost exceeds the arithmetic;
+        # min()/max() spelled as conditional expressions (same values, cheaper).
         lo, hi = self._pos_lo, self._pos_hi
         if self.action_mode == "pose":  # the position is clipped into the box, like delta's
-            v = a.tolist()
-            pos = [min(max(v[i], lo[i]), hi[i]) for i in range(3)]
+            pos = [lo[i] if lo[i] > v[i] else (hi[i] if hi[i] < v[i] else v[i]) for i in (0, 1, 2)]
             return self._check_pose(np.array(pos + v[3:]), "action")
-        if not a.any():  # hold: the target (and so its IK solution) is unchanged
+        if not any(v):  # hold: the target (and so its IK solution) is unchanged
             return None
-        v = [min(max(x, -1.0), 1.0) for x in a.tolist()]
+        v = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in v]
         tx, ty, tz, qw, qx, qy, qz = self._target_pose.tolist()
         mx, my, mz = self._meas_pose[:3].tolist()
         gx, gy, gz = tx - mx, ty - my, tz - mz
@@ -465,11 +481,10 @@ class RingRailEnv(gym.Env):
             f = MAX_TARGET_GAP / g
             tx, ty, tz = mx + gx * f, my + gy * f, mz + gz * f
         step = self.max_delta_pos
-        pos = [
-            min(max(base + x * step, lo[i]), hi[i])
-            for i, (base, x) in enumerate(((tx, v[0]), (ty, v[1]), (tz, v[2])))
-        ]
-        rx, ry, rz = (x * self.max_delta_rot for x in v[3:])
+        pos = [tx + v[0] * step, ty + v[1] * step, tz + v[2] * step]
+        pos = [lo[i] if lo[i] > x else (hi[i] if hi[i] < x else x) for i, x in enumerate(pos)]
+        rot = self.max_delta_rot
+        rx, ry, rz = v[3] * rot, v[4] * rot, v[5] * rot
         angle = math.sqrt(rx * rx + ry * ry + rz * rz)
         if angle > 0.0:
             # quat = exp(rotvec / 2) * quat (a rotation in the world frame), renormalised.
@@ -503,14 +518,14 @@ class RingRailEnv(gym.Env):
         a = self._validate_action(action)
         arm = self.arm
         if self.action_mode == "joint":
-            arm.set_joint_target(a)
+            arm.set_joint_target(np.array(a))
             self._target_pose = arm.fk_pose(arm.q_target)
         else:
             pose = self._pose_from_action(a)
             if pose is not None:  # None: a zero delta holds the current target
                 self._target_pose = arm.track(pose, clamp=self.action_mode == "delta")
         self._contact, self._n_contacts = arm.step()
-        resets = self._reset_count()
+        resets = self.arm.unstable_resets()
         self._physics_reset, self._resets = resets != self._resets, resets
         self.set_led(self._contact)
         self._measure()
@@ -523,11 +538,6 @@ class RingRailEnv(gym.Env):
             self.render()
         return obs, float(reward), bool(terminated), False, info
 
-    def _reset_count(self) -> int:
-        """How often MuJoCo has reset the unstable simulation since the last reset()."""
-        n = self.data.warning.number
-        return int(n[_RESET_WARNINGS[0]] + n[_RESET_WARNINGS[1]] + n[_RESET_WARNINGS[2]])
-
     def _measure(self) -> None:
         """Read the ring pose and its rail-relative quantities once per step."""
         self._meas_pose = self.arm.tip_pose()
@@ -535,18 +545,18 @@ class RingRailEnv(gym.Env):
         self._meas = self.task.measure(self._meas_pose[:3], self.arm.ring_axis(), hint)
 
     def _obs(self) -> np.ndarray:
-        d, arm = self.data, self.arm
+        arm = self.arm
         obs = np.empty(20)
         obs[:7] = self._meas_pose
-        obs[7:13] = d.qpos[arm.qpos_slice]
-        obs[13:19] = d.qvel[arm.qvel_slice]
+        obs[7:13] = arm.qpos_view
+        obs[13:19] = arm.qvel_view
         obs[19] = self._meas.progress
         # In-place clip (np.clip's wrapper costs more than the work on 20 numbers).
         np.maximum(obs, self._obs_lo, out=obs)
         return np.minimum(obs, self._obs_hi, out=obs)
 
     def _info(self) -> dict:
-        q = self.data.qpos[self.arm.qpos_slice].copy()
+        q = self.arm.qpos_view.copy()
         m = self._meas
         return {
             "contact": bool(self._contact),
@@ -623,7 +633,7 @@ class RingRailEnv(gym.Env):
         arm = self.arm
         targets = np.array([self._check_pose(tr[i], f"traj[{i}]") for i in range(n)])
         rec = arm.rollout(arm.solve_chain(targets))
-        resets = self._reset_count()
+        resets = self.arm.unstable_resets()
         self._physics_reset, self._resets = resets != self._resets, resets
         clearance, progress, threaded = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
         meas = self._meas
