@@ -41,7 +41,7 @@ REACH_TOL = 5e-4
 MAX_TARGET_GAP = 3e-3
 # gym.make's default time limit (without max_episode_steps): the time a careful operator
 # needs to pass the rail (the nominal pace below: the slowest operator preset's, the
-# expert's; its demos take 1.00-1.02x it on development rails), EPISODE_SLACK times over,
+# expert's; its demos took 1.00-1.03x it on development rails), EPISODE_SLACK times over,
 # and never less than the fixed 1000 steps (40 s) of earlier versions.
 NOMINAL_SPEED = 0.018  # m/s on straight wire
 BEND_SLOWDOWN = 0.015  # m: speed / (1 + BEND_SLOWDOWN * curvature) in bends

@@ -66,8 +66,10 @@ def test_default_time_limit_follows_the_rail(default_env):
     # An explicit limit, shorter or longer, is the only one.
     for steps in (7, 5000):
         e = gym.make("ringrail/RingRail-v0", rail="spatial:hard:1003", max_episode_steps=steps)
-        assert _time_limits(e) == [steps] == [e.spec.max_episode_steps]
-        assert _time_limits(gym.make(e.spec)) == [steps]  # re-made from its spec
+        again = gym.make(e.spec)  # re-made from its spec
+        assert _time_limits(e) == [steps] == [e.spec.max_episode_steps] == _time_limits(again)
+        e.close()
+        again.close()
     long.close()
 
 
