@@ -68,6 +68,49 @@ def test_reference_respects_velocity_and_acceleration_limits():
     assert np.any(np.abs(vs) > 0.99 * lim.velocity, axis=0)[[0, 1]].all()
 
 
+def _advance_as_written(limits, dt, q_ref, v_ref, target, last_target):
+    """ReferenceLimiter.advance's rule spelled plainly (builtin min/max, every bound
+    evaluated): the limiter's faster form must give the same floats."""
+    out_q, out_v = [], []
+    for i in range(6):
+        lo, hi = float(limits.lower[i]), float(limits.upper[i])
+        vmax, a = float(limits.velocity[i]), float(limits.acceleration[i])
+        q, vp, goal, last = q_ref[i], v_ref[i], target[i], last_target[i]
+        vt = min(max((goal - last) / dt, -vmax), vmax)
+        rel = goal - q - vt * dt
+        dist = abs(rel)
+        closing = dist / dt
+        if dist > a * dt * dt:
+            closing = min(max(math.sqrt(2.0 * a * dist) - 0.5 * a * dt, 0.0), closing)
+        v = vt + closing if rel >= 0.0 else vt - closing
+        v = min(v, max(math.sqrt(2.0 * a * max(hi - q, 0.0)) - 0.5 * a * dt, 0.0))
+        v = max(v, -max(math.sqrt(2.0 * a * max(q - lo, 0.0)) - 0.5 * a * dt, 0.0))
+        v = max(min(max(v, vp - a * dt), vp + a * dt, vmax), -vmax)
+        x = min(max(q + v * dt, lo), hi)
+        out_q.append(x)
+        out_v.append((x - q) / dt)
+    return out_q, out_v
+
+
+def test_limiter_equals_its_plain_rule_bit_for_bit():
+    lim, dt = PSM_LIMITS, 0.04
+    limiter = ReferenceLimiter(lim, dt)
+    rng = np.random.default_rng(3)
+    span = lim.upper - lim.lower
+    # Joints at the distance from a limit beyond which its braking bound is not evaluated.
+    edge = (lim.velocity + 0.5 * lim.acceleration * dt) ** 2 / (2.0 * lim.acceleration)
+    for k in range(3000):
+        q = lim.lower + rng.uniform(-0.01, 1.01, 6) * span
+        if k % 3 == 1:
+            near = rng.uniform(0.999, 1.001, 6) * edge
+            q = np.where(rng.random(6) < 0.5, lim.lower + near, lim.upper - near)
+        v = rng.choice([-1.0, 1.0], 6) * lim.velocity * rng.uniform(0.0, 1.1, 6)
+        target = np.clip(lim.lower + rng.uniform(0, 1, 6) * span, lim.lower, lim.upper)
+        last = target + rng.normal(0.0, 0.01, 6) * (k % 2)
+        args = [x.tolist() for x in (q, v, target, last)]
+        assert limiter.advance(*args) == _advance_as_written(lim, dt, *args), args
+
+
 def test_reference_reaches_a_far_target_without_overshoot_and_tracks_a_moving_one():
     lim = PSM_LIMITS
     start, goal = np.array([0, 0, 0.1, 0, 0, 0.0]), np.array([0.5, -0.4, 0.15, 2.0, 1.0, -1.0])
