@@ -70,8 +70,13 @@ STUDY_SEED = 0
 #: alignment or plain linear resampling of the demos.
 ABLATIONS: dict[str, dict[str, Any]] = {
     "full (defaults)": {},
-    # alpha2 defaults to 0 (docs/learners.md): this row adds the DMM mode back.
-    "with the J_imit failure term (alpha2=0.1)": {"alpha2": 0.1},
+    "no failure term of J_imit (alpha2=0)": {"alpha2": 0.0},
+    # The study's form of that term: the DMM mode (the previous default weight 0.1).
+    'J_imit imitates the DMM mode (failed_target="mode", alpha2=0.1)': {
+        "failed_target": "mode",
+        "alpha2": 0.1,
+    },
+    "no registration of the failed demos (register_failed=False)": {"register_failed": False},
     "no J_avoid (alpha3=0)": {"alpha3": 0.0},
     "no J_smooth (alpha4=0)": {"alpha4": 0.0},
     "no J_grad (alpha5=0)": {"alpha5": 0.0},

@@ -8,7 +8,10 @@ From aligned, standardised demos (see :mod:`ringrail.learners.base`):
   extrapolate across); with fewer than 2 (Q + 1) non-failed samples in all, m_s is
   dropped and the DMM mode alone is imitated.
 * m_f(t): the donut mixture's time-indexed mode over the failed demos
-  (:class:`ringrail.learners.dmm.DonutMixtureModel`, exploration ``epsilon``).
+  (:class:`ringrail.learners.dmm.DonutMixtureModel`, exploration ``epsilon``); with
+  ``failed_target="good"`` (default) J_imit's second term imitates instead the failed
+  demos' own steps away from their failures (kernel mean in time, continuous in t),
+  and m_f is imitated only when there is no prior.
 * failure points F: every failure-labelled raw sample x_f of the failed demos, at the
   normalised time t_f it was aligned to.
 * registration (``register_failed``): when the demos were only resampled linearly
@@ -19,7 +22,7 @@ From aligned, standardised demos (see :mod:`ringrail.learners.base`):
 
 The reproduction X (T, Q) minimises, with h = 1 / (T - 1)::
 
-    J = (1/T) [ a1 sum_t |X_t - m_s(t)|^2 + a2 sum_t |X_t - m_f(t)|^2          (J_imit, eq. 11)
+    J = (1/T) [ a1 sum_t |X_t - m_s(t)|^2 + a2 sum_t w_t |X_t - m_f(t)|^2      (J_imit, eq. 11)
               + a3 sum_t (1/k) sum_{f in F(t)} phi(|X_t - x_f|)                  (J_avoid, eq. 12)
               + a4 h^-4 sum_t |X_{t+1} - 2 X_t + X_{t-1}|^2                      (J_smooth, eq. 13)
               + a5 h^-2 sum_t mean_n |(X_{t+1} - X_t) - (x^n_{t+1} - x^n_t)|^2 ]  (J_grad, eq. 14)
@@ -30,9 +33,10 @@ on the failure times), thinned evenly in time to at most k = ``n_near``.
 ``avoid="side"`` (default): phi_f = max(0, n_f . (X_t - p_f(t)) + margin)^2, a one-sided
 half-space on the side the failure deviated to, ``margin`` behind the failure's own
 position (danger directions n_f, the transported points p_f and the data-driven margin:
-:mod:`ringrail.learners.failures`). The DMM mode's weight a2 (default 0, see the class
-doc) is applied per step, times the failed demos' local share of non-failed samples:
-where they failed, their mode is not evidence of a good state.
+:mod:`ringrail.learners.failures`). J_imit's second term has the per-step weight
+w_t = the failed demos' local share of samples away from their failures: where they
+failed, they are not evidence of a good state (with ``failed_target="good"``, m_f in
+that term is their kernel mean there; see the class doc).
 
 ``avoid="hinge"`` (the previous default): phi = max(0, d_max - d)^2 over the same pairs.
 Two refinements make "near" mean "near in the sense of the task" (both also used by
@@ -226,11 +230,18 @@ class ProposedLearner(BaseLearner):
 
     Args:
         alpha1: weight of |X - m_s|^2 (default 1.0).
-        alpha2: weight of |X - m_f|^2, the DMM mode (default 0.0: measured on the 2-D
-            study's development seeds, the mode jumps between the donut mixture's
-            components when the demos are time-warped and pulled the reproduction off
-            (proposed at or below TLFSD in 7 / 20 sine seeds with 0.1, 20 / 20 with 0);
-            0.1 was 0.0006 better on the main scenario; the ring's sets do not change).
+        alpha2: weight of the failed demos' imitation term (default 0.3), per step
+            times their local share of samples away from their failures.
+        failed_target: what that term imitates: "good" (default) the failed demos' own
+            steps away from their failures (each failed stretch widened by half its
+            length, :func:`ringrail.learners.preprocess.guard_mask`), kernel-averaged
+            over ``time_window``; "mode" the DMM mode m_f, as the study prints it. The
+            mode jumps between the donut mixture's components from one step to the next
+            (by up to 0.3 on the 2-D study's time-warped development seed 0) and pulled
+            the reproduction off; on the 2-D development seeds 0-39, "good" with 0.3
+            gives main-scenario RMSE 0.0144 / 0.0147 (sine / cosine) against 0.0154 /
+            0.0158 without the term and 0.0151 / 0.0153 with the mode at 0.1, and stays
+            at or below TLFSD in 39-40 of 40 seeds of every variant (the mode: 20-40).
         alpha3: weight of the failure avoidance term (default 1000.0).
         alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-8).
         alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
@@ -291,6 +302,7 @@ class ProposedLearner(BaseLearner):
         "time_window": [Interval(numbers.Real, 0, None, closed="neither")],
         "n_near": [Interval(numbers.Integral, 1, None, closed="left")],
         "register_failed": ["boolean", None],
+        "failed_target": [StrOptions({"good", "mode"})],
         "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
         "tol": [Interval(numbers.Real, 0, None, closed="neither")],
     }
@@ -298,7 +310,7 @@ class ProposedLearner(BaseLearner):
     def __init__(
         self,
         alpha1: float = 1.0,
-        alpha2: float = 0.0,
+        alpha2: float = 0.3,
         alpha3: float = 1000.0,
         alpha4: float = 1e-8,
         alpha5: float = 1e-3,
@@ -310,6 +322,7 @@ class ProposedLearner(BaseLearner):
         time_window: float = 0.01,
         n_near: int = 32,
         register_failed: bool | None = None,
+        failed_target: str = "good",
         max_components: int = 40,
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
@@ -334,6 +347,7 @@ class ProposedLearner(BaseLearner):
         self.time_window = time_window
         self.n_near = n_near
         self.register_failed = register_failed
+        self.failed_target = failed_target
         self.max_components = max_components
         self.reg_covar = reg_covar
         self.bic_samples = bic_samples
@@ -422,14 +436,23 @@ class ProposedLearner(BaseLearner):
         targets: list[tuple[float | np.ndarray, np.ndarray]] = []
         if m_s is not None and self.alpha1 > 0:
             targets.append((self.alpha1, m_s))
+        self.failed_target_ = None
         if m_f is not None and self.alpha2 > 0:
-            # The DMM mode is evidence of a good state only where the failed demos did
-            # not fail: weighting it by their local share of non-failed samples stops it
-            # pulling the reproduction towards the failures (on the 2-D study's crest,
-            # by ~alpha2 / (alpha1 + alpha2) of the bump).
-            share = kernel_reference(Z[failed], labels[failed], t, self.time_window)[2]
-            w2 = self.alpha2 * share if m_s is not None else np.full(T, float(self.alpha2))
-            targets.append((w2, m_f))
+            if self.failed_target == "good" and m_s is not None:
+                # The failed demos' own steps away from their failures (each failed
+                # stretch widened by preprocess.guard_mask), kernel-averaged in time:
+                # as good as a success there, and continuous in t, unlike the mode.
+                bad = ~np.stack([preprocess.guard_mask(lab) for lab in labels[failed]])
+                mean, _, share = kernel_reference(Z[failed], bad, t, self.time_window)
+                target = np.where(np.isnan(mean), m_s, mean)
+                targets.append((self.alpha2 * share, target))
+                self.failed_target_ = self._unscale(target)
+            else:
+                # The DMM mode, weighted by the failed demos' local share of non-failed
+                # samples: where they failed, their mode is not evidence of a good state.
+                share = kernel_reference(Z[failed], labels[failed], t, self.time_window)[2]
+                w2 = self.alpha2 * share if m_s is not None else np.full(T, float(self.alpha2))
+                targets.append((w2, m_f))
         if not targets:  # e.g. alpha2 = 0 and every step failed: imitate the DMM mode anyway
             targets.append((self.alpha1 + self.alpha2, m_f if m_f is not None else m_s))
         return targets, m_f
