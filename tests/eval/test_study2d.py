@@ -357,3 +357,29 @@ def test_proposed_registers_time_warped_failed_demos_to_the_successes_clock():
     # Paths in Q >= 2 are DTW-aligned to a successful demo already: no registration.
     paths = [np.hstack([t[:, None], x]) for t, x in zip(sc.t, sc.X)]
     assert make_learner("proposed", random_state=4).fit(paths, sc.labels).warps_ is None
+
+
+def test_failed_demos_are_imitated_only_away_from_their_failures():
+    from ringrail.learners import make_learner, preprocess
+
+    sc = generate_scenario("sine", random_state=5)
+    learner = make_learner("proposed", random_state=5).fit(sc.X, sc.labels)
+    weight, target = learner.objective_.targets[1]
+    failed = list(sc.failed_demos)
+    labels = np.stack([sc.labels[n] for n in failed])
+    # No weight where every failed demo failed, full weight far from all failures.
+    assert labels.all(axis=0).any()
+    assert np.all(weight[labels.all(axis=0), 0] < 1e-3 * learner.alpha2)
+    t = np.linspace(0.0, 1.0, 200)
+    far = np.abs(t - sc.config.centre) > 0.3
+    np.testing.assert_allclose(weight[far, 0], learner.alpha2, rtol=1e-6)
+    # There, the target is the mean of the failed demos as registered onto the prior.
+    registered = [
+        preprocess.apply_warp(sc.X[n], sc.labels[n], learner.warps_[n])[0] for n in failed
+    ]
+    mean = np.mean(registered, axis=0)[:, 0]
+    inner = far & (t > 0.05) & (t < 0.95)  # the kernel's edge padding biases the ends
+    np.testing.assert_allclose(learner.failed_target_[inner, 0], mean[inner], atol=0.01)
+    # The failures themselves do not pull: the reproduction stays inside the band.
+    Y = learner.reproduce(200)[:, 0]
+    assert np.all(np.abs(Y - sc.ground_truth(t)) < sc.config.band)
