@@ -240,8 +240,8 @@ class ProposedLearner(BaseLearner):
             (by up to 0.3 on the 2-D study's time-warped development seed 0) and pulled
             the reproduction off; on the 2-D development seeds 0-39, "good" with 0.3
             gives main-scenario RMSE 0.0144 / 0.0147 (sine / cosine) against 0.0154 /
-            0.0158 without the term and 0.0151 / 0.0153 with the mode at 0.1, and stays
-            at or below TLFSD in 39-40 of 40 seeds of every variant (the mode: 20-40).
+            0.0158 without the term and 0.0153 / 0.0156 with the mode at 0.1, and stays
+            at or below TLFSD in 39-40 of 40 seeds of every variant (the mode: 34-40).
         alpha3: weight of the failure avoidance term (default 1000.0).
         alpha4: weight of the smoothness term, an integral of |X''|^2 (default 1e-8).
         alpha5: weight of the gradient alignment, an integral of |X' - x'|^2 (default 1e-3).
@@ -285,7 +285,8 @@ class ProposedLearner(BaseLearner):
     ``failure_points_`` (F, Q) data units, ``danger_directions_`` (F, Q) unit vectors
     ("side"), ``referenced_`` (F,) bool: the direction came from non-failed samples,
     ``warps_`` ({demo index: (T,) prior time of each of its grid steps} for the
-    registered failed demos, or None).
+    registered failed demos, or None), ``failed_target_`` ((T, Q) data units: what the
+    "good" failed-demo term imitated, or None).
     """
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
