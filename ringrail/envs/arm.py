@@ -37,6 +37,10 @@ MAX_TORQUE = 0.5
 # The servo reference MuJoCo integrates and the limiter's may differ by this much (rad,
 # m) before the arm adopts MuJoCo's: rounding leaves them ~1e-15 apart per step.
 REFERENCE_SYNC_TOL = 1e-7
+# MuJoCo resets the state when the simulation becomes unstable and counts it here.
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 def _quat2mat(q: np.ndarray) -> np.ndarray:
@@ -60,6 +64,7 @@ class PSMArm:
         rcm: world position of the remote centre of motion, shape (3,).
         qadr, dadr: qpos / qvel addresses of the six arm joints, shape (6,).
         qpos_slice, qvel_slice: the same as slices (the joints are contiguous).
+        qpos_view, qvel_view: read-only live views of the six joints' qpos / qvel, shape (6,).
         q_target: the current joint target (IK solution), shape (6,).
         ik_error: position error of the last pose target's IK solution, metres.
     """
@@ -130,6 +135,30 @@ class PSMArm:
         self._q_ref = [0.0] * 6
         self._v_ref = [0.0] * 6
         self._last_target = [0.0] * 6
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the data read every step (a property access builds a new one)."""
+        d = self.data
+        self._sensordata, self._ctrl = d.sensordata, d.ctrl
+        # A memoryview reads a Python float ~2x faster than indexing the numpy array.
+        self._sensors = memoryview(d.sensordata)
+        self._warnings = d.warning.number
+        self.qpos_view = d.qpos[self.qpos_slice]
+        self.qvel_view = d.qvel[self.qvel_slice]
+        for view in (self.qpos_view, self.qvel_view):
+            view.flags.writeable = False
+
+    def __getstate__(self) -> dict:
+        # Views of the data are bound again to the copy's own data.
+        state = self.__dict__.copy()
+        for name in ("_sensordata", "_ctrl", "_sensors", "_warnings", "qpos_view", "qvel_view"):
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     @property
     def dt(self) -> float:
@@ -282,14 +311,14 @@ class PSMArm:
         Read from the frame sensors, i.e. at the start of the last physics substep, as
         MuJoCo's ``site_xpos`` is after ``mj_step``.
         """
-        pose = self.data.sensordata[self._s_pose].copy()
+        pose = self._sensordata[self._s_pose].copy()
         if pose[3] < 0:  # one sign convention everywhere: w >= 0
             pose[3:] *= -1.0
         return pose
 
     def ring_axis(self) -> np.ndarray:
         """Ring axis (its local z) in the world, unit, shape (3,)."""
-        return self.data.sensordata[self._s_axis].copy()
+        return self._sensordata[self._s_axis].copy()
 
     def set_wrench(self, wrench: np.ndarray) -> None:
         """Apply a force (N) and torque (N m), world frame, at the ring; shape (6,).
@@ -314,6 +343,12 @@ class PSMArm:
             )
         self.wrench = w
         self.data.xfrc_applied[self._ring_body] = w
+
+    def unstable_resets(self) -> int:
+        """How often MuJoCo has reset the state as unstable (bad qpos/qvel/qacc) since the
+        data was last reset."""
+        n = self._warnings
+        return int(n[_BADQPOS] + n[_BADQVEL] + n[_BADQACC])
 
     def mujoco_warnings(self) -> dict[str, int]:
         """MuJoCo's warning counters that are non-zero (e.g. ``{"mjWARN_BADQACC": 1}``)."""
@@ -346,8 +381,10 @@ class PSMArm:
         ``act`` says, and the limiter continues from there.
         """
         act = self.data.act[self._ref].tolist()
-        if any(abs(a - q) > REFERENCE_SYNC_TOL for a, q in zip(act, self._q_ref)):
-            self._q_ref = act
+        for a, q in zip(act, self._q_ref):  # (a loop: any() over a generator costs 2x)
+            if abs(a - q) > REFERENCE_SYNC_TOL:
+                self._q_ref = act
+                return
 
     def step(self) -> tuple[bool, int]:
         """One control period: ``frame_skip`` physics substeps towards the target.
@@ -359,12 +396,13 @@ class PSMArm:
         m, d = self.model, self.data
         self._sync_reference()
         v = self._reference_velocity()
-        d.ctrl[self._servo] = v
-        d.ctrl[self._damper] = v
-        sd, adr = d.sensordata, self._s_contacts
+        ctrl = self._ctrl
+        ctrl[self._servo] = v
+        ctrl[self._damper] = v
+        sd, adr, step = self._sensors, self._s_contacts, mujoco.mj_step
         most = 0.0
         for _ in range(self.frame_skip):
-            mujoco.mj_step(m, d)
+            step(m, d)
             n = sd[adr]  # only ring-wire pairs can collide (see assets/scene.xml)
             if n > most:
                 most = n
