@@ -105,7 +105,7 @@ def diagnose(scenario: RingScenario, seed: int, kwargs: dict, cache) -> dict:
     for a, b in _runs(ro.contact):
         k = a + int(np.argmin(ro.clearance[a:b]))
         near = np.abs(fails_t - phase[k]) <= NEAR_PHASE
-        t_off = _frame_offset(rail, F[near]) if near.any() else np.full((1, 2), np.nan)
+        t_off = _frame_offset(rail, F[near]).mean(axis=0) if near.any() else np.full(2, np.nan)
         touches.append(
             {
                 "progress": float(ro.progress[k]),
@@ -117,7 +117,7 @@ def diagnose(scenario: RingScenario, seed: int, kwargs: dict, cache) -> dict:
                 "exec_clr_mm": float(ro.clearance[k] * 1e3),
                 "tracking_mm": float(ro.tracking_error[k] * 1e3),
                 "demos_failed_near": int(len(np.unique(fails_demo[near]))),
-                "demo_offset_mm": np.nanmean(t_off, axis=0) * 1e3,
+                "demo_offset_mm": t_off * 1e3,
                 "angle_near_deg": float(np.median(ang[near])) if near.any() else float("nan"),
             }
         )
