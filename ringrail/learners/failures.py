@@ -65,6 +65,8 @@ from scipy.signal import lfilter
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from ringrail._validation import check_scalar
+
 __all__ = [
     "FailureSamples",
     "kernel_reference",
@@ -206,6 +208,9 @@ def danger_directions(
     Returns:
         (normals (F, Q), referenced (F,) bool: the direction came from non-failed samples).
     """
+    stretch_window = check_scalar(
+        stretch_window, "stretch_window", min_val=0.0, closed="neither", allow_none=True
+    )
     F, Q = failures.x.shape
     if F == 0:
         return np.zeros((0, Q)), np.zeros(0, dtype=bool)
@@ -255,7 +260,9 @@ def _stretch_means(failures: FailureSamples, normals, window: float | None = Non
         # Box mean within the stretch by cumulative sums over the time-ordered samples
         # of each stretch (samples of a stretch are consecutive in ``failures``).
         csum = np.vstack([np.zeros((1, normals.shape[1])), np.cumsum(normals, axis=0)])
-        key = stretch * 4.0 + failures.t  # t in [0, 1]: sorts by stretch, then time
+        # t in [0, 1]: a stretch spacing of 2 window + 2 sorts by stretch, then time,
+        # and no window reaches into the next stretch.
+        key = stretch * (2.0 * window + 2.0) + failures.t
         lo = np.searchsorted(key, key - window, side="left")
         hi = np.searchsorted(key, key + window, side="right")
         mean = csum[hi] - csum[lo]

@@ -295,3 +295,5 @@ def test_a_stretch_that_changes_side_keeps_each_sides_direction():
     away = np.abs(fails.t - 0.53) > 0.03
     np.testing.assert_array_equal(np.sign(local[away, 1]), true_side[away])
     np.testing.assert_allclose(np.abs(local[away, 1]), 1.0, atol=1e-6)
+    with pytest.raises(ValueError, match="stretch_window"):
+        danger_directions(fails, Z, labels, t, path, stretch_window=0.0)
