@@ -4,23 +4,50 @@ The mixture is fitted by scikit-learn's EM (:class:`sklearn.mixture.GaussianMixt
 full covariances), initialised from equal slices of time (deterministic), ``tol=1e-3``
 (``tol=1e-2`` during the K search).
 
-Number of components K: by BIC over K = 1 .. ``max_components`` (default cap 40; the
-grid is 1..6, then steps of ~25 %: 8, 10, 13, 17, 22, 28, 35, 40), evaluated on an
-evenly strided (in time) subsample of at most ``bic_samples`` points (default 2000).
-The search is coarse-to-fine: first the roughly doubling grid points 1, 2, 4, 8, 17,
-35 and the cap, until BIC rises, then a local search on the grid around the coarse
-optimum (step to the better neighbour while BIC falls); the lowest BIC wins. Search
-fits stop after 50 EM iterations or at ``tol=1e-2``. Neighbouring samples of a
-trajectory are strongly correlated, so BIC on every raw sample over-counts the
-evidence and runs to the cap; the subsample bounds both that and the cost. The chosen
-K is refitted (``tol=1e-3``, warm-started from the search fit) on at most 4000
-(strided) samples when the data have more samples than the BIC subsample, or when the
-search fit had not converged; otherwise (e.g. the 2-D study's 6 x 200 samples) the
-search fit is kept: refitting those at ``tol=1e-3`` moved the 2-D study's mean RMSEs
-(seeds 0-7) by at most 0.0011 (``gmm`` on the sine, 0.0709 -> 0.0698).
-Each component is locally linear in t, so a long, winding path needs many: on the
-default rail (34 cm of wire, sub-millimetre clearance, ~400-step demos) BIC picks
-K ~ 20-30, and a cap of 12 cut the bends enough to touch the wire.
+Number of components K, searched on the grid K = 1 .. 6, then steps of ~25 % (8, 10, 13,
+17, 22, 28, 35, 44, 55, 69, 87, ...) up to ``max_components`` (a cap, not a request),
+each candidate scored on an evenly strided (in time) subsample of at most
+``bic_samples`` points (default 2000) by one of three ``selection`` criteria:
+
+``"reproduction"`` (the ``gmm`` learner's default)
+    the held-out reproduction error: the demonstrations are split into two folds of
+    alternating demos; a mixture with K components is fitted on each fold and its GMR
+    mean is compared with the other fold's samples (mean squared distance, both folds
+    summed). This is what a reproduction is judged by, and whole demos held out are the
+    only honest test: neighbouring samples of one demo are nearly copies. The error
+    falls steeply while a bend lacks components and then stays flat, so the grid is
+    walked upwards until two grid points in a row improve the best score by less than
+    1 %, and the lowest score wins. On the ring task's development sets it picks
+    K ~ 44-63 on the default rail (34 cm of wire) and ~ 28-44 on the shorter
+    development rails, against BIC's 17-28. Where the demos differ widely the
+    error's floor (their spread) hides what a bend gains and the walk stops early
+    (K = 8 on one 5-of-5-failed development set); with ``max_components=40`` it stops
+    at the cap on the default rail, and did no better there than a fixed K = 40.
+``"bic"`` (the default of the mixtures inside ``tlfsd`` and ``proposed``)
+    the Bayesian information criterion on the subsample, searched coarse-to-fine: the
+    roughly doubling grid points 1, 2, 4, 8, 17, 35 and the cap until BIC rises, then
+    the better neighbour while BIC falls. A trajectory's samples are strongly
+    correlated (consecutive samples, and each operator's smooth deviation from the
+    mean path), so the likelihood gain of a finer mean path is small against the
+    penalty, and BIC under-fits long winding paths: K ~ 22 on the default rail, whose
+    GMR then cuts the bends (kinematic minimum clearance of the reproduction < 0 on
+    29 of 54 development sets, against 21 of 54 with "reproduction"). An effective
+    sample size would raise the penalty relative to the fit and pick even fewer.
+``"heldout"``
+    minus the log-likelihood of the held-out fold under the other fold's mixture. It
+    punishes the narrow covariances that a fold of two or three demos gives a fine
+    mixture, and picked K = 2-5 on the default rail's development sets (0/8 rollouts).
+
+The held-out criteria need >= 2 demonstrations (``groups``), else BIC is used; their
+cap is also bounded by the smaller fold (about d = Q + 1 samples per component).
+Search fits stop after 50 EM iterations or at ``tol=1e-2``. The chosen K is refitted
+(``tol=1e-3``, warm-started from the search fit) on at most 4000 (strided) samples when
+the data have more samples than the subsample, or when the search fit had not
+converged; otherwise (e.g. the 2-D study's 6 x 200 samples) the search fit is kept:
+refitting those at ``tol=1e-3`` moved the 2-D study's mean RMSEs (seeds 0-7) by at most
+0.0011 (``gmm`` on the sine, 0.0709 -> 0.0698). Each component is locally linear in t,
+so a long, winding path needs many: a cap of 12 cut the default rail's bends enough to
+touch the wire.
 
 ``reg_covar`` (default 1e-6, in the learner's standardised units: a standard deviation
 of 0.1 % of the data's spread) is added to every covariance diagonal, *time included*.
@@ -54,6 +81,7 @@ import numpy as np
 from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from ringrail._validation import Interval, StrOptions, check_scalar, validate_params
 from ringrail.errors import InvalidParameterError
@@ -168,6 +196,16 @@ def _grid_ks(k_max: int) -> list[int]:
     return ks
 
 
+def _fold_masks(groups: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """Two folds of alternating demonstrations: [(train, test), (test, train)] masks, or
+    None with fewer than two demonstrations."""
+    ids = np.unique(groups)
+    if len(ids) < 2:
+        return None
+    test = np.isin(groups, ids[1::2])
+    return [(~test, test), (test, ~test)]
+
+
 def fit_time_gmm(
     t: np.ndarray,
     Z: np.ndarray,
@@ -182,57 +220,66 @@ def fit_time_gmm(
     selection: str = "bic",
     groups: np.ndarray | None = None,
 ) -> tuple[GaussianMixture, dict]:
-    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC or by
-    held-out likelihood.
+    """Fit a full-covariance GMM on the joint samples (t, Z), K chosen by BIC, by
+    held-out likelihood or by held-out reproduction error.
 
     Args:
         t: shape (n,) inputs (normalised time).
         Z: shape (n, Q) outputs.
-        max_components: cap of the BIC search.
+        max_components: cap of the K search.
         reg_covar: added to covariance diagonals.
-        bic_samples: size of the evenly strided (in time order) subsample used for BIC.
-        n_components: fixed K (skips the BIC search) when not None.
+        bic_samples: size of the evenly strided (in time order) subsample the search
+            scores K on.
+        n_components: fixed K (skips the search) when not None.
         seed: integer seed for scikit-learn.
         max_iter: EM iteration limit.
         max_fit_samples: the final refit uses at most this many samples (evenly
             strided in time order; neighbouring samples of a trajectory carry almost
             the same information).
-        selection: "bic" or "heldout": minus the log-likelihood of held-out
-            demonstrations, two folds of alternating demos (``groups``), each scored
-            by a mixture fitted on the other fold. Neighbouring samples of one demo are
-            nearly copies of each other, so only whole demos held out measure how well
-            K generalises; BIC counts every sample as independent evidence and, on the
-            subsample, under-fits long winding paths. Needs >= 2 groups, else BIC.
-        groups: shape (n,) demo index of each sample (for "heldout").
+        selection: "bic"; "heldout": minus the log-likelihood of held-out
+            demonstrations; or "reproduction": the mean squared distance of held-out
+            demonstrations from the GMR mean of the others. Both held-out scores use
+            two folds of alternating demos (``groups``), each scored by mixtures fitted
+            on the other fold: neighbouring samples of one demo are nearly copies of
+            each other, so only whole demos held out measure how well K generalises.
+            Both need >= 2 groups, else BIC is used. See the module doc.
+        groups: shape (n,) demo index of each sample (for the held-out selections).
 
     Returns:
-        (mixture, info) where info has "bic" {K: score} (the selection score, lower
-        is better), "selection" and "n_components".
+        (mixture, info) where info has "bic" {K: score} (the selection's score, lower
+        is better; with a fixed ``n_components`` only its BIC, or nothing for the
+        held-out selections), "selection" (the one used) and "n_components".
     """
     if selection not in SELECTIONS:
         raise InvalidParameterError(f"selection must be one of {SELECTIONS!r}, got {selection!r}")
     data = np.column_stack([np.asarray(t, float), np.asarray(Z, float)])
-    n = len(data)
+    n, d = data.shape
+    if groups is not None and np.shape(groups) != (n,):
+        raise InvalidParameterError(
+            f"groups must have shape ({n},) (one demo index per sample), got shape "
+            f"{np.shape(groups)!r}"
+        )
     order = np.argsort(data[:, 0], kind="stable")
     stride = max(1, int(np.ceil(n / bic_samples)))
     sub = data[order[::stride]]
     folds = None
-    if selection == "heldout" and groups is not None:
-        g = np.asarray(groups)[order[::stride]]
-        ids = np.unique(g)
-        if len(ids) >= 2:
-            fold_of = {k: i % 2 for i, k in enumerate(ids)}
-            f = np.array([fold_of[k] for k in g])
-            folds = [(f != i, f == i) for i in (0, 1)]
+    if selection != "bic" and groups is not None:
+        folds = _fold_masks(np.asarray(groups)[order[::stride]])
     if folds is None:
         selection = "bic"
     # A full covariance in d = Q + 1 dimensions needs about d samples: more components
-    # than that are unidentifiable. The BIC search is capped there (max_components is a
-    # cap, not a request); a fixed n_components above it is refused.
-    k_max_fixed = max(1, len(sub) // max(2, data.shape[1]))
-    k_max = min(int(max_components), k_max_fixed)
-    bics: dict[int, float] = {}
+    # than that are unidentifiable. The search is capped there (max_components is a
+    # cap, not a request), on the smaller training fold for the held-out selections;
+    # a fixed n_components above it is refused.
+    per_component = max(2, d)
+    k_max_fixed = max(1, len(sub) // per_component)
+    k_max_search = k_max_fixed
+    if folds is not None:
+        k_max_search = max(1, min(int(train.sum()) for train, _ in folds) // per_component)
+    k_max = min(int(max_components), k_max_search)
+    scores: dict[int, float] = {}
     fits: dict[int, GaussianMixture] = {}
+    pairs = folds or []
 
     def em(rows, k):
         k_eff = min(k, len(rows))
@@ -249,59 +296,53 @@ def fit_time_gmm(
             random_state=seed,
         ).fit(rows)
 
+    def fitted(k: int) -> GaussianMixture:
+        if k not in fits:
+            fits[k] = em(sub, k)
+        return fits[k]
+
     def evaluate(k: int) -> float:
-        if k not in bics:
-            fits[k] = gm = em(sub, k)
-            if folds is None:
-                bics[k] = float(gm.bic(sub))
-            else:
-                bics[k] = -sum(
-                    float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in folds
-                )
-        return bics[k]
+        if k in scores:
+            return scores[k]
+        if selection == "bic":
+            scores[k] = float(fitted(k).bic(sub))
+        elif selection == "heldout":
+            scores[k] = -sum(
+                (float(em(sub[train], k).score_samples(sub[test]).sum()) for train, test in pairs),
+                0.0,
+            )
+        else:  # "reproduction"
+            err = 0.0
+            for train, test in pairs:
+                mean = GMR.from_mixture(em(sub[train], k)).predict(sub[test, 0])
+                err += float(np.sum((sub[test, 1:] - mean) ** 2))
+            scores[k] = err / len(sub)
+        return scores[k]
 
     search_iter = min(max_iter, 50)
     search_tol = 1e-2
 
-    with warnings.catch_warnings():
-        # EM on tiny or degenerate subsamples may stop at max_iter; the BIC still ranks it.
+    # Every matrix is tiny (d x d): multi-threaded BLAS only adds synchronisation (the
+    # learners' fit limits it too; this covers direct calls).
+    with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+        # EM on tiny or degenerate subsamples may stop at max_iter; the score still ranks it.
         warnings.simplefilter("ignore", ConvergenceWarning)
         if n_components is not None:
             best = int(n_components)
             if best > k_max_fixed:
                 raise InvalidParameterError(
-                    f"n_components={n_components!r} needs at least {best * max(2, data.shape[1])} "
-                    "samples "
-                    f"(each full-covariance component needs about {max(2, data.shape[1])}), but "
-                    "the fit "
-                    f"uses {len(sub)}; choose n_components <= {k_max_fixed} or None (BIC)"
+                    f"n_components={n_components!r} needs at least {best * per_component} "
+                    f"samples (each full-covariance component needs about {per_component}), "
+                    f"but the fit uses {len(sub)}; choose n_components <= {k_max_fixed} or "
+                    "None (search)"
                 )
-            evaluate(best)
+            if selection == "bic":
+                evaluate(best)  # its BIC is reported; the held-out scores would cost fits
+        elif selection == "reproduction":
+            best = _search_plateau(_grid_ks(k_max), evaluate)
         else:
-            # Coarse pass on the doubling points of the grid (1, 2, 4, 8, 17, 35, cap)
-            # until BIC rises; then a local search on the grid around the coarse
-            # optimum: step to the better grid neighbour while BIC keeps falling.
-            grid = _grid_ks(k_max)
-            coarse = sorted(set([k for k in grid if k in (1, 2, 4)] + grid[6::3] + [k_max]))
-            found: int | None = None
-            for k in coarse:
-                value = evaluate(k)
-                if found is not None and value >= bics[found]:
-                    break
-                found = k
-            if found is None:
-                raise InvalidParameterError(
-                    "BIC search has no candidate component count "
-                    f"(max_components={max_components!r})"
-                )
-            i = grid.index(found)
-            for step in (-1, 1):
-                j = i + step
-                while 0 <= j < len(grid) and evaluate(grid[j]) < bics[found]:
-                    found = grid[j]
-                    j += step
-            best = min(bics, key=bics.__getitem__)
-        start = fits[best]
+            best = _search_minimum(_grid_ks(k_max), evaluate)
+        start = fitted(best)
         fit_stride = max(1, int(np.ceil(n / max_fit_samples)))
         if fit_stride < stride or not start.converged_:
             full = GaussianMixture(
@@ -317,7 +358,56 @@ def fit_time_gmm(
             ).fit(data[order[::fit_stride]])
         else:
             full = start
-    return full, {"bic": bics, "selection": selection, "n_components": int(full.n_components)}
+    return full, {"bic": scores, "selection": selection, "n_components": int(full.n_components)}
+
+
+def _search_minimum(grid: list[int], evaluate) -> int:
+    """K of the lowest score found by a coarse-to-fine search of ``grid``.
+
+    A coarse pass on the roughly doubling grid points (1, 2, 4, 8, 17, 35, cap) until the
+    score rises, then a local search around the coarse optimum: step to the better grid
+    neighbour while the score keeps falling.
+    """
+    coarse = sorted(set([k for k in grid if k in (1, 2, 4)] + grid[6::3] + [grid[-1]]))
+    found = coarse[0]
+    evaluate(found)
+    for k in coarse[1:]:
+        if evaluate(k) >= evaluate(found):
+            break
+        found = k
+    i = grid.index(found)
+    for step in (-1, 1):
+        j = i + step
+        while 0 <= j < len(grid) and evaluate(grid[j]) < evaluate(found):
+            found = grid[j]
+            j += step
+    return found
+
+
+def _search_plateau(grid: list[int], evaluate) -> int:
+    """K of the lowest score on ``grid``, walked upwards until the score has reached its
+    plateau: stop once two grid points in a row fail to improve the best score by
+    ``PLATEAU_RTOL`` (the reproduction error falls steeply while components are missing
+    and then stays flat, so a long walk only costs time)."""
+    best = grid[0]
+    evaluate(best)
+    stale = 0
+    for k in grid[1:]:
+        value = evaluate(k)
+        if value < (1.0 - PLATEAU_RTOL) * evaluate(best):
+            stale = 0
+        else:
+            stale += 1
+        if value < evaluate(best):
+            best = k
+        if stale >= 2:
+            break
+    return best
+
+
+# Relative improvement of the held-out reproduction error below which a larger K counts
+# as the plateau (see _search_plateau).
+PLATEAU_RTOL = 0.01
 
 
 @dataclass(frozen=True)
@@ -329,7 +419,9 @@ class GMMSettings:
         reg_covar: covariance regularisation (standardised units).
         bic_samples: subsample size of the search.
         n_components: fixed K, or None to search.
-        selection: how the search scores K, "bic" or "heldout" (:func:`fit_time_gmm`).
+        selection: how the search scores K: "bic" (the default here, used by the
+            mixtures inside ``tlfsd`` and ``proposed``), "heldout" or "reproduction"
+            (the ``gmm`` learner's default), see :func:`fit_time_gmm`.
     """
 
     max_components: int = 40
@@ -381,7 +473,7 @@ def fit_gmr(
         Z: shape (n, Q) samples.
         rng: the fit's generator; one integer is drawn from it for scikit-learn (drawn
             on a cache hit too, so later draws do not depend on the cache).
-        groups: shape (n,) demo index of each sample (``selection="heldout"``).
+        groups: shape (n,) demo index of each sample (the held-out selections).
 
     Returns:
         (gmr, info): the :class:`GMR` of the fitted mixture and ``fit_time_gmm``'s info.
@@ -410,7 +502,7 @@ def fit_gmr(
     return gmr, info
 
 
-SELECTIONS = ("bic", "heldout")
+SELECTIONS = ("bic", "heldout", "reproduction")
 
 # The GMM hyper-parameters every learner has; each adds them to its constraints.
 GMM_CONSTRAINTS: dict[str, list] = {
@@ -428,12 +520,15 @@ class GMMLearner(BaseLearner):
     the reproduction is the GMR conditional mean.
 
     Args:
-        max_components: cap of the BIC search over K (default 40).
+        max_components: cap of the search over K (default 100; the search stops at
+            the held-out error's plateau well below it, see the module doc).
         reg_covar: covariance regularisation in standardised units (default 1e-6).
-        bic_samples: subsample size for the BIC search (default 2000).
+        bic_samples: subsample size for the search (default 2000).
         n_components: fix K instead of choosing it (default None).
-        selection: how K is chosen: "bic" (default) or "heldout" (likelihood of
-            held-out demonstrations, :func:`fit_time_gmm`).
+        selection: how K is chosen: "reproduction" (default: held-out GMR
+            reproduction error), "bic" or "heldout" (held-out likelihood); see
+            :func:`fit_time_gmm`. ``selection="bic", max_components=40`` is the
+            previous default (and what ``tlfsd``/``proposed`` use for their mixtures).
         align: "auto" (default: "dtw" for Q >= 2, "linear" for Q = 1), "dtw" or "linear"
             (see :mod:`ringrail.learners.preprocess`).
         dtw_band: Sakoe-Chiba band of the DTW as a fraction of the longer demo (default
@@ -443,7 +538,9 @@ class GMMLearner(BaseLearner):
         random_state: None, int or numpy Generator.
 
     Fitted attributes (besides :class:`BaseLearner`'s): ``gmr_`` (:class:`GMR` in
-    standardised units), ``n_components_``, ``bic_`` ({K: BIC}).
+    standardised units), ``n_components_``, ``bic_`` ({K: score} of the selection,
+    lower is better), ``selection_`` (the criterion used: "bic" when the held-out ones
+    had fewer than two demos).
     """
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
@@ -454,11 +551,11 @@ class GMMLearner(BaseLearner):
 
     def __init__(
         self,
-        max_components: int = 40,
+        max_components: int = 100,
         reg_covar: float = 1e-6,
         bic_samples: int = 2000,
         n_components: int | None = None,
-        selection: str = "bic",
+        selection: str = "reproduction",
         align: str = "auto",
         dtw_band: float | None = 0.1,
         n_samples: int | None = None,
@@ -486,6 +583,7 @@ class GMMLearner(BaseLearner):
         )
         self.n_components_ = info["n_components"]
         self.bic_ = info["bic"]
+        self.selection_ = info["selection"]
 
     def _predict_standardised(self, t):
         return self.gmr_.predict(t)
