@@ -35,6 +35,7 @@ from _ring_cache import RingScenario, score
 SCENARIOS = {
     "study": dict(operator="study"),
     "novice": dict(operator="novice"),
+    "perturbed": dict(operator="perturbed"),
     **{f"mix{k}": dict(operator="study", n_failed=k) for k in range(6)},
 }
 
