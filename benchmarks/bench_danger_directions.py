@@ -40,12 +40,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _ring_cache import RingScenario, demo_file
+from bench_failures import SCENARIOS
 
-SCENARIOS = {
-    "study": dict(operator="study"),
-    "novice": dict(operator="novice"),
-    **{f"mix{k}": dict(operator="study", n_failed=k) for k in range(6)},
-}
 NEAR_PHASE = 0.02  # normalised time: "the demos failed near this touch"
 
 
