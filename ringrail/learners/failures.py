@@ -18,14 +18,26 @@ data's units (for the ring, e.g. the nominal clearance of 3 mm) that does not sc
 how far the failures went.
 
 **Danger direction.** Where non-failed samples exist at the failure's phase (from other
-demos, or the same demo just before or after), ``n_f`` points from their local mean (a
-Gaussian kernel in normalised time) to ``x_f``: the failure deviated from what worked.
-Where every demo failed at once there is no such reference: the learner then assumes
-the failures cut the bend (a lagging hand follows the inside of a curve, the novice's
-corner cutting) and takes ``n_f`` as the principal normal of the prior's path, towards
-the centre of its curvature; the free side is outside the bend. For Q = 1 (a signal over
-time, no bend) the reference is the prior itself. Two corrections follow (Q >= 2): the
-samples of a failed stretch (consecutive failed samples of one demo: one touch) are
+demos, or the same demo just before or after), and ``x_f`` lies clearly outside them,
+``n_f`` points from their local mean (a Gaussian kernel in normalised time) to ``x_f``:
+the failure deviated from what worked. "Clearly" is measured across the motion, along
+that direction: farther than ``outlier`` (4) times the non-failed samples' spread in
+that direction (their kernel covariance read along it). Demos at one phase differ mostly
+*along* the path (one is a little ahead of another) and in the tool's roll; the total
+spread (3.3 mm on the ring's `perturbed` sets, against 0.6 mm across the path in the
+knocks' direction) hid every brief knock off a good path, the bend's inside was taken
+instead, and it pointed the wrong way for 31-88 % of them (per set), pushing the
+reproduction into the wire (development `perturbed` seeds 0-19: 8/20 with the total
+spread and threshold 2, 20/20 with the directional spread and thresholds 2-5, 18/20 with
+6; development `novice` seeds 0-39: 34/40 before, 31, 33, 35, 36, 37, 37 of 40 with
+thresholds 2, 2.5, 3, 4, 5, 6). Where the failure lies within that spread (the novice's
+near misses, cut by every demo) or every demo failed at once there is no such reference:
+the learner then assumes the failures cut the bend (a lagging hand follows the inside of
+a curve, the novice's corner cutting) and takes ``n_f`` as the principal normal of the
+prior's path, towards the centre of its curvature; the free side is outside the bend.
+For Q = 1 (a signal over time, no bend) the reference is the prior itself. Two
+corrections follow (Q >= 2): the samples of a failed stretch (consecutive failed
+samples of one demo: one touch) are
 averaged within +-``stretch_window`` (0.03 in normalised time) of each other, and the
 component along the prior's local direction of motion is removed (a contact is a
 deviation across the path, not along it). On the ring's development sets (novice
@@ -70,6 +82,7 @@ from ringrail._validation import check_scalar
 __all__ = [
     "FailureSamples",
     "kernel_reference",
+    "spread_along",
     "danger_directions",
     "bend_directions",
     "default_margin",
@@ -101,7 +114,7 @@ class FailureSamples:
 
 
 def kernel_reference(Z, labels, t, width: float):
-    """Local mean and spread of the non-failed samples, and their share among all samples.
+    """Local mean and covariance of the non-failed samples, and their share among all.
 
     Args:
         Z: shape (N, T, Q) aligned demos.
@@ -110,9 +123,9 @@ def kernel_reference(Z, labels, t, width: float):
         width: Gaussian kernel std in normalised time.
 
     Returns:
-        (mean (T, Q), spread (T,), support (T,)): the kernel mean of the non-failed
-        samples and their RMS distance from it (NaN where there is none within reach),
-        and the kernel share of non-failed samples.
+        (mean (T, Q), covariance (T, Q, Q), support (T,)): the kernel mean of the
+        non-failed samples and their covariance about it (NaN where there is none within
+        reach), and the kernel share of non-failed samples.
     """
     N, T, Q = Z.shape
     sigma = max(width * (T - 1), 0.5)
@@ -124,15 +137,27 @@ def kernel_reference(Z, labels, t, width: float):
     w_ok = smooth(ok.sum(axis=0))
     support = w_ok / smooth(np.full(T, float(N)))
     acc = smooth(np.einsum("nt,ntq->tq", ok, Z))
-    acc2 = smooth(np.einsum("nt,ntq->t", ok, Z * Z))
+    acc2 = smooth(np.einsum("nt,ntq,ntr->tqr", ok, Z, Z).reshape(T, Q * Q)).reshape(T, Q, Q)
     mean = np.full((T, Q), np.nan)
-    spread = np.full(T, np.nan)
+    cov = np.full((T, Q, Q), np.nan)
     has = w_ok > 1e-6 * N
     mean[has] = acc[has] / w_ok[has, None]
-    spread[has] = np.sqrt(
-        np.maximum(acc2[has] / w_ok[has] - np.einsum("tq,tq->t", mean[has], mean[has]), 0.0)
-    )
-    return mean, spread, support
+    cov[has] = acc2[has] / w_ok[has, None, None] - np.einsum("tq,tr->tqr", mean[has], mean[has])
+    return mean, cov, support
+
+
+def spread_along(cov, directions):
+    """RMS spread ``sqrt(e^T C e)`` of samples with covariance C along unit directions e.
+
+    Args:
+        cov: shape (F, Q, Q) covariances (NaN: no samples).
+        directions: shape (F, Q) unit vectors.
+
+    Returns:
+        shape (F,); inf where the covariance is NaN.
+    """
+    var = np.einsum("fq,fqr,fr->f", directions, cov, directions)
+    return np.where(np.isnan(var), np.inf, np.sqrt(np.maximum(var, 0.0)))
 
 
 def _interp_rows(x_t, t, values):
@@ -177,7 +202,7 @@ def danger_directions(
     *,
     width: float = 0.01,
     min_support: float = 0.1,
-    outlier: float = 2.0,
+    outlier: float = 4.0,
     memory: float = 0.02,
     per_stretch: bool = True,
     stretch_window: float | None = 0.03,
@@ -194,10 +219,11 @@ def danger_directions(
         width: kernel std (normalised time) of the non-failed reference.
         min_support: share of non-failed samples at a phase below which the reference
             is not trusted and the bend's inside is taken instead (Q >= 2).
-        outlier: a failure tells its own direction only when it lies farther than
-            ``outlier`` times the non-failed samples' local spread from their mean;
-            one within their spread does not, and the bend's inside is taken (Q >= 2)
-            unless the failure lies outside the bend relative to the reference.
+        outlier: a failure tells its own direction only when it lies farther from the
+            non-failed samples' local mean, across the motion, than ``outlier`` times
+            their spread in that direction (default 4); one closer does not, and the
+            bend's inside is taken (Q >= 2) unless the failure lies outside the bend
+            relative to the reference by more than their spread along the bend's normal.
         memory: time constant (normalised time) of :func:`bend_directions`.
         per_stretch: give every failed stretch one direction, the mean of its samples'.
         stretch_window: with ``per_stretch``, average only the stretch's samples within
@@ -214,7 +240,7 @@ def danger_directions(
     F, Q = failures.x.shape
     if F == 0:
         return np.zeros((0, Q)), np.zeros(0, dtype=bool)
-    ref, spread, support = kernel_reference(Z, labels, t, width)
+    ref, cov, support = kernel_reference(Z, labels, t, width)
     if Q == 1:
         # A signal over time: deviation from the prior, which is built from what worked.
         off = failures.x - _interp_rows(failures.t, t, prior)
@@ -222,17 +248,22 @@ def danger_directions(
         return normals, np.ones(F, dtype=bool)
     sup_f = np.interp(failures.t, t, support)
     filled = np.where(np.isnan(ref), prior, ref)
-    off = failures.x - _interp_rows(failures.t, t, filled)
+    off = _without_motion(failures.x - _interp_rows(failures.t, t, filled), failures.t, t, prior)
     dist = np.linalg.norm(off, axis=1)
-    spread_f = np.interp(failures.t, t, np.where(np.isnan(spread), np.inf, spread))
+    cov_f = _interp_rows(failures.t, t, cov.reshape(len(t), Q * Q)).reshape(F, Q, Q)
     bend = bend_directions(prior, 0.01 * (len(t) - 1), memory * (len(t) - 1))
     normals = _interp_rows(failures.t, t, bend)
     normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
     # The reference decides when the failure clearly left what worked, or when it lies
     # outside the bend relative to it by more than its spread (then the bend's inside is
-    # not where it went).
-    outside = np.einsum("fq,fq->f", off, normals) < -spread_f
-    referenced = (sup_f >= min_support) & (dist > 1e-9) & ((dist > outlier * spread_f) | outside)
+    # not where it went). Both spreads are the non-failed samples' along the direction
+    # in question, across the motion: demos at one phase differ mostly along the path
+    # (one is a little ahead) and in the roll, and their total spread hid the brief,
+    # clear departures of pushed demos (the `perturbed` operator).
+    unit = off / np.maximum(dist, 1e-300)[:, None]
+    outside = np.einsum("fq,fq->f", off, normals) < -spread_along(cov_f, normals)
+    referenced = (sup_f >= min_support) & (dist > 1e-9)
+    referenced &= (dist > outlier * spread_along(cov_f, unit)) | outside
     normals[referenced] = off[referenced] / dist[referenced, None]
     if per_stretch:
         normals = _stretch_means(failures, normals, stretch_window)
@@ -273,6 +304,15 @@ def _stretch_means(failures: FailureSamples, normals, window: float | None = Non
     return normals
 
 
+def _without_motion(vectors, f_t, t, prior):
+    """Vectors (F, Q) at times ``f_t`` minus their component along the prior's motion."""
+    T = len(t)
+    p = gaussian_filter1d(prior, max(0.01 * (T - 1), 0.5), axis=0, mode="nearest")
+    v = _interp_rows(f_t, t, np.gradient(p, axis=0))
+    u = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+    return vectors - np.einsum("fq,fq->f", vectors, u)[:, None] * u
+
+
 def _across_motion(normals, f_t, t, prior):
     """Remove from each direction its component along the prior's local motion.
 
@@ -280,11 +320,7 @@ def _across_motion(normals, f_t, t, prior):
     makes the half-space hold the reproduction back or push it ahead in time, and the
     bend's inside (averaged over the recent past) and stretch means have one.
     """
-    T = len(t)
-    p = gaussian_filter1d(prior, max(0.01 * (T - 1), 0.5), axis=0, mode="nearest")
-    v = _interp_rows(f_t, t, np.gradient(p, axis=0))
-    u = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
-    out = normals - np.einsum("fq,fq->f", normals, u)[:, None] * u
+    out = _without_motion(normals, f_t, t, prior)
     norm = np.linalg.norm(out, axis=1)
     keep = norm > 1e-9  # a direction along the motion only: leave it as it was
     out[~keep] = normals[~keep]

@@ -297,3 +297,44 @@ def test_a_stretch_that_changes_side_keeps_each_sides_direction():
     np.testing.assert_allclose(np.abs(local[away, 1]), 1.0, atol=1e-6)
     with pytest.raises(ValueError, match="stretch_window"):
         danger_directions(fails, Z, labels, t, path, stretch_window=0.0)
+
+
+def _knocked_set(rng, T=300, lag=0.03, knock=0.06):
+    """Five demos along a half circle in the x-y plane, a little ahead of or behind each
+    other (``lag`` in phase), each knocked once, briefly, up or down (z) by ``knock``.
+
+    Their spread at one phase is mostly along the path (~0.07), the knocks leave it by
+    about one such spread, yet lie 10 times the demos' spread across the path away.
+
+    Returns:
+        (X list of (T, 3), labels list of (T,), true danger side (5,) +-1 in z).
+    """
+    s = np.linspace(0.0, 1.0, T)
+    X, L, side = [], [], []
+    for n, (c, up) in enumerate(zip([0.2, 0.35, 0.5, 0.65, 0.8], [1, -1, -1, 1, 1])):
+        phase = np.clip(s + lag * (n - 2) / 2, 0.0, 1.0)
+        y = np.stack([np.cos(np.pi * phase), np.sin(np.pi * phase), 0 * s], axis=1)
+        y += 0.005 * rng.standard_normal((T, 3))
+        bump = np.exp(-0.5 * ((s - c) / 0.01) ** 2)
+        y[:, 2] += up * knock * bump
+        X.append(y)
+        L.append(bump > 0.5)
+        side.append(up)
+    return X, L, np.array(side)
+
+
+def test_brief_knocks_to_either_side_are_read_from_what_worked():
+    # A knock off a good path tells its own side: the demos that were not knocked there
+    # differ mostly along the path, not across it, so the knock is a clear outlier across
+    # it. Measured with the demos' total spread it would not be, and the bend's inside
+    # (radial here, 90 degrees from the knock) would be taken instead.
+    X, L, side = _knocked_set(np.random.default_rng(5))
+    prop = make_learner("proposed", random_state=0).fit(X, L)
+    assert prop.referenced_.all()
+    n = prop.danger_directions_
+    cos = n[:, 2] * side[prop.failure_demo_]
+    assert np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).max() < 20.0
+    # ...so the half-spaces already hold where the good demos are: the reproduction is
+    # the one without the failure term (with the bend's inside: pushed 0.022 outwards).
+    good = make_learner("proposed", random_state=0, alpha3=0.0).fit(X, L).reproduce(200)
+    assert np.abs(prop.reproduce(200) - good).max() < 0.005
