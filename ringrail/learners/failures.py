@@ -58,7 +58,7 @@ same phase: where a demo crosses from success to failure it is at the edge of th
 region, so this depends on where failures start, not on how deep they go. When the
 failures lie within the spread of what worked (the ring's near misses in the bends) or
 every demo failed at once, there is no such edge and the margin is the demos'
-median spread across the path; the data then cannot tell how wide the free side is, and
+median spread about their mean; the data then cannot tell how wide the free side is, and
 a margin in physical units (``margin=``) is the better choice (for the ring, about two
 thirds of the 3 mm radial clearance).
 
@@ -137,7 +137,7 @@ def kernel_reference(Z, labels, t, width: float):
     w_ok = smooth(ok.sum(axis=0))
     support = w_ok / smooth(np.full(T, float(N)))
     acc = smooth(np.einsum("nt,ntq->tq", ok, Z))
-    acc2 = smooth(np.einsum("nt,ntq,ntr->tqr", ok, Z, Z).reshape(T, Q * Q)).reshape(T, Q, Q)
+    acc2 = smooth(np.einsum("nt,ntq,ntr->tqr", ok, Z, Z))
     mean = np.full((T, Q), np.nan)
     cov = np.full((T, Q, Q), np.nan)
     has = w_ok > 1e-6 * N
@@ -229,7 +229,9 @@ def danger_directions(
         stretch_window: with ``per_stretch``, average only the stretch's samples within
             this many units of normalised time of each sample (default 0.03; None: the
             whole stretch).
-        across_motion: remove the component along the prior's local direction of motion.
+        across_motion: remove the component along the prior's local direction of motion
+            from the final directions (a direction read from the reference is always
+            measured across the motion; this affects the bend's and the stretch means').
 
     Returns:
         (normals (F, Q), referenced (F,) bool: the direction came from non-failed samples).
@@ -347,9 +349,10 @@ def default_margin(
     the edge of the safe region, so this is the middle of the band between what worked
     and where failure began, whatever depth the failures reached. With fewer than
     ``min_edges`` such edges (failures inside the spread of what worked, or every demo
-    failing at once) it is twice the demos' median spread across the path.
+    failing at once) it is the median over time of the demos' RMS spread about their
+    mean (all Q coordinates, along the path too).
     """
-    ref, spread, _ = kernel_reference(Z, labels, t, width)
+    ref = kernel_reference(Z, labels, t, width)[0]
     depth = np.zeros(0)
     if len(failures) and referenced.any():
         # Edges of the stretches: the first and the last failed sample of every run of
