@@ -161,7 +161,12 @@ def main(argv=None) -> int:
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--scenario", default="novice", choices=sorted(SCENARIOS))
-    p.add_argument("--rail", default=None, help="a rail name such as tight:medium:3")
+    p.add_argument(
+        "--rail",
+        default=None,
+        type=lambda v: int(v) if v.isdigit() else v,
+        help="a RailSpec.random seed or a rail name such as tight:medium:3",
+    )
     p.add_argument("--learner", default="{}", help="proposed's hyper-parameters as JSON")
     p.add_argument(
         "--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "ringrail_demo_cache")
