@@ -30,10 +30,12 @@ Every child process dies with its parent, also on ``kill -9``
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import numbers
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
@@ -274,8 +276,11 @@ _GUARD_HINT = (
 
 def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) -> None:
     import multiprocessing as mp
+    import multiprocessing.forkserver
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
+
+    from threadpoolctl import threadpool_limits
 
     _check_not_bootstrapping()
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
@@ -286,38 +291,114 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
         os.environ["RINGRAIL_FORKSERVER_PARENT"] = str(os.getpid())
         os.environ["RINGRAIL_FORKSERVER_RAILS"] = _shared_rails([t for _, t in items])
         ctx.set_forkserver_preload(list(_PRELOAD))
+        # Started here, not by the first submit in the starter thread: the server asks to
+        # die with its parent, and the kernel's "parent" is the thread that forked it.
+        mp.forkserver.ensure_running()
     release_free_memory()  # what the parent's checks freed, before the workers join it
     pool = ProcessPoolExecutor(
         max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker
     )
-    futures: dict = {}
-    pending: set = set()
+    starter = _PoolStarter(pool, items)
+    pending: set | None = None  # once collecting: the futures not yet returned by wait
     try:
-        # Submitting starts the fork server and the workers: an interrupt can arrive here.
-        for i, task in items:
-            fut = pool.submit(_run_task, task)
-            futures[fut] = i
-            pending.add(fut)
+        starter.start()
+        # The first worker exists only once the fork server has imported what the tasks
+        # need (seconds: a fresh interpreter loading the scientific stack and MuJoCo), and
+        # this process would only wait meanwhile: it runs tasks itself until the pool takes
+        # the rest. One BLAS thread, as in the workers and with jobs=1.
+        with threadpool_limits(1):
+            while (item := starter.take()) is not None:
+                finish(item[0], item[1].run())
+        futures = starter.futures()
+        pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 finish(futures[fut], fut.result())
         pool.shutdown(wait=True)
     except BrokenProcessPool as exc:
-        _stop_pool(pool, pending, futures, finish, 0.0)
+        starter.stop()
+        _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise WorkerStartError(
             f"a worker process died ({exc}); if this was called from a script, {_GUARD_HINT}"
         ) from None
     except KeyboardInterrupt:
         restore_default_signals()
-        _stop_pool(pool, pending, futures, finish, grace)
+        starter.stop()
+        _stop_pool(pool, *starter.submitted(pending), finish, grace)
         raise
     except BaseException:
-        _stop_pool(pool, pending, futures, finish, 0.0)
+        starter.stop()
+        _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise
     finally:
         if method == "forkserver":
             _stop_fork_server()
+        starter.join(timeout=5.0)
+
+
+class _PoolStarter(threading.Thread):
+    """Submits the tasks to the pool from a thread, while this process runs some itself.
+
+    The first ``submit`` returns only once the fork server has started and forked the
+    first worker. That one is submitted alone; the parent meanwhile takes tasks from the
+    front (:meth:`take`). Once it returns, every task still queued goes to the pool, and
+    :meth:`take` returns None: the parent stops running tasks and collects the pool's.
+    """
+
+    def __init__(self, pool, items: list[tuple[int, Task]]) -> None:
+        super().__init__(name="ringrail-pool-starter", daemon=True)
+        self._pool = pool
+        self._queue = collections.deque(items)
+        self._lock = threading.Lock()
+        self._futures: dict = {}
+        self._stopped = False
+        self._error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            first = True
+            while True:
+                with self._lock:
+                    if self._stopped or not self._queue:
+                        return
+                    item = self._queue.pop() if first else self._queue.popleft()
+                fut = self._pool.submit(_run_task, item[1])
+                with self._lock:
+                    self._futures[fut] = item[0]
+                first = False
+        except BaseException as exc:  # re-raised in the parent by futures()
+            self._error = exc
+
+    def take(self) -> tuple[int, Task] | None:
+        """The next task for this process, or None once the pool has started."""
+        with self._lock:
+            if self._futures or self._stopped or not self._queue:
+                return None
+            return self._queue.popleft()
+
+    def futures(self) -> dict:
+        """Future → task index, once every task is submitted (the starter's error raised)."""
+        while self.is_alive():
+            self.join(timeout=0.1)  # a timeout keeps the wait interruptible
+        if self._error is not None and not self._stopped:
+            raise self._error
+        return dict(self._futures)
+
+    def submitted(self, pending: set | None) -> tuple[set, dict]:
+        """The futures not yet collected (``pending``, or those not done if None), and
+        future → task index, for :func:`_stop_pool`."""
+        with self._lock:
+            futures = dict(self._futures)
+        if pending is None:
+            pending = {f for f in futures if not f.done()}
+        return pending, futures
+
+    def stop(self) -> None:
+        """Submit nothing more (after an interrupt or an error)."""
+        with self._lock:
+            self._stopped = True
+            self._queue.clear()
 
 
 def _shared_rails(tasks: list[Task], limit: int = 4) -> str:

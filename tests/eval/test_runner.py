@@ -242,6 +242,40 @@ def test_configuration_errors_exit_before_any_task(tmp_path, capsys):
     assert not out.exists()
 
 
+# ------------------------------------------------------------------------ the local pool
+
+
+@pytest.fixture
+def pid_task(monkeypatch):
+    """``PidTask``, importable by name in the workers (they unpickle tasks by reference)."""
+    monkeypatch.syspath_prepend(str(Path(__file__).parent))
+    from _pid_tasks import PidTask
+
+    return PidTask
+
+
+@pytest.mark.slow
+def test_this_process_runs_tasks_while_the_pool_starts_and_the_workers_run_the_rest(pid_task):
+    metrics = [
+        r.metrics for r in run_tasks([pid_task(i) for i in range(12)], jobs=2, progress=False)
+    ]
+    assert [m["index"] for m in metrics] == list(range(12))
+    here = [m["index"] for m in metrics if m["pid"] == os.getpid()]
+    assert here == list(range(len(here))) and here  # from the front, until the pool is up
+    # The last task is the pool's first; the workers outlive the thread that submitted it
+    # and are the fork server's children, not this process's.
+    workers = [m for m in metrics if m["pid"] != os.getpid()]
+    assert workers and workers[-1]["index"] == 11
+    assert all(m["ppid"] != os.getpid() for m in workers)
+
+
+@pytest.mark.slow
+def test_a_task_failing_here_while_the_pool_starts_stops_the_run(pid_task):
+    tasks = [pid_task(0, fail=True)] + [pid_task(i) for i in range(1, 6)]
+    with pytest.raises(ArithmeticError, match="task 0 failed"):
+        run_tasks(tasks, jobs=2, progress=False)  # at once, not after the pool's tasks
+
+
 # ------------------------------------------------------------------------ signals
 
 
