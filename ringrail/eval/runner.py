@@ -317,18 +317,18 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
                 finish(futures[fut], fut.result())
         pool.shutdown(wait=True)
     except BrokenProcessPool as exc:
-        starter.stop()
+        _stop_starting(starter, method)
         _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise WorkerStartError(
             f"a worker process died ({exc}); if this was called from a script, {_GUARD_HINT}"
         ) from None
     except KeyboardInterrupt:
         restore_default_signals()
-        starter.stop()
+        _stop_starting(starter, method)
         _stop_pool(pool, *starter.submitted(pending), finish, grace)
         raise
     except BaseException:
-        starter.stop()
+        _stop_starting(starter, method)
         _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise
     finally:
@@ -394,11 +394,33 @@ class _PoolStarter(threading.Thread):
             pending = {f for f in futures if not f.done()}
         return pending, futures
 
-    def stop(self) -> None:
-        """Submit nothing more (after an interrupt or an error)."""
+    def stop(self) -> bool:
+        """Submit nothing more (after an interrupt or an error).
+
+        Returns:
+            Whether the first submit was still waiting for the fork server.
+        """
         with self._lock:
             self._stopped = True
             self._queue.clear()
+            return self.is_alive() and not self._futures
+
+
+def _stop_starting(starter: _PoolStarter, method: str) -> None:
+    """Stop the starter; if no worker exists yet, kill the fork server still importing.
+
+    Otherwise the first submit would hold the pool's lock until the server has finished
+    its imports (seconds), and an interrupt right after the start would wait for them.
+    Killing it makes that submit fail at once; a worker it had just forked dies with it.
+    """
+    import signal
+    from multiprocessing import forkserver
+
+    if starter.stop() and method == "forkserver":
+        pid = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+        if pid is not None:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def _shared_rails(tasks: list[Task], limit: int = 4) -> str:

@@ -314,6 +314,31 @@ def test_sigint_cancels_queued_tasks_and_keeps_finished_ones(tmp_path, short_rai
 
 
 @pytest.mark.slow
+def test_sigint_while_the_fork_server_is_still_importing(tmp_path, short_rail_json):
+    # Before any worker exists: the server is killed rather than waited for, and no worker
+    # it forks meanwhile is left holding the run open.
+    out = tmp_path / "run"
+    proc = spawn(
+        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
+        new_session=True,
+        stdout=subprocess.DEVNULL,
+    )
+    try:
+        wait_for(
+            lambda: any("forkserver" in line for line in process_group(proc.pid)),
+            what="the fork server to start",
+        )
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    assert sum("interrupted" in line for line in err.splitlines()) == 1
+    assert "Traceback" not in err and not out.exists()
+    wait_for(lambda: not process_group(proc.pid), timeout=20, what="the children to exit")
+
+
+@pytest.mark.slow
 def test_second_sigint_exits_at_once(tmp_path, short_rail_json):
     out = tmp_path / "run"
     proc = spawn(
