@@ -17,7 +17,11 @@ printed; quote it with the figures.
     python benchmarks/bench_runner.py --parts ray      # one part (each < 3 min when idle)
 
 The local pool's own start-up (its fork server importing what the workers need, then the
-workers) is part of every local run; it is timed apart once (``fork server start-up``).
+workers) is part of every local run; this process runs tasks itself meanwhile. It is timed
+apart once (``fork server start-up``). The ceiling for ``--jobs 2`` is what two
+independent ``--jobs 1`` processes, each given half of the tasks and started together,
+reach on this machine (``two processes``): two tasks at once run slower than one (shared
+caches and memory bandwidth), which no runner can remove.
 
 Target (issue 12): Ray within 15 % of the local pool on 2 CPUs, start-up excluded (the
 ratio of alternating ray / local runs, so that both see the same background load).
@@ -62,6 +66,54 @@ def _server_start(config) -> float:
     return time.perf_counter() - t0
 
 
+def _two_processes(rail: str, seeds: int) -> float:
+    """Seconds for two warmed-up ``--jobs 1`` processes to run half of the tasks each."""
+    import subprocess
+    import sys
+
+    halves = [f"0:{seeds // 2}", f"{seeds // 2}:{seeds}"]
+    argv = [sys.executable, os.path.abspath(__file__), "--rail", rail, "--half"]
+    procs = [
+        subprocess.Popen([*argv, h], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        for h in halves
+    ]
+    try:
+        for p in procs:  # each has imported and run a warm-up task
+            assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+        t0 = time.perf_counter()
+        for p in procs:  # both started before either is waited for
+            assert p.stdin is not None
+            p.stdin.write("go\n")
+            p.stdin.flush()
+        for p in procs:  # "done" before its interpreter's exit, which is not timed
+            assert p.stdout is not None and p.stdout.readline().strip() == "done"
+        wall = time.perf_counter() - t0
+        for p in procs:
+            p.communicate(timeout=60)
+    finally:
+        for p in procs:
+            p.kill()
+    if any(p.returncode for p in procs):
+        raise SystemExit("two processes: a half failed")
+    return wall
+
+
+def _run_half(config, half: str) -> int:
+    """``--half START:STOP``: warm up, say ready, wait for a line, run those seeds, say done."""
+    import sys
+
+    from ringrail.eval.evaluate import SeedTask
+    from ringrail.eval.runner import run_tasks
+
+    start, stop = (int(x) for x in half.split(":"))
+    run_tasks([SeedTask(config, 10_000)], jobs=1, progress=False)
+    print("ready", flush=True)
+    sys.stdin.readline()
+    run_tasks([SeedTask(config, s) for s in range(start, stop)], jobs=1, progress=False)
+    print("done", flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -82,6 +134,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--repeats", type=int, default=3, help="alternating ray/local pairs (default 3)"
     )
+    parser.add_argument("--half", help=argparse.SUPPRESS)  # one of the two processes
     args = parser.parse_args(argv)
     parts = set(args.parts.split(","))
     if not parts <= {"local", "ray", "cluster"}:
@@ -92,6 +145,8 @@ def main(argv=None) -> int:
     from ringrail.eval.runner import run_tasks
 
     config = EvalConfig(rail=_short_rail() if args.rail == "short" else None)
+    if args.half:
+        return _run_half(config, args.half)
     tasks = [SeedTask(config, s) for s in range(args.seeds)]
     print(f"machine: {machine_description()}")
     print(f"load average before: {_load()}")
@@ -113,6 +168,15 @@ def main(argv=None) -> int:
             f"{rates[f'local {jobs}']:.3f} tasks/s"
         )
     if "local" in parts:
+        two = _two_processes(args.rail, len(tasks))
+        print(
+            f"two processes, --jobs 1 on half of the tasks each: {two:.1f} s = "
+            f"{len(tasks) / two:.3f} tasks/s"
+        )
+        print(
+            f"speed-up over --jobs 1: local --jobs 2 {rates['local 2'] / rates['local 1']:.2f}x; "
+            f"two processes (the ceiling) {len(tasks) / two / rates['local 1']:.2f}x"
+        )
         cpu = [r.cpu_time for r in results["local 1"]]
         print(
             f"per-task CPU time (jobs 1): median {sorted(cpu)[len(cpu) // 2]:.2f} s; "
