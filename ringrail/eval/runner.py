@@ -10,8 +10,9 @@ Backends:
 
 * ``"local"`` (default): ``jobs`` worker processes (default: every usable core,
   ``len(os.sched_getaffinity(0))``) from a ``forkserver`` (a fresh interpreter, no MuJoCo
-  or GL state inherited; the heavy modules are imported once in the server). ``jobs=1``
-  runs in this process.
+  or GL state inherited; the heavy modules are imported once in the server). While the
+  server imports them (1.5-2 s), this process runs tasks itself; the pool takes the rest
+  once its first worker exists. ``jobs=1`` runs in this process.
 * ``"ray"`` (``pip install "ringrail[ray]"``): one Ray task per task on the cluster at
   ``address`` (``ray.init(address=...)``), or on a local Ray instance started for the run.
 
@@ -21,7 +22,8 @@ record returned passes through the same ``to_dict``/``from_dict`` round trip as 
 one.
 
 Interrupts: the first Ctrl-C or SIGTERM cancels queued tasks, waits at most ``grace``
-seconds for running ones (storing those that finish), stops the workers, prints one line
+seconds for running ones in workers (storing those that finish; a task running in this
+process is abandoned, as with ``jobs=1``), stops the workers, prints one line
 and re-raises the interrupt marked ``reported = True`` (the ``ringrail`` command then exits
 130 or 143 without a line of its own); a second one exits at once.
 Every child process dies with its parent, also on ``kill -9``
@@ -276,9 +278,9 @@ _GUARD_HINT = (
 
 def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) -> None:
     import multiprocessing as mp
-    import multiprocessing.forkserver
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing import forkserver
 
     from threadpoolctl import threadpool_limits
 
@@ -293,7 +295,7 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
         ctx.set_forkserver_preload(list(_PRELOAD))
         # Started here, not by the first submit in the starter thread: the server asks to
         # die with its parent, and the kernel's "parent" is the thread that forked it.
-        mp.forkserver.ensure_running()
+        forkserver.ensure_running()
     release_free_memory()  # what the parent's checks freed, before the workers join it
     pool = ProcessPoolExecutor(
         max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker
@@ -317,18 +319,18 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
                 finish(futures[fut], fut.result())
         pool.shutdown(wait=True)
     except BrokenProcessPool as exc:
-        _stop_starting(starter, method)
+        _stop_starter(starter, method)
         _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise WorkerStartError(
             f"a worker process died ({exc}); if this was called from a script, {_GUARD_HINT}"
         ) from None
     except KeyboardInterrupt:
         restore_default_signals()
-        _stop_starting(starter, method)
+        _stop_starter(starter, method)
         _stop_pool(pool, *starter.submitted(pending), finish, grace)
         raise
     except BaseException:
-        _stop_starting(starter, method)
+        _stop_starter(starter, method)
         _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise
     finally:
@@ -406,7 +408,7 @@ class _PoolStarter(threading.Thread):
             return self.is_alive() and not self._futures
 
 
-def _stop_starting(starter: _PoolStarter, method: str) -> None:
+def _stop_starter(starter: _PoolStarter, method: str) -> None:
     """Stop the starter; if no worker exists yet, kill the fork server still importing.
 
     Otherwise the first submit would hold the pool's lock until the server has finished
