@@ -370,12 +370,13 @@ class _PoolStarter(threading.Thread):
                     self._futures[fut] = item[0]
                 first = False
         except BaseException as exc:  # re-raised in the parent by futures()
-            self._error = exc
+            with self._lock:
+                self._error = exc
 
     def take(self) -> tuple[int, Task] | None:
-        """The next task for this process, or None once the pool has started."""
+        """The next task for this process, or None once the pool has started (or failed to)."""
         with self._lock:
-            if self._futures or self._stopped or not self._queue:
+            if self._futures or self._stopped or self._error or not self._queue:
                 return None
             return self._queue.popleft()
 

@@ -273,7 +273,7 @@ def test_this_process_runs_tasks_while_the_pool_starts_and_the_workers_run_the_r
 def test_a_task_failing_here_while_the_pool_starts_stops_the_run(pid_task):
     tasks = [pid_task(0, fail=True)] + [pid_task(i) for i in range(1, 6)]
     with pytest.raises(ArithmeticError, match="task 0 failed"):
-        run_tasks(tasks, jobs=2, progress=False)  # at once, not after the pool's tasks
+        run_tasks(tasks, jobs=2, progress=False)  # the pool, still starting, is stopped
 
 
 # ------------------------------------------------------------------------ signals
