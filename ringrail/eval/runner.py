@@ -255,8 +255,25 @@ def _run_here(items: list[tuple[int, Task]], finish) -> None:
 
     with threadpool_limits(1):
         for i, task in items:
-            record = task.run()
-            finish(i, record)
+            finish(i, _run_in_process(task))
+
+
+def _run_in_process(task: Task):
+    """``task.run()`` in this process; an interrupt an import turned into an error re-raised.
+
+    A Ctrl-C while a pybind11 extension initialises (MuJoCo's, during a first task's
+    imports) comes out as ``ImportError: initialization failed``, its cause the
+    ``KeyboardInterrupt``: that interrupt is what the runner must handle.
+    """
+    try:
+        return task.run()
+    except Exception as exc:
+        cause: BaseException | None = exc
+        while cause is not None and not isinstance(cause, KeyboardInterrupt):
+            cause = cause.__cause__ or cause.__context__
+        if cause is None:
+            raise
+        raise cause from None
 
 
 def _check_not_bootstrapping() -> None:
@@ -310,7 +327,7 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
         # the rest. One BLAS thread, as in the workers and with jobs=1.
         with threadpool_limits(1):
             while (item := starter.take()) is not None:
-                finish(item[0], item[1].run())
+                finish(item[0], _run_in_process(item[1]))
         futures = starter.futures()
         pending = set(futures)
         while pending:

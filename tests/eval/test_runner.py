@@ -332,7 +332,7 @@ def test_sigint_while_the_fork_server_is_still_importing(tmp_path, short_rail_js
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     assert sum("interrupted" in line for line in err.splitlines()) == 1
     assert "Traceback" not in err and not out.exists()
     wait_for(lambda: not process_group(proc.pid), timeout=20, what="the children to exit")
