@@ -10,8 +10,9 @@ Backends:
 
 * ``"local"`` (default): ``jobs`` worker processes (default: every usable core,
   ``len(os.sched_getaffinity(0))``) from a ``forkserver`` (a fresh interpreter, no MuJoCo
-  or GL state inherited; the heavy modules are imported once in the server). ``jobs=1``
-  runs in this process.
+  or GL state inherited; the heavy modules are imported once in the server). While the
+  server imports them (1.5-2 s), this process runs tasks itself; the pool takes the rest
+  once its first worker exists. ``jobs=1`` runs in this process.
 * ``"ray"`` (``pip install "ringrail[ray]"``): one Ray task per task on the cluster at
   ``address`` (``ray.init(address=...)``), or on a local Ray instance started for the run.
 
@@ -21,7 +22,8 @@ record returned passes through the same ``to_dict``/``from_dict`` round trip as 
 one.
 
 Interrupts: the first Ctrl-C or SIGTERM cancels queued tasks, waits at most ``grace``
-seconds for running ones (storing those that finish), stops the workers, prints one line
+seconds for running ones in workers (storing those that finish; a task running in this
+process is abandoned, as with ``jobs=1``), stops the workers, prints one line
 and re-raises the interrupt marked ``reported = True`` (the ``ringrail`` command then exits
 130 or 143 without a line of its own); a second one exits at once.
 Every child process dies with its parent, also on ``kill -9``
@@ -30,10 +32,12 @@ Every child process dies with its parent, also on ``kill -9``
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import numbers
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
@@ -251,8 +255,25 @@ def _run_here(items: list[tuple[int, Task]], finish) -> None:
 
     with threadpool_limits(1):
         for i, task in items:
-            record = task.run()
-            finish(i, record)
+            finish(i, _run_in_process(task))
+
+
+def _run_in_process(task: Task):
+    """``task.run()`` in this process; an interrupt an import turned into an error re-raised.
+
+    A Ctrl-C while a pybind11 extension initialises (MuJoCo's, during a first task's
+    imports) comes out as ``ImportError: initialization failed``, its cause the
+    ``KeyboardInterrupt``: that interrupt is what the runner must handle.
+    """
+    try:
+        return task.run()
+    except Exception as exc:
+        cause: BaseException | None = exc
+        while cause is not None and not isinstance(cause, KeyboardInterrupt):
+            cause = cause.__cause__ or cause.__context__
+        if cause is None:
+            raise
+        raise cause from None
 
 
 def _check_not_bootstrapping() -> None:
@@ -276,6 +297,9 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing import forkserver
+
+    from threadpoolctl import threadpool_limits
 
     _check_not_bootstrapping()
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
@@ -286,38 +310,137 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
         os.environ["RINGRAIL_FORKSERVER_PARENT"] = str(os.getpid())
         os.environ["RINGRAIL_FORKSERVER_RAILS"] = _shared_rails([t for _, t in items])
         ctx.set_forkserver_preload(list(_PRELOAD))
+        # Started here, not by the first submit in the starter thread: the server asks to
+        # die with its parent, and the kernel's "parent" is the thread that forked it.
+        forkserver.ensure_running()
     release_free_memory()  # what the parent's checks freed, before the workers join it
     pool = ProcessPoolExecutor(
         max_workers=min(jobs, len(items)), mp_context=ctx, initializer=init_worker
     )
-    futures: dict = {}
-    pending: set = set()
+    starter = _PoolStarter(pool, items)
+    pending: set | None = None  # once collecting: the futures not yet returned by wait
     try:
-        # Submitting starts the fork server and the workers: an interrupt can arrive here.
-        for i, task in items:
-            fut = pool.submit(_run_task, task)
-            futures[fut] = i
-            pending.add(fut)
+        starter.start()
+        # The first worker exists only once the fork server has imported what the tasks
+        # need (seconds: a fresh interpreter loading the scientific stack and MuJoCo), and
+        # this process would only wait meanwhile: it runs tasks itself until the pool takes
+        # the rest. One BLAS thread, as in the workers and with jobs=1.
+        with threadpool_limits(1):
+            while (item := starter.take()) is not None:
+                finish(item[0], _run_in_process(item[1]))
+        futures = starter.futures()
+        pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 finish(futures[fut], fut.result())
         pool.shutdown(wait=True)
     except BrokenProcessPool as exc:
-        _stop_pool(pool, pending, futures, finish, 0.0)
+        _stop_starter(starter, method)
+        _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise WorkerStartError(
             f"a worker process died ({exc}); if this was called from a script, {_GUARD_HINT}"
         ) from None
     except KeyboardInterrupt:
         restore_default_signals()
-        _stop_pool(pool, pending, futures, finish, grace)
+        _stop_starter(starter, method)
+        _stop_pool(pool, *starter.submitted(pending), finish, grace)
         raise
     except BaseException:
-        _stop_pool(pool, pending, futures, finish, 0.0)
+        _stop_starter(starter, method)
+        _stop_pool(pool, *starter.submitted(pending), finish, 0.0)
         raise
     finally:
         if method == "forkserver":
             _stop_fork_server()
+        starter.join(timeout=5.0)
+
+
+class _PoolStarter(threading.Thread):
+    """Submits the tasks to the pool from a thread, while this process runs some itself.
+
+    The first ``submit`` returns only once the fork server has started and forked the
+    first worker. That one is submitted alone; the parent meanwhile takes tasks from the
+    front (:meth:`take`). Once it returns, every task still queued goes to the pool, and
+    :meth:`take` returns None: the parent stops running tasks and collects the pool's.
+    """
+
+    def __init__(self, pool, items: list[tuple[int, Task]]) -> None:
+        super().__init__(name="ringrail-pool-starter", daemon=True)
+        self._pool = pool
+        self._queue = collections.deque(items)
+        self._lock = threading.Lock()
+        self._futures: dict = {}
+        self._stopped = False
+        self._error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            first = True
+            while True:
+                with self._lock:
+                    if self._stopped or not self._queue:
+                        return
+                    item = self._queue.pop() if first else self._queue.popleft()
+                fut = self._pool.submit(_run_task, item[1])
+                with self._lock:
+                    self._futures[fut] = item[0]
+                first = False
+        except BaseException as exc:  # re-raised in the parent by futures()
+            with self._lock:
+                self._error = exc
+
+    def take(self) -> tuple[int, Task] | None:
+        """The next task for this process, or None once the pool has started (or failed to)."""
+        with self._lock:
+            if self._futures or self._stopped or self._error or not self._queue:
+                return None
+            return self._queue.popleft()
+
+    def futures(self) -> dict:
+        """Future → task index, once every task is submitted (the starter's error raised)."""
+        while self.is_alive():
+            self.join(timeout=0.1)  # a timeout keeps the wait interruptible
+        if self._error is not None and not self._stopped:
+            raise self._error
+        return dict(self._futures)
+
+    def submitted(self, pending: set | None) -> tuple[set, dict]:
+        """The futures not yet collected (``pending``, or those not done if None), and
+        future → task index, for :func:`_stop_pool`."""
+        with self._lock:
+            futures = dict(self._futures)
+        if pending is None:
+            pending = {f for f in futures if not f.done()}
+        return pending, futures
+
+    def stop(self) -> bool:
+        """Submit nothing more (after an interrupt or an error).
+
+        Returns:
+            Whether the first submit was still waiting for the fork server.
+        """
+        with self._lock:
+            self._stopped = True
+            self._queue.clear()
+            return self.is_alive() and not self._futures
+
+
+def _stop_starter(starter: _PoolStarter, method: str) -> None:
+    """Stop the starter; if no worker exists yet, kill the fork server still importing.
+
+    Otherwise the first submit would hold the pool's lock until the server has finished
+    its imports (seconds), and an interrupt right after the start would wait for them.
+    Killing it makes that submit fail at once; a worker it had just forked dies with it.
+    """
+    import signal
+    from multiprocessing import forkserver
+
+    if starter.stop() and method == "forkserver":
+        pid = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+        if pid is not None:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def _shared_rails(tasks: list[Task], limit: int = 4) -> str:
