@@ -10,9 +10,9 @@ Backends:
 
 * ``"local"`` (default): ``jobs`` worker processes (default: every usable core,
   ``len(os.sched_getaffinity(0))``) from a ``forkserver`` (a fresh interpreter, no MuJoCo
-  or GL state inherited; the heavy modules are imported once in the server). While the
-  server imports them (1.5-2 s), this process runs tasks itself; the pool takes the rest
-  once its first worker exists. ``jobs=1`` runs in this process.
+  or GL state inherited; the heavy modules are imported once in the server). Tasks are
+  submitted from a thread, so that an interrupt during the server's start-up (1.5-2 s of
+  imports) is handled at once. ``jobs=1`` runs in this process.
 * ``"ray"`` (``pip install "ringrail[ray]"``): one Ray task per task on the cluster at
   ``address`` (``ray.init(address=...)``), or on a local Ray instance started for the run.
 
@@ -22,8 +22,7 @@ record returned passes through the same ``to_dict``/``from_dict`` round trip as 
 one.
 
 Interrupts: the first Ctrl-C or SIGTERM cancels queued tasks, waits at most ``grace``
-seconds for running ones in workers (storing those that finish; a task running in this
-process is abandoned, as with ``jobs=1``), stops the workers, prints one line
+seconds for running ones (storing those that finish), stops the workers, prints one line
 and re-raises the interrupt marked ``reported = True`` (the ``ringrail`` command then exits
 130 or 143 without a line of its own); a second one exits at once.
 Every child process dies with its parent, also on ``kill -9``
@@ -299,8 +298,6 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
     from concurrent.futures.process import BrokenProcessPool
     from multiprocessing import forkserver
 
-    from threadpoolctl import threadpool_limits
-
     _check_not_bootstrapping()
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
@@ -320,14 +317,10 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
     starter = _PoolStarter(pool, items)
     pending: set | None = None  # once collecting: the futures not yet returned by wait
     try:
+        # This process does not run tasks while the server starts: importing the learners'
+        # stack here too made the default `ringrail evaluate` run's process tree 50 MB
+        # larger (PSS 416 against 367 MB) and did not make it faster (37.2 against 36.6 s).
         starter.start()
-        # The first worker exists only once the fork server has imported what the tasks
-        # need (seconds: a fresh interpreter loading the scientific stack and MuJoCo), and
-        # this process would only wait meanwhile: it runs tasks itself until the pool takes
-        # the rest. One BLAS thread, as in the workers and with jobs=1.
-        with threadpool_limits(1):
-            while (item := starter.take()) is not None:
-                finish(item[0], _run_in_process(item[1]))
         futures = starter.futures()
         pending = set(futures)
         while pending:
@@ -357,12 +350,12 @@ def _run_pool(items: list[tuple[int, Task]], finish, jobs: int, grace: float) ->
 
 
 class _PoolStarter(threading.Thread):
-    """Submits the tasks to the pool from a thread, while this process runs some itself.
+    """Submits the tasks to the pool from a thread.
 
     The first ``submit`` returns only once the fork server has started and forked the
-    first worker. That one is submitted alone; the parent meanwhile takes tasks from the
-    front (:meth:`take`). Once it returns, every task still queued goes to the pool, and
-    :meth:`take` returns None: the parent stops running tasks and collects the pool's.
+    first worker (seconds); waiting for the thread instead (:meth:`futures`) keeps this
+    process interruptible meanwhile, and :func:`_stop_starter` can kill a server that is
+    still importing.
     """
 
     def __init__(self, pool, items: list[tuple[int, Task]]) -> None:
@@ -376,26 +369,17 @@ class _PoolStarter(threading.Thread):
 
     def run(self) -> None:
         try:
-            first = True
             while True:
                 with self._lock:
                     if self._stopped or not self._queue:
                         return
-                    item = self._queue.pop() if first else self._queue.popleft()
+                    item = self._queue.popleft()
                 fut = self._pool.submit(_run_task, item[1])
                 with self._lock:
                     self._futures[fut] = item[0]
-                first = False
         except BaseException as exc:  # re-raised in the parent by futures()
             with self._lock:
                 self._error = exc
-
-    def take(self) -> tuple[int, Task] | None:
-        """The next task for this process, or None once the pool has started (or failed to)."""
-        with self._lock:
-            if self._futures or self._stopped or self._error or not self._queue:
-                return None
-            return self._queue.popleft()
 
     def futures(self) -> dict:
         """Future → task index, once every task is submitted (the starter's error raised)."""

@@ -255,25 +255,22 @@ def pid_task(monkeypatch):
 
 
 @pytest.mark.slow
-def test_this_process_runs_tasks_while_the_pool_starts_and_the_workers_run_the_rest(pid_task):
+def test_the_workers_run_every_task_and_outlive_the_thread_that_submitted_them(pid_task):
     metrics = [
         r.metrics for r in run_tasks([pid_task(i) for i in range(12)], jobs=2, progress=False)
     ]
     assert [m["index"] for m in metrics] == list(range(12))
-    here = [m["index"] for m in metrics if m["pid"] == os.getpid()]
-    assert here == list(range(len(here))) and here  # from the front, until the pool is up
-    # The last task is the pool's first; the workers outlive the thread that submitted it
-    # and are the fork server's children, not this process's.
-    workers = [m for m in metrics if m["pid"] != os.getpid()]
-    assert workers and workers[-1]["index"] == 11
-    assert all(m["ppid"] != os.getpid() for m in workers)
+    # Submitted from a thread, the workers are the fork server's children, not this
+    # process's, and did not die when that thread ended (the server asks to die with the
+    # thread that started it: the main thread).
+    assert all(m["pid"] != os.getpid() and m["ppid"] != os.getpid() for m in metrics)
 
 
 @pytest.mark.slow
-def test_a_task_failing_here_while_the_pool_starts_stops_the_run(pid_task):
+def test_a_task_failing_in_a_worker_stops_the_run(pid_task):
     tasks = [pid_task(0, fail=True)] + [pid_task(i) for i in range(1, 6)]
     with pytest.raises(ArithmeticError, match="task 0 failed"):
-        run_tasks(tasks, jobs=2, progress=False)  # the pool, still starting, is stopped
+        run_tasks(tasks, jobs=2, progress=False)
 
 
 # ------------------------------------------------------------------------ signals
