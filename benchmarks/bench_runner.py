@@ -17,7 +17,7 @@ printed; quote it with the figures.
     python benchmarks/bench_runner.py --parts ray      # one part (each < 3 min when idle)
 
 The local pool's own start-up (its fork server importing what the workers need, then the
-workers) is part of every local run; this process runs tasks itself meanwhile. It is timed
+workers) is part of every local run, and this process waits through it. It is timed
 apart once (``fork server start-up``). The ceiling for ``--jobs 2`` is what two
 independent ``--jobs 1`` processes, each given half of the tasks and started together,
 reach on this machine (``two processes``): two tasks at once run slower than one (shared
