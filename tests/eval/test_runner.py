@@ -61,6 +61,15 @@ def _cli(short_rail_json, out, *extra):
     ]
 
 
+def _spawn_pool_run(short_rail_json, out):
+    """A 12-seed, 2-job ``ringrail evaluate`` in its own session (stdout discarded)."""
+    return spawn(
+        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
+        new_session=True,
+        stdout=subprocess.DEVNULL,
+    )
+
+
 def _stored(out: Path) -> int:
     tasks = out.parent / f".{out.name}.partial" / "tasks"
     return len(list(tasks.glob("*.json"))) if tasks.is_dir() else 0
@@ -315,11 +324,7 @@ def test_sigint_while_the_fork_server_is_still_importing(tmp_path, short_rail_js
     # Before any worker exists: the server is killed rather than waited for, and no worker
     # it forks meanwhile is left holding the run open.
     out = tmp_path / "run"
-    proc = spawn(
-        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
-        new_session=True,
-        stdout=subprocess.DEVNULL,
-    )
+    proc = _spawn_pool_run(short_rail_json, out)
     try:
         wait_for(
             lambda: any("forkserver" in line for line in process_group(proc.pid)),
@@ -338,11 +343,7 @@ def test_sigint_while_the_fork_server_is_still_importing(tmp_path, short_rail_js
 @pytest.mark.slow
 def test_second_sigint_exits_at_once(tmp_path, short_rail_json):
     out = tmp_path / "run"
-    proc = spawn(
-        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
-        new_session=True,
-        stdout=subprocess.DEVNULL,
-    )
+    proc = _spawn_pool_run(short_rail_json, out)
     try:
         wait_for(
             lambda: len(process_group(proc.pid)) >= 4, what="the workers to start"
@@ -360,11 +361,7 @@ def test_second_sigint_exits_at_once(tmp_path, short_rail_json):
 @pytest.mark.slow
 def test_sigterm_is_handled_like_ctrl_c(tmp_path, short_rail_json):
     out = tmp_path / "run"
-    proc = spawn(
-        _cli(short_rail_json, out, "--seeds", "12", "--jobs", "2"),
-        new_session=True,
-        stdout=subprocess.DEVNULL,
-    )
+    proc = _spawn_pool_run(short_rail_json, out)
     try:
         wait_for(lambda: _stored(out) >= 1, what="a first finished task")
         proc.send_signal(signal.SIGTERM)
