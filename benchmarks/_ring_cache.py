@@ -47,6 +47,11 @@ class RingScenario:
         return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
+def rail_arg(text: str) -> int | str:
+    """A command-line rail: digits are a ``RailSpec.random`` seed, anything else a name."""
+    return int(text) if text.isdigit() else text
+
+
 def _rail_dict(rail_seed):
     from ringrail.geometry import RailSpec, as_rail_spec
 

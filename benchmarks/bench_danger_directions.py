@@ -39,7 +39,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _ring_cache import RingScenario, demo_file
+from _ring_cache import RingScenario, demo_file, rail_arg
 from bench_failures import SCENARIOS
 
 NEAR_PHASE = 0.02  # normalised time: "the demos failed near this touch"
@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--rail",
         default=None,
-        type=lambda v: int(v) if v.isdigit() else v,
+        type=rail_arg,
         help="a RailSpec.random seed or a rail name such as tight:medium:3",
     )
     p.add_argument("--learner", default="{}", help="proposed's hyper-parameters as JSON")

@@ -30,7 +30,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _ring_cache import RingScenario, score
+from _ring_cache import RingScenario, rail_arg, score
 
 SCENARIOS = {
     "study": dict(operator="study"),
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--rails",
         nargs="+",
-        type=lambda v: int(v) if v.isdigit() else v,
+        type=rail_arg,
         default=None,
         help="RailSpec.random seeds or rail names such as omega:easy:1000 "
         "(default: the built-in rail)",

@@ -29,7 +29,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _ring_cache import RingScenario
+from _ring_cache import RingScenario, rail_arg
 from bench_failures import SCENARIOS, run
 
 # Defaults first; the same number of candidates for every learner.
@@ -46,9 +46,7 @@ CANDIDATES = {
 
 
 def _rail(text: str) -> int | str | None:
-    if text == "default":
-        return None
-    return int(text) if text.isdigit() else text
+    return None if text == "default" else rail_arg(text)
 
 
 def main(argv=None) -> int:
