@@ -250,7 +250,8 @@ def danger_directions(
         return normals, np.ones(F, dtype=bool)
     sup_f = np.interp(failures.t, t, support)
     filled = np.where(np.isnan(ref), prior, ref)
-    off = _without_motion(failures.x - _interp_rows(failures.t, t, filled), failures.t, t, prior)
+    motion = _motion(failures.t, t, prior)
+    off = _without_motion(failures.x - _interp_rows(failures.t, t, filled), motion)
     dist = np.linalg.norm(off, axis=1)
     cov_f = _interp_rows(failures.t, t, cov.reshape(len(t), Q * Q)).reshape(F, Q, Q)
     bend = bend_directions(prior, 0.01 * (len(t) - 1), memory * (len(t) - 1))
@@ -270,7 +271,7 @@ def danger_directions(
     if per_stretch:
         normals = _stretch_means(failures, normals, stretch_window)
     if across_motion:
-        normals = _across_motion(normals, failures.t, t, prior)
+        normals = _across_motion(normals, motion)
     return normals, referenced
 
 
@@ -306,23 +307,27 @@ def _stretch_means(failures: FailureSamples, normals, window: float | None = Non
     return normals
 
 
-def _without_motion(vectors, f_t, t, prior):
-    """Vectors (F, Q) at times ``f_t`` minus their component along the prior's motion."""
+def _motion(f_t, t, prior):
+    """Unit directions (F, Q) of the low-passed prior's motion at times ``f_t``."""
     T = len(t)
     p = gaussian_filter1d(prior, max(0.01 * (T - 1), 0.5), axis=0, mode="nearest")
     v = _interp_rows(f_t, t, np.gradient(p, axis=0))
-    u = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
-    return vectors - np.einsum("fq,fq->f", vectors, u)[:, None] * u
+    return v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
 
 
-def _across_motion(normals, f_t, t, prior):
-    """Remove from each direction its component along the prior's local motion.
+def _without_motion(vectors, motion):
+    """Vectors (F, Q) minus their component along the unit ``motion`` (F, Q)."""
+    return vectors - np.einsum("fq,fq->f", vectors, motion)[:, None] * motion
+
+
+def _across_motion(normals, motion):
+    """Remove from each direction its component along the prior's local ``motion``.
 
     Moving along the path is not what a contact penalises: a component along the motion
     makes the half-space hold the reproduction back or push it ahead in time, and the
     bend's inside (averaged over the recent past) and stretch means have one.
     """
-    out = _without_motion(normals, f_t, t, prior)
+    out = _without_motion(normals, motion)
     norm = np.linalg.norm(out, axis=1)
     keep = norm > 1e-9  # a direction along the motion only: leave it as it was
     out[~keep] = normals[~keep]

@@ -10,6 +10,7 @@ from ringrail.learners import make_learner
 from ringrail.learners.failures import (
     FailureSamples,
     _across_motion,
+    _motion,
     _stretch_means,
     danger_directions,
 )
@@ -240,7 +241,7 @@ def test_a_failed_stretch_has_one_direction_across_the_motion():
     prior = np.c_[t, np.zeros_like(t), np.zeros_like(t)]  # motion along x
     Z = prior[None] + 0.01 * rng.standard_normal((3, 200, 3))
     labels = np.zeros((3, 200), bool)
-    out = _across_motion(_stretch_means(fails, normals), fails.t, t, prior)
+    out = _across_motion(_stretch_means(fails, normals), _motion(fails.t, t, prior))
     np.testing.assert_allclose(out, np.broadcast_to(out[0], out.shape))
     np.testing.assert_allclose(out[:, 0], 0.0, atol=1e-9)
     mean = normals.mean(axis=0)
